@@ -1,0 +1,50 @@
+"""Command-line interface: a thin layer over the library (parse, build config, call, print)."""
+
+from __future__ import annotations
+
+import sys
+
+from graspforge.cli.app import app, ctx_state
+from graspforge.errors import EXIT_FAILURE, GraspforgeError
+
+# Command modules register themselves on ``app`` when imported.
+from graspforge.cli import artifacts as _artifacts  # noqa: E402,F401
+from graspforge.cli import hand as _hand  # noqa: E402,F401
+from graspforge.cli import objects as _objects  # noqa: E402,F401
+from graspforge.cli import run as _run  # noqa: E402,F401
+
+__all__ = ["app", "main"]
+
+
+def main() -> None:
+    """Console entry point: run the app, turning user errors into one line and an exit code."""
+    from rich.markup import escape
+
+    from graspforge.console import err_console
+
+    import click
+
+    try:
+        rc = app(standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)
+    except click.ClickException as exc:  # usage errors: click prints them, exit 2
+        exc.show()
+        sys.exit(exc.exit_code)
+    except click.exceptions.Abort:
+        err_console.print("aborted")
+        sys.exit(130)
+    except GraspforgeError as exc:
+        err_console.print(f"[red]error:[/red] {escape(str(exc))}", soft_wrap=True)
+        sys.exit(exc.exit_code)
+    except SystemExit:
+        raise
+    except KeyboardInterrupt:
+        err_console.print("interrupted")
+        sys.exit(130)
+    except Exception as exc:  # a bug: say so, show the traceback only with -v
+        if ctx_state.verbose:
+            raise
+        err_console.print(f"[red]internal error:[/red] {type(exc).__name__}: {exc} (rerun with -v for the traceback)")
+        sys.exit(EXIT_FAILURE)
+    sys.exit(rc if isinstance(rc, int) else 0)

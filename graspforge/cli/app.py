@@ -1,0 +1,72 @@
+"""The root typer app and the global options every command shares.
+
+Command modules (``graspforge/cli/*.py``) import ``app`` and ``ctx_state`` from here and
+register their commands; ``graspforge/cli/__init__.py`` imports them all.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Annotated, Optional
+
+import typer
+
+from graspforge import __version__
+from graspforge.console import configure
+
+DEFAULT_WORKSPACE = "./graspforge-data"
+
+
+@dataclass
+class GlobalState:
+    """Options given before the command name."""
+
+    workspace: Path = Path(DEFAULT_WORKSPACE)
+    verbose: int = 0
+    quiet: bool = False
+
+
+ctx_state = GlobalState()
+
+app = typer.Typer(
+    name="graspforge",
+    help="Build anthropomorphic-hand grasp datasets and models, stage by stage, as versioned artifacts.",
+    no_args_is_help=True,
+    pretty_exceptions_enable=False,
+    add_completion=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+
+
+def _version_callback(value: bool) -> None:
+    if value:
+        typer.echo(f"graspforge {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def main_callback(
+    workspace: Annotated[
+        Optional[Path],
+        typer.Option(
+            "--workspace",
+            "-w",
+            envvar="GRASPFORGE_WORKSPACE",
+            help="Artifact workspace directory (env GRASPFORGE_WORKSPACE).",
+            show_default=DEFAULT_WORKSPACE,
+        ),
+    ] = None,
+    verbose: Annotated[int, typer.Option("--verbose", "-v", count=True, help="More log output (debug).")] = 0,
+    quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Only warnings and errors.")] = False,
+    version: Annotated[
+        Optional[bool],
+        typer.Option("--version", callback=_version_callback, is_eager=True, help="Print the version and exit."),
+    ] = None,
+) -> None:
+    """graspforge: a pipeline of stages exchanging versioned Zarr/Parquet artifacts."""
+    ctx_state.workspace = workspace or Path(os.environ.get("GRASPFORGE_WORKSPACE", DEFAULT_WORKSPACE))
+    ctx_state.verbose = verbose
+    ctx_state.quiet = quiet
+    configure(verbose=verbose, quiet=quiet)

@@ -1,0 +1,80 @@
+"""Options and helpers shared by the stage commands."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, Optional
+
+import typer
+import yaml
+
+from graspforge.cli.app import ctx_state
+from graspforge.config import apply_overrides, config_from_dict
+from graspforge.console import console
+from graspforge.errors import InvalidInputError
+from graspforge.executors import describe, make_executor
+from graspforge.stage import RunResult, Shard, run_stage
+from graspforge.stages import get_stage
+from graspforge.store import Workspace
+
+ForceOpt = Annotated[bool, typer.Option("--force", help="Recompute even if an up-to-date artifact exists.")]
+ConfigOpt = Annotated[Optional[Path], typer.Option("--config", "-c", help="YAML file of stage parameters.")]
+SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="Override a parameter: KEY=VALUE (repeatable).")]
+ExecutorOpt = Annotated[str, typer.Option("--executor", help="Where units run: local (process pool) or dask.")]
+WorkersOpt = Annotated[int, typer.Option("--workers", "-j", help="Local worker processes (0 = all cores).")]
+SchedulerOpt = Annotated[Optional[str], typer.Option("--scheduler", help="Dask scheduler address (with --executor dask).")]
+ShardOpt = Annotated[Optional[str], typer.Option(
+    "--shard", help="Run shard I/N of the units (0-based); default from SLURM_ARRAY_TASK_ID/COUNT.")]
+
+
+def workspace() -> Workspace:
+    return Workspace(ctx_state.workspace)
+
+
+def load_yaml_mapping(path: Path) -> dict[str, Any]:
+    """A YAML file that must hold a mapping (one-line errors)."""
+    try:
+        data = yaml.safe_load(path.read_text())
+    except OSError as exc:
+        raise InvalidInputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}" if mark else ""
+        raise InvalidInputError(f"{path}:{where} malformed YAML ({getattr(exc, 'problem', exc)})") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise InvalidInputError(f"{path}: expected a mapping of parameters")
+    return data
+
+
+def build_config(stage_name: str, config_file: Path | None, overrides: list[str] | None,
+                 explicit: dict[str, Any]) -> Any:
+    """Stage config from (file, then explicit CLI options that were given, then --set overrides)."""
+    stage = get_stage(stage_name)
+    data = load_yaml_mapping(config_file) if config_file else {}
+    data.update({k: v for k, v in explicit.items() if v is not None})
+    data = apply_overrides(data, overrides or [])
+    return config_from_dict(stage.config_type, data, f"{stage_name} config")
+
+
+def run_and_report(stage_name: str, config: Any, *, force: bool = False, executor: str = "local", workers: int = 0,
+                   scheduler: str | None = None, shard: str | None = None,
+                   input_ids: dict[str, str] | None = None) -> RunResult:
+    """Run a stage from the CLI and print one line on how it ended."""
+    stage = get_stage(stage_name)
+    parsed_shard = Shard.parse(shard) if stage.shardable else None
+    if shard and not stage.shardable:
+        raise InvalidInputError(f"{stage_name}: this stage is not sharded (--shard applies to heavy stages)")
+    ex = make_executor(executor, workers=workers, scheduler=scheduler)
+    result = run_stage(stage, config, workspace(), executor=ex, shard=parsed_shard, force=force, input_ids=input_ids)
+    ref = f"{stage_name}:{result.artifact_id}"
+    if result.status == "up to date":
+        console.print(f"{ref} up to date")
+    elif result.status == "shard done":
+        console.print(f"{ref} shard {parsed_shard.index}/{parsed_shard.count} done ({result.units_run} units); "
+                      f"waiting for other shards (graspforge status)")
+    else:
+        counts = ", ".join(f"{k}={v}" for k, v in result.artifact.counts.items() if not isinstance(v, dict))
+        console.print(f"{ref} built: {result.units_run}/{result.units_total} units on {describe(ex)}; {counts}")
+    return result

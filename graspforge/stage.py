@@ -1,0 +1,367 @@
+"""What a stage is, and the one runner that executes any stage into the artifact store.
+
+A stage is ``typed config + input artifacts -> output artifact``. Its work is split into
+units (an object, a chunk of candidates, a scene) that run anywhere (local pool, Dask,
+a SLURM array shard) and commit on their own; ``finalize`` then writes the artifact-level
+tables from the units' results, in the driver, and the store publishes atomically.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+import time
+import traceback
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from graspforge.config import config_to_dict, identity_dict
+from graspforge.console import ProgressReporter, log
+from graspforge.errors import ArtifactNotFoundError, GraspforgeError, InvalidInputError, StageFailedError
+from graspforge.executors import Executor, LocalExecutor
+from graspforge.store import (
+    Artifact,
+    Staging,
+    UnitRecord,
+    Workspace,
+    artifact_id,
+    build_manifest,
+    canonical_json,
+    hash_tree,
+    sha256_file,
+)
+
+Inputs = dict[str, Artifact]
+
+
+class Stage(ABC):
+    """Base class of every stage. Subclasses are stateless; all state is in config and inputs."""
+
+    name: ClassVar[str]
+    schema_version: ClassVar[int]
+    config_type: ClassVar[type]
+    #: Heavy stages accept ``--shard I/N`` and SLURM array variables.
+    shardable: ClassVar[bool] = False
+
+    def bind(self, config: Any, workspace: Workspace) -> Any:
+        """Fill workspace-dependent defaults that do not change content (e.g. cache folders)."""
+        return config
+
+    def input_refs(self, config: Any) -> dict[str, str]:
+        """Artifact references this run reads, by input name (e.g. ``{"objects": "objects:latest"}``)."""
+        return {}
+
+    def input_files(self, config: Any) -> list[Path]:
+        """Plain files this run reads; their content hashes are part of the artifact id."""
+        return []
+
+    def validate(self, config: Any, inputs: Inputs) -> None:
+        """Check everything that can be checked before any file is written (raise InvalidInputError)."""
+
+    @abstractmethod
+    def units(self, config: Any, inputs: Inputs) -> list[str]:
+        """Keys of the units of work, in a deterministic order; each is a filesystem-safe name."""
+
+    @abstractmethod
+    def run_unit(self, config: Any, inputs: Inputs, unit: str, seed: np.random.SeedSequence,
+                 out: Path) -> dict[str, Any]:
+        """Do one unit: write its files under ``out`` (artifact-relative layout); return JSON-able results."""
+
+    @abstractmethod
+    def finalize(self, config: Any, inputs: Inputs, units: dict[str, UnitRecord], out: Path) -> FinalizeResult:
+        """Write artifact-level files under ``out`` from the units' results; return counts and summary."""
+
+    def seed(self, config: Any) -> int | None:
+        return getattr(config, "seed", None)
+
+    def render_summary(self, manifest: dict[str, Any]) -> Any:
+        """A rich renderable of the manifest's ``summary`` for ``artifacts show`` (None: nothing extra)."""
+        return None
+
+
+@dataclass
+class FinalizeResult:
+    """What ``Stage.finalize`` reports for the manifest."""
+
+    counts: dict[str, Any]
+    summary: dict[str, Any] = field(default_factory=dict)
+    tables: dict[str, int] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Shard:
+    """Shard ``index`` of ``count`` (0-based): every ``count``-th unit starting at ``index``."""
+
+    index: int
+    count: int
+
+    def __post_init__(self) -> None:
+        if self.count < 1 or not 0 <= self.index < self.count:
+            raise InvalidInputError(f"shard {self.index}/{self.count}: need 0 <= I < N")
+
+    def select(self, units: list[str]) -> list[str]:
+        return units[self.index :: self.count]
+
+    @classmethod
+    def parse(cls, text: str | None) -> Shard | None:
+        """``I/N`` from the command line, else SLURM array variables, else no sharding."""
+        if text:
+            try:
+                i, n = (int(x) for x in text.split("/"))
+            except ValueError:
+                raise InvalidInputError(f"--shard {text!r}: expected I/N, e.g. 0/4") from None
+            return cls(i, n)
+        task_id = os.environ.get("SLURM_ARRAY_TASK_ID")
+        if task_id is not None:
+            count = os.environ.get("SLURM_ARRAY_TASK_COUNT")
+            if count is None:
+                raise InvalidInputError("SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not")
+            offset = int(os.environ.get("SLURM_ARRAY_TASK_MIN", "0"))
+            return cls(int(task_id) - offset, int(count))
+        return None
+
+
+def unit_seed(seed: int | None, unit: str) -> np.random.SeedSequence:
+    """The unit's own seed: independent of executor, worker count and sharding."""
+    key = int.from_bytes(hashlib.sha256(unit.encode()).digest()[:8], "little")
+    return np.random.SeedSequence(entropy=0 if seed is None else seed, spawn_key=(key,))
+
+
+@dataclass(frozen=True)
+class UnitTask:
+    """Everything a worker needs to run one unit (picklable)."""
+
+    stage: Stage
+    config: Any
+    inputs: Inputs
+    staging_path: Path
+    unit: str
+    seed: int | None
+
+
+@dataclass(frozen=True)
+class UnitOutcome:
+    unit: str
+    ok: bool
+    skipped: bool = False
+    error: str = ""
+    elapsed_s: float = 0.0
+    result: dict[str, Any] = field(default_factory=dict)
+
+
+def run_unit_task(task: UnitTask) -> UnitOutcome:
+    """Worker entry point: run one unit and commit it, or record why it failed."""
+    staging = Staging(task.staging_path)
+    if staging.is_done(task.unit):
+        return UnitOutcome(task.unit, ok=True, skipped=True)
+    start = time.perf_counter()
+    with staging.unit_dir(task.unit) as tmp:
+        try:
+            result = task.stage.run_unit(task.config, task.inputs, task.unit, unit_seed(task.seed, task.unit), tmp)
+        except GraspforgeError as exc:
+            staging.fail_unit(task.unit, str(exc))
+            return UnitOutcome(task.unit, ok=False, error=str(exc))
+        except Exception as exc:  # a bug in the unit: keep the traceback for the log
+            message = f"{type(exc).__name__}: {exc}"
+            staging.fail_unit(task.unit, message)
+            return UnitOutcome(task.unit, ok=False, error=message + "\n" + traceback.format_exc())
+        elapsed = time.perf_counter() - start
+        staging.commit_unit(task.unit, tmp, result, elapsed_s=elapsed)
+    return UnitOutcome(task.unit, ok=True, elapsed_s=elapsed, result=result)
+
+
+@dataclass
+class Plan:
+    """A resolved stage run: its id, inputs and units, before anything is written."""
+
+    stage: Stage
+    config: Any
+    inputs: Inputs
+    input_files: dict[str, str]
+    artifact_id: str
+    units: list[str]
+
+    @property
+    def params(self) -> dict[str, Any]:
+        return config_to_dict(self.config)
+
+
+def plan_stage(stage: Stage, config: Any, workspace: Workspace, input_ids: dict[str, str] | None = None) -> Plan:
+    """Resolve inputs, hash input files and compute the artifact id (reads only)."""
+    config = stage.bind(config, workspace)
+    refs = dict(stage.input_refs(config))
+    refs.update(input_ids or {})
+    inputs = {name: workspace.resolve(ref) for name, ref in refs.items()}
+    files: dict[str, str] = {}
+    for path in stage.input_files(config):
+        try:
+            files[str(path)] = sha256_file(path)
+        except OSError as exc:
+            raise InvalidInputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    aid = artifact_id(stage.name, stage.schema_version, identity_dict(config),
+                      {k: a.id for k, a in sorted(inputs.items())}, files)
+    stage.validate(config, inputs)
+    return Plan(stage, config, inputs, files, aid, stage.units(config, inputs))
+
+
+@dataclass
+class RunResult:
+    """How a stage run ended."""
+
+    artifact: Artifact | None
+    status: str  # "built", "up to date", "shard done"
+    artifact_id: str
+    units_run: int = 0
+    units_total: int = 0
+
+
+def run_stage(stage: Stage, config: Any, workspace: Workspace, *, executor: Executor | None = None,
+              shard: Shard | None = None, force: bool = False, input_ids: dict[str, str] | None = None) -> RunResult:
+    """Run (or resume) a stage into the workspace and publish its artifact when all units are done."""
+    plan = plan_stage(stage, config, workspace, input_ids)
+    existing = workspace.find(stage.name, plan.artifact_id)
+    if existing is not None and not force:
+        return RunResult(existing, "up to date", plan.artifact_id, 0, len(plan.units))
+    staging = workspace.staging(stage.name, plan.artifact_id)
+    if force and shard is None:
+        shutil.rmtree(staging.path, ignore_errors=True)
+    staging.path.mkdir(parents=True, exist_ok=True)
+    write_plan(staging, plan, shard)
+    started = time.time()
+    selected = shard.select(plan.units) if shard else plan.units
+    done = staging.done_units()
+    todo = [u for u in selected if u not in done]
+    executor = executor or LocalExecutor()
+    if len(done & set(selected)):
+        log.info("%s: resuming, %d of %d units already committed", stage.name, len(selected) - len(todo), len(selected))
+    failures: list[UnitOutcome] = []
+    tasks = [UnitTask(stage, plan.config, plan.inputs, staging.path, u, stage.seed(plan.config)) for u in todo]
+    with ProgressReporter(f"{stage.name} {plan.artifact_id[:8]}", len(tasks)) as bar:
+        for _, outcome in executor.map_unordered(run_unit_task, tasks):
+            if not outcome.ok:
+                failures.append(outcome)
+                log.error("%s unit %s failed: %s", stage.name, outcome.unit, outcome.error.splitlines()[0])
+                log.debug(outcome.error)
+            bar.advance()
+    if failures:
+        first = failures[0]
+        raise StageFailedError(f"{stage.name}: {len(failures)} of {len(tasks)} units failed "
+                               f"(first: {first.unit}: {first.error.splitlines()[0]}); rerun to retry them")
+    if shard is not None and set(plan.units) - staging.done_units():
+        return RunResult(None, "shard done", plan.artifact_id, len(todo), len(plan.units))
+    artifact = commit_artifact(plan, workspace, started=started, replace=force)
+    return RunResult(artifact, "built", plan.artifact_id, len(todo), len(plan.units))
+
+
+PLAN_FILE = ".plan.json"
+
+
+def write_plan(staging: Staging, plan: Plan, shard: Shard | None) -> None:
+    """Record the run's config, inputs and units in staging, for ``artifacts commit`` and ``status``."""
+    data = {
+        "stage": plan.stage.name,
+        "artifact_id": plan.artifact_id,
+        "params": plan.params,
+        "inputs": {k: a.id for k, a in sorted(plan.inputs.items())},
+        "units": plan.units,
+        "shard_count": shard.count if shard else None,
+    }
+    path = staging.path / PLAN_FILE
+    if not path.exists():
+        tmp = path.with_suffix(f".{os.getpid()}.tmp")
+        tmp.write_text(canonical_json(data))
+        os.replace(tmp, path)
+
+
+def read_plan(staging: Staging) -> dict[str, Any]:
+    """The recorded plan of an artifact under construction."""
+    try:
+        return json.loads((staging.path / PLAN_FILE).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ArtifactNotFoundError(f"{staging.path}: no readable run plan ({exc})") from None
+
+
+def replan(workspace: Workspace, stage_name: str, artifact_id_: str) -> Plan:
+    """Rebuild the Plan of a staged run from its recorded config (checks that the id still matches)."""
+    from graspforge.config import config_from_dict
+    from graspforge.stages import get_stage
+
+    stage = get_stage(stage_name)
+    data = read_plan(workspace.staging(stage_name, artifact_id_))
+    config = config_from_dict(stage.config_type, data["params"], f"{stage_name} plan")
+    plan = plan_stage(stage, config, workspace, data["inputs"])
+    if plan.artifact_id != artifact_id_:
+        raise InvalidInputError(f"{stage_name}:{artifact_id_}: its inputs changed since the run began "
+                                f"(now {plan.artifact_id}); rerun the stage")
+    return plan
+
+
+@dataclass
+class StagingStatus:
+    """Progress of one artifact under construction."""
+
+    stage: str
+    artifact_id: str
+    total: int
+    done: int
+    failed: dict[str, str]
+    missing: list[str]
+    shard_count: int | None
+    missing_shards: list[int]
+
+
+def staging_status(workspace: Workspace) -> list[StagingStatus]:
+    """Every unpublished run in the workspace: units done, failed, missing, and which shards to resubmit."""
+    out = []
+    base = workspace.root / ".staging"
+    if not base.is_dir():
+        return out
+    for stage_dir in sorted(p for p in base.iterdir() if p.is_dir() and not p.name.startswith(".")):
+        for run_dir in sorted(p for p in stage_dir.iterdir() if p.is_dir()):
+            staging = Staging(run_dir)
+            try:
+                data = read_plan(staging)
+            except ArtifactNotFoundError:
+                continue
+            units: list[str] = data["units"]
+            done = staging.done_units()
+            failed = staging.failed_units()
+            missing = [u for u in units if u not in done]
+            n = data.get("shard_count")
+            shards = sorted({i % n for i, u in enumerate(units) if u not in done}) if n else []
+            out.append(StagingStatus(stage_dir.name, run_dir.name, len(units), len(units) - len(missing),
+                                     failed, missing, n, shards))
+    return out
+
+
+def commit_artifact(plan: Plan, workspace: Workspace, *, started: float | None = None,
+                    replace: bool = False) -> Artifact:
+    """Finalize and publish once every unit is committed (by the last shard, or ``artifacts commit``)."""
+    stage = plan.stage
+    with workspace.lock(f"{stage.name}-{plan.artifact_id}"):
+        existing = workspace.find(stage.name, plan.artifact_id)
+        staging = workspace.staging(stage.name, plan.artifact_id)
+        if existing is not None and not (replace and staging.path.exists()):
+            return existing
+        missing = [u for u in plan.units if not staging.is_done(u)]
+        if missing:
+            raise StageFailedError(f"{stage.name}:{plan.artifact_id}: {len(missing)} of {len(plan.units)} units "
+                                   f"not committed yet (first missing: {missing[0]})")
+        records = staging.unit_records(plan.units)
+        final = stage.finalize(plan.config, plan.inputs, records, staging.path)
+        files = hash_tree(staging.path)
+        unit_seconds = sum(r.elapsed_s for r in records.values())
+        manifest = build_manifest(
+            stage=stage.name, schema_version=stage.schema_version, artifact_id_=plan.artifact_id,
+            params=plan.params, identity_params=identity_dict(plan.config), inputs={k: a.id for k, a in sorted(plan.inputs.items())},
+            input_files=plan.input_files, seed=stage.seed(plan.config), files=files, counts=final.counts,
+            summary=final.summary, tables=final.tables, units=len(plan.units), unit_seconds=unit_seconds,
+            started=started if started is not None else time.time(),
+        )
+        return workspace.publish(staging, manifest, replace=replace)

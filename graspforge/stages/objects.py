@@ -1,0 +1,107 @@
+"""Stage ``objects``: the validated object library from ``objects_manifest.yaml`` (paper §IV-A).
+
+One unit per object: build its watertight mesh, convex parts, mass/inertia and surface
+samples, written as ``objects.zarr/<id>/``; ``finalize`` writes ``objects.parquet``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+
+from graspforge.objectlib.build import build_object, validate_entry
+from graspforge.objectlib.manifest import ObjectManifest, load_manifest
+from graspforge.objectlib.store import OBJECTS_PARQUET, OBJECTS_ZARR, finalize_zarr_root, object_row, write_object_group
+from graspforge.schemas import OBJECTS_TABLE, table_version, write_table
+from graspforge.stage import FinalizeResult, Inputs, Stage
+from graspforge.store import UnitRecord, Workspace
+
+
+@dataclass
+class ObjectsConfig:
+    """Parameters of the objects stage."""
+
+    #: The object manifest (its content, and every mesh it names, is hashed into the artifact id).
+    manifest: Path = field(default=Path("objects_manifest.yaml"), metadata={"identity": False})
+    #: Surface samples with normals stored per object (grasp points are later drawn from them).
+    surface_samples: int = 2048
+    #: Seed of the surface sampling (procedural shapes take their seed from the manifest).
+    seed: int = 0
+    #: Where coacd decompositions of imported meshes are cached (default: <workspace>/.cache/coacd).
+    cache_dir: Optional[Path] = field(default=None, metadata={"identity": False})
+
+    def __post_init__(self) -> None:
+        if self.surface_samples < 64:
+            raise ValueError(f"surface_samples must be >= 64, got {self.surface_samples}")
+
+
+class ObjectsStage(Stage):
+    name = "objects"
+    schema_version = 1
+    config_type = ObjectsConfig
+
+    def bind(self, config: ObjectsConfig, workspace: Workspace) -> ObjectsConfig:
+        if config.cache_dir is None:
+            return dataclasses.replace(config, cache_dir=workspace.cache_dir / "coacd")
+        return config
+
+    def input_files(self, config: ObjectsConfig) -> list[Path]:
+        return _manifest(config).input_files()
+
+    def validate(self, config: ObjectsConfig, inputs: Inputs) -> None:
+        for entry in _manifest(config).entries:
+            validate_entry(entry)
+
+    def units(self, config: ObjectsConfig, inputs: Inputs) -> list[str]:
+        return [entry.id for entry in _manifest(config).entries]
+
+    def run_unit(self, config: ObjectsConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,
+                 out: Path) -> dict[str, Any]:
+        entry = next(e for e in _manifest(config).entries if e.id == unit)
+        record = build_object(entry, surface_samples=config.surface_samples, seed=int(seed.generate_state(1)[0]),
+                              cache_dir=config.cache_dir)
+        write_object_group(out / OBJECTS_ZARR, record)
+        return object_row(record)
+
+    def finalize(self, config: ObjectsConfig, inputs: Inputs, units: dict[str, UnitRecord],
+                 out: Path) -> FinalizeResult:
+        rows = [units[key].result for key in sorted(units)]
+        columns = {f.name: [row[f.name] for row in rows] for f in OBJECTS_TABLE}
+        write_table(out / OBJECTS_PARQUET, columns, OBJECTS_TABLE)
+        finalize_zarr_root(out / OBJECTS_ZARR)
+        categories = Counter(row["category"] for row in rows)
+        counts = {
+            "objects": len(rows),
+            "affordance": sum(1 for r in rows if r["has_affordance"]),
+            "unknown": sum(1 for r in rows if not r["has_affordance"]),
+            "train": sum(1 for r in rows if r["split"] == "train"),
+            "test": sum(1 for r in rows if r["split"] == "test"),
+            "categories": len(categories),
+        }
+        summary = {"per_category": dict(sorted(categories.items()))}
+        return FinalizeResult(counts=counts, summary=summary, tables={"objects": table_version(OBJECTS_TABLE)})
+
+    def render_summary(self, manifest: dict[str, Any]) -> Any:
+        from rich.table import Table
+
+        table = Table("category", "objects", title="objects per category", title_justify="left", box=None)
+        for category, n in manifest["summary"].get("per_category", {}).items():
+            table.add_row(category, str(n))
+        return table
+
+
+_MANIFEST_CACHE: dict[tuple[str, float], ObjectManifest] = {}
+
+
+def _manifest(config: ObjectsConfig) -> ObjectManifest:
+    """The parsed manifest (parsed once per process and file version)."""
+    path = Path(config.manifest).resolve()
+    key = (str(path), path.stat().st_mtime if path.exists() else 0.0)
+    if key not in _MANIFEST_CACHE:
+        _MANIFEST_CACHE[key] = load_manifest(path)
+    return _MANIFEST_CACHE[key]
