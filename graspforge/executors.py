@@ -95,7 +95,7 @@ class DaskExecutor:
     def map_unordered(self, fn: Callable[[T], R], tasks: Sequence[T]) -> Iterator[tuple[int, R]]:
         from distributed import Client, as_completed
 
-        with Client(self.scheduler, set_as_default=False) as client:
+        with Client(self.scheduler) as client:
             self.workers = sum(client.nthreads().values())
             futures = client.map(fn, list(tasks), pure=False)
             index = {f.key: i for i, f in enumerate(futures)}

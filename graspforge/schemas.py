@@ -41,3 +41,50 @@ def write_table(path: Path, columns: dict[str, Any], schema: pa.Schema) -> int:
     path.parent.mkdir(parents=True, exist_ok=True)
     pq.write_table(table, path, compression="zstd", write_statistics=True)
     return table.num_rows
+
+
+def _vec(n: int) -> pa.DataType:
+    return pa.list_(pa.float32(), n)
+
+
+#: ``sample`` — one row per grasp candidate (candidates/<object_id>.parquet). Object frame, metres, radians.
+CANDIDATES_TABLE = versioned("candidates", 1, [
+    pa.field("object_id", pa.string(), nullable=False),
+    pa.field("candidate", pa.int64(), nullable=False),  # stable index within the object (see docs/schemas.md)
+    pa.field("point_index", pa.int32(), nullable=False),
+    pa.field("depth_index", pa.int16(), nullable=False),
+    pa.field("rotation_index", pa.int16(), nullable=False),
+    pa.field("type_index", pa.int8(), nullable=False),
+    pa.field("grasp_type", pa.string(), nullable=False),
+    pa.field("point", _vec(3), nullable=False),  # surface point, m, object frame
+    pa.field("normal", _vec(3), nullable=False),  # outward unit normal, object frame
+    pa.field("depth_m", pa.float32(), nullable=False),
+    pa.field("rotation_rad", pa.float32(), nullable=False),
+    pa.field("wrist_pos", _vec(3), nullable=False),  # palm frame origin, m, object frame
+    pa.field("wrist_quat", _vec(4), nullable=False),  # palm frame orientation, unit wxyz, object frame
+    pa.field("pruned", pa.bool_(), nullable=False),
+    pa.field("prune_reason", pa.string(), nullable=False),  # "" when kept
+    pa.field("open_penetration_m", pa.float32(), nullable=False),  # FCL depth of the open hand in the object
+])
+
+#: ``simulate`` — one row per candidate, always (grasps/<object_id>/<chunk>.parquet).
+GRASPS_TABLE = versioned("grasps", 1, [
+    pa.field("object_id", pa.string(), nullable=False),
+    pa.field("candidate", pa.int64(), nullable=False),
+    pa.field("type_index", pa.int8(), nullable=False),
+    pa.field("grasp_type", pa.string(), nullable=False),
+    pa.field("success", pa.bool_(), nullable=False),
+    # "" on success; else pruned | no_contact | slipped_while_closing | fell_during_hold |
+    # fell_during_shake | unstable_physics
+    pa.field("failure_reason", pa.string(), nullable=False),
+    pa.field("theta", _vec(20), nullable=False),  # final joint angles, rad (the grasp label)
+    pa.field("wrist_pos", _vec(3), nullable=False),  # m, object frame (as sampled)
+    pa.field("wrist_quat", _vec(4), nullable=False),  # unit wxyz, object frame
+    pa.field("n_contacts", pa.int16(), nullable=False),  # hand-object contacts after closing
+    pa.field("touched_links", pa.list_(pa.string()), nullable=False),  # hand links touching the object
+    pa.field("contact_coverage", pa.float32(), nullable=False),  # fraction of the type's contact links touched
+    pa.field("displacement_m", pa.float32(), nullable=False),  # object motion relative to the hand
+    pa.field("rotation_rad", pa.float32(), nullable=False),  # object rotation relative to the hand
+    pa.field("penetration_m", pa.float32(), nullable=False),  # deepest hand-object penetration at closure
+    pa.field("steps", pa.int32(), nullable=False),  # mj_step calls spent on this candidate
+])

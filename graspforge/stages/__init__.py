@@ -10,6 +10,8 @@ from graspforge.stage import Stage
 #: Stage name -> "module:class", in pipeline order.
 STAGES: dict[str, str] = {
     "objects": "graspforge.stages.objects:ObjectsStage",
+    "sample": "graspforge.stages.sample:SampleStage",
+    "simulate": "graspforge.stages.simulate:SimulateStage",
 }
 
 

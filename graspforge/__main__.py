@@ -1,0 +1,5 @@
+"""``python -m graspforge`` = the ``graspforge`` command."""
+
+from graspforge.cli import main
+
+main()

@@ -1,0 +1,121 @@
+"""The CLI: typer's runner for the artifact commands and pipelines, plus real subprocess calls."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+from conftest import subprocess_env
+from toy_stage import ToyConfig, ToyStage
+from typer.testing import CliRunner
+
+import graspforge.cli  # noqa: F401  (registers the commands)
+from graspforge import __version__
+from graspforge.cli.app import app
+from graspforge.errors import EXIT_INTEGRITY, EXIT_INVALID_INPUT, EXIT_NOT_FOUND
+from graspforge.executors import LocalExecutor
+from graspforge.stage import run_stage
+from graspforge.store import Workspace
+
+runner = CliRunner()
+
+
+def cli(ws: Path, *args: str):
+    """Invoke the CLI in-process the way ``main()`` does (user errors -> one line + exit code)."""
+    from graspforge.errors import GraspforgeError
+
+    result = runner.invoke(app, ["--workspace", str(ws), *args])
+    if isinstance(result.exception, GraspforgeError):
+        result.exit_code = result.exception.exit_code
+    return result
+
+
+@pytest.fixture
+def toy_ws(tmp_path: Path) -> Path:
+    ws = tmp_path / "ws"
+    for seed in (1, 2):
+        run_stage(ToyStage(), ToyConfig(seed=seed), Workspace(ws), executor=LocalExecutor(1))
+    return ws
+
+
+def test_version() -> None:
+    result = runner.invoke(app, ["--version"])
+    assert result.exit_code == 0 and __version__ in result.output
+
+
+def test_artifacts_list_show_lineage_diff_audit(toy_ws: Path) -> None:
+    listed = cli(toy_ws, "artifacts", "list")
+    assert listed.exit_code == 0 and listed.output.count("toy") == 2
+    show = cli(toy_ws, "artifacts", "show", "toy:latest")
+    assert show.exit_code == 0 and "parameters" in show.output and "seed" in show.output
+    assert cli(toy_ws, "artifacts", "lineage", "toy:latest").exit_code == 0
+    ws = Workspace(toy_ws)
+    a, b = ws.artifacts("toy")
+    diff = cli(toy_ws, "artifacts", "diff", a.id, b.id)
+    assert diff.exit_code == 0 and "seed" in diff.output
+    assert cli(toy_ws, "artifacts", "audit", "toy:latest").exit_code == 0
+
+
+def test_audit_exit_code_on_corruption(toy_ws: Path) -> None:
+    art = Workspace(toy_ws).resolve("toy:latest")
+    victim = next(art.path.rglob("*.parquet"))
+    data = bytearray(victim.read_bytes())
+    data[10] ^= 0xFF
+    victim.write_bytes(bytes(data))
+    result = cli(toy_ws, "artifacts", "audit", "toy:latest")
+    assert result.exit_code == EXIT_INTEGRITY
+    assert victim.name in result.output
+
+
+def test_unknown_reference_exit_code(toy_ws: Path) -> None:
+    assert cli(toy_ws, "artifacts", "show", "toy:0000dead").exit_code == EXIT_NOT_FOUND
+
+
+def test_run_pipeline_skips_up_to_date_steps(tmp_path: Path) -> None:
+    pipeline = tmp_path / "p.yaml"
+    pipeline.write_text(
+        "name: t\nsteps:\n"
+        "  - {stage: toy, name: first, params: {n_units: 3}}\n"
+        "  - {stage: toy, name: second, inputs: {upstream: first}, params: {n_units: 2, values: 5}}\n"
+    )
+    ws = tmp_path / "ws"
+    first = cli(ws, "run", str(pipeline))
+    assert first.exit_code == 0, first.output
+    assert first.output.count("built") == 2
+    again = cli(ws, "run", str(pipeline))
+    assert again.output.count("up to date") == 2
+    forced = cli(ws, "run", str(pipeline), "--force", "second")
+    assert "first: toy" in forced.output and forced.output.count("built") == 1
+    dry = cli(ws, "run", str(pipeline), "--dry-run")
+    assert dry.exit_code == 0 and "up to date" in dry.output
+    until = cli(tmp_path / "ws2", "run", str(pipeline), "--until", "first")
+    assert until.output.count("built") == 1
+
+
+@pytest.mark.parametrize("body, needle", [
+    ("steps: [{stage: nope}]", "unknown stage"),
+    ("steps: [{stage: toy, params: {bogus: 1}}]", "unknown key 'bogus'"),
+    ("steps: [{stage: toy, inputs: {upstream: later}}]", "not an earlier step"),
+    ("steps: [{stage: toy\n", "malformed YAML"),
+])
+def test_bad_pipeline_files(tmp_path: Path, body: str, needle: str) -> None:
+    pipeline = tmp_path / "bad.yaml"
+    pipeline.write_text(body)
+    result = cli(tmp_path / "ws", "run", str(pipeline))
+    assert result.exit_code == EXIT_INVALID_INPUT
+    assert needle in str(result.exception)
+    assert not (tmp_path / "ws").exists()
+
+
+def test_real_subprocess_errors_are_one_line(tmp_path: Path) -> None:
+    exe = [sys.executable, "-m", "graspforge"]
+    ok = subprocess.run([*exe, "--version"], capture_output=True, text=True, env=subprocess_env())
+    assert ok.returncode == 0 and __version__ in ok.stdout
+    bad = subprocess.run([*exe, "--workspace", str(tmp_path), "artifacts", "show", "objects:latest"],
+                         capture_output=True, text=True, env=subprocess_env())
+    assert bad.returncode == EXIT_NOT_FOUND
+    assert "Traceback" not in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+    usage = subprocess.run([*exe, "artifacts", "show"], capture_output=True, text=True, env=subprocess_env())
+    assert usage.returncode == 2
