@@ -80,6 +80,14 @@ class Stage(ABC):
     def seed(self, config: Any) -> int | None:
         return getattr(config, "seed", None)
 
+    def work_items(self, config: Any, inputs: Inputs, units: list[str]) -> int:
+        """How much work ``units`` are, in the stage's natural item (objects, candidates, scenes).
+
+        Recorded in the manifest with the measured unit seconds, so ``run --dry-run`` can
+        estimate core-hours of a new run from the throughput of past ones.
+        """
+        return len(units)
+
     def render_summary(self, manifest: dict[str, Any]) -> Any:
         """A rich renderable of the manifest's ``summary`` for ``artifacts show`` (None: nothing extra)."""
         return None
@@ -362,6 +370,7 @@ def commit_artifact(plan: Plan, workspace: Workspace, *, started: float | None =
             params=plan.params, identity_params=identity_dict(plan.config), inputs={k: a.id for k, a in sorted(plan.inputs.items())},
             input_files=plan.input_files, seed=stage.seed(plan.config), files=files, counts=final.counts,
             summary=final.summary, tables=final.tables, units=len(plan.units), unit_seconds=unit_seconds,
+            work_items=stage.work_items(plan.config, plan.inputs, plan.units),
             started=started if started is not None else time.time(),
         )
         return workspace.publish(staging, manifest, replace=replace)

@@ -321,7 +321,8 @@ class Workspace:
 def build_manifest(*, stage: str, schema_version: int, artifact_id_: str, params: dict[str, Any],
                    identity_params: dict[str, Any], inputs: dict[str, str], input_files: dict[str, str], seed: int | None,
                    files: dict[str, dict[str, Any]], counts: dict[str, Any], summary: dict[str, Any],
-                   tables: dict[str, int], units: int, unit_seconds: float, started: float) -> dict[str, Any]:
+                   tables: dict[str, int], units: int, unit_seconds: float, work_items: int,
+                   started: float) -> dict[str, Any]:
     """The manifest of an artifact about to be published."""
     return {
         "format": MANIFEST_FORMAT,
@@ -340,6 +341,7 @@ def build_manifest(*, stage: str, schema_version: int, artifact_id_: str, params
         "duration_s": round(time.time() - started, 3),
         "units": units,
         "unit_seconds": round(unit_seconds, 3),
+        "work_items": work_items,
         "counts": counts,
         "summary": summary,
         "tables": tables,

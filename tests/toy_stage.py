@@ -25,6 +25,8 @@ class ToyConfig:
     values: int = 50
     seed: int = 0
     sleep_s: float = field(default=0.0, metadata={"identity": False})
+    #: Test hook: the first worker to run unit u001 while this file is absent creates it and dies.
+    crash_once_file: str | None = field(default=None, metadata={"identity": False})
     upstream: str | None = None
 
 
@@ -41,6 +43,9 @@ class ToyStage(Stage):
         return [f"u{i:03d}" for i in range(config.n_units)]
 
     def run_unit(self, config: ToyConfig, inputs: Any, unit: str, seed: np.random.SeedSequence, out: Path) -> dict:
+        if config.crash_once_file and unit == "u001" and not os.path.exists(config.crash_once_file):
+            Path(config.crash_once_file).write_text("crashed")
+            os._exit(17)  # a worker killed mid-unit
         values = np.random.default_rng(seed).random(config.values)
         write_table(out / "values" / f"{unit}.parquet", {"unit": [unit] * len(values), "value": values}, TOY_TABLE)
         arr = zarr.create_array(store=str(out / "data.zarr" / unit), shape=values.shape, dtype="float64",

@@ -81,19 +81,20 @@ def _print_plan(name: str, steps: list, ws, ids: dict[str, str], forced: set[str
         done = ws.find(step.stage, plan.artifact_id) is not None
         state = "up to date" if done and step.name not in forced else "to run"
         staged = ws.staging(step.stage, plan.artifact_id).done_units()
-        todo = len(plan.units) - len(staged & set(plan.units)) if state == "to run" else 0
-        table.add_row(step.name, step.stage, plan.artifact_id, state, f"{todo}/{len(plan.units)}",
-                      _estimate_core_hours(ws, step.stage, todo))
+        todo_units = [u for u in plan.units if u not in staged] if state == "to run" else []
+        items = plan.stage.work_items(plan.config, plan.inputs, todo_units) if todo_units else 0
+        table.add_row(step.name, step.stage, plan.artifact_id, state, f"{len(todo_units)}/{len(plan.units)}",
+                      estimate_core_hours(ws, step.stage, items))
     console.print(table)
 
 
-def _estimate_core_hours(ws, stage: str, units: int) -> str:
-    """From the measured unit seconds of the newest artifact of the stage (per unit)."""
-    if units == 0:
+def estimate_core_hours(ws, stage: str, work_items: int) -> str:
+    """Core-hours for ``work_items`` at the throughput measured by the newest run of the stage."""
+    if work_items == 0:
         return "0"
-    past = [a for a in ws.artifacts(stage) if a.manifest.get("unit_seconds") and a.manifest.get("units")]
+    past = [a for a in ws.artifacts(stage) if a.manifest.get("unit_seconds") and a.manifest.get("work_items")]
     if not past:
         return "unknown (no measured run yet)"
-    a = past[-1]
-    per_unit = a.manifest["unit_seconds"] / a.manifest["units"]
-    return f"{units * per_unit / 3600:.3g}"
+    m = past[-1].manifest
+    seconds_per_item = m["unit_seconds"] / m["work_items"]
+    return f"{work_items * seconds_per_item / 3600:.3g} (at {1 / seconds_per_item:.3g} items/s/core)"
