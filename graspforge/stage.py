@@ -48,6 +48,9 @@ class Stage(ABC):
     config_type: ClassVar[type]
     #: Heavy stages accept ``--shard I/N`` and SLURM array variables.
     shardable: ClassVar[bool] = False
+    #: Bumped when the stage's code changes what it writes for the same parameters (e.g. a
+    #: generator or protocol change); part of the artifact id, unlike the package version.
+    code_version: ClassVar[int] = 1
 
     def bind(self, config: Any, workspace: Workspace) -> Any:
         """Fill workspace-dependent defaults that do not change content (e.g. cache folders)."""
@@ -135,6 +138,11 @@ class Shard:
         return None
 
 
+def identity_params(stage: Stage, config: Any) -> dict[str, Any]:
+    """What the artifact id hashes besides the inputs: content-relevant params and the code version."""
+    return {**identity_dict(config), "code_version": stage.code_version}
+
+
 def unit_seed(seed: int | None, unit: str) -> np.random.SeedSequence:
     """The unit's own seed: independent of executor, worker count and sharding."""
     key = int.from_bytes(hashlib.sha256(unit.encode()).digest()[:8], "little")
@@ -212,7 +220,7 @@ def plan_stage(stage: Stage, config: Any, workspace: Workspace, input_ids: dict[
             files[str(path)] = sha256_file(path)
         except OSError as exc:
             raise InvalidInputError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    aid = artifact_id(stage.name, stage.schema_version, identity_dict(config),
+    aid = artifact_id(stage.name, stage.schema_version, identity_params(stage, config),
                       {k: a.id for k, a in sorted(inputs.items())}, files)
     stage.validate(config, inputs)
     return Plan(stage, config, inputs, files, aid, stage.units(config, inputs))
@@ -367,7 +375,7 @@ def commit_artifact(plan: Plan, workspace: Workspace, *, started: float | None =
         unit_seconds = sum(r.elapsed_s for r in records.values())
         manifest = build_manifest(
             stage=stage.name, schema_version=stage.schema_version, artifact_id_=plan.artifact_id,
-            params=plan.params, identity_params=identity_dict(plan.config), inputs={k: a.id for k, a in sorted(plan.inputs.items())},
+            params=plan.params, identity_params=identity_params(stage, plan.config), inputs={k: a.id for k, a in sorted(plan.inputs.items())},
             input_files=plan.input_files, seed=stage.seed(plan.config), files=files, counts=final.counts,
             summary=final.summary, tables=final.tables, units=len(plan.units), unit_seconds=unit_seconds,
             work_items=stage.work_items(plan.config, plan.inputs, plan.units),

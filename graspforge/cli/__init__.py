@@ -17,34 +17,26 @@ __all__ = ["app", "main"]
 
 
 def main() -> None:
-    """Console entry point: run the app, turning user errors into one line and an exit code."""
+    """Console entry point: run the app, turning user errors into one line and an exit code.
+
+    Typer handles usage errors itself (exit 2); a ``GraspforgeError`` becomes one line on
+    stderr and its ``exit_code``; anything else is a bug, reported in one line unless ``-v``.
+    """
     from rich.markup import escape
 
     from graspforge.console import err_console
 
-    import click
-
     try:
-        rc = app(standalone_mode=False)
-    except click.exceptions.Exit as exc:
-        sys.exit(exc.exit_code)
-    except click.ClickException as exc:  # usage errors: click prints them, exit 2
-        exc.show()
-        sys.exit(exc.exit_code)
-    except click.exceptions.Abort:
-        err_console.print("aborted")
-        sys.exit(130)
+        app()
     except GraspforgeError as exc:
         err_console.print(f"[red]error:[/red] {escape(str(exc))}", soft_wrap=True)
         sys.exit(exc.exit_code)
-    except SystemExit:
-        raise
     except KeyboardInterrupt:
         err_console.print("interrupted")
         sys.exit(130)
     except Exception as exc:  # a bug: say so, show the traceback only with -v
         if ctx_state.verbose:
             raise
-        err_console.print(f"[red]internal error:[/red] {type(exc).__name__}: {exc} (rerun with -v for the traceback)")
+        err_console.print(f"[red]internal error:[/red] {type(exc).__name__}: {escape(str(exc))} "
+                          "(rerun with -v for the traceback)", soft_wrap=True)
         sys.exit(EXIT_FAILURE)
-    sys.exit(rc if isinstance(rc, int) else 0)

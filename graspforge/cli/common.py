@@ -6,7 +6,6 @@ from pathlib import Path
 from typing import Annotated, Any, Optional
 
 import typer
-import yaml
 
 from graspforge.cli.app import ctx_state
 from graspforge.config import apply_overrides, config_from_dict
@@ -15,6 +14,7 @@ from graspforge.errors import InvalidInputError
 from graspforge.executors import describe, make_executor
 from graspforge.stage import RunResult, Shard, run_stage
 from graspforge.stages import get_stage
+from graspforge.yamlio import read_yaml
 from graspforge.store import Workspace
 
 ForceOpt = Annotated[bool, typer.Option("--force", help="Recompute even if an up-to-date artifact exists.")]
@@ -33,14 +33,7 @@ def workspace() -> Workspace:
 
 def load_yaml_mapping(path: Path) -> dict[str, Any]:
     """A YAML file that must hold a mapping (one-line errors)."""
-    try:
-        data = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise InvalidInputError(f"{path}: cannot read ({exc.strerror or exc})") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" line {mark.line + 1}" if mark else ""
-        raise InvalidInputError(f"{path}:{where} malformed YAML ({getattr(exc, 'problem', exc)})") from None
+    data = read_yaml(path)
     if data is None:
         return {}
     if not isinstance(data, dict):

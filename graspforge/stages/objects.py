@@ -16,8 +16,15 @@ import numpy as np
 
 from graspforge.objectlib.build import build_object, validate_entry
 from graspforge.objectlib.manifest import ObjectManifest, load_manifest
-from graspforge.objectlib.store import OBJECTS_PARQUET, OBJECTS_ZARR, finalize_zarr_root, object_row, write_object_group
-from graspforge.schemas import OBJECTS_TABLE, table_version, write_table
+from graspforge.objectlib.store import (
+    TABLE_NAME,
+    ZARR_NAME,
+    finalize_zarr_root,
+    object_row,
+    write_object_group,
+    write_objects_table,
+)
+from graspforge.schemas import OBJECTS_TABLE, table_version
 from graspforge.stage import FinalizeResult, Inputs, Stage
 from graspforge.store import UnitRecord, Workspace
 
@@ -65,15 +72,14 @@ class ObjectsStage(Stage):
         entry = next(e for e in _manifest(config).entries if e.id == unit)
         record = build_object(entry, surface_samples=config.surface_samples, seed=int(seed.generate_state(1)[0]),
                               cache_dir=config.cache_dir)
-        write_object_group(out / OBJECTS_ZARR, record)
+        write_object_group(out / ZARR_NAME, record)
         return object_row(record)
 
     def finalize(self, config: ObjectsConfig, inputs: Inputs, units: dict[str, UnitRecord],
                  out: Path) -> FinalizeResult:
         rows = [units[key].result for key in sorted(units)]
-        columns = {f.name: [row[f.name] for row in rows] for f in OBJECTS_TABLE}
-        write_table(out / OBJECTS_PARQUET, columns, OBJECTS_TABLE)
-        finalize_zarr_root(out / OBJECTS_ZARR)
+        write_objects_table(out / TABLE_NAME, rows)
+        finalize_zarr_root(out / ZARR_NAME)
         categories = Counter(row["category"] for row in rows)
         counts = {
             "objects": len(rows),

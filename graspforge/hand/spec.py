@@ -1,0 +1,369 @@
+"""The hand specification: typed dataclasses loaded from a YAML data file.
+
+A spec file (``graspforge/hand/specs/<name>.yaml``) describes a hand as *modules* (a finger's
+kinematic chain: links, hinge joints, couplings, actuators) instantiated as *fingers* at base
+poses in the palm frame. The loader expands it into one flat kinematic tree (``HandSpec.links``,
+parents before children) from which the MJCF, the FCL geometry and the torch layer are derived.
+
+Conventions (see docs/hand.md): lengths in metres, angles in the YAML in degrees and in the
+dataclasses in radians, quaternions ``(w, x, y, z)``, ``rpy`` as in URDF
+(``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)``). Palm frame: +z along the fingers, +y across the palm
+toward the index/thumb side, +x out of the palm's inner face (the approach direction).
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from graspforge.errors import InvalidInputError
+from graspforge.yamlio import read_yaml
+
+SPEC_DIR = Path(__file__).parent / "specs"
+GEOM_TYPES = ("capsule", "box", "sphere")
+
+
+@dataclass(frozen=True)
+class GeomSpec:
+    """A convex collision/visual primitive in its link's frame.
+
+    ``capsule``: segment ``start``→``end`` (metres, link frame) and ``radius``.
+    ``box``: centre ``pos``, half extents ``half_size`` (axis-aligned in the link frame).
+    ``sphere``: centre ``pos`` and ``radius``.
+    """
+
+    type: str
+    radius: float = 0.0
+    start: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    end: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    half_size: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    mass: float = 0.0
+
+    @property
+    def centre(self) -> np.ndarray:
+        """(3,) float64, metres, link frame: the primitive's centre."""
+        if self.type == "capsule":
+            return 0.5 * (np.asarray(self.start) + np.asarray(self.end))
+        return np.asarray(self.pos, dtype=float)
+
+    @property
+    def length(self) -> float:
+        """Capsule segment length (metres); 0 for other types."""
+        return float(np.linalg.norm(np.subtract(self.end, self.start))) if self.type == "capsule" else 0.0
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """(3, 3) float64: the primitive's local frame in the link frame (capsule axis = local z)."""
+        if self.type != "capsule":
+            return np.eye(3)
+        return rotation_z_to(np.subtract(self.end, self.start))
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """A hinge joint at its link's origin, rotating the link about ``axis`` (link frame, unit)."""
+
+    name: str
+    axis: tuple[float, float, float]
+    lower: float  # radians
+    upper: float  # radians
+    damping: float
+    armature: float
+
+
+@dataclass(frozen=True)
+class LinkSpec:
+    """A rigid link: fixed pose in its parent's frame, then its hinge joints applied in order."""
+
+    name: str
+    parent: int  # index into HandSpec.links, -1 for the root (palm)
+    pos: tuple[float, float, float]  # metres, parent link frame
+    quat: tuple[float, float, float, float]  # (w, x, y, z), parent link frame
+    joints: tuple[int, ...]  # indices into HandSpec.joints
+    geoms: tuple[GeomSpec, ...]
+    finger: str  # "" for the palm
+
+
+@dataclass(frozen=True)
+class CouplingSpec:
+    """``theta[joint] = ratio * theta[master]`` (a MuJoCo joint equality)."""
+
+    joint: int
+    master: int
+    ratio: float
+
+
+@dataclass(frozen=True)
+class ActuatorSpec:
+    """A position actuator on one joint: gain ``kp`` (N·m/rad) and torque limit (N·m)."""
+
+    name: str
+    joint: int
+    kp: float
+    force_limit: float
+
+
+@dataclass(frozen=True)
+class GraspType:
+    """A grasp type c = [theta_open, theta_close] and the links that should touch the object."""
+
+    name: str
+    open: np.ndarray  # (J,) float64, radians
+    close: np.ndarray  # (J,) float64, radians
+    contact_links: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class ContactSpec:
+    """MuJoCo contact settings of the hand geoms (see docs/hand.md)."""
+
+    condim: int
+    cone: str
+    friction: tuple[float, float, float]
+    solref: tuple[float, float]
+    solimp: tuple[float, float, float, float, float]
+    margin: float
+
+
+@dataclass(frozen=True)
+class TipSpec:
+    """A fingertip point: ``pos`` (metres) in link ``link``'s frame."""
+
+    finger: str
+    link: int
+    pos: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class HandSpec:
+    """One hand, from which MJCF, FCL geometry and the torch layer are derived."""
+
+    name: str
+    links: tuple[LinkSpec, ...]
+    joints: tuple[JointSpec, ...]
+    couplings: tuple[CouplingSpec, ...]
+    actuators: tuple[ActuatorSpec, ...]
+    grasp_types: tuple[GraspType, ...]
+    tips: tuple[TipSpec, ...]
+    fingers: tuple[str, ...]
+    contact: ContactSpec
+    palm_face_offset: float  # metres along palm +x from the palm origin to its inner face
+    grasp_centre: tuple[float, float, float]  # metres, palm frame
+    source: str = field(default="", compare=False)
+
+    @property
+    def joint_names(self) -> list[str]:
+        """The J joint names, in the order of theta."""
+        return [j.name for j in self.joints]
+
+    @property
+    def link_names(self) -> list[str]:
+        """The L link names, in the order of link frames (parents first, palm = 0)."""
+        return [link.name for link in self.links]
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joints)
+
+    @property
+    def n_dof(self) -> int:
+        """Actuated degrees of freedom (joints not driven by a coupling)."""
+        return len(self.actuators)
+
+    @property
+    def lower(self) -> np.ndarray:
+        """(J,) float64, radians: lower joint limits."""
+        return np.array([j.lower for j in self.joints])
+
+    @property
+    def upper(self) -> np.ndarray:
+        """(J,) float64, radians: upper joint limits."""
+        return np.array([j.upper for j in self.joints])
+
+    @property
+    def actuated(self) -> dict[str, str]:
+        """Joint name → name of the actuator that drives it (directly or through a coupling)."""
+        by_joint = {a.joint: a.name for a in self.actuators}
+        out = {self.joints[j].name: name for j, name in by_joint.items()}
+        for c in self.couplings:
+            out[self.joints[c.joint].name] = by_joint[c.master]
+        return {name: out[name] for name in self.joint_names}
+
+    @property
+    def grasp_type_names(self) -> list[str]:
+        return [g.name for g in self.grasp_types]
+
+    def grasp_type(self, name: str) -> GraspType:
+        """The grasp type called ``name``; InvalidInputError if there is none."""
+        for g in self.grasp_types:
+            if g.name == name:
+                return g
+        raise InvalidInputError(f"unknown grasp type {name!r} for hand {self.name} (known: {', '.join(self.grasp_type_names)})")
+
+    def contact_links(self, name: str) -> tuple[str, ...]:
+        """Names of the links grasp type ``name`` should touch the object with (paper Fig. 4a)."""
+        return self.grasp_type(name).contact_links
+
+    def link_index(self, name: str) -> int:
+        """Index of link ``name`` in ``links``; InvalidInputError if there is none."""
+        for i, link in enumerate(self.links):
+            if link.name == name:
+                return i
+        raise InvalidInputError(f"unknown link {name!r} for hand {self.name}")
+
+    def couple(self, theta: np.ndarray) -> np.ndarray:
+        """theta with coupled joints overwritten from their masters: (..., J) float, radians."""
+        theta = np.array(theta, dtype=float, copy=True)
+        for c in self.couplings:
+            theta[..., c.joint] = c.ratio * theta[..., c.master]
+        return theta
+
+    def within_limits(self, theta: np.ndarray, tol: float = 1e-9) -> bool:
+        """Whether (J,) theta (radians) lies within the joint limits."""
+        theta = np.asarray(theta, dtype=float)
+        return bool(np.all(theta >= self.lower - tol) and np.all(theta <= self.upper + tol))
+
+
+def rotation_z_to(direction: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation whose z column is the unit vector along ``direction`` (3,)."""
+    z = np.asarray(direction, dtype=float)
+    z = z / np.linalg.norm(z)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = np.cross(helper, z)
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z], axis=1)
+
+
+def rpy_to_quat(rpy: list[float]) -> tuple[float, float, float, float]:
+    """URDF roll-pitch-yaw (radians, R = Rz Ry Rx) → quaternion (w, x, y, z)."""
+    r, p, y = (0.5 * float(a) for a in rpy)
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return (
+        float(cr * cp * cy + sr * sp * sy),
+        float(sr * cp * cy - cr * sp * sy),
+        float(cr * sp * cy + sr * cp * sy),
+        float(cr * cp * sy - sr * sp * cy),
+    )
+
+
+def available_hands() -> list[str]:
+    """Names of the hands with a spec file in ``graspforge/hand/specs``."""
+    return sorted(p.stem for p in SPEC_DIR.glob("*.yaml"))
+
+
+def load_hand(name: str = "hit_dlr2") -> HandSpec:
+    """Load a hand by name (a file in ``graspforge/hand/specs``) or by path to a YAML file."""
+    path = Path(name) if name.endswith((".yaml", ".yml")) else SPEC_DIR / f"{name}.yaml"
+    if not path.is_file():
+        raise InvalidInputError(f"unknown hand {name!r}: no spec file {path} (known: {', '.join(available_hands())})")
+    data = read_yaml(path)
+    try:
+        return _build(data, source=str(path))
+    except (KeyError, TypeError, ValueError, IndexError) as exc:
+        raise InvalidInputError(f"{path}: invalid hand spec: {type(exc).__name__}: {exc}") from exc
+
+
+def _vec(v: Any, n: int) -> tuple[float, ...]:
+    out = tuple(float(x) for x in v)
+    if len(out) != n:
+        raise ValueError(f"expected {n} numbers, got {v!r}")
+    return out
+
+
+def _geom(d: dict[str, Any]) -> GeomSpec:
+    kind = d["type"]
+    if kind not in GEOM_TYPES:
+        raise ValueError(f"geom type {kind!r} not in {GEOM_TYPES}")
+    return GeomSpec(
+        type=kind,
+        radius=float(d.get("radius", 0.0)),
+        start=_vec(d.get("start", (0, 0, 0)), 3),
+        end=_vec(d.get("end", (0, 0, 0)), 3),
+        pos=_vec(d.get("pos", (0, 0, 0)), 3),
+        half_size=_vec(d.get("half_size", (0, 0, 0)), 3),
+        mass=float(d.get("mass", 0.0)),
+    )
+
+
+def _build(data: dict[str, Any], source: str) -> HandSpec:
+    links: list[LinkSpec] = [
+        LinkSpec(
+            name=data["palm"].get("name", "palm"), parent=-1, pos=(0.0, 0.0, 0.0), quat=(1.0, 0.0, 0.0, 0.0),
+            joints=(), geoms=tuple(_geom(g) for g in data["palm"]["geoms"]), finger="",
+        )
+    ]
+    joints: list[JointSpec] = []
+    couplings: list[CouplingSpec] = []
+    actuators: list[ActuatorSpec] = []
+    tips: list[TipSpec] = []
+    fingers: list[str] = []
+    for finger in data["fingers"]:
+        fname = finger["name"]
+        module = copy.deepcopy(data["modules"][finger["module"]])
+        for jname, override in (finger.get("joint_overrides") or {}).items():
+            module["joints"][jname].update(override)
+        fingers.append(fname)
+        jindex: dict[str, int] = {}
+        for jname, j in module["joints"].items():
+            lo, hi = np.deg2rad(_vec(j["range_deg"], 2))
+            if lo >= hi:
+                raise ValueError(f"joint {fname}_{jname}: empty range {j['range_deg']}")
+            axis = np.asarray(_vec(j["axis"], 3))
+            jindex[jname] = len(joints)
+            joints.append(JointSpec(
+                name=f"{fname}_{jname}", axis=tuple(axis / np.linalg.norm(axis)), lower=float(lo), upper=float(hi),
+                damping=float(j.get("damping", 0.0)), armature=float(j.get("armature", 0.0)),
+            ))
+        lindex: dict[str, int] = {}
+        for i, link in enumerate(module["links"]):
+            if i == 0:
+                parent, pos, quat = 0, _vec(finger["pos"], 3), rpy_to_quat(_vec(finger["rpy"], 3))
+            else:
+                parent = lindex[link.get("parent", module["links"][i - 1]["name"])]
+                pos, quat = _vec(link.get("pos", (0, 0, 0)), 3), rpy_to_quat(_vec(link.get("rpy", (0, 0, 0)), 3))
+            lindex[link["name"]] = len(links)
+            links.append(LinkSpec(
+                name=f"{fname}_{link['name']}", parent=parent, pos=pos, quat=quat,
+                joints=tuple(jindex[j] for j in link.get("joints", ())),
+                geoms=tuple(_geom(g) for g in link["geoms"]), finger=fname,
+            ))
+        for c in module.get("couplings", ()):
+            couplings.append(CouplingSpec(joint=jindex[c["joint"]], master=jindex[c["master"]], ratio=float(c["ratio"])))
+        for jname, a in module["actuators"].items():
+            actuators.append(ActuatorSpec(name=f"{fname}_{jname}", joint=jindex[jname], kp=float(a["kp"]),
+                                          force_limit=float(a["force_limit"])))
+        tip = module["tip"]
+        tips.append(TipSpec(finger=fname, link=lindex[tip["link"]], pos=_vec(tip["pos"], 3)))
+
+    link_names = {link.name for link in links}
+    grasp_types = []
+    for gname, g in data["grasp_types"].items():
+        poses = []
+        for key in ("open", "close"):
+            theta = []
+            for fname in fingers:
+                theta.extend(g[key][fname])
+            if len(theta) != len(joints):
+                raise ValueError(f"grasp type {gname} {key}: {len(theta)} angles for {len(joints)} joints")
+            poses.append(np.deg2rad(np.asarray(theta, dtype=float)))
+        missing = set(g["contact_links"]) - link_names
+        if missing:
+            raise ValueError(f"grasp type {gname}: unknown contact links {sorted(missing)}")
+        grasp_types.append(GraspType(name=gname, open=poses[0], close=poses[1], contact_links=tuple(g["contact_links"])))
+
+    c = data["contact"]
+    contact = ContactSpec(
+        condim=int(c["condim"]), cone=str(c["cone"]), friction=_vec(c["friction"], 3), solref=_vec(c["solref"], 2),
+        solimp=_vec(c["solimp"], 5), margin=float(c.get("margin", 0.0)),
+    )
+    return HandSpec(
+        name=str(data["name"]), links=tuple(links), joints=tuple(joints), couplings=tuple(couplings),
+        actuators=tuple(actuators), grasp_types=tuple(grasp_types), tips=tuple(tips), fingers=tuple(fingers),
+        contact=contact, palm_face_offset=float(data["palm_face_offset"]),
+        grasp_centre=_vec(data["grasp_centre"], 3), source=source,
+    )

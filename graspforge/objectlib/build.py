@@ -1,0 +1,258 @@
+"""Validating and building one object: watertight mesh, convex parts, mass properties, samples.
+
+The object frame has its origin at the centre of mass and keeps the source axes (see
+``graspforge.objectlib.types``). Procedural objects are the manifold3d union of their
+convex parts, which are kept as their exact convex decomposition; imported meshes are
+decomposed with CoACD, cached by mesh content and parameters.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import tempfile
+from pathlib import Path
+
+import manifold3d
+import numpy as np
+import trimesh
+
+from graspforge.errors import InvalidInputError, StageFailedError
+from graspforge.objectlib.procedural import Shape, generate
+from graspforge.objectlib.types import AffordanceBox, ObjectEntry, ObjectRecord
+
+log = logging.getLogger("graspforge")
+
+MIN_SIZE_M, MAX_SIZE_M = 0.005, 1.0  # allowed longest bounding-box side after scaling
+MIN_VOLUME_M3 = 1e-9  # 1 mm^3: below this a mesh counts as flat
+AFFORDANCE_TOUCH_M = 0.001  # an affordance box must come this close to the surface
+UNION_ATTEMPTS = 4  # unions retried with parts grown by INFLATE_STEP (see _solid_union)
+INFLATE_STEP = 2e-4  # relative growth of a part per retry
+MAX_PARTS, MAX_PART_VERTICES = 32, 64  # limits on procedural convex parts (MuJoCo mesh geoms)
+COACD_PARAMS: dict[str, object] = {
+    "threshold": 0.05,
+    "max_convex_hull": 16,
+    "max_ch_vertex": 64,
+    "decimate": True,
+    "preprocess_mode": "auto",
+    "preprocess_resolution": 50,
+    "resolution": 2000,
+    "mcts_iterations": 100,
+    "seed": 0,
+}
+
+
+def _where(entry: ObjectEntry) -> str:
+    """The one-line prefix naming an entry's file (or generator) and id."""
+    if entry.mesh_path is not None:
+        return f"{entry.mesh_path}: object '{entry.id}'"
+    return f"object '{entry.id}' ({entry.source})"
+
+
+def _derived_seed(seed: int, key: str) -> int:
+    """A 64-bit seed from ``seed`` and a stable string ``key`` (SHA-256)."""
+    return int.from_bytes(hashlib.sha256(f"{seed}:{key}".encode()).digest()[:8], "little")
+
+
+def _hull(points: np.ndarray) -> trimesh.Trimesh:
+    """Convex hull of ``points`` (N, 3) m as a mesh whose vertices are the hull's corners."""
+    return trimesh.convex.convex_hull(np.asarray(points, dtype=np.float64))
+
+
+def union_of_parts(hulls: list[trimesh.Trimesh]) -> trimesh.Trimesh:
+    """Boolean union (manifold3d) of convex ``hulls``: one mesh, float64 m."""
+    manifolds = [
+        manifold3d.Manifold(
+            manifold3d.Mesh(
+                vert_properties=np.ascontiguousarray(h.vertices, dtype=np.float32),
+                tri_verts=np.ascontiguousarray(h.faces, dtype=np.uint32),
+            )
+        )
+        for h in hulls
+    ]
+    out = manifold3d.Manifold.batch_boolean(manifolds, manifold3d.OpType.Add).to_mesh()
+    vertices = np.asarray(out.vert_properties, dtype=np.float64)[:, :3]
+    return trimesh.Trimesh(vertices, np.asarray(out.tri_verts, dtype=np.int64), process=True)
+
+
+def _procedural_shape(entry: ObjectEntry) -> Shape:
+    """The entry's generated shape, checked against the part limits and the size range."""
+    assert entry.generator is not None and entry.seed is not None
+    shape = generate(entry.generator, entry.seed, entry.id)
+    if not 1 <= len(shape.parts) <= MAX_PARTS:
+        raise InvalidInputError(f"{_where(entry)}: generator made {len(shape.parts)} convex parts (allowed 1-{MAX_PARTS})")
+    largest = max(len(p) for p in shape.parts)
+    if largest > MAX_PART_VERTICES:
+        raise InvalidInputError(f"{_where(entry)}: generator made a convex part of {largest} points (allowed {MAX_PART_VERTICES})")
+    points = np.vstack(shape.parts)
+    _check_size(entry, points.max(axis=0) - points.min(axis=0))
+    return shape
+
+
+def _check_size(entry: ObjectEntry, extents: np.ndarray) -> None:
+    size = float(np.max(extents))
+    if not MIN_SIZE_M <= size <= MAX_SIZE_M:
+        raise InvalidInputError(
+            f"{_where(entry)}: bounding box longest side {size * 1000:.1f} mm is outside "
+            f"{MIN_SIZE_M * 1000:.0f} mm - {MAX_SIZE_M:.0f} m (after scale {entry.scale:g})"
+        )
+
+
+def load_mesh_file(entry: ObjectEntry) -> trimesh.Trimesh:
+    """The entry's mesh file, scaled, checked and (when trimesh can) repaired; source frame, float64 m."""
+    assert entry.mesh_path is not None
+    where = _where(entry)
+    if not entry.mesh_path.is_file():
+        raise InvalidInputError(f"{where}: mesh file not found")
+    try:
+        loaded = trimesh.load(entry.mesh_path, force="mesh", process=False)
+    except Exception as exc:  # trimesh raises many types for unparsable files
+        detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InvalidInputError(f"{where}: cannot read mesh ({detail})") from exc
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0 or len(loaded.vertices) == 0:
+        raise InvalidInputError(f"{where}: empty mesh (no triangles)")
+    if not np.isfinite(loaded.vertices).all():
+        raise InvalidInputError(f"{where}: mesh has non-finite (NaN/inf) vertex coordinates")
+    mesh = trimesh.Trimesh(np.asarray(loaded.vertices, dtype=np.float64) * entry.scale, loaded.faces, process=True)
+    if len(mesh.faces) == 0:
+        raise InvalidInputError(f"{where}: empty mesh (only degenerate triangles)")
+    _check_size(entry, mesh.extents)
+    if not mesh.is_watertight:
+        open_edges = len(trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1))
+        mesh.merge_vertices()
+        trimesh.repair.fill_holes(mesh)
+        trimesh.repair.fix_normals(mesh)
+        if not mesh.is_watertight:
+            raise InvalidInputError(f"{where}: mesh is not watertight ({open_edges} open edges) and could not be repaired")
+        log.warning("%s: mesh was not watertight (%d open edges); repaired by merging vertices and filling holes", where, open_edges)
+    elif not mesh.is_winding_consistent:
+        trimesh.repair.fix_normals(mesh)
+        log.warning("%s: mesh had inconsistent face winding; repaired", where)
+    with np.errstate(invalid="ignore", divide="ignore"):  # trimesh divides by the volume for the centre of mass
+        volume = float(mesh.volume)
+    if abs(volume) < MIN_VOLUME_M3:
+        raise InvalidInputError(f"{where}: mesh has zero volume ({abs(volume):.3g} m^3; flat or degenerate)")
+    if volume < 0:
+        mesh.invert()
+        log.warning("%s: mesh faces pointed inwards; inverted", where)
+    return mesh
+
+
+def _check_affordance(entry: ObjectEntry, mesh: trimesh.Trimesh, box: AffordanceBox) -> None:
+    samples, _ = trimesh.sample.sample_surface(mesh, 4096, seed=0)
+    if not box.contains(np.vstack([mesh.vertices, samples]), margin=AFFORDANCE_TOUCH_M).any():
+        raise InvalidInputError(
+            f"{_where(entry)}: affordance box (center {np.round(box.center, 4).tolist()}, extents "
+            f"{np.round(box.extents, 4).tolist()}) does not touch the object (no surface point within "
+            f"{AFFORDANCE_TOUCH_M * 1000:.0f} mm)"
+        )
+
+
+def validate_entry(entry: ObjectEntry) -> None:
+    """Cheap checks of one entry; raise ``InvalidInputError`` (one line naming file/object) on a problem."""
+    if entry.mesh_path is None:
+        _procedural_shape(entry)
+        return
+    mesh = load_mesh_file(entry)
+    if entry.affordance is not None:
+        _check_affordance(entry, mesh, entry.affordance)
+
+
+def convex_decomposition(mesh: trimesh.Trimesh, cache_dir: Path | None) -> list[np.ndarray]:
+    """CoACD convex parts (vertex arrays (n_i, 3) float64, mesh frame) of ``mesh``, cached by content + params."""
+    import coacd
+
+    key = hashlib.sha256()
+    key.update(np.ascontiguousarray(mesh.vertices, dtype="<f8").tobytes())
+    key.update(np.ascontiguousarray(mesh.faces, dtype="<i8").tobytes())
+    key.update(json.dumps(COACD_PARAMS, sort_keys=True).encode())
+    cache_file = None if cache_dir is None else cache_dir / f"coacd-{key.hexdigest()}.npz"
+    if cache_file is not None and cache_file.is_file():
+        with np.load(cache_file) as data:
+            verts, offsets = data["part_vertices"], data["part_offsets"]
+        return [verts[offsets[i] : offsets[i + 1]] for i in range(len(offsets) - 1)]
+    coacd.set_log_level("error")
+    result = coacd.run_coacd(coacd.Mesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int32)), **COACD_PARAMS)
+    parts = [_hull(np.asarray(v, dtype=np.float64)).vertices for v, _ in result]
+    if cache_file is not None:
+        cache_dir.mkdir(parents=True, exist_ok=True)
+        offsets = np.cumsum([0] + [len(p) for p in parts]).astype(np.int64)
+        fd, tmp = tempfile.mkstemp(dir=cache_dir, suffix=".npz.tmp")
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, part_vertices=np.vstack(parts), part_offsets=offsets)
+        os.replace(tmp, cache_file)
+    return parts
+
+
+def _stores_watertight(mesh: trimesh.Trimesh) -> bool:
+    """Whether ``mesh`` stays watertight once moved to its centre of mass and rounded to float32."""
+    vertices = (mesh.vertices - mesh.center_mass).astype(np.float32).astype(np.float64)
+    return mesh.volume > 0 and trimesh.Trimesh(vertices, mesh.faces).is_watertight
+
+
+def _solid_union(entry: ObjectEntry, parts: list[np.ndarray]) -> tuple[list[trimesh.Trimesh], trimesh.Trimesh]:
+    """Hulls of ``parts`` and their union, which stays watertight when stored as float32.
+
+    Parts that merely touch can leave the union with coincident vertices that merge in
+    float32; each retry grows part j about its centroid by ``INFLATE_STEP * attempt * (1 +
+    j % 3)`` (at most ~0.2%, deterministic), which turns touching into overlapping.
+    """
+    for attempt in range(UNION_ATTEMPTS):
+        grown = [c + (p - c) * (1 + INFLATE_STEP * attempt * (1 + j % 3)) for j, p in enumerate(parts) for c in [p.mean(axis=0)]]
+        hulls = [_hull(p) for p in grown]
+        mesh = union_of_parts(hulls)
+        if _stores_watertight(mesh):
+            return hulls, mesh
+    raise StageFailedError(f"{_where(entry)}: the union of the convex parts is not a watertight solid")
+
+
+def build_object(entry: ObjectEntry, *, surface_samples: int, seed: int, cache_dir: Path | None) -> ObjectRecord:
+    """Build one object: mesh, convex parts, mass properties, ``surface_samples`` surface points with normals.
+
+    ``seed`` seeds the surface sampling (combined with the object id); ``cache_dir`` holds
+    CoACD results of imported meshes (None: no cache).
+    """
+    if entry.mesh_path is None:
+        shape = _procedural_shape(entry)
+        hulls, source_mesh = _solid_union(entry, shape.parts)
+        source_parts: list[np.ndarray] | None = [h.vertices for h in hulls]
+        box = shape.grasp if entry.has_affordance else None
+    else:
+        source_mesh = load_mesh_file(entry)
+        source_parts = None
+        box = entry.affordance
+    offset = np.asarray(source_mesh.center_mass, dtype=np.float64)
+    vertices = (source_mesh.vertices - offset).astype(np.float32)
+    faces = np.asarray(source_mesh.faces, dtype=np.int32)
+    mesh = trimesh.Trimesh(vertices.astype(np.float64), faces, process=False)
+    if source_parts is None:
+        parts = [p.astype(np.float32) for p in convex_decomposition(mesh, cache_dir)]
+    else:
+        parts = [(p - offset).astype(np.float32) for p in source_parts]
+    volume = float(mesh.volume)
+    density = entry.density if entry.density is not None else entry.mass / volume
+    mesh.density = density
+    tensor = mesh.moment_inertia
+    points, face_index = trimesh.sample.sample_surface(mesh, surface_samples, seed=_derived_seed(seed, f"{entry.id}:surface"))
+    return ObjectRecord(
+        id=entry.id,
+        category=entry.category,
+        split=entry.split,
+        source=entry.source,
+        friction=entry.friction,
+        density=float(density),
+        mass=float(density * volume),
+        volume=volume,
+        com=np.asarray(mesh.center_mass, dtype=np.float64),
+        inertia=np.array([tensor[0, 0], tensor[1, 1], tensor[2, 2], tensor[0, 1], tensor[0, 2], tensor[1, 2]], dtype=np.float64),
+        source_offset=offset,
+        vertices=vertices,
+        faces=faces,
+        part_vertices=np.vstack(parts).astype(np.float32),
+        part_offsets=np.cumsum([0] + [len(p) for p in parts]).astype(np.int64),
+        surface_points=np.asarray(points, dtype=np.float32),
+        surface_normals=np.asarray(mesh.face_normals[face_index], dtype=np.float32),
+        affordance=None if box is None else box.translated(-offset),
+    )

@@ -1,0 +1,66 @@
+"""Offscreen MuJoCo rendering to RGB arrays and PNG files (headless: EGL, surfaceless).
+
+Import this module before ``mujoco`` is first imported anywhere, or set ``MUJOCO_GL=egl`` and
+``EGL_PLATFORM=surfaceless`` in the environment yourself: MuJoCo picks its GL backend on import.
+"""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("EGL_PLATFORM", "surfaceless")
+
+import struct  # noqa: E402
+import zlib  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import mujoco  # noqa: E402
+import numpy as np  # noqa: E402
+
+from graspforge.errors import InvalidInputError  # noqa: E402
+
+
+def render_rgb(
+    model: mujoco.MjModel,
+    data: mujoco.MjData,
+    *,
+    lookat: tuple[float, float, float],
+    distance: float,
+    azimuth: float = 90.0,
+    elevation: float = -20.0,
+    width: int = 640,
+    height: int = 480,
+) -> np.ndarray:
+    """Render ``data``'s current state from a free camera → (height, width, 3) uint8 RGB.
+
+    lookat: metres, world frame; distance: metres; azimuth/elevation: degrees (MuJoCo's).
+    """
+    camera = mujoco.MjvCamera()
+    camera.type = mujoco.mjtCamera.mjCAMERA_FREE
+    camera.lookat[:] = lookat
+    camera.distance, camera.azimuth, camera.elevation = distance, azimuth, elevation
+    with mujoco.Renderer(model, height, width) as renderer:
+        renderer.update_scene(data, camera)
+        return renderer.render().copy()
+
+
+def save_png(path: str | Path, rgb: np.ndarray) -> Path:
+    """Write an (H, W, 3) uint8 RGB array as a PNG file (zlib, no extra dependency)."""
+    path = Path(path)
+    rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
+    if rgb.ndim != 3 or rgb.shape[2] != 3:
+        raise InvalidInputError(f"{path}: expected an (H, W, 3) image, got shape {rgb.shape}")
+    h, w, _ = rgb.shape
+    raw = b"".join(b"\x00" + rgb[row].tobytes() for row in range(h))
+
+    def chunk(tag: bytes, payload: bytes) -> bytes:
+        return struct.pack(">I", len(payload)) + tag + payload + struct.pack(">I", zlib.crc32(tag + payload) & 0xFFFFFFFF)
+
+    png = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
+    png += chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
+    try:
+        path.write_bytes(png)
+    except OSError as exc:
+        raise InvalidInputError(f"{path}: cannot write PNG: {exc.strerror or exc}") from exc
+    return path

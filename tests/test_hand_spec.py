@@ -1,0 +1,44 @@
+"""The hand spec: structure, grasp types, limits, self-collision of every pose (FCL)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from graspforge.errors import InvalidInputError
+from graspforge.hand import HandCollision, forward_kinematics, load_hand, tip_positions
+
+HAND = load_hand()
+TYPES = ["parallel_extension", "pen_pinch", "palmar_pinch", "precision_sphere", "medium_wrap"]
+
+
+def test_structure() -> None:
+    assert HAND.n_joints == 20 and HAND.n_dof == 15 and len(HAND.links) == 16
+    assert HAND.grasp_type_names == TYPES
+    assert HAND.actuated["index_TIP"] == "index_OUT" and HAND.actuated["thumb_ABD"] == "thumb_ABD"
+    assert HAND.palm_face_offset == pytest.approx(0.010)
+    assert HAND.contact_links("palmar_pinch") == ("index_distal", "thumb_distal")
+
+
+def test_unknown_names() -> None:
+    with pytest.raises(InvalidInputError):
+        HAND.grasp_type("power_sphere")
+    with pytest.raises(InvalidInputError):
+        load_hand("no_such_hand")
+
+
+@pytest.mark.parametrize("name", TYPES)
+def test_poses_within_limits_and_self_collision_free(name: str) -> None:
+    hc = HandCollision(HAND)
+    g = HAND.grasp_type(name)
+    for theta in (g.open, g.close):
+        assert g.open.shape == (20,) and HAND.within_limits(theta)
+        assert np.allclose(HAND.couple(theta), theta), "TIP must equal OUT in every pose"
+        assert hc.self_collisions(np.zeros(3), np.array([1.0, 0, 0, 0]), theta) == []
+
+
+@pytest.mark.parametrize("name", ["pen_pinch", "palmar_pinch"])
+def test_pinch_brings_thumb_and_index_tips_together(name: str) -> None:
+    theta = HAND.grasp_type(name).close
+    tips = tip_positions(HAND, forward_kinematics(HAND, np.zeros(3), np.array([1.0, 0, 0, 0]), theta))
+    assert np.linalg.norm(tips[0] - tips[1]) < 0.015
