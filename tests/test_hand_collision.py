@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from graspforge.hand import HandCollision, HandIndex, forward_kinematics, hand_mjcf, load_hand
-from graspforge.hand.kinematics import matrix_to_quat
+from graspforge.transforms import matrix_to_quat
 
 HAND = load_hand()
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])

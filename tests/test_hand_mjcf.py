@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from graspforge.hand import HandIndex, HandLayer, forward_kinematics, hand_mjcf, load_hand
-from graspforge.hand.kinematics import quat_to_matrix
+from graspforge.transforms import quat_to_matrix
 
 HAND = load_hand()
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])

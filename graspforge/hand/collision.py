@@ -12,7 +12,8 @@ import fcl
 import numpy as np
 
 from graspforge.errors import InvalidInputError
-from graspforge.hand.kinematics import forward_kinematics, quat_to_matrix
+from graspforge.hand.kinematics import forward_kinematics
+from graspforge.transforms import quat_to_matrix
 from graspforge.hand.spec import GeomSpec, HandSpec
 
 

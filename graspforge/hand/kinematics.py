@@ -9,42 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from graspforge.hand.spec import HandSpec
-
-
-def quat_to_matrix(quat: np.ndarray) -> np.ndarray:
-    """(..., 4) quaternion (w, x, y, z), normalised here → (..., 3, 3) rotation matrix."""
-    q = np.asarray(quat, dtype=float)
-    q = q / np.linalg.norm(q, axis=-1, keepdims=True)
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
-
-
-def matrix_to_quat(mat: np.ndarray) -> np.ndarray:
-    """(..., 3, 3) rotation matrix → (..., 4) quaternion (w, x, y, z) with w >= 0."""
-    m = np.asarray(mat, dtype=float)
-    flat = m.reshape(-1, 3, 3)
-    out = np.empty((flat.shape[0], 4))
-    for k, r in enumerate(flat):
-        t = np.trace(r)
-        if t > 0:
-            s = 2.0 * np.sqrt(1.0 + t)
-            q = [0.25 * s, (r[2, 1] - r[1, 2]) / s, (r[0, 2] - r[2, 0]) / s, (r[1, 0] - r[0, 1]) / s]
-        else:
-            i = int(np.argmax(np.diag(r)))
-            j, k2 = (i + 1) % 3, (i + 2) % 3
-            s = 2.0 * np.sqrt(1.0 + r[i, i] - r[j, j] - r[k2, k2])
-            q = [0.0, 0.0, 0.0, 0.0]
-            q[0] = (r[k2, j] - r[j, k2]) / s
-            q[1 + i] = 0.25 * s
-            q[1 + j] = (r[j, i] + r[i, j]) / s
-            q[1 + k2] = (r[k2, i] + r[i, k2]) / s
-        q = np.asarray(q)
-        out[k] = q if q[0] >= 0 else -q
-    return out.reshape(m.shape[:-2] + (4,))
+from graspforge.transforms import matrix_to_quat, quat_to_matrix  # noqa: F401 (used by callers)
 
 
 def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:

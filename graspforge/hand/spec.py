@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from graspforge.errors import InvalidInputError
+from graspforge.transforms import rpy_to_quat
 from graspforge.yamlio import read_yaml
 
 SPEC_DIR = Path(__file__).parent / "specs"
@@ -239,18 +240,6 @@ def rotation_z_to(direction: np.ndarray) -> np.ndarray:
     return np.stack([x, np.cross(z, x), z], axis=1)
 
 
-def rpy_to_quat(rpy: list[float]) -> tuple[float, float, float, float]:
-    """URDF roll-pitch-yaw (radians, R = Rz Ry Rx) → quaternion (w, x, y, z)."""
-    r, p, y = (0.5 * float(a) for a in rpy)
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return (
-        float(cr * cp * cy + sr * sp * sy),
-        float(sr * cp * cy - cr * sp * sy),
-        float(cr * sp * cy + sr * cp * sy),
-        float(cr * cp * sy - sr * sp * cy),
-    )
-
-
 def available_hands() -> list[str]:
     """Names of the hands with a spec file in ``graspforge/hand/specs``."""
     return sorted(p.stem for p in SPEC_DIR.glob("*.yaml"))
@@ -322,10 +311,10 @@ def _build(data: dict[str, Any], source: str) -> HandSpec:
         lindex: dict[str, int] = {}
         for i, link in enumerate(module["links"]):
             if i == 0:
-                parent, pos, quat = 0, _vec(finger["pos"], 3), rpy_to_quat(_vec(finger["rpy"], 3))
+                parent, pos, quat = 0, _vec(finger["pos"], 3), tuple(rpy_to_quat(_vec(finger["rpy"], 3)).tolist())
             else:
                 parent = lindex[link.get("parent", module["links"][i - 1]["name"])]
-                pos, quat = _vec(link.get("pos", (0, 0, 0)), 3), rpy_to_quat(_vec(link.get("rpy", (0, 0, 0)), 3))
+                pos, quat = _vec(link.get("pos", (0, 0, 0)), 3), tuple(rpy_to_quat(_vec(link.get("rpy", (0, 0, 0)), 3)).tolist())
             lindex[link["name"]] = len(links)
             links.append(LinkSpec(
                 name=f"{fname}_{link['name']}", parent=parent, pos=pos, quat=quat,
