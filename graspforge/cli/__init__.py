@@ -12,6 +12,8 @@ from graspforge.cli import artifacts as _artifacts  # noqa: E402,F401
 from graspforge.cli import hand as _hand  # noqa: E402,F401
 from graspforge.cli import objects as _objects  # noqa: E402,F401
 from graspforge.cli import run as _run  # noqa: E402,F401
+from graspforge.cli import sample as _sample  # noqa: E402,F401
+from graspforge.cli import simulate as _simulate  # noqa: E402,F401
 
 __all__ = ["app", "main"]
 

@@ -1,0 +1,200 @@
+"""Pure functions of grasp-candidate sampling (paper §IV-A): grasp points, approach frames,
+wrist poses and the open-hand penetration pre-filter. No stage code; see docs/sample.md.
+
+Frames and units: everything is in the object frame (origin at the centre of mass), metres,
+radians; quaternions are unit (w, x, y, z) with w >= 0. The palm frame is the hand's root
+frame: +x out of the palm's inner face (the approach direction), +z along the fingers.
+
+Definitions (exact, tested):
+
+* approach ``a = -n`` for the outward unit surface normal ``n`` at grasp point ``p``;
+* reference finger direction ``z0 = normalize(h - (h . a) a)`` with ``h`` the object +z axis,
+  or the object +x axis where ``|a . z| > REFERENCE_SWITCH`` (approach nearly vertical);
+* in-plane rotation ``r`` turns the palm about the approach (right hand about ``a``):
+  ``R(r) = [a, y0, z0] @ Rx(r)`` with ``y0 = z0 x a``, i.e. palm +z = ``cos r z0 + sin r (a x z0)``;
+* depth ``d``: the hand's grasp centre ``g`` (palm frame) lies at ``p + d a``, i.e.
+  ``wrist_pos = p + d a - R(r) g``: depth 0 puts the grasp centre on the surface point and
+  each further step pushes the whole hand ``depth_step`` deeper along the approach.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import fcl
+import numpy as np
+import trimesh
+
+from graspforge.hand.collision import fcl_geometry
+from graspforge.hand.kinematics import forward_kinematics
+from graspforge.hand.spec import HandSpec
+
+#: Above this |a . z| the rotation reference is built from object +x instead of +z.
+REFERENCE_SWITCH = 0.9
+#: Candidates per vectorised broad-phase block (bounds memory to ~ block * G * P * 3 floats).
+BLOCK = 2048
+
+
+def farthest_point_sampling(points: np.ndarray, k: int, start: int) -> np.ndarray:
+    """Farthest-point sampling: (k,) int64 indices into ``points`` (S, 3) float, metres.
+
+    Starts at index ``start``; each next index is the point farthest (Euclidean) from all
+    chosen so far, the first such index on ties, so the result is deterministic.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if not 0 < k <= len(pts):
+        raise ValueError(f"cannot choose {k} of {len(pts)} points")
+    chosen = np.empty(k, dtype=np.int64)
+    chosen[0] = start
+    dist = np.sum((pts - pts[start]) ** 2, axis=1)
+    for i in range(1, k):
+        j = int(np.argmax(dist))
+        chosen[i] = j
+        np.minimum(dist, np.sum((pts - pts[j]) ** 2, axis=1), out=dist)
+    return chosen
+
+
+def rotation_angles(rotations: int) -> np.ndarray:
+    """(R,) float64 in-plane rotations, radians: ``2 pi i / R`` (15 degrees apart for R = 24)."""
+    return 2.0 * np.pi * np.arange(rotations) / rotations
+
+
+def depth_values(depths: int, step: float, start: float = 0.0) -> np.ndarray:
+    """(D,) float64 depths, metres: ``start + i * step``."""
+    return start + step * np.arange(depths)
+
+
+def approach_frames(normals: np.ndarray, angles: np.ndarray) -> np.ndarray:
+    """Palm orientations (K, R, 3, 3) float64, object frame, for outward ``normals`` (K, 3)
+    and in-plane rotations ``angles`` (R,) radians; column 0 (palm +x) is the approach ``-n``."""
+    n = np.asarray(normals, dtype=np.float64)
+    a = -n / np.linalg.norm(n, axis=1, keepdims=True)
+    helper = np.where(np.abs(a[:, 2:3]) > REFERENCE_SWITCH, [[1.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]])
+    z0 = helper - np.sum(helper * a, axis=1, keepdims=True) * a
+    z0 /= np.linalg.norm(z0, axis=1, keepdims=True)
+    w = np.cross(a, z0)  # a x z0 = -y0
+    c, s = np.cos(angles)[None, :, None], np.sin(angles)[None, :, None]
+    z = c * z0[:, None] + s * w[:, None]  # (K, R, 3)
+    x = np.broadcast_to(a[:, None], z.shape)
+    y = np.cross(z, x)
+    return np.stack([x, y, z], axis=-1)
+
+
+def wrist_positions(points: np.ndarray, rot: np.ndarray, depths: np.ndarray, grasp_centre: np.ndarray) -> np.ndarray:
+    """Wrist (palm-frame origin) positions (K, D, R, 3) float64, metres, object frame.
+
+    ``points`` (K, 3) grasp points; ``rot`` (K, R, 3, 3) palm orientations from
+    :func:`approach_frames`; ``depths`` (D,) metres; ``grasp_centre`` (3,) palm frame.
+    The grasp centre of candidate (k, d, r) lies at ``points[k] + depths[d] * rot[k, r, :, 0]``.
+    """
+    p = np.asarray(points, dtype=np.float64)[:, None, None, :]
+    a = rot[:, None, :, :, 0]  # (K, 1, R, 3)
+    centre_offset = np.einsum("krij,j->kri", rot, np.asarray(grasp_centre, dtype=np.float64))[:, None]
+    return p + np.asarray(depths, dtype=np.float64)[None, :, None, None] * a - centre_offset
+
+
+@dataclass(frozen=True)
+class OpenHand:
+    """The hand frozen in one open pose: rigid FCL primitives in the palm frame.
+
+    ``transforms`` (G, 4, 4) primitive → palm; ``extent`` (G, 3, 3) columns spanning each
+    primitive's core (half box edges, half capsule segment; zero for spheres) in the palm
+    frame and ``radius`` (G,) metres, so a primitive's AABB under rotation R has half
+    extents ``|R @ extent|.sum(-1) + radius``.
+    """
+
+    geometries: tuple[fcl.CollisionGeometry, ...]
+    transforms: np.ndarray
+    extent: np.ndarray
+    radius: np.ndarray
+
+    @classmethod
+    def build(cls, hand: HandSpec, theta: np.ndarray) -> OpenHand:
+        """The hand at joint angles ``theta`` (J,) radians (couplings applied), wrist at the identity."""
+        frames = forward_kinematics(hand, np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), hand.couple(theta))
+        geoms, transforms, extent, radius = [], [], [], []
+        for li, link in enumerate(hand.links):
+            for g in link.geoms:
+                local = np.eye(4)
+                local[:3, :3] = g.rotation
+                local[:3, 3] = g.centre
+                t = frames[li] @ local
+                if g.type == "capsule":
+                    half, r = np.array([0.0, 0.0, 0.5 * g.length]), g.radius
+                elif g.type == "box":
+                    half, r = np.asarray(g.half_size, dtype=np.float64), 0.0
+                else:
+                    half, r = np.zeros(3), g.radius
+                geoms.append(fcl_geometry(g))
+                transforms.append(t)
+                extent.append(t[:3, :3] * half[None, :])
+                radius.append(r)
+        return cls(tuple(geoms), np.stack(transforms), np.stack(extent), np.asarray(radius))
+
+
+@dataclass(frozen=True)
+class ConvexParts:
+    """An object as its convex parts (FCL convex hulls, object frame) with their AABBs (P, 3)."""
+
+    objects: tuple[fcl.CollisionObject, ...]
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @classmethod
+    def build(cls, parts: list[np.ndarray]) -> ConvexParts:
+        """From convex parts, each (n_i, 3) metres, object frame (the hull of each is used)."""
+        objects, lower, upper = [], [], []
+        for vertices in parts:
+            hull = trimesh.convex.convex_hull(np.asarray(vertices, dtype=np.float64))
+            faces = np.hstack([np.full((len(hull.faces), 1), 3), hull.faces]).ravel()
+            objects.append(fcl.CollisionObject(fcl.Convex(hull.vertices, len(hull.faces), faces), fcl.Transform()))
+            lower.append(hull.vertices.min(axis=0))
+            upper.append(hull.vertices.max(axis=0))
+        return cls(tuple(objects), np.stack(lower), np.stack(upper))
+
+
+def open_hand_penetration(hand: OpenHand, parts: ConvexParts, wrist_pos: np.ndarray, wrist_rot: np.ndarray,
+                          stop_above: float | None = None) -> np.ndarray:
+    """FCL penetration depth (N,) float64, metres (0 where free), of the open hand into the object.
+
+    ``wrist_pos`` (N, 3) metres and ``wrist_rot`` (N, 3, 3), object frame. The value is the
+    largest ``penetration_depth`` FCL (GJK/EPA) reports over the (hand primitive, convex part)
+    pairs, i.e. the maximum of ``HandCollision.penetration`` against each part. With
+    ``stop_above`` a candidate's remaining pairs are skipped once one pair is deeper than it:
+    its value is then that pair's depth (> stop_above, at most the maximum). Pairs are tried
+    in primitive-then-part order; pairs whose exact AABBs are disjoint cannot touch and are
+    skipped (a conservative broad phase).
+    """
+    wrist_pos = np.asarray(wrist_pos, dtype=np.float64)
+    wrist_rot = np.asarray(wrist_rot, dtype=np.float64)
+    out = np.zeros(len(wrist_pos))
+    part_centre = 0.5 * (parts.lower + parts.upper)
+    part_half = 0.5 * (parts.upper - parts.lower)
+    prim_objects = [fcl.CollisionObject(g, fcl.Transform()) for g in hand.geometries]
+    request = fcl.CollisionRequest(num_max_contacts=1, enable_contact=True)
+    limit = np.inf if stop_above is None else stop_above
+    for lo in range(0, len(wrist_pos), BLOCK):
+        rot = wrist_rot[lo : lo + BLOCK]
+        pos = wrist_pos[lo : lo + BLOCK]
+        prim_rot = rot[:, None] @ hand.transforms[None, :, :3, :3]  # (n, G, 3, 3)
+        prim_pos = (rot @ hand.transforms[:, :3, 3].T).transpose(0, 2, 1) + pos[:, None]  # (n, G, 3)
+        half = np.abs(rot[:, None] @ hand.extent[None]).sum(-1) + hand.radius[None, :, None]  # (n, G, 3)
+        overlap = np.ones((len(rot), len(hand.geometries), len(parts.objects)), dtype=bool)  # (n, G, P)
+        for axis in range(3):
+            overlap &= (np.abs(prim_pos[:, :, None, axis] - part_centre[:, axis])
+                        <= half[:, :, None, axis] + part_half[:, axis])
+        n_idx, g_idx, p_idx = np.nonzero(overlap)
+        last = (-1, -1)
+        for n, g, p in zip(n_idx.tolist(), g_idx.tolist(), p_idx.tolist()):
+            if out[lo + n] > limit:
+                continue
+            obj = prim_objects[g]
+            if (n, g) != last:
+                obj.setTransform(fcl.Transform(prim_rot[n, g], prim_pos[n, g]))
+                last = (n, g)
+            result = fcl.CollisionResult()
+            if fcl.collide(obj, parts.objects[p], request, result):
+                depth = max((c.penetration_depth for c in result.contacts), default=0.0)
+                if depth > out[lo + n]:
+                    out[lo + n] = depth
+    return out

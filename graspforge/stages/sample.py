@@ -1,0 +1,275 @@
+"""Stage ``sample``: dense approach-based grasp candidates per object, pre-filtered with FCL (paper §IV-A).
+
+One unit per object: farthest-point-sample ``num_points`` grasp points from the object's
+stored surface samples; for each, ``depths`` x ``rotations`` wrist poses approaching along
+the inward normal, for each grasp type; drop (mark ``pruned``) candidates whose hand, in the
+type's open pose, already penetrates the object. Output ``candidates/<object_id>.parquet``
+(``CANDIDATES_TABLE``). Definitions of depth, rotation and ids: docs/sample.md.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Optional
+
+import numpy as np
+import pyarrow as pa
+
+from graspforge.errors import InvalidInputError
+from graspforge.hand import HandSpec, load_hand
+from graspforge.objectlib.manifest import SPLITS
+from graspforge.objectlib.store import ObjectLibrary
+from graspforge.sampling import (
+    ConvexParts,
+    OpenHand,
+    approach_frames,
+    depth_values,
+    farthest_point_sampling,
+    open_hand_penetration,
+    rotation_angles,
+    wrist_positions,
+)
+from graspforge.schemas import CANDIDATES_TABLE, table_version, write_table
+from graspforge.stage import FinalizeResult, Inputs, Stage
+from graspforge.store import UnitRecord
+from graspforge.transforms import matrix_to_quat
+
+HAND = "hit_dlr2"
+GRASP_TYPES = ("parallel_extension", "pen_pinch", "palmar_pinch", "precision_sphere", "medium_wrap")
+PRUNE_OPEN_HAND = "open_hand_penetrates"
+CANDIDATES_DIR = "candidates"
+
+
+@dataclass
+class SampleConfig:
+    """Parameters of the sample stage (defaults: the paper's 512 x 15 x 24 x 5 grid)."""
+
+    #: The objects artifact to sample (its id, not this reference, is part of the artifact id).
+    objects: str = field(default="objects:latest", metadata={"identity": False})
+    #: Grasp points per object, farthest-point sampled from its stored surface samples.
+    num_points: int = 512
+    #: Depths per point and rotation; depth i is ``depth_start_m + i * depth_step_m``.
+    depths: int = 15
+    #: Metres between depths.
+    depth_step_m: float = 0.005
+    #: Metres: the first depth (grasp centre this far past the surface point along the approach;
+    #: -0.035 puts the palm face 70 mm off the point, the last default depth puts it on the tangent plane).
+    depth_start_m: float = -0.035
+    #: In-plane rotations about the approach, ``360 / rotations`` degrees apart.
+    rotations: int = 24
+    #: Grasp types of the hand to sample (default: all five).
+    grasp_types: list[str] = field(default_factory=lambda: list(GRASP_TYPES))
+    #: Seed of the farthest-point-sampling start point (per object, via its unit seed).
+    seed: int = 0
+    #: Metres: an open hand penetrating the object deeper than this is pruned (grazing contact is kept).
+    penetration_tolerance_m: float = 0.002
+    #: Only these objects (default: all of the artifact, or of ``split``).
+    object_ids: Optional[list[str]] = None
+    #: Only objects of this split (train | test).
+    split: Optional[str] = None
+
+    def __post_init__(self) -> None:
+        for name in ("num_points", "depths", "rotations"):
+            if getattr(self, name) < 1:
+                raise InvalidInputError(f"sample config: {name} must be >= 1, got {getattr(self, name)}")
+        if not self.depth_step_m > 0:
+            raise InvalidInputError(f"sample config: depth_step_m must be > 0, got {self.depth_step_m}")
+        if not self.penetration_tolerance_m >= 0:
+            raise InvalidInputError(f"sample config: penetration_tolerance_m must be >= 0, "
+                                    f"got {self.penetration_tolerance_m}")
+        if not self.grasp_types:
+            raise InvalidInputError("sample config: grasp_types is empty")
+        if len(set(self.grasp_types)) != len(self.grasp_types):
+            raise InvalidInputError(f"sample config: grasp_types lists a type twice: {self.grasp_types}")
+        if self.split is not None and self.split not in SPLITS:
+            raise InvalidInputError(f"sample config: split {self.split!r} is not one of {', '.join(SPLITS)}")
+
+
+class SampleStage(Stage):
+    name = "sample"
+    schema_version = 1
+    config_type = SampleConfig
+    shardable = True
+
+    def input_refs(self, config: SampleConfig) -> dict[str, str]:
+        return {"objects": config.objects}
+
+    def input_files(self, config: SampleConfig) -> list[Path]:
+        return [Path(load_hand(HAND).source)]
+
+    def validate(self, config: SampleConfig, inputs: Inputs) -> None:
+        hand = load_hand(HAND)
+        for name in config.grasp_types:
+            hand.grasp_type(name)
+        library = ObjectLibrary(inputs["objects"].path)
+        for object_id in config.object_ids or []:
+            if object_id not in library.ids:
+                raise InvalidInputError(f"sample: object '{object_id}' is not in {config.objects} "
+                                        f"({len(library.ids)} objects)")
+        selected = _selected(config, library)
+        if not selected:
+            raise InvalidInputError(f"sample: no objects selected from {config.objects} "
+                                    f"(split={config.split}, object_ids={config.object_ids})")
+        samples = dict(zip(library.table["id"].to_pylist(), library.table["n_surface_samples"].to_pylist()))
+        for object_id in selected:
+            if samples[object_id] < config.num_points:
+                raise InvalidInputError(f"sample: object '{object_id}' has {samples[object_id]} surface samples, "
+                                        f"fewer than num_points={config.num_points}")
+
+    def units(self, config: SampleConfig, inputs: Inputs) -> list[str]:
+        return _selected(config, ObjectLibrary(inputs["objects"].path))
+
+    def run_unit(self, config: SampleConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,
+                 out: Path) -> dict[str, Any]:
+        record = ObjectLibrary(inputs["objects"].path).get(unit)
+        hand = load_hand(HAND)
+        start = int(np.random.default_rng(seed).integers(len(record.surface_points)))
+        candidates = sample_object(hand, config, record.surface_points, record.surface_normals, record.parts, start)
+        n = write_table(out / CANDIDATES_DIR / f"{unit}.parquet", candidate_columns(unit, hand, candidates),
+                        CANDIDATES_TABLE)
+        names = [hand.grasp_type_names[t] for t in candidates.type_indices]
+        pruned = candidates.pruned.reshape(-1, len(names))
+        return {
+            "candidates": n,
+            "pruned": int(pruned.sum()),
+            "fps_start": start,
+            "pruned_by_reason": {PRUNE_OPEN_HAND: int(pruned.sum())},
+            "per_type": {name: {"candidates": int(pruned.shape[0]), "pruned": int(pruned[:, i].sum())}
+                         for i, name in enumerate(names)},
+        }
+
+    def finalize(self, config: SampleConfig, inputs: Inputs, units: dict[str, UnitRecord],
+                 out: Path) -> FinalizeResult:
+        results = [units[key].result for key in sorted(units)]
+        total = sum(r["candidates"] for r in results)
+        pruned = sum(r["pruned"] for r in results)
+        reasons: Counter[str] = Counter()
+        per_type: dict[str, Counter[str]] = {}
+        for r in results:
+            reasons.update(r["pruned_by_reason"])
+            for name, c in r["per_type"].items():
+                per_type.setdefault(name, Counter()).update(c)
+        counts = {"objects": len(results), "candidates": total, "kept": total - pruned, "pruned": pruned,
+                  "pruned_by_reason": dict(sorted(reasons.items()))}
+        summary = {
+            "per_type": {name: {"candidates": c["candidates"], "pruned": c["pruned"],
+                                "kept": c["candidates"] - c["pruned"]} for name, c in per_type.items()},
+            "per_object": {key: {"candidates": units[key].result["candidates"], "pruned": units[key].result["pruned"]}
+                           for key in sorted(units)},
+            "depths_m": [float(d) for d in depth_values(config.depths, config.depth_step_m, config.depth_start_m)],
+            "rotation_step_deg": 360.0 / config.rotations,
+        }
+        return FinalizeResult(counts=counts, summary=summary, tables={"candidates": table_version(CANDIDATES_TABLE)})
+
+    def render_summary(self, manifest: dict[str, Any]) -> Any:
+        from rich.table import Table
+
+        table = Table("grasp type", "candidates", "pruned", "kept", "kept %", title="candidates per grasp type",
+                      title_justify="left", box=None)
+        for name, c in manifest["summary"].get("per_type", {}).items():
+            share = 100.0 * c["kept"] / c["candidates"] if c["candidates"] else 0.0
+            table.add_row(name, f"{c['candidates']:,}", f"{c['pruned']:,}", f"{c['kept']:,}", f"{share:.1f}")
+        return table
+
+
+def _selected(config: SampleConfig, library: ObjectLibrary) -> list[str]:
+    """Object ids to sample, in library order."""
+    ids = library.split(config.split) if config.split else library.ids
+    if config.object_ids is not None:
+        wanted = set(config.object_ids)
+        ids = [i for i in ids if i in wanted]
+    return ids
+
+
+@dataclass(frozen=True)
+class ObjectCandidates:
+    """The candidate grid of one object, in candidate order (K points, D depths, R rotations, T types).
+
+    ``point_indices`` (K,) into the surface samples; ``points``/``normals`` (K, 3) float64
+    object frame; ``depths`` (D,) m; ``angles`` (R,) rad; ``type_indices`` (T,) into
+    ``hand.grasp_type_names``, ascending; ``wrist_pos`` (K, D, R, 3) m; ``wrist_quat``
+    (K, R, 4) wxyz; ``penetration`` (K*D*R*T,) m and ``pruned`` (K*D*R*T,) bool.
+    """
+
+    point_indices: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    depths: np.ndarray
+    angles: np.ndarray
+    type_indices: np.ndarray
+    wrist_pos: np.ndarray
+    wrist_quat: np.ndarray
+    penetration: np.ndarray
+    pruned: np.ndarray
+
+
+def sample_object(hand: HandSpec, config: SampleConfig, surface_points: np.ndarray, surface_normals: np.ndarray,
+                  parts: list[np.ndarray], start: int) -> ObjectCandidates:
+    """Candidates of one object from its surface samples (S, 3) and normals (S, 3), object frame,
+    and convex parts; ``start`` is the farthest-point-sampling start index."""
+    idx = farthest_point_sampling(surface_points, config.num_points, start)
+    points = np.asarray(surface_points, dtype=np.float64)[idx]
+    normals = np.asarray(surface_normals, dtype=np.float64)[idx]
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    angles = rotation_angles(config.rotations)
+    depths = depth_values(config.depths, config.depth_step_m, config.depth_start_m)
+    rot = approach_frames(normals, angles)
+    pos = wrist_positions(points, rot, depths, np.asarray(hand.grasp_centre))
+    type_indices = np.array(sorted(hand.grasp_type_names.index(t) for t in config.grasp_types), dtype=np.int64)
+    k, d, r = pos.shape[:3]
+    flat_pos = pos.reshape(-1, 3)
+    flat_rot = np.broadcast_to(rot[:, None], (k, d, r, 3, 3)).reshape(-1, 3, 3)
+    convex = ConvexParts.build(parts)
+    by_pose: dict[bytes, np.ndarray] = {}  # types sharing one open pose share one check
+    columns = []
+    for t in type_indices:
+        theta = hand.grasp_types[t].open
+        key = theta.tobytes()
+        if key not in by_pose:
+            by_pose[key] = open_hand_penetration(OpenHand.build(hand, theta), convex, flat_pos, flat_rot,
+                                                 stop_above=config.penetration_tolerance_m)
+        columns.append(by_pose[key])
+    penetration = np.stack(columns, axis=1).reshape(-1)
+    return ObjectCandidates(idx, points, normals, depths, angles, type_indices, pos, matrix_to_quat(rot),
+                            penetration, penetration > config.penetration_tolerance_m)
+
+
+def candidate_ids(k: int, d: int, r: int, type_indices: np.ndarray, n_types: int) -> np.ndarray:
+    """(k*d*r*T,) int64 ids ``((point * d + depth) * r + rotation) * n_types + type``, in row order."""
+    grid = np.arange(k * d * r, dtype=np.int64)[:, None] * n_types + np.asarray(type_indices, dtype=np.int64)[None, :]
+    return grid.reshape(-1)
+
+
+def _vectors(values: np.ndarray, n: int) -> pa.FixedSizeListArray:
+    return pa.FixedSizeListArray.from_arrays(pa.array(np.ascontiguousarray(values, dtype=np.float32).reshape(-1)), n)
+
+
+def candidate_columns(object_id: str, hand: HandSpec, c: ObjectCandidates) -> dict[str, Any]:
+    """The ``CANDIDATES_TABLE`` columns of one object's candidates."""
+    k, d, r, t = len(c.points), len(c.depths), len(c.angles), len(c.type_indices)
+    rows = k * d * r * t
+    grid = np.indices((k, d, r, t)).reshape(4, -1)
+    ki, di, ri, ti = grid
+    names = pa.array([hand.grasp_type_names[i] for i in c.type_indices])
+    reasons = pa.array(["", PRUNE_OPEN_HAND])
+    return {
+        "object_id": pa.array([object_id]).take(np.zeros(rows, dtype=np.int64)),
+        "candidate": candidate_ids(k, d, r, c.type_indices, len(hand.grasp_types)),
+        "point_index": ki.astype(np.int32),
+        "sample_index": c.point_indices[ki].astype(np.int32),
+        "depth_index": di.astype(np.int16),
+        "rotation_index": ri.astype(np.int16),
+        "type_index": c.type_indices[ti].astype(np.int8),
+        "grasp_type": names.take(ti),
+        "point": _vectors(c.points[ki], 3),
+        "normal": _vectors(c.normals[ki], 3),
+        "depth_m": c.depths[di].astype(np.float32),
+        "rotation_rad": c.angles[ri].astype(np.float32),
+        "wrist_pos": _vectors(c.wrist_pos[ki, di, ri], 3),
+        "wrist_quat": _vectors(c.wrist_quat[ki, ri], 4),
+        "pruned": c.pruned,
+        "prune_reason": reasons.take(c.pruned.astype(np.int64)),
+        "open_penetration_m": c.penetration.astype(np.float32),
+    }

@@ -1,0 +1,21 @@
+# The paper's dataset (§IV-A) for the stages that exist: 179 objects; 512 points x 15 depths
+# x 24 rotations x 5 grasp types = 921,600 candidates per object (165M in all); the default
+# simulation protocol (docs/simulate.md). Plan it first:
+#   graspforge run pipelines/paper.yaml --dry-run
+# then run it on a cluster (docs/pipelines.md, pipelines/slurm/).
+name: paper
+steps:
+  - stage: objects
+    params:
+      manifest: ../objects_manifest.yaml
+      surface_samples: 4096
+  - stage: sample
+    inputs: {objects: objects}
+    params:
+      num_points: 512
+      depths: 15
+      depth_step_m: 0.005
+      rotations: 24
+  - stage: simulate
+    inputs: {candidates: sample}
+    params: {}

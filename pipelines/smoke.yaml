@@ -1,0 +1,19 @@
+# The whole pipeline as far as it exists, tiny: a few minutes on 2 cores.
+# Run: graspforge run pipelines/smoke.yaml --audit
+name: smoke
+steps:
+  - stage: objects
+    params:
+      manifest: ../objects_manifest.yaml   # the full 179-object library (about 10 s on 2 cores)
+      surface_samples: 1024
+  - stage: sample
+    inputs: {objects: objects}
+    params:
+      object_ids: [mug_000, can_000, hammer_000, ball_000]
+      num_points: 32
+      depths: 3
+      rotations: 4
+  - stage: simulate
+    inputs: {candidates: sample}
+    params:
+      chunk_size: 512
