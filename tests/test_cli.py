@@ -119,3 +119,23 @@ def test_real_subprocess_errors_are_one_line(tmp_path: Path) -> None:
     assert "Traceback" not in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
     usage = subprocess.run([*exe, "artifacts", "show"], capture_output=True, text=True, env=subprocess_env())
     assert usage.returncode == 2
+
+
+def test_artifacts_commit_publishes_a_run_whose_last_shard_died(tmp_path: Path) -> None:
+    from graspforge.stage import Shard, UnitTask, plan_stage, run_unit_task, write_plan
+
+    ws = Workspace(tmp_path / "ws")
+    config = ToyConfig(n_units=3)
+    plan = plan_stage(ToyStage(), config, ws)
+    staging = ws.staging("toy", plan.artifact_id)
+    staging.path.mkdir(parents=True)
+    write_plan(staging, plan, Shard(0, 1))
+    for unit in plan.units:  # every unit committed, then the shard "died" before publishing
+        assert run_unit_task(UnitTask(ToyStage(), plan.config, plan.inputs, staging.path, unit, 0)).ok
+    status = cli(ws.root, "status")
+    assert f"toy:{plan.artifact_id}" in status.output and "3/3" in status.output
+    committed = cli(ws.root, "artifacts", "commit", f"toy:{plan.artifact_id[:8]}")
+    assert committed.exit_code == 0, committed.output
+    clean = run_stage(ToyStage(), config, Workspace(tmp_path / "clean"), executor=LocalExecutor(1)).artifact
+    assert ws.resolve("toy:latest").manifest["content_hash"] == clean.manifest["content_hash"]
+    assert "no unpublished runs" in cli(ws.root, "status").output
