@@ -1,0 +1,224 @@
+"""The grasp protocol on one hand + object model: close, release, hold, shake (paper §IV-A).
+
+``GraspSimulator.simulate`` runs one candidate. The hot loop is MuJoCo's: ``mj_step`` runs
+``phases.check_steps`` steps in C between cheap numpy checks (early exits, NaN and MuJoCo
+instability warnings). Each candidate starts from ``mj_resetData``, so results do not depend
+on the order candidates are simulated in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from graspforge.hand import HandSpec
+from graspforge.sim.model import GraspModel, SimObject
+from graspforge.sim.protocol import Protocol
+
+FAILURE_REASONS = ("pruned", "no_contact", "slipped_while_closing", "fell_during_hold", "fell_during_shake",
+                   "unstable_physics")
+#: MuJoCo warnings that make a candidate's physics untrustworthy (NaN/inf state or acceleration,
+#: or a full contact/constraint buffer).
+UNSTABLE_WARNINGS = np.array([mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
+                              mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_CONTACTFULL,
+                              mujoco.mjtWarning.mjWARN_CNSTRFULL], dtype=int)
+
+
+@dataclass
+class GraspResult:
+    """The outcome of one candidate (one row of the ``grasps`` table).
+
+    ``theta`` (J,) float64 rad: joint angles at the end of closing (the grasp label);
+    ``touched_links``: names of hand links touching the object after closing;
+    ``displacement_m`` / ``rotation_rad``: object motion relative to the palm since closure
+    (at the end of the last phase simulated); ``penetration_m``: deepest hand–object
+    penetration after closing; ``steps``: mj_step calls spent.
+    """
+
+    success: bool
+    failure_reason: str
+    theta: np.ndarray
+    n_contacts: int
+    touched_links: list[str]
+    contact_coverage: float
+    displacement_m: float
+    rotation_rad: float
+    penetration_m: float
+    steps: int
+
+    @classmethod
+    def pruned(cls, theta_open: np.ndarray) -> "GraspResult":
+        """The row of a candidate the sample stage pruned (never simulated: 0 steps)."""
+        return cls(False, "pruned", np.asarray(theta_open, dtype=float), 0, [], 0.0, 0.0, 0.0, 0.0, 0)
+
+
+class _Unstable(Exception):
+    """Raised inside a phase when the physics became invalid (caught per candidate)."""
+
+
+class GraspSimulator:
+    """Runs the protocol for any number of candidates of one object (one MjData, reset per candidate)."""
+
+    def __init__(self, hand: HandSpec, obj: SimObject, protocol: Protocol) -> None:
+        self.hand, self.protocol = hand, protocol
+        self.gm = GraspModel.build(hand, obj, protocol)
+        self.model = self.gm.model
+        self.data = mujoco.MjData(self.model)
+        self._types = {}
+        for g in hand.grasp_types:
+            links = {hand.link_index(n) for n in g.contact_links}
+            self._types[g.name] = (hand.couple(g.open), hand.couple(g.close), links)
+        ph, idx = protocol.phases, self.gm.index
+        self._n = {k: protocol.steps(getattr(ph, k)) for k in ("close_ramp_s", "close_settle_s", "release_s",
+                                                                "hold_min_s", "hold_max_s")}
+        self._shake = protocol.shake_trajectory()
+        self._k = ph.check_steps
+        self._act_joint = idx.actuator_joint
+        self._finger_dofs = idx.dof_adr
+        self._oq = self.gm.object_qpos_adr
+        self._ov = self.gm.object_dof_adr
+        self._max_disp = protocol.success.max_displacement_m
+        self._max_rot = np.deg2rad(protocol.success.max_rotation_deg)
+        self._zero_g = np.zeros(3)
+
+    # --- small, cheap state queries -------------------------------------------------------------
+
+    def _check(self) -> None:
+        d = self.data
+        if d.warning.number[UNSTABLE_WARNINGS].any() or not np.isfinite(d.qpos).all():
+            raise _Unstable
+
+    def _relative(self) -> tuple[np.ndarray, np.ndarray]:
+        """Object COM position (3,) m and rotation (3, 3) in the palm frame."""
+        d, palm = self.data, self.gm.index.palm_body_id
+        rp = d.xmat[palm].reshape(3, 3)
+        ro = d.xmat[self.gm.object_body].reshape(3, 3)
+        return rp.T @ (d.xpos[self.gm.object_body] - d.xpos[palm]), rp.T @ ro
+
+    def _moved(self, ref: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
+        """Displacement (m) and rotation angle (rad) of the object relative to the palm since ``ref``."""
+        pos, rot = self._relative()
+        cos = (np.trace(ref[1].T @ rot) - 1.0) / 2.0
+        return float(np.linalg.norm(pos - ref[0])), float(np.arccos(np.clip(cos, -1.0, 1.0)))
+
+    def _fell(self, ref: tuple[np.ndarray, np.ndarray]) -> bool:
+        disp, rot = self._moved(ref)
+        return disp >= self._max_disp or rot >= self._max_rot
+
+    def _step(self, t: "_Trace", n: int) -> None:
+        """``n`` steps in C, counted in ``t``, then the instability check."""
+        t.steps += n
+        mujoco.mj_step(self.model, self.data, nstep=n)
+        self._check()
+
+    def _contacts(self) -> tuple[int, set[int], float]:
+        """Hand–object contacts (count, touched link indices, deepest penetration m)."""
+        d, geom_link = self.data, self.gm.index.geom_link
+        ncon = d.ncon
+        if ncon == 0:
+            return 0, set(), 0.0
+        g1, g2 = d.contact.geom1[:ncon], d.contact.geom2[:ncon]
+        dist = d.contact.dist[:ncon]
+        is_obj1 = np.isin(g1, self.gm.object_geoms)
+        is_obj2 = np.isin(g2, self.gm.object_geoms)
+        hand_geom = np.where(is_obj1, g2, g1)
+        mask = (is_obj1 ^ is_obj2) & (geom_link[hand_geom] >= 0) & (dist < 0)
+        if not mask.any():
+            return 0, set(), 0.0
+        return int(mask.sum()), set(geom_link[hand_geom[mask]].tolist()), float(-dist[mask].min())
+
+    # --- the protocol --------------------------------------------------------------------------
+
+    def simulate(self, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray) -> GraspResult:
+        """Run close → release → hold → shake for one candidate (wrist pose in the object frame:
+        ``wrist_pos`` (3,) m, ``wrist_quat`` (4,) unit wxyz). Unstable physics is a failure row."""
+        theta_open, theta_close, type_links = self._types[grasp_type]
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[self._oq:self._oq + 7] = (0, 0, 0, 1, 0, 0, 0)
+        self.gm.index.set_hand(m, d, wrist_pos, wrist_quat, theta_open)
+        d.eq_active[self.gm.fix_eq] = 1
+        m.opt.gravity[:] = self._zero_g
+        trace = _Trace(theta=theta_open.copy())
+        try:
+            reason = self._protocol(trace, theta_open, theta_close)
+        except _Unstable:
+            reason = "unstable_physics"
+        if trace.ref is not None and reason != "unstable_physics":
+            trace.disp, trace.rot = self._moved(trace.ref)
+        theta = trace.theta if np.isfinite(trace.theta).all() else theta_open.copy()
+        coverage = len(trace.touched & type_links) / len(type_links) if type_links else 0.0
+        return GraspResult(
+            success=reason == "", failure_reason=reason, theta=theta, n_contacts=trace.n_contacts,
+            touched_links=[self.hand.links[i].name for i in sorted(trace.touched)], contact_coverage=float(coverage),
+            displacement_m=trace.disp, rotation_rad=trace.rot,
+            penetration_m=trace.penetration if np.isfinite(trace.penetration) else 0.0, steps=trace.steps,
+        )
+
+    def _protocol(self, t: "_Trace", theta_open: np.ndarray, theta_close: np.ndarray) -> str:
+        """The phases, updating ``t``; returns the failure reason ("" on success)."""
+        m, d, idx, n, k, ph = self.model, self.data, self.gm.index, self._n, self._k, self.protocol.phases
+        # 1. close on the static object: ramp the targets, then let the fingers come to rest
+        ctrl_open, ctrl_close = theta_open[self._act_joint], theta_close[self._act_joint]
+        while t.steps < n["close_ramp_s"]:
+            step = min(k, n["close_ramp_s"] - t.steps)
+            alpha = (t.steps + step) / n["close_ramp_s"]
+            d.ctrl[idx.actuator_ids] = ctrl_open + alpha * (ctrl_close - ctrl_open)
+            self._step(t, step)
+        end = t.steps + n["close_settle_s"]
+        while t.steps < end:
+            self._step(t, min(k, end - t.steps))
+            if np.abs(d.qvel[self._finger_dofs]).max() < ph.settle_joint_speed:
+                break
+        t.theta = idx.theta(d)
+        t.n_contacts, t.touched, t.penetration = self._contacts()
+        if t.n_contacts == 0:
+            return "no_contact"
+        t.ref = ref = self._relative()
+        # 2a. release the weld, gravity still off: an object squeezed out slipped while closing
+        d.eq_active[self.gm.fix_eq] = 0
+        end = t.steps + n["release_s"]
+        while t.steps < end:
+            self._step(t, min(k, end - t.steps))
+            if self._fell(ref):
+                return "slipped_while_closing"
+        # 2b. hold under gravity until the object is at rest (after hold_min) or has fallen out
+        m.opt.gravity[:] = self.gm.gravity
+        start, end = t.steps, t.steps + n["hold_max_s"]
+        while t.steps < end:
+            self._step(t, min(k, end - t.steps))
+            if self._fell(ref):
+                return "fell_during_hold"
+            v = d.qvel[self._ov:self._ov + 6]
+            if (t.steps - start >= n["hold_min_s"] and np.linalg.norm(v[:3]) < ph.rest_speed
+                    and np.linalg.norm(v[3:]) < ph.rest_angular_speed):
+                break
+        # 3. shake: the mocap target follows the pulse train along the palm axes, one step at a time
+        path = d.mocap_pos[idx.mocap_id] + self._shake @ d.xmat[idx.palm_body_id].reshape(3, 3).T
+        mocap = d.mocap_pos[idx.mocap_id]
+        last = len(path) - 1
+        for i, target in enumerate(path):
+            mocap[:] = target
+            mujoco.mj_step(m, d)
+            t.steps += 1
+            if i % k == k - 1 or i == last:
+                self._check()
+                if self._fell(ref):
+                    return "fell_during_shake"
+        return ""
+
+
+@dataclass
+class _Trace:
+    """What a candidate's run has measured so far (see GraspResult)."""
+
+    theta: np.ndarray
+    steps: int = 0
+    n_contacts: int = 0
+    touched: set[int] = field(default_factory=set)
+    penetration: float = 0.0
+    ref: tuple[np.ndarray, np.ndarray] | None = None
+    disp: float = 0.0
+    rot: float = 0.0

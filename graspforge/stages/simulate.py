@@ -1,0 +1,273 @@
+"""Stage ``simulate``: label every grasp candidate in MuJoCo (paper §IV-A, "Grasp Simulation").
+
+Input ``candidates`` (a ``sample`` artifact: ``candidates/<object_id>.parquet``) and its
+``objects`` artifact (by default the one the candidates were sampled from, named in their
+manifest; ``bind`` fills it in). Units are chunks of one object's candidates, keyed
+``<object_id>.<chunk:05d>``; each writes ``grasps/<object_id>/<chunk:05d>.parquet`` with one
+row per candidate (``GRASPS_TABLE``), pruned ones included. Protocol: ``graspforge.sim`` and
+docs/simulate.md.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import json
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from graspforge.errors import InvalidInputError
+from graspforge.hand import HandSpec, load_hand
+from graspforge.schemas import GRASPS_TABLE, table_version, write_table
+from graspforge.sim import FAILURE_REASONS, GraspResult, GraspSimulator, Protocol, SimObject, actuator_table
+from graspforge.stage import FinalizeResult, Inputs, Stage
+from graspforge.store import Artifact, UnitRecord, Workspace
+
+CANDIDATE_COLUMNS = ["object_id", "candidate", "type_index", "grasp_type", "wrist_pos", "wrist_quat", "pruned"]
+
+
+@dataclass
+class SimulateConfig:
+    """Parameters of the simulate stage (every protocol constant is in ``protocol``)."""
+
+    #: The sample artifact whose candidates are simulated.
+    candidates: str = field(default="sample:latest", metadata={"identity": False})
+    #: The objects artifact; "" = the one the candidates were sampled from (their manifest's input).
+    objects: str = field(default="", metadata={"identity": False})
+    #: The hand (a spec name under graspforge/hand/specs or a YAML path).
+    hand: str = "hit_dlr2"
+    #: Candidates per unit of work (one object's candidates are split into chunks of this size).
+    chunk_size: int = 2048
+    protocol: Protocol = field(default_factory=Protocol)
+
+    def __post_init__(self) -> None:
+        if self.chunk_size < 1:
+            raise ValueError(f"chunk_size must be >= 1, got {self.chunk_size}")
+
+
+class SimulateStage(Stage):
+    name = "simulate"
+    schema_version = 1
+    config_type = SimulateConfig
+    shardable = True
+
+    def bind(self, config: SimulateConfig, workspace: Workspace) -> SimulateConfig:
+        if config.objects:
+            return config
+        candidates = workspace.resolve(config.candidates)
+        objects_id = candidates.inputs.get("objects")
+        if not objects_id:
+            raise InvalidInputError(f"{config.candidates}: its manifest names no 'objects' input; pass objects=REF")
+        return dataclasses.replace(config, objects=f"objects:{objects_id}")
+
+    def input_refs(self, config: SimulateConfig) -> dict[str, str]:
+        return {"candidates": config.candidates, "objects": config.objects}
+
+    def validate(self, config: SimulateConfig, inputs: Inputs) -> None:
+        candidates, objects = inputs["candidates"], inputs["objects"]
+        if candidates.stage != "sample":
+            raise InvalidInputError(f"{candidates.ref}: expected a sample artifact, got stage {candidates.stage!r}")
+        sampled_from = candidates.inputs.get("objects")
+        if sampled_from and sampled_from != objects.id:
+            raise InvalidInputError(f"{candidates.ref}: sampled from objects:{sampled_from[:12]}, "
+                                    f"not from the given {objects.ref}")
+        hand = load_hand(config.hand)
+        known = set(hand.grasp_type_names)
+        for path in _candidate_files(candidates):
+            types = set(_read_candidates(path, ["grasp_type"])["grasp_type"])
+            if types - known:
+                raise InvalidInputError(f"{path}: unknown grasp type {sorted(types - known)[0]!r} for hand {hand.name}")
+
+    def units(self, config: SimulateConfig, inputs: Inputs) -> list[str]:
+        import pyarrow.parquet as pq
+
+        out = []
+        for path in _candidate_files(inputs["candidates"]):
+            rows = pq.ParquetFile(path).metadata.num_rows
+            out.extend(f"{path.stem}.{k:05d}" for k in range(math.ceil(rows / config.chunk_size)))
+        return out
+
+    def load_object(self, inputs: Inputs, object_id: str) -> SimObject:
+        """The object to simulate, from the objects artifact."""
+        from graspforge.objectlib.store import ObjectLibrary
+
+        return SimObject.from_record(ObjectLibrary(inputs["objects"].path).get(object_id))
+
+    def run_unit(self, config: SimulateConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,
+                 out: Path) -> dict[str, Any]:
+        object_id, chunk_text = unit.rsplit(".", 1)
+        chunk = int(chunk_text)
+        path = inputs["candidates"].path / "candidates" / f"{object_id}.parquet"
+        rows = _read_candidates(path, CANDIDATE_COLUMNS, start=chunk * config.chunk_size, length=config.chunk_size)
+        if (rows["object_id"] != object_id).any():
+            raise InvalidInputError(f"{path}: rows name another object than {object_id!r}")
+        hand = _hand(config.hand)
+        simulator = None
+        results: list[GraspResult] = []
+        for i in range(len(rows["candidate"])):
+            gtype = str(rows["grasp_type"][i])
+            if rows["pruned"][i]:
+                results.append(GraspResult.pruned(hand.couple(hand.grasp_type(gtype).open)))
+                continue
+            if simulator is None:
+                simulator = _simulator(self, config, inputs, hand, object_id)
+            results.append(simulator.simulate(gtype, rows["wrist_pos"][i], rows["wrist_quat"][i]))
+        write_table(out / "grasps" / object_id / f"{chunk:05d}.parquet", _columns(rows, results), GRASPS_TABLE)
+        return _unit_counts(object_id, rows["grasp_type"], results)
+
+    def finalize(self, config: SimulateConfig, inputs: Inputs, units: dict[str, UnitRecord],
+                 out: Path) -> FinalizeResult:
+        hand = load_hand(config.hand)
+        per_type = {t: Counter() for t in hand.grasp_type_names}
+        failures: Counter = Counter()
+        steps = 0
+        unit_seconds = 0.0
+        for key in sorted(units):
+            r = units[key].result
+            for t, c in r["by_type"].items():
+                per_type[t].update(c)
+            failures.update(r["failures"])
+            steps += r["steps"]
+            unit_seconds += units[key].elapsed_s
+        total = sum(c["candidates"] for c in per_type.values())
+        simulated = sum(c["simulated"] for c in per_type.values())
+        valid = sum(c["success"] for c in per_type.values())
+        counts = {
+            "objects": len({k.rsplit(".", 1)[0] for k in units}),
+            "candidates": total,
+            "pruned": total - simulated,
+            "simulated": simulated,
+            "valid": valid,
+            "steps": steps,
+        }
+        table = []
+        for t, c in per_type.items():
+            table.append({
+                "grasp_type": t, "candidates": c["candidates"], "simulated": c["simulated"], "valid": c["success"],
+                "proportion": c["success"] / valid if valid else 0.0,
+                "success_rate": c["success"] / c["simulated"] if c["simulated"] else 0.0,
+            })
+        summary = {
+            "table_i": table,
+            "failures": {r: failures.get(r, 0) for r in FAILURE_REASONS},
+            "valid_fraction": valid / total if total else 0.0,
+            "mean_steps_per_simulated": steps / simulated if simulated else 0.0,
+            "actuators": actuator_table(hand, config.protocol),
+        }
+        return FinalizeResult(counts=counts, summary=summary, tables={"grasps": table_version(GRASPS_TABLE)})
+
+    def render_summary(self, manifest: dict[str, Any]) -> Any:
+        return summary_table(manifest.get("summary", {}))
+
+
+def summary_table(summary: dict[str, Any]) -> Any:
+    """A rich Table in the style of the paper's Table I (valid grasps, proportion, success rate per type)."""
+    from rich.table import Table
+
+    table = Table("grasp type", "valid grasps", "proportion (%)", "success rate (%)", "simulated", "candidates",
+                  title="valid grasps per type (paper Table I)", title_justify="left", box=None)
+    rows = summary.get("table_i", [])
+    for r in rows:
+        table.add_row(r["grasp_type"].replace("_", " "), f"{r['valid']:,}", f"{100 * r['proportion']:.1f}",
+                      f"{100 * r['success_rate']:.1f}", f"{r['simulated']:,}", f"{r['candidates']:,}")
+    if rows:
+        valid = sum(r["valid"] for r in rows)
+        simulated = sum(r["simulated"] for r in rows)
+        table.add_row("total", f"{valid:,}", "100.0" if valid else "0.0",
+                      f"{100 * valid / simulated if simulated else 0.0:.1f}", f"{simulated:,}",
+                      f"{sum(r['candidates'] for r in rows):,}", style="bold")
+    failures = summary.get("failures", {})
+    if failures:
+        table.caption = "failures: " + ", ".join(f"{k} {v:,}" for k, v in failures.items())
+    return table
+
+
+def _candidate_files(candidates: Artifact) -> list[Path]:
+    folder = candidates.path / "candidates"
+    if not folder.is_dir():
+        raise InvalidInputError(f"{candidates.ref}: no candidates/ folder in {candidates.path}")
+    return sorted(folder.glob("*.parquet"))
+
+
+def _read_candidates(path: Path, columns: list[str], start: int = 0, length: int | None = None) -> dict[str, Any]:
+    """Columns of a candidates table (rows ``start:start+length``) as numpy arrays."""
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(path, columns=columns)
+    except (OSError, ValueError, KeyError) as exc:
+        raise InvalidInputError(f"{path}: cannot read candidates ({exc})") from None
+    table = table.slice(start, length)
+    out: dict[str, Any] = {}
+    for name in columns:
+        col = table.column(name)
+        if name in ("wrist_pos", "wrist_quat"):
+            n = 3 if name == "wrist_pos" else 4
+            flat = col.combine_chunks().flatten().to_numpy(zero_copy_only=False)
+            out[name] = np.asarray(flat, dtype=np.float64).reshape(-1, n)
+        else:
+            out[name] = col.to_numpy(zero_copy_only=False)
+    return out
+
+
+@functools.lru_cache(maxsize=4)
+def _hand(name: str) -> HandSpec:
+    """The hand spec, parsed once per process."""
+    return load_hand(name)
+
+
+_CACHE: dict[str, GraspSimulator] = {}
+
+
+def _simulator(stage: SimulateStage, config: SimulateConfig, inputs: Inputs, hand: HandSpec,
+               object_id: str) -> GraspSimulator:
+    """This process's simulator for ``object_id`` (the last one is kept: units of one object reuse it)."""
+    key = json.dumps([inputs["objects"].id, object_id, config.hand, dataclasses.asdict(config.protocol)],
+                     sort_keys=True)
+    if key not in _CACHE:
+        _CACHE.clear()
+        _CACHE[key] = GraspSimulator(hand, stage.load_object(inputs, object_id), config.protocol)
+    return _CACHE[key]
+
+
+def _columns(rows: dict[str, Any], results: list[GraspResult]) -> dict[str, Any]:
+    return {
+        "object_id": rows["object_id"].tolist(),
+        "candidate": rows["candidate"].tolist(),
+        "type_index": rows["type_index"].tolist(),
+        "grasp_type": rows["grasp_type"].tolist(),
+        "success": [r.success for r in results],
+        "failure_reason": [r.failure_reason for r in results],
+        "theta": [r.theta.astype(np.float32).tolist() for r in results],
+        "wrist_pos": rows["wrist_pos"].astype(np.float32).tolist(),
+        "wrist_quat": rows["wrist_quat"].astype(np.float32).tolist(),
+        "n_contacts": [r.n_contacts for r in results],
+        "touched_links": [r.touched_links for r in results],
+        "contact_coverage": [r.contact_coverage for r in results],
+        "displacement_m": [r.displacement_m for r in results],
+        "rotation_rad": [r.rotation_rad for r in results],
+        "penetration_m": [r.penetration_m for r in results],
+        "steps": [r.steps for r in results],
+    }
+
+
+def _unit_counts(object_id: str, types: np.ndarray, results: list[GraspResult]) -> dict[str, Any]:
+    """The unit's JSON result: per-type candidate/simulated/success counts, failures, steps."""
+    by_type: dict[str, Counter] = {}
+    for t, r in zip(types.tolist(), results):
+        c = by_type.setdefault(t, Counter())
+        c["candidates"] += 1
+        c["simulated"] += r.failure_reason != "pruned"
+        c["success"] += r.success
+    return {
+        "object_id": object_id,
+        "rows": len(results),
+        "by_type": {t: {k: int(c[k]) for k in ("candidates", "simulated", "success")} for t, c in sorted(by_type.items())},
+        "failures": dict(sorted(Counter(r.failure_reason for r in results if r.failure_reason).items())),
+        "steps": int(sum(r.steps for r in results)),
+    }

@@ -1,0 +1,108 @@
+"""The grasp protocol core (graspforge.sim) on hand-built objects: good, missed, too big, unstable."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import trimesh
+
+from graspforge.hand import load_hand
+from graspforge.hand.kinematics import matrix_to_quat
+from graspforge.sim import Actuators, GraspResult, GraspSimulator, Physics, Protocol, SimObject
+
+HAND = load_hand()
+#: Palm axes in the object frame for an approach along -x onto a z-axis cylinder: palm +x (approach)
+#: = object -x, palm +y (across the palm) = cylinder axis, palm +z (fingers) = object +y.
+R_WRAP = np.array([[-1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, 1.0, 0.0]]).T
+Q_WRAP = matrix_to_quat(R_WRAP)
+
+
+def cylinder(radius: float = 0.03, height: float = 0.15) -> SimObject:
+    mesh = trimesh.creation.cylinder(radius=radius, height=height, sections=32)
+    return SimObject.from_mesh("cylinder", mesh, density=500.0, friction=1.0)
+
+
+def wrap_pose(radius: float, out: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Wrist pose (object frame) putting the object's axis across the palm, at mid-height.
+
+    The axis lies in front of the palm's inner face by radius + 5 mm (x) and 10 mm past the
+    index finger's base (z = 0.105 m); ``out`` moves the hand back along the approach.
+    """
+    centre_in_palm = np.array([HAND.palm_face_offset + radius + 0.005 + out, 0.0, 0.105])
+    return -R_WRAP @ centre_in_palm, Q_WRAP
+
+
+@pytest.fixture(scope="module")
+def cylinder_sim() -> GraspSimulator:
+    return GraspSimulator(HAND, cylinder(), Protocol())
+
+
+def test_medium_wrap_around_cylinder_succeeds(cylinder_sim: GraspSimulator) -> None:
+    r = cylinder_sim.simulate("medium_wrap", *wrap_pose(0.03))
+    assert r.success and r.failure_reason == ""
+    assert r.n_contacts >= 3 and r.contact_coverage > 0.25
+    assert any(n.startswith("thumb") for n in r.touched_links)  # opposed by the thumb
+    assert sum(n.startswith(("index", "middle", "ring", "little")) for n in r.touched_links) >= 3
+    assert r.displacement_m < 0.05 and np.rad2deg(r.rotation_rad) < 15
+    assert 0 <= r.penetration_m < 0.003
+    assert r.theta.shape == (20,) and HAND.within_limits(r.theta, tol=0.02)
+    # the whole protocol ran: close + release + hold (>= hold_min) + the full shake
+    p = Protocol()
+    minimum = p.steps(p.phases.close_ramp_s) + p.steps(p.phases.release_s) + p.steps(p.phases.hold_min_s)
+    assert r.steps >= minimum + len(p.shake_trajectory())
+
+
+def test_same_grasp_10cm_out_has_no_contact(cylinder_sim: GraspSimulator) -> None:
+    r = cylinder_sim.simulate("medium_wrap", *wrap_pose(0.03, out=0.10))
+    assert not r.success and r.failure_reason == "no_contact"
+    assert r.n_contacts == 0 and r.touched_links == [] and r.displacement_m == 0.0
+
+
+def test_results_do_not_depend_on_order(cylinder_sim: GraspSimulator) -> None:
+    good, far = wrap_pose(0.03), wrap_pose(0.03, out=0.10)
+    a = cylinder_sim.simulate("medium_wrap", *good)
+    cylinder_sim.simulate("medium_wrap", *far)
+    b = cylinder_sim.simulate("medium_wrap", *good)
+    assert np.array_equal(a.theta, b.theta)
+    assert dataclasses.replace(a, theta=None) == dataclasses.replace(b, theta=None)
+
+
+def test_pruned_row_costs_nothing() -> None:
+    r = GraspResult.pruned(HAND.grasp_type("medium_wrap").open)
+    assert (r.success, r.failure_reason, r.steps, r.n_contacts) == (False, "pruned", 0, 0)
+
+
+@pytest.mark.parametrize("grasp_type", ["medium_wrap", "precision_sphere"])
+def test_sphere_too_large_for_the_hand_fails(grasp_type: str) -> None:
+    radius = 0.12
+    sphere = SimObject.from_mesh("big_sphere", trimesh.creation.icosphere(subdivisions=2, radius=radius),
+                                 density=500.0, friction=1.0)
+    r = GraspSimulator(HAND, sphere, Protocol()).simulate(grasp_type, *wrap_pose(radius))
+    assert not r.success and r.failure_reason not in ("", "pruned")
+
+
+@pytest.mark.parametrize("protocol", [
+    Protocol(gravity=(0.0, 0.0, -1e12)),
+    Protocol(physics=Physics(integrator="Euler", timestep=0.01), actuators=Actuators(kp_scale=1e6, force_limit_scale=1e6)),
+], ids=["absurd-gravity", "absurd-gains"])
+def test_unstable_physics_is_a_recorded_failure(protocol: Protocol) -> None:
+    sim = GraspSimulator(HAND, cylinder(), protocol)
+    r = sim.simulate("medium_wrap", *wrap_pose(0.03))
+    assert not r.success and r.failure_reason == "unstable_physics" and r.steps > 0
+    assert np.isfinite(r.theta).all() and np.isfinite([r.displacement_m, r.rotation_rad, r.penetration_m]).all()
+    # the simulator is reusable afterwards: the next candidate starts from a clean state
+    assert sim.simulate("medium_wrap", *wrap_pose(0.03, out=0.10)).failure_reason in ("no_contact", "unstable_physics")
+
+
+def test_shake_profile_is_smooth_and_bounded() -> None:
+    p = Protocol()
+    path = p.shake_trajectory()
+    dt = p.physics.timestep
+    assert path.shape == (3 * round(1 / p.shake.frequency_hz / dt), 3)
+    assert np.abs(path).max() == pytest.approx(p.shake.amplitude_m, rel=1e-3)
+    assert np.allclose(path[-1], 0.0, atol=1e-9)
+    accel = np.diff(np.vstack([np.zeros(3), path]), n=2, axis=0) / dt**2
+    assert np.abs(accel).max() < 83.2 * p.shake.amplitude_m * p.shake.frequency_hz**2 * 1.01
+    assert len(Protocol(duration_scale=2.0).shake_trajectory()) == 2 * len(path)

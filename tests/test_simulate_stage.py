@@ -1,0 +1,190 @@
+"""The simulate stage through run_stage: one row per candidate, chunking, determinism, failures."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+from test_simulate import HAND, cylinder, wrap_pose
+
+from graspforge.executors import LocalExecutor
+from graspforge.schemas import CANDIDATES_TABLE, write_table
+from graspforge.sim import Protocol, SimObject
+from graspforge.stage import FinalizeResult, Stage, run_stage
+from graspforge.stages.simulate import SimulateConfig, SimulateStage, summary_table
+from graspforge.store import Workspace
+
+N_GOOD, N_FAR, N_PRUNED = 3, 2, 2  # 7 candidates per object
+
+
+@dataclass
+class StubObjectsConfig:
+    ids: list[str] = field(default_factory=lambda: ["cyl_a", "cyl_b"])
+
+
+class StubObjects(Stage):
+    """Stands in for the objects stage: names objects (the simulate stage below builds cylinders)."""
+
+    name = "objects"
+    schema_version = 1
+    config_type = StubObjectsConfig
+
+    def units(self, config, inputs):
+        return list(config.ids)
+
+    def run_unit(self, config, inputs, unit, seed, out):
+        return {"id": unit}
+
+    def finalize(self, config, inputs, units, out):
+        return FinalizeResult(counts={"objects": len(units)})
+
+
+@dataclass
+class StubSampleConfig:
+    objects: str = "objects:latest"
+
+
+class StubSample(Stage):
+    """Stands in for the sample stage: per object, good wraps, far-out wraps and pruned rows."""
+
+    name = "sample"
+    schema_version = 1
+    config_type = StubSampleConfig
+
+    def input_refs(self, config):
+        return {"objects": config.objects}
+
+    def units(self, config, inputs):
+        return ["all"]
+
+    def run_unit(self, config, inputs, unit, seed, out):
+        for oid in ("cyl_a", "cyl_b"):
+            write_table(out / "candidates" / f"{oid}.parquet", candidate_rows(oid), CANDIDATES_TABLE)
+        return {}
+
+    def finalize(self, config, inputs, units, out):
+        return FinalizeResult(counts={})
+
+
+def candidate_rows(oid: str) -> dict[str, Any]:
+    good, q = wrap_pose(0.03)
+    far, _ = wrap_pose(0.03, out=0.10)
+    poses = [good + [0, 0, 0.002 * k] for k in range(N_GOOD)] + [far] * N_FAR + [good] * N_PRUNED
+    n = len(poses)
+    pruned = [False] * (N_GOOD + N_FAR) + [True] * N_PRUNED
+    t = HAND.grasp_type_names.index("medium_wrap")
+    return {
+        "object_id": [oid] * n, "candidate": list(range(n)), "point_index": [0] * n, "sample_index": [0] * n, "depth_index": [0] * n,
+        "rotation_index": [0] * n, "type_index": [t] * n, "grasp_type": ["medium_wrap"] * n,
+        "point": [[0.03, 0.0, 0.0]] * n, "normal": [[1.0, 0.0, 0.0]] * n, "depth_m": [0.0] * n,
+        "rotation_rad": [0.0] * n, "wrist_pos": [p.tolist() for p in poses], "wrist_quat": [q.tolist()] * n,
+        "pruned": pruned, "prune_reason": ["penetration" if p else "" for p in pruned],
+        "open_penetration_m": [0.02 if p else 0.0 for p in pruned],
+    }
+
+
+class CylinderSimulate(SimulateStage):
+    """The real simulate stage, its objects built here (6 cm cylinders) instead of read from a library."""
+
+    def load_object(self, inputs, object_id: str) -> SimObject:
+        return dataclasses.replace(cylinder(), id=object_id)
+
+
+@pytest.fixture
+def ws(tmp_path: Path) -> Workspace:
+    ws = Workspace(tmp_path / "ws")
+    run_stage(StubObjects(), StubObjectsConfig(), ws, executor=LocalExecutor(1))
+    run_stage(StubSample(), StubSampleConfig(), ws, executor=LocalExecutor(1))
+    return ws
+
+
+def simulate(ws: Workspace, force: bool = False, **kw):
+    return run_stage(CylinderSimulate(), SimulateConfig(**kw), ws, executor=LocalExecutor(1), force=force)
+
+
+def grasps(art) -> dict[str, list]:
+    return pq.read_table(art.path / "grasps").sort_by([("object_id", "ascending"), ("candidate", "ascending")]).to_pydict()
+
+
+@pytest.mark.parametrize("chunk_size", [3, 100])
+def test_one_row_per_candidate_and_labels(ws: Workspace, chunk_size: int) -> None:
+    result = simulate(ws, chunk_size=chunk_size)
+    art = result.artifact
+    n = N_GOOD + N_FAR + N_PRUNED
+    assert result.units_total == 2 * (-(-n // chunk_size))
+    rows = grasps(art)
+    assert len(rows["candidate"]) == 2 * n and rows["candidate"] == list(range(n)) * 2
+    reasons = rows["failure_reason"][:n]
+    assert reasons == [""] * N_GOOD + ["no_contact"] * N_FAR + ["pruned"] * N_PRUNED
+    assert rows["success"][:n] == [True] * N_GOOD + [False] * (N_FAR + N_PRUNED)
+    assert all(s == 0 for s in rows["steps"][n - N_PRUNED:n]) and all(s > 0 for s in rows["steps"][:N_GOOD])
+    assert all(len(t) == 20 for t in rows["theta"])
+    m = art.manifest
+    assert m["counts"]["candidates"] == 2 * n and m["counts"]["pruned"] == 2 * N_PRUNED
+    assert m["counts"]["valid"] == 2 * N_GOOD and m["counts"]["steps"] == sum(rows["steps"])
+    assert m["params"]["protocol"]["physics"]["timestep"] == 0.002  # every constant is in the manifest
+    assert m["params"]["objects"].startswith("objects:") and m["tables"] == {"grasps": 1}
+    wrap = next(r for r in m["summary"]["table_i"] if r["grasp_type"] == "medium_wrap")
+    assert wrap["valid"] == 2 * N_GOOD and wrap["proportion"] == 1.0
+    assert wrap["success_rate"] == pytest.approx(N_GOOD / (N_GOOD + N_FAR))
+    assert summary_table(m["summary"]).row_count == len(HAND.grasp_type_names) + 1
+
+
+def test_same_inputs_same_artifact_any_chunking(ws: Workspace) -> None:
+    first = simulate(ws, chunk_size=4).artifact
+    again = simulate(ws, chunk_size=4, force=True).artifact
+    assert again.manifest["content_hash"] == first.manifest["content_hash"]
+    other = simulate(ws, chunk_size=2).artifact
+    assert other.id != first.id and grasps(other) == grasps(first)
+
+
+def test_unstable_physics_is_a_row_not_a_crash(ws: Workspace) -> None:
+    art = simulate(ws, protocol=Protocol(gravity=(0.0, 0.0, -1e12))).artifact
+    rows = grasps(art)
+    assert len(rows["candidate"]) == 2 * (N_GOOD + N_FAR + N_PRUNED)
+    assert set(rows["failure_reason"]) == {"unstable_physics", "no_contact", "pruned"}
+    assert not any(rows["success"]) and art.manifest["summary"]["failures"]["unstable_physics"] == 2 * N_GOOD
+
+
+def test_real_object_library_end_to_end(tmp_path: Path) -> None:
+    """objects (real stage, a procedural can) → candidates → simulate (the real SimulateStage)."""
+    from graspforge.stages.objects import ObjectsConfig, ObjectsStage
+
+    manifest = tmp_path / "objects_manifest.yaml"
+    manifest.write_text("version: 1\nprocedural: {seed: 0, density: 400.0, friction: 0.8, test_count: 0, "
+                        "categories: {can: {count: 1}}}\n")
+    ws = Workspace(tmp_path / "ws")
+    objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=manifest, surface_samples=64), ws,
+                        executor=LocalExecutor(1)).artifact
+    # candidates come from a stub: the sample stage's FCL pruning is its own engineer's test
+    run_stage(RealObjectSample(), StubSampleConfig(objects=objects.ref), ws, executor=LocalExecutor(1))
+    art = run_stage(SimulateStage(), SimulateConfig(chunk_size=3), ws, executor=LocalExecutor(1)).artifact
+    rows = grasps(art)
+    assert rows["object_id"] == ["can_000"] * 5 and rows["candidate"] == list(range(5))
+    assert rows["failure_reason"][2:] == ["no_contact", "no_contact", "pruned"]
+    assert art.inputs["objects"] == objects.id and art.manifest["counts"]["simulated"] == 4
+
+
+class RealObjectSample(StubSample):
+    """Candidates around the real can: two wraps at its middle, two far out, one pruned."""
+
+    def run_unit(self, config, inputs, unit, seed, out):
+        from graspforge.objectlib.store import ObjectLibrary
+
+        library = ObjectLibrary(inputs["objects"].path)
+        (oid,) = library.ids
+        record = library.get(oid)
+        radius = float(np.abs(record.vertices[:, 0]).max())
+        rows = candidate_rows(oid)
+        good, q = wrap_pose(radius)
+        far, _ = wrap_pose(radius, out=0.10)
+        rows = {k: v[:5] for k, v in rows.items()}
+        rows["wrist_pos"] = [good.tolist(), (good + [0, 0, 0.005]).tolist(), far.tolist(), far.tolist(), good.tolist()]
+        rows["pruned"] = [False, False, False, False, True]
+        write_table(out / "candidates" / f"{oid}.parquet", rows, CANDIDATES_TABLE)
+        return {}
