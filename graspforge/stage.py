@@ -91,6 +91,11 @@ class Stage(ABC):
         """
         return len(units)
 
+    def estimate_work(self, config: Any, upstream: dict[str, tuple[int, int]]) -> tuple[int, int] | None:
+        """(units, work items) of a run whose inputs are not built yet, from its inputs' own
+        (units, work items) by input name; None when it cannot be told (used by ``run --dry-run``)."""
+        return None
+
     def render_summary(self, manifest: dict[str, Any]) -> Any:
         """A rich renderable of the manifest's ``summary`` for ``artifacts show`` (None: nothing extra)."""
         return None

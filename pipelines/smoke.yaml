@@ -12,6 +12,7 @@ steps:
       object_ids: [mug_000, can_000, hammer_000, ball_000]
       num_points: 32
       depths: 3
+      depth_step_m: 0.03     # -35, -5, +25 mm: the span of the default 15 depths
       rotations: 4
   - stage: simulate
     inputs: {candidates: sample}

@@ -12,7 +12,7 @@ from graspforge.cli.app import app
 from graspforge.cli.common import ExecutorOpt, SchedulerOpt, WorkersOpt, workspace
 from graspforge.console import console
 from graspforge.audit import audit
-from graspforge.errors import GraspforgeError, IntegrityError, InvalidInputError
+from graspforge.errors import GraspforgeError, IntegrityError
 from graspforge.executors import describe, make_executor
 from graspforge.pipeline import load_pipeline, plan_step, select_steps
 from graspforge.stage import run_stage
@@ -69,13 +69,26 @@ def run_cmd(
 
 
 def _print_plan(name: str, steps: list, ws, ids: dict[str, str], forced: set[str]) -> None:
-    table = Table("step", "stage", "artifact", "state", "units", "est. core-hours", title=f"pipeline {name}",
-                  title_justify="left", box=None)
+    """Per step: its artifact, whether it is up to date, units to do and estimated core-hours.
+
+    A step whose inputs are not built yet is estimated from its inputs' estimates
+    (``Stage.estimate_work``), marked with "~".
+    """
+    table = Table("step", "stage", "artifact", "state", "units", "work items", "core-hours @ items/s/core",
+                  title=f"pipeline {name}", title_justify="left", box=None)
+    estimates: dict[str, tuple[int, int]] = {}  # step name -> (units, work items) still to do
     for step in steps:
         try:
             plan = plan_step(step, ws, ids)
-        except (InvalidInputError, GraspforgeError):
-            table.add_row(step.name, step.stage, "—", "waits for inputs", "—", "—")
+        except GraspforgeError:
+            upstream = {n: estimates[s] for n, s in step.inputs.items() if s in estimates}
+            guess = get_stage(step.stage).estimate_work(step.config, upstream) if upstream else None
+            if guess is None:
+                table.add_row(step.name, step.stage, "—", "waits for inputs", "—", "—", "—")
+                continue
+            estimates[step.name] = guess
+            table.add_row(step.name, step.stage, "—", "waits for inputs", f"~{guess[0]:,}", f"~{guess[1]:,}",
+                          "~" + estimate_core_hours(ws, step.stage, guess[1]))
             continue
         ids[step.name] = plan.artifact_id
         done = ws.find(step.stage, plan.artifact_id) is not None
@@ -83,8 +96,10 @@ def _print_plan(name: str, steps: list, ws, ids: dict[str, str], forced: set[str
         staged = ws.staging(step.stage, plan.artifact_id).done_units()
         todo_units = [u for u in plan.units if u not in staged] if state == "to run" else []
         items = plan.stage.work_items(plan.config, plan.inputs, todo_units) if todo_units else 0
-        table.add_row(step.name, step.stage, plan.artifact_id, state, f"{len(todo_units)}/{len(plan.units)}",
-                      estimate_core_hours(ws, step.stage, items))
+        all_items = plan.stage.work_items(plan.config, plan.inputs, plan.units)
+        estimates[step.name] = (len(plan.units), all_items) if state == "to run" else (0, 0)
+        table.add_row(step.name, step.stage, plan.artifact_id[:12], state, f"{len(todo_units):,}/{len(plan.units):,}",
+                      f"{items:,}", estimate_core_hours(ws, step.stage, items))
     console.print(table)
 
 
@@ -97,4 +112,4 @@ def estimate_core_hours(ws, stage: str, work_items: int) -> str:
         return "unknown (no measured run yet)"
     m = past[-1].manifest
     seconds_per_item = m["unit_seconds"] / m["work_items"]
-    return f"{work_items * seconds_per_item / 3600:.3g} (at {1 / seconds_per_item:.3g} items/s/core)"
+    return f"{work_items * seconds_per_item / 3600:.3g} @ {1 / seconds_per_item:,.0f}/s"

@@ -84,13 +84,25 @@ class SimulateStage(Stage):
                 raise InvalidInputError(f"{path}: unknown grasp type {sorted(types - known)[0]!r} for hand {hand.name}")
 
     def units(self, config: SimulateConfig, inputs: Inputs) -> list[str]:
-        import pyarrow.parquet as pq
-
         out = []
-        for path in _candidate_files(inputs["candidates"]):
-            rows = pq.ParquetFile(path).metadata.num_rows
-            out.extend(f"{path.stem}.{k:05d}" for k in range(math.ceil(rows / config.chunk_size)))
+        for object_id, rows in _candidate_counts(inputs["candidates"]).items():
+            out.extend(f"{object_id}.{k:05d}" for k in range(math.ceil(rows / config.chunk_size)))
         return out
+
+    def work_items(self, config: SimulateConfig, inputs: Inputs, units: list[str]) -> int:
+        """Candidates (pruned ones included) in ``units``."""
+        counts = _candidate_counts(inputs["candidates"])
+        total = 0
+        for unit in units:
+            object_id, chunk = unit.rsplit(".", 1)
+            total += min(config.chunk_size, counts[object_id] - int(chunk) * config.chunk_size)
+        return total
+
+    def estimate_work(self, config: SimulateConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int] | None:
+        if "candidates" not in upstream:
+            return None
+        objects, candidates = upstream["candidates"]
+        return objects * math.ceil(candidates / max(objects, 1) / config.chunk_size), candidates
 
     def load_object(self, inputs: Inputs, object_id: str) -> SimObject:
         """The object to simulate, from the objects artifact."""
@@ -126,14 +138,12 @@ class SimulateStage(Stage):
         per_type = {t: Counter() for t in hand.grasp_type_names}
         failures: Counter = Counter()
         steps = 0
-        unit_seconds = 0.0
         for key in sorted(units):
             r = units[key].result
             for t, c in r["by_type"].items():
                 per_type[t].update(c)
             failures.update(r["failures"])
             steps += r["steps"]
-            unit_seconds += units[key].elapsed_s
         total = sum(c["candidates"] for c in per_type.values())
         simulated = sum(c["simulated"] for c in per_type.values())
         valid = sum(c["success"] for c in per_type.values())
@@ -192,6 +202,13 @@ def _candidate_files(candidates: Artifact) -> list[Path]:
     if not folder.is_dir():
         raise InvalidInputError(f"{candidates.ref}: no candidates/ folder in {candidates.path}")
     return sorted(folder.glob("*.parquet"))
+
+
+def _candidate_counts(candidates: Artifact) -> dict[str, int]:
+    """Candidate rows per object id, from the Parquet footers."""
+    import pyarrow.parquet as pq
+
+    return {path.stem: pq.ParquetFile(path).metadata.num_rows for path in _candidate_files(candidates)}
 
 
 def _read_candidates(path: Path, columns: list[str], start: int = 0, length: int | None = None) -> dict[str, Any]:
