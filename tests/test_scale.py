@@ -106,3 +106,27 @@ def test_sigkill_mid_simulate_then_resume_is_identical(ws: Workspace, tmp_path: 
     resumed = simulate(ws)
     assert resumed.units_run == before.total - before.done  # no committed unit is redone
     assert resumed.artifact.manifest["content_hash"] == reference.manifest["content_hash"]
+
+
+READER = """
+import sys, json, glob
+import duckdb, pyarrow.parquet as pq, zarr
+root = sys.argv[1]
+objects = glob.glob(root + "/objects/*/objects.parquet")[0]
+ids = pq.read_table(objects).column("id").to_pylist()
+group = zarr.open_group(objects.replace("objects.parquet", "objects.zarr"), mode="r")
+assert group[ids[0]]["vertices"].shape[1] == 3
+sim = glob.glob(root + "/simulate/*/")[0]
+rows = duckdb.sql(f"SELECT count(*), sum(success::INT) FROM read_parquet('{sim}grasps/*/*.parquet')").fetchall()[0]
+assert "graspforge" not in sys.modules
+print(json.dumps({"rows": rows[0], "valid": rows[1], "objects": len(ids)}))
+"""
+
+
+def test_artifacts_readable_without_graspforge(ws: Workspace) -> None:
+    import json
+
+    art = simulate(ws).artifact
+    proc = subprocess.run([sys.executable, "-c", READER, str(ws.root)], capture_output=True, text=True, check=True)
+    out = json.loads(proc.stdout)
+    assert out == {"rows": art.counts["candidates"], "valid": art.counts["valid"], "objects": 2}
