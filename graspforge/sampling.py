@@ -12,7 +12,7 @@ Definitions (exact, tested):
   or the object +x axis where ``|a . z| > REFERENCE_SWITCH`` (approach nearly vertical);
 * in-plane rotation ``r`` turns the palm about the approach (right hand about ``a``):
   ``R(r) = [a, y0, z0] @ Rx(r)`` with ``y0 = z0 x a``, i.e. palm +z = ``cos r z0 + sin r (a x z0)``;
-* depth ``d``: the hand's grasp centre ``g`` (palm frame) lies at ``p + d a``, i.e.
+* depth ``d``: the grasp type's centre ``g`` (palm frame, ``HandSpec.grasp_centre_of``) lies at ``p + d a``, i.e.
   ``wrist_pos = p + d a - R(r) g``: depth 0 puts the grasp centre on the surface point and
   each further step pushes the whole hand ``depth_step`` deeper along the approach.
 """
@@ -84,7 +84,7 @@ def wrist_positions(points: np.ndarray, rot: np.ndarray, depths: np.ndarray, gra
     """Wrist (palm-frame origin) positions (K, D, R, 3) float64, metres, object frame.
 
     ``points`` (K, 3) grasp points; ``rot`` (K, R, 3, 3) palm orientations from
-    :func:`approach_frames`; ``depths`` (D,) metres; ``grasp_centre`` (3,) palm frame.
+    :func:`approach_frames`; ``depths`` (D,) metres; ``grasp_centre`` (3,) palm frame (one grasp type's).
     The grasp centre of candidate (k, d, r) lies at ``points[k] + depths[d] * rot[k, r, :, 0]``.
     """
     p = np.asarray(points, dtype=np.float64)[:, None, None, :]

@@ -42,3 +42,19 @@ def test_pinch_brings_thumb_and_index_tips_together(name: str) -> None:
     theta = HAND.grasp_type(name).close
     tips = tip_positions(HAND, forward_kinematics(HAND, np.zeros(3), np.array([1.0, 0, 0, 0]), theta))
     assert np.linalg.norm(tips[0] - tips[1]) < 0.015
+
+
+def test_grasp_centre_per_type_defaults_to_the_hand_level_one(tmp_path) -> None:
+    import yaml
+
+    data = yaml.safe_load(open(HAND.source))
+    for g in data["grasp_types"].values():
+        g.pop("grasp_centre", None)
+    data["grasp_types"]["pen_pinch"]["grasp_centre"] = [0.05, 0.04, 0.17]
+    path = tmp_path / "h.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    hand = load_hand(str(path))
+    assert np.allclose(hand.grasp_centre_of("pen_pinch"), [0.05, 0.04, 0.17])
+    assert np.allclose(hand.grasp_centre_of("medium_wrap"), hand.grasp_centre)
+    for name in TYPES:  # the shipped spec: every centre lies in front of the palm face
+        assert HAND.grasp_centre_of(name)[0] > HAND.palm_face_offset

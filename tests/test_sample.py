@@ -100,12 +100,30 @@ def test_candidate_grid_counts_and_ids() -> None:
     assert np.array_equal(c.pruned.reshape(-1, 2)[:, 0], alone.pruned)
 
 
+def test_each_type_uses_its_own_grasp_centre() -> None:
+    pts, normals = sphere_samples(300, 0.035)
+    config = SampleConfig(num_points=4, depths=3, rotations=4)
+    c = sample_object(HAND, config, pts, normals, box_parts(0.05), start=5)
+    assert c.wrist_pos.shape == (4, 3, 4, 5, 3)
+    rot = quat_to_matrix(c.wrist_quat)  # (K, R, 3, 3)
+    for ti, t in enumerate(c.type_indices):
+        g = HAND.grasp_centre_of(HAND.grasp_type_names[t])
+        centre = c.wrist_pos[:, :, :, ti] + np.einsum("krij,j->kri", rot, g)[:, None]
+        assert np.allclose(centre, c.points[:, None, None] - c.depths[None, :, None, None] * c.normals[:, None, None],
+                           atol=1e-12)
+        alone = sample_object(HAND, SampleConfig(num_points=4, depths=3, rotations=4,
+                                                 grasp_types=[HAND.grasp_type_names[t]]),
+                              pts, normals, box_parts(0.05), start=5)
+        assert np.array_equal(alone.wrist_pos[:, :, :, 0], c.wrist_pos[:, :, :, ti])
+        assert np.array_equal(alone.pruned, c.pruned.reshape(-1, 5)[:, ti])
+
+
 def test_open_hand_deep_in_a_big_box_is_pruned_and_far_outside_is_kept() -> None:
     config = SampleConfig(num_points=1, depths=1, rotations=1, depth_start_m=0.15, grasp_types=["medium_wrap"])
     top = np.array([[0.0, 0.0, 0.2]]), np.array([[0.0, 0.0, 1.0]])
     deep = sample_object(HAND, config, *top, box_parts(0.4), start=0)  # grasp centre 15 cm inside
     assert deep.pruned.tolist() == [True] and deep.penetration[0] > 0.05
-    config.depth_start_m = -0.2  # palm 23.5 cm above the top face
+    config.depth_start_m = -0.2  # palm face 22 cm above the top face (wrap centre g_x = 0.03)
     far = sample_object(HAND, config, *top, box_parts(0.4), start=0)
     assert far.pruned.tolist() == [False] and far.penetration[0] == 0.0
 

@@ -84,7 +84,9 @@ def test_table_per_object_and_counts(ws: Workspace) -> None:
         assert np.allclose(np.linalg.norm(quat, axis=1), 1.0, atol=1e-6)
         rot = quat_to_matrix(quat)
         assert np.allclose(rot[:, :, 0], -normal, atol=1e-6)  # palm +x along the inward normal
-        centre = pos + rot @ np.asarray(HAND.grasp_centre)
+        # each type's own grasp centre lies at p + d a
+        g = np.stack([HAND.grasp_centre_of(name) for name in t.column("grasp_type").to_pylist()])
+        centre = pos + np.einsum("nij,nj->ni", rot, g)
         assert np.allclose(centre, point - depth[:, None] * normal, atol=1e-6)
         assert np.allclose(np.unique(depth), [-0.035, -0.03, -0.025], atol=1e-7)
         assert np.allclose(np.unique(t.column("rotation_rad").to_numpy()), np.deg2rad([0, 90, 180, 270]), atol=1e-6)

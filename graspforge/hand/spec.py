@@ -117,6 +117,9 @@ class GraspType:
     open: np.ndarray  # (J,) float64, radians
     close: np.ndarray  # (J,) float64, radians
     contact_links: tuple[str, ...]
+    #: Metres, palm frame: the point the sample stage puts at ``p + d a`` for this type
+    #: (the spec's per-type ``grasp_centre``, defaulting to the hand-level one).
+    grasp_centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -154,7 +157,7 @@ class HandSpec:
     fingers: tuple[str, ...]
     contact: ContactSpec
     palm_face_offset: float  # metres along palm +x from the palm origin to its inner face
-    grasp_centre: tuple[float, float, float]  # metres, palm frame
+    grasp_centre: tuple[float, float, float]  # metres, palm frame: default of the grasp types' centres
     source: str = field(default="", compare=False)
 
     @property
@@ -205,6 +208,10 @@ class HandSpec:
             if g.name == name:
                 return g
         raise InvalidInputError(f"unknown grasp type {name!r} for hand {self.name} (known: {', '.join(self.grasp_type_names)})")
+
+    def grasp_centre_of(self, name: str) -> np.ndarray:
+        """(3,) float64, metres, palm frame: grasp type ``name``'s grasp centre (see docs/sample.md)."""
+        return np.asarray(self.grasp_type(name).grasp_centre, dtype=np.float64)
 
     def contact_links(self, name: str) -> tuple[str, ...]:
         """Names of the links grasp type ``name`` should touch the object with (paper Fig. 4a)."""
@@ -330,6 +337,7 @@ def _build(data: dict[str, Any], source: str) -> HandSpec:
         tips.append(TipSpec(finger=fname, link=lindex[tip["link"]], pos=_vec(tip["pos"], 3)))
 
     link_names = {link.name for link in links}
+    default_centre = _vec(data["grasp_centre"], 3)
     grasp_types = []
     for gname, g in data["grasp_types"].items():
         poses = []
@@ -343,7 +351,8 @@ def _build(data: dict[str, Any], source: str) -> HandSpec:
         missing = set(g["contact_links"]) - link_names
         if missing:
             raise ValueError(f"grasp type {gname}: unknown contact links {sorted(missing)}")
-        grasp_types.append(GraspType(name=gname, open=poses[0], close=poses[1], contact_links=tuple(g["contact_links"])))
+        grasp_types.append(GraspType(name=gname, open=poses[0], close=poses[1], contact_links=tuple(g["contact_links"]),
+                                     grasp_centre=_vec(g.get("grasp_centre", default_centre), 3)))
 
     c = data["contact"]
     contact = ContactSpec(
@@ -354,5 +363,5 @@ def _build(data: dict[str, Any], source: str) -> HandSpec:
         name=str(data["name"]), links=tuple(links), joints=tuple(joints), couplings=tuple(couplings),
         actuators=tuple(actuators), grasp_types=tuple(grasp_types), tips=tuple(tips), fingers=tuple(fingers),
         contact=contact, palm_face_offset=float(data["palm_face_offset"]),
-        grasp_centre=_vec(data["grasp_centre"], 3), source=source,
+        grasp_centre=default_centre, source=source,
     )

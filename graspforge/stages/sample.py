@@ -90,6 +90,8 @@ class SampleConfig:
 class SampleStage(Stage):
     name = "sample"
     schema_version = 1
+    #: 2: wrist poses use each grasp type's own grasp centre (hand spec ``grasp_types.<t>.grasp_centre``).
+    code_version = 2
     config_type = SampleConfig
     shardable = True
 
@@ -120,6 +122,17 @@ class SampleStage(Stage):
 
     def units(self, config: SampleConfig, inputs: Inputs) -> list[str]:
         return _selected(config, ObjectLibrary(inputs["objects"].path))
+
+    def work_items(self, config: SampleConfig, inputs: Inputs, units: list[str]) -> int:
+        """Candidates: objects x points x depths x rotations x grasp types."""
+        return len(units) * config.num_points * config.depths * config.rotations * len(config.grasp_types)
+
+    def estimate_work(self, config: SampleConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int] | None:
+        if "objects" not in upstream:
+            return None
+        n_objects = len(config.object_ids) if config.object_ids else upstream["objects"][0]
+        per_object = config.num_points * config.depths * config.rotations * len(config.grasp_types)
+        return n_objects, n_objects * per_object
 
     def run_unit(self, config: SampleConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,
                  out: Path) -> dict[str, Any]:
@@ -189,7 +202,7 @@ class ObjectCandidates:
 
     ``point_indices`` (K,) into the surface samples; ``points``/``normals`` (K, 3) float64
     object frame; ``depths`` (D,) m; ``angles`` (R,) rad; ``type_indices`` (T,) into
-    ``hand.grasp_type_names``, ascending; ``wrist_pos`` (K, D, R, 3) m; ``wrist_quat``
+    ``hand.grasp_type_names``, ascending; ``wrist_pos`` (K, D, R, T, 3) m (each type's own grasp centre); ``wrist_quat``
     (K, R, 4) wxyz; ``penetration`` (K*D*R*T,) m and ``pruned`` (K*D*R*T,) bool.
     """
 
@@ -216,20 +229,20 @@ def sample_object(hand: HandSpec, config: SampleConfig, surface_points: np.ndarr
     angles = rotation_angles(config.rotations)
     depths = depth_values(config.depths, config.depth_step_m, config.depth_start_m)
     rot = approach_frames(normals, angles)
-    pos = wrist_positions(points, rot, depths, np.asarray(hand.grasp_centre))
     type_indices = np.array(sorted(hand.grasp_type_names.index(t) for t in config.grasp_types), dtype=np.int64)
+    centres = [np.asarray(hand.grasp_types[t].grasp_centre, dtype=np.float64) for t in type_indices]
+    pos = np.stack([wrist_positions(points, rot, depths, g) for g in centres], axis=3)  # (K, D, R, T, 3)
     k, d, r = pos.shape[:3]
-    flat_pos = pos.reshape(-1, 3)
     flat_rot = np.broadcast_to(rot[:, None], (k, d, r, 3, 3)).reshape(-1, 3, 3)
     convex = ConvexParts.build(parts)
-    by_pose: dict[bytes, np.ndarray] = {}  # types sharing one open pose share one check
+    by_pose: dict[bytes, np.ndarray] = {}  # types sharing one open pose and grasp centre share one check
     columns = []
-    for t in type_indices:
+    for i, t in enumerate(type_indices):
         theta = hand.grasp_types[t].open
-        key = theta.tobytes()
+        key = theta.tobytes() + centres[i].tobytes()
         if key not in by_pose:
-            by_pose[key] = open_hand_penetration(OpenHand.build(hand, theta), convex, flat_pos, flat_rot,
-                                                 stop_above=config.penetration_tolerance_m)
+            by_pose[key] = open_hand_penetration(OpenHand.build(hand, theta), convex, pos[:, :, :, i].reshape(-1, 3),
+                                                 flat_rot, stop_above=config.penetration_tolerance_m)
         columns.append(by_pose[key])
     penetration = np.stack(columns, axis=1).reshape(-1)
     return ObjectCandidates(idx, points, normals, depths, angles, type_indices, pos, matrix_to_quat(rot),
@@ -267,7 +280,7 @@ def candidate_columns(object_id: str, hand: HandSpec, c: ObjectCandidates) -> di
         "normal": _vectors(c.normals[ki], 3),
         "depth_m": c.depths[di].astype(np.float32),
         "rotation_rad": c.angles[ri].astype(np.float32),
-        "wrist_pos": _vectors(c.wrist_pos[ki, di, ri], 3),
+        "wrist_pos": _vectors(c.wrist_pos[ki, di, ri, ti], 3),
         "wrist_quat": _vectors(c.wrist_quat[ki, ri], 4),
         "pruned": c.pruned,
         "prune_reason": reasons.take(c.pruned.astype(np.int64)),
