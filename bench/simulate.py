@@ -7,9 +7,11 @@ Usage::
 It builds one procedural object per default-library category with the real ``objects``
 stage, runs the real ``sample`` stage (paper grid: 15 depths x 24 rotations x 5 types per
 point, FCL-pruned), keeps a uniform random subset of each object's candidates and runs
-``SimulateStage.run_unit`` on them on one core. It reports (a) the
-raw ``mj_step`` rate on the same models and states, (b) candidates/s/core and simulated
-grasps/s/core, (c) efficiency = stage steps/s ÷ raw rate, (d) mean steps per simulated
+``SimulateStage.run_unit`` on them on one core. It reports (a) the raw ``mj_step`` rate on the
+same models and states (the stage's steps over the time spent inside ``mj_step`` during that
+run), and for reference the rate of one long ``mj_step(nstep=...)`` call from a held grasp,
+(b) candidates/s/core and simulated grasps/s/core, (c) efficiency = stage steps/s ÷ raw rate
+(the share of the stage's time spent inside ``mj_step``), (d) mean steps per simulated
 candidate and the pruned fraction, the projected core-hours for 165M candidates, the share of
 success labels that change when every phase is twice as long, and the valid fraction.
 """
@@ -71,23 +73,43 @@ def sample_subset(ws: Workspace, objects: Artifact, points: int, per_object: int
     return Artifact(folder, sample.manifest)
 
 
-def physics_seconds(stage: SimulateStage, config: SimulateConfig, inputs: dict, units: list[str], out: Path) -> float:
-    """Seconds spent inside ``mj_step`` when the same units run again (identical states and steps)."""
-    inner = mujoco.mj_step
-    spent = [0.0]
+class PhysicsTimer:
+    """Accumulates the wall time spent inside ``mujoco.mj_step`` while installed (a context manager)."""
 
-    def timed(*args, **kwargs):
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._inner = mujoco.mj_step
+
+    def __enter__(self) -> "PhysicsTimer":
+        inner, clock = self._inner, time.perf_counter
+
+        def timed(*args, **kwargs):
+            t0 = clock()
+            inner(*args, **kwargs)
+            self.seconds += clock() - t0
+
+        mujoco.mj_step = timed
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        mujoco.mj_step = self._inner
+
+
+def tight_loop_rate(library: ObjectLibrary, hand, config: SimulateConfig, table: dict, steps: int = 20000) -> float:
+    """mj_step/s of ``mj_step(model, data, nstep)`` in one C call from each object's first held grasp."""
+    rates = []
+    for oid in sorted(set(table["object_id"])):
+        rows = [i for i, (o, ok) in enumerate(zip(table["object_id"], table["success"])) if o == oid and ok]
+        if not rows:
+            continue
+        i = rows[0]
+        sim = GraspSimulator(hand, SimObject.from_record(library.get(oid)), config.protocol)
+        sim.simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
+                     np.array(table["wrist_quat"][i], dtype=float))
         t0 = time.perf_counter()
-        inner(*args, **kwargs)
-        spent[0] += time.perf_counter() - t0
-
-    mujoco.mj_step = timed
-    try:
-        for unit in units:
-            stage.run_unit(config, inputs, unit, unit_seed(None, unit), out)
-    finally:
-        mujoco.mj_step = inner
-    return spent[0]
+        mujoco.mj_step(sim.model, sim.data, nstep=steps)
+        rates.append(steps / (time.perf_counter() - t0))
+    return float(np.mean(rates))
 
 
 def main() -> None:
@@ -111,20 +133,21 @@ def main() -> None:
         config = dataclasses.replace(config, objects=objects.ref)
         inputs = {"candidates": sample, "objects": objects}
         stage = SimulateStage()
-        stage_seconds, steps = 0.0, 0
         out = tmp / "out"
         units = stage.units(config, inputs)
-        for unit in units:
+        with PhysicsTimer() as physics:  # ~0.3 us per call of its own: it only lowers (c)
             t0 = time.perf_counter()
-            stage.run_unit(config, inputs, unit, unit_seed(None, unit), out)
-            stage_seconds += time.perf_counter() - t0
+            for unit in units:
+                stage.run_unit(config, inputs, unit, unit_seed(None, unit), out)
+            stage_seconds = time.perf_counter() - t0
         table = pq.read_table(out / "grasps").to_pydict()
         n = len(table["candidate"])
         pruned = np.array(table["failure_reason"]) == "pruned"
         steps = int(np.sum(table["steps"]))
         simulated = int((~pruned).sum())
-        # (a) the same units again, timing only the time inside mj_step: the raw rate on the stage's own states
-        raw = steps / physics_seconds(stage, config, inputs, units, tmp / "replay")
+        # (a) the physics rate on the stage's own states: its steps over the time spent inside mj_step
+        raw = steps / physics.seconds
+        tight = tight_loop_rate(library, hand, config, table)
         by_object = sorted({table["object_id"][i] for i in np.flatnonzero(~pruned)})
         # label stability: every phase twice as long
         long_protocol = dataclasses.replace(config.protocol, duration_scale=2.0)
@@ -141,7 +164,8 @@ def main() -> None:
     reasons = {r: int(np.sum(np.array(table["failure_reason"]) == r)) for r in sorted(set(table["failure_reason"]))}
     cps = n / stage_seconds
     print(f"mujoco {mujoco.__version__}; {len(library.ids)} objects ({', '.join(CATEGORIES)}), {n} candidates, 1 core")
-    print(f"(a) raw physics rate          : {raw:,.0f} mj_step/s (time inside mj_step on the stage's own states)")
+    print(f"(a) raw physics rate          : {raw:,.0f} mj_step/s inside mj_step on the stage's own states; "
+          f"{tight:,.0f}/s in one nstep call from held grasps")
     print(f"(b) stage throughput          : {cps:,.1f} candidates/s/core, {simulated / stage_seconds:,.1f} simulated grasps/s/core")
     print(f"(c) efficiency                : {steps / stage_seconds / raw:.3f} (stage {steps / stage_seconds:,.0f} steps/s)")
     print(f"(d) steps per simulated cand. : {steps / max(simulated, 1):,.1f}; pruned fraction {pruned.mean():.3f}")

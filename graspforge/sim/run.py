@@ -8,6 +8,7 @@ on the order candidates are simulated in.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import mujoco
@@ -82,26 +83,30 @@ class GraspSimulator:
         self._max_disp = protocol.success.max_displacement_m
         self._max_rot = np.deg2rad(protocol.success.max_rotation_deg)
         self._zero_g = np.zeros(3)
+        # views into MjData, made once: the checks below run every few steps
+        d = self.data
+        self._warnings, self._qpos, self._qvel = d.warning.number, d.qpos, d.qvel
+        self._xpos, self._xmat = d.xpos, d.xmat
+        self._palm, self._obj = self.gm.index.palm_body_id, self.gm.object_body
 
     # --- small, cheap state queries -------------------------------------------------------------
 
     def _check(self) -> None:
-        d = self.data
-        if d.warning.number[UNSTABLE_WARNINGS].any() or not np.isfinite(d.qpos).all():
+        # a NaN/inf anywhere in qpos makes the sum non-finite (so does a runaway, which is as unstable)
+        if self._warnings[UNSTABLE_WARNINGS].any() or not math.isfinite(self._qpos.sum()):
             raise _Unstable
 
     def _relative(self) -> tuple[np.ndarray, np.ndarray]:
         """Object COM position (3,) m and rotation (3, 3) in the palm frame."""
-        d, palm = self.data, self.gm.index.palm_body_id
-        rp = d.xmat[palm].reshape(3, 3)
-        ro = d.xmat[self.gm.object_body].reshape(3, 3)
-        return rp.T @ (d.xpos[self.gm.object_body] - d.xpos[palm]), rp.T @ ro
+        rp = self._xmat[self._palm].reshape(3, 3)
+        ro = self._xmat[self._obj].reshape(3, 3)
+        return rp.T @ (self._xpos[self._obj] - self._xpos[self._palm]), rp.T @ ro
 
     def _moved(self, ref: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
         """Displacement (m) and rotation angle (rad) of the object relative to the palm since ``ref``."""
         pos, rot = self._relative()
-        cos = (np.trace(ref[1].T @ rot) - 1.0) / 2.0
-        return float(np.linalg.norm(pos - ref[0])), float(np.arccos(np.clip(cos, -1.0, 1.0)))
+        cos = (float(np.vdot(ref[1], rot)) - 1.0) / 2.0  # trace(ref^T rot) = sum(ref * rot)
+        return float(np.linalg.norm(pos - ref[0])), math.acos(min(1.0, max(-1.0, cos)))
 
     def _fell(self, ref: tuple[np.ndarray, np.ndarray]) -> bool:
         disp, rot = self._moved(ref)
@@ -170,7 +175,7 @@ class GraspSimulator:
         end = t.steps + n["close_settle_s"]
         while t.steps < end:
             self._step(t, min(k, end - t.steps))
-            if np.abs(d.qvel[self._finger_dofs]).max() < ph.settle_joint_speed:
+            if np.abs(self._qvel[self._finger_dofs]).max() < ph.settle_joint_speed:
                 break
         t.theta = idx.theta(d)
         t.n_contacts, t.touched, t.penetration = self._contacts()
@@ -191,7 +196,7 @@ class GraspSimulator:
             self._step(t, min(k, end - t.steps))
             if self._fell(ref):
                 return "fell_during_hold"
-            v = d.qvel[self._ov:self._ov + 6]
+            v = self._qvel[self._ov:self._ov + 6]
             if (t.steps - start >= n["hold_min_s"] and np.linalg.norm(v[:3]) < ph.rest_speed
                     and np.linalg.norm(v[3:]) < ph.rest_angular_speed):
                 break
