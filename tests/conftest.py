@@ -32,3 +32,20 @@ def subprocess_env() -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(TESTS), str(REPO), env.get("PYTHONPATH", "")])
     return env
+
+
+def kill_after_units(proc, workspace, units: int, timeout_s: float = 300.0) -> None:
+    """SIGKILL ``proc`` once its (only) unpublished run in ``workspace`` has committed ``units`` units."""
+    import signal
+    import time
+
+    from graspforge.stage import staging_status
+
+    deadline = time.time() + timeout_s
+    while time.time() < deadline:
+        status = staging_status(workspace)
+        if status and status[0].done >= units:
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()

@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import shutil
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
-from conftest import subprocess_env
+from conftest import kill_after_units, subprocess_env
 
 from graspforge.executors import DaskExecutor, LocalExecutor
 from graspforge.stage import run_stage, staging_status
@@ -92,14 +90,7 @@ def test_sigkill_mid_simulate_then_resume_is_identical(ws: Workspace, tmp_path: 
     shutil.copytree(ws.root, whole.root)
     reference = simulate(whole).artifact
     proc = gf(ws, "simulate", "--set", f"chunk_size={CHUNK}", "--workers", "1")
-    deadline = time.time() + 300
-    while time.time() < deadline:
-        status = staging_status(ws)
-        if status and status[0].done >= 2:
-            break
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    kill_after_units(proc, ws, 2)
     assert ws.artifacts("simulate") == []
     (before,) = staging_status(ws)
     assert 0 < before.done < before.total

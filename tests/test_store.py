@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
 import zarr
-from conftest import subprocess_env
+from conftest import kill_after_units, subprocess_env
 from toy_stage import ToyConfig, ToyStage
 
 from graspforge.audit import audit, diff, lineage
@@ -167,14 +165,7 @@ def test_sigkill_mid_stage_leaves_no_artifact_and_resume_redoes_no_unit(tmp_path
     env["TOY_RUN_LOG"] = str(tmp_path / "first.log")
     proc = subprocess.Popen([sys.executable, "-c", KILL_SCRIPT, str(ws_root), "0.4"], env=env)
     ws = Workspace(ws_root)
-    deadline = time.time() + 60
-    while time.time() < deadline:
-        status = staging_status(ws)
-        if status and status[0].done >= 3:
-            break
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    kill_after_units(proc, ws, 3)
     assert ws.artifacts("toy") == [], "a killed run must not publish"
     committed = set(staging_status(ws)[0].missing)
     done_before = {f"u{i:03d}" for i in range(8)} - committed
