@@ -54,7 +54,7 @@ def test_two_runs_on_one_workspace_at_once(tmp_path: Path) -> None:
 def test_dask_local_cluster_matches_local_executor(tmp_path: Path) -> None:
     from distributed import LocalCluster
 
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
         dask = run_stage(ToyStage(), ToyConfig(n_units=5), Workspace(tmp_path / "dask"),
                          executor=DaskExecutor(cluster.scheduler_address))
     local = run_stage(ToyStage(), ToyConfig(n_units=5), Workspace(tmp_path / "local"), executor=LocalExecutor(2))

@@ -59,7 +59,7 @@ def test_dask_local_cluster_gives_the_local_content_hash(ws: Workspace, tmp_path
 
     local = simulate(ws).artifact
     other = Workspace(tmp_path / "ws")
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0") as cluster:
         dask = simulate(other, DaskExecutor(cluster.scheduler_address), force=True).artifact
     assert dask.manifest["content_hash"] == local.manifest["content_hash"]
     assert dask.counts == local.counts
