@@ -31,8 +31,11 @@ from graspforge.store import (
     UnitRecord,
     Workspace,
     artifact_id,
+    PLAN_FILE,
+    atomic_write_text,
     build_manifest,
     canonical_json,
+    file_lock,
     hash_tree,
     sha256_file,
 )
@@ -52,8 +55,12 @@ class Stage(ABC):
     #: generator or protocol change); part of the artifact id, unlike the package version.
     code_version: ClassVar[int] = 1
 
-    def bind(self, config: Any, workspace: Workspace) -> Any:
-        """Fill workspace-dependent defaults that do not change content (e.g. cache folders)."""
+    def bind(self, config: Any, workspace: Workspace, input_ids: dict[str, str]) -> Any:
+        """Fill workspace-dependent defaults that do not change content (e.g. cache folders).
+
+        ``input_ids`` are the input artifacts a pipeline chose (input name -> id); they take
+        precedence over the config's own references.
+        """
         return config
 
     def input_refs(self, config: Any) -> dict[str, str]:
@@ -215,20 +222,28 @@ class Plan:
 
 def plan_stage(stage: Stage, config: Any, workspace: Workspace, input_ids: dict[str, str] | None = None) -> Plan:
     """Resolve inputs, hash input files and compute the artifact id (reads only)."""
-    config = stage.bind(config, workspace)
+    config = stage.bind(config, workspace, dict(input_ids or {}))
     refs = dict(stage.input_refs(config))
     refs.update(input_ids or {})
     inputs = {name: workspace.resolve(ref) for name, ref in refs.items()}
-    files: dict[str, str] = {}
-    for path in stage.input_files(config):
-        try:
-            files[str(path)] = sha256_file(path)
-        except OSError as exc:
-            raise InvalidInputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    files = hash_input_files(stage.input_files(config))
     aid = artifact_id(stage.name, stage.schema_version, identity_params(stage, config),
                       {k: a.id for k, a in sorted(inputs.items())}, files)
     stage.validate(config, inputs)
     return Plan(stage, config, inputs, files, aid, stage.units(config, inputs))
+
+
+def hash_input_files(paths: list[Path]) -> dict[str, str]:
+    """``{name: sha256}`` of a stage's input files, named relative to the first file's folder."""
+    files: dict[str, str] = {}
+    base = Path(paths[0]).resolve().parent if paths else Path()
+    for path in paths:
+        name = os.path.relpath(Path(path).resolve(), base)
+        try:
+            files[Path(name).as_posix()] = sha256_file(path)
+        except OSError as exc:
+            raise InvalidInputError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    return files
 
 
 @dataclass
@@ -243,9 +258,13 @@ class RunResult:
 
 
 def run_stage(stage: Stage, config: Any, workspace: Workspace, *, executor: Executor | None = None,
-              shard: Shard | None = None, force: bool = False, input_ids: dict[str, str] | None = None) -> RunResult:
-    """Run (or resume) a stage into the workspace and publish its artifact when all units are done."""
-    plan = plan_stage(stage, config, workspace, input_ids)
+              shard: Shard | None = None, force: bool = False, input_ids: dict[str, str] | None = None,
+              plan: Plan | None = None) -> RunResult:
+    """Run (or resume) a stage into the workspace and publish its artifact when all units are done.
+
+    ``plan``: a plan already made by ``plan_stage`` for this stage, config and inputs.
+    """
+    plan = plan or plan_stage(stage, config, workspace, input_ids)
     existing = workspace.find(stage.name, plan.artifact_id)
     if existing is not None and not force:
         return RunResult(existing, "up to date", plan.artifact_id, 0, len(plan.units))
@@ -280,9 +299,6 @@ def run_stage(stage: Stage, config: Any, workspace: Workspace, *, executor: Exec
     return RunResult(artifact, "built", plan.artifact_id, len(todo), len(plan.units))
 
 
-PLAN_FILE = ".plan.json"
-
-
 def write_plan(staging: Staging, plan: Plan, shard: Shard | None) -> None:
     """Record the run's config, inputs and units in staging, for ``artifacts commit`` and ``status``."""
     data = {
@@ -295,9 +311,7 @@ def write_plan(staging: Staging, plan: Plan, shard: Shard | None) -> None:
     }
     path = staging.path / PLAN_FILE
     if not path.exists():
-        tmp = path.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(canonical_json(data))
-        os.replace(tmp, path)
+        atomic_write_text(path, canonical_json(data))
 
 
 def read_plan(staging: Staging) -> dict[str, Any]:
@@ -365,9 +379,9 @@ def commit_artifact(plan: Plan, workspace: Workspace, *, started: float | None =
                     replace: bool = False) -> Artifact:
     """Finalize and publish once every unit is committed (by the last shard, or ``artifacts commit``)."""
     stage = plan.stage
-    with workspace.lock(f"{stage.name}-{plan.artifact_id}"):
+    staging = workspace.staging(stage.name, plan.artifact_id)
+    with file_lock(staging.lock_path):
         existing = workspace.find(stage.name, plan.artifact_id)
-        staging = workspace.staging(stage.name, plan.artifact_id)
         if existing is not None and not (replace and staging.path.exists()):
             return existing
         missing = [u for u in plan.units if not staging.is_done(u)]
@@ -376,7 +390,8 @@ def commit_artifact(plan: Plan, workspace: Workspace, *, started: float | None =
                                    f"not committed yet (first missing: {missing[0]})")
         records = staging.unit_records(plan.units)
         final = stage.finalize(plan.config, plan.inputs, records, staging.path)
-        files = hash_tree(staging.path)
+        committed = {rel: info for r in records.values() for rel, info in r.files.items()}
+        files = hash_tree(staging.path, known=committed)
         unit_seconds = sum(r.elapsed_s for r in records.values())
         manifest = build_manifest(
             stage=stage.name, schema_version=stage.schema_version, artifact_id_=plan.artifact_id,

@@ -61,13 +61,18 @@ def canonical_json(data: Any) -> str:
 
 def artifact_id(stage: str, schema_version: int, params: dict[str, Any], inputs: dict[str, str],
                 input_files: dict[str, str]) -> str:
-    """Deterministic id of a stage run: hash of (stage, schema version, params, input ids, input file hashes)."""
+    """Deterministic id of a stage run: hash of (stage, schema version, params, input ids, input files).
+
+    ``input_files`` maps each file's name relative to the first input file's folder (so the id
+    does not depend on where a checkout lives, but does on which file holds which content) to
+    its sha256.
+    """
     payload = {
         "stage": stage,
         "schema_version": schema_version,
         "params": params,
         "inputs": inputs,
-        "input_files": sorted(input_files.values()),
+        "input_files": sorted(input_files.items()),
     }
     return hashlib.sha256(canonical_json(payload).encode()).hexdigest()[:16]
 
@@ -77,12 +82,14 @@ def content_hash(files: dict[str, dict[str, Any]]) -> str:
     return hashlib.sha256(canonical_json({k: v["sha256"] for k, v in sorted(files.items())}).encode()).hexdigest()
 
 
-def hash_tree(root: Path) -> dict[str, dict[str, Any]]:
+def hash_tree(root: Path, known: dict[str, dict[str, Any]] | None = None) -> dict[str, dict[str, Any]]:
     """``{relative path: {sha256, bytes}}`` of every data file under ``root``.
 
-    The manifest and top-level dot entries (unit markers, the run plan, temporaries) are
-    bookkeeping, not data, and are excluded.
+    The manifest and top-level dot entries (unit markers, the run plan) are bookkeeping, not
+    data, and are excluded. Files in ``known`` (hashed when their unit was committed) are not
+    read again.
     """
+    known = known or {}
     out: dict[str, dict[str, Any]] = {}
     for path in sorted(root.rglob("*")):
         if not path.is_file():
@@ -90,7 +97,7 @@ def hash_tree(root: Path) -> dict[str, dict[str, Any]]:
         rel = path.relative_to(root).as_posix()
         if rel == MANIFEST or rel.startswith("."):
             continue
-        out[rel] = {"sha256": sha256_file(path), "bytes": path.stat().st_size}
+        out[rel] = known.get(rel) or {"sha256": sha256_file(path), "bytes": path.stat().st_size}
     return out
 
 
@@ -154,12 +161,35 @@ class UnitRecord:
     elapsed_s: float = 0.0
 
 
+PLAN_FILE = ".plan.json"
+
+
+@contextlib.contextmanager
+def file_lock(path: Path, shared: bool = False) -> Iterator[None]:
+    """An inter-process ``fcntl`` lock on ``path`` (exclusive, or shared) held for the block."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_SH if shared else fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 class Staging:
-    """The staging directory of one artifact under construction."""
+    """The staging directory of one artifact under construction.
+
+    ``<workspace>/.staging/<stage>/<id>/``; its units' temporaries live outside it, in
+    ``<workspace>/.staging/.tmp/<stage>-<id>/``, and its lock is ``<workspace>/.locks/<stage>-<id>.lock``
+    (held shared by unit commits, exclusively by publishing).
+    """
 
     def __init__(self, path: Path) -> None:
         self.path = path
         self.units_dir = path / UNITS_DIR
+        root, name = path.parents[2], f"{path.parent.name}-{path.name}"
+        self.tmp_root = root / ".staging" / ".tmp" / name
+        self.lock_path = root / ".locks" / f"{name}.lock"
 
     def unit_marker(self, key: str) -> Path:
         return self.units_dir / f"{key}.json"
@@ -180,7 +210,7 @@ class Staging:
     @contextlib.contextmanager
     def unit_dir(self, key: str) -> Iterator[Path]:
         """A private temporary directory for one attempt at a unit (removed afterwards)."""
-        tmp = self.path / ".tmp" / f"{key}.{uuid.uuid4().hex[:8]}"
+        tmp = self.tmp_root / f"{key}.{uuid.uuid4().hex[:8]}"
         tmp.mkdir(parents=True)
         try:
             yield tmp
@@ -188,22 +218,29 @@ class Staging:
             shutil.rmtree(tmp, ignore_errors=True)
 
     def commit_unit(self, key: str, tmp: Path, result: dict[str, Any], elapsed_s: float = 0.0) -> UnitRecord:
-        """Move a finished unit's files into place, then write its marker (the commit point)."""
+        """Move a finished unit's files into place, then write its marker (the commit point).
+
+        If another run published the artifact meanwhile (the run plan is gone), the unit's
+        files are dropped: the published artifact already holds the same bytes.
+        """
         files = hash_tree(tmp)
-        for rel in files:
-            dest = self.path / rel
-            dest.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(tmp / rel, dest)
         record = UnitRecord(key=key, files=files, result=result, elapsed_s=elapsed_s)
-        marker = {"files": files, "result": result, "elapsed_s": round(elapsed_s, 4)}
-        _atomic_write_text(self.unit_marker(key), canonical_json(marker))
-        failed = self.units_dir / f"{key}.failed"
-        failed.unlink(missing_ok=True)
+        with file_lock(self.lock_path, shared=True):
+            if not (self.path / PLAN_FILE).exists():
+                return record
+            for rel in files:
+                dest = self.path / rel
+                dest.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(tmp / rel, dest)
+            marker = {"files": files, "result": result, "elapsed_s": round(elapsed_s, 4)}
+            atomic_write_text(self.unit_marker(key), canonical_json(marker))
+            (self.units_dir / f"{key}.failed").unlink(missing_ok=True)
         return record
 
     def fail_unit(self, key: str, message: str) -> None:
-        self.units_dir.mkdir(parents=True, exist_ok=True)
-        _atomic_write_text(self.units_dir / f"{key}.failed", message.replace("\n", " ") + "\n")
+        with file_lock(self.lock_path, shared=True):
+            if (self.path / PLAN_FILE).exists():
+                atomic_write_text(self.units_dir / f"{key}.failed", message.replace("\n", " ") + "\n")
 
     def unit_records(self, keys: list[str]) -> dict[str, UnitRecord]:
         out = {}
@@ -214,7 +251,8 @@ class Staging:
         return out
 
 
-def _atomic_write_text(path: Path, text: str) -> None:
+def atomic_write_text(path: Path, text: str) -> None:
+    """Write a file so that readers see the old content or the new, never a part."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex[:8]}.tmp")
     tmp.write_text(text)
@@ -241,17 +279,6 @@ class Workspace:
     def cache_dir(self) -> Path:
         return self.root / ".cache"
 
-    @contextlib.contextmanager
-    def lock(self, name: str) -> Iterator[None]:
-        """An exclusive inter-process lock (fcntl) held for the block."""
-        lock_dir = self.root / ".locks"
-        lock_dir.mkdir(parents=True, exist_ok=True)
-        with open(lock_dir / f"{name}.lock", "w") as f:
-            fcntl.flock(f, fcntl.LOCK_EX)
-            try:
-                yield
-            finally:
-                fcntl.flock(f, fcntl.LOCK_UN)
 
     # -- reading ------------------------------------------------------------------------------
     def stages(self) -> list[str]:
@@ -299,9 +326,10 @@ class Workspace:
         """Write the manifest and move the staging directory into place atomically."""
         stage, aid = manifest["stage"], manifest["id"]
         final = self.artifact_path(stage, aid)
-        for entry in staging.path.iterdir():  # bookkeeping: markers, plan, temporaries
+        for entry in staging.path.iterdir():  # bookkeeping: unit markers, the run plan
             if entry.name.startswith("."):
                 shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
+        shutil.rmtree(staging.tmp_root, ignore_errors=True)
         (staging.path / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
         final.parent.mkdir(parents=True, exist_ok=True)
         if final.exists():

@@ -121,3 +121,16 @@ def test_artifacts_readable_without_graspforge(ws: Workspace) -> None:
     proc = subprocess.run([sys.executable, "-c", READER, str(ws.root)], capture_output=True, text=True, check=True)
     out = json.loads(proc.stdout)
     assert out == {"rows": art.counts["candidates"], "valid": art.counts["valid"], "objects": 2}
+
+
+def test_simulate_follows_the_candidates_it_is_given_not_the_latest(ws: Workspace, tmp_path: Path) -> None:
+    given = ws.resolve("sample:latest")
+    (tmp_path / "other.yaml").write_text(MANIFEST.replace("seed: 5", "seed: 6"))
+    other = run_stage(ObjectsStage(), ObjectsConfig(manifest=tmp_path / "other.yaml", surface_samples=256), ws,
+                      executor=LocalExecutor(1)).artifact
+    newer = run_stage(SampleStage(), SampleConfig(objects=other.ref, num_points=4, depths=2, rotations=2), ws,
+                      executor=LocalExecutor(1)).artifact
+    assert ws.resolve("sample:latest").id == newer.id != given.id
+    result = run_stage(SimulateStage(), SimulateConfig(chunk_size=CHUNK), ws, executor=LocalExecutor(1),
+                       input_ids={"candidates": given.id})
+    assert result.artifact.inputs == {"candidates": given.id, "objects": given.inputs["objects"]}

@@ -59,6 +59,9 @@ class StubSample(Stage):
     def input_refs(self, config):
         return {"objects": config.objects}
 
+    def input_files(self, config):  # like the real sample stage: the hand spec it placed poses for
+        return [Path(HAND.source)]
+
     def units(self, config, inputs):
         return ["all"]
 

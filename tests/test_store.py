@@ -178,3 +178,21 @@ def test_sigkill_mid_stage_leaves_no_artifact_and_resume_redoes_no_unit(tmp_path
     resumed = ws.resolve("toy:latest")
     clean = run(Workspace(tmp_path / "clean"), n_units=8).artifact
     assert resumed.manifest["files"] == clean.manifest["files"]
+
+
+def test_id_depends_on_which_input_file_holds_which_content(tmp_path: Path) -> None:
+    from graspforge.stage import hash_input_files
+    from graspforge.store import artifact_id
+
+    a, b = tmp_path / "a.obj", tmp_path / "b.obj"
+    a.write_text("mug")
+    b.write_text("hammer")
+    before = artifact_id("objects", 1, {}, {}, hash_input_files([a, b]))
+    a.write_text("hammer")
+    b.write_text("mug")
+    assert artifact_id("objects", 1, {}, {}, hash_input_files([a, b])) != before
+    moved = tmp_path / "elsewhere"
+    moved.mkdir()
+    for f in (a, b):
+        (moved / f.name).write_text(f.read_text())
+    assert hash_input_files([moved / "a.obj", moved / "b.obj"]) == hash_input_files([a, b])

@@ -48,11 +48,8 @@ def run_cmd(
     console.print(f"pipeline {pipeline.name}: {len(selected)} steps on {describe(ex)}")
     for step in selected:
         plan = plan_step(step, ws, ids)
-        result = run_stage(get_stage(step.stage), step.config, ws, executor=ex,
-                           force=step.name in forced or step.stage in forced,
-                           input_ids={n: ids[s] for n, s in step.inputs.items()})
+        result = run_stage(plan.stage, plan.config, ws, executor=ex, force=_forced(step, forced), plan=plan)
         ids[step.name] = result.artifact_id
-        assert result.artifact_id == plan.artifact_id
         if result.status == "up to date":
             console.print(f"  {step.name}: {step.stage}:{result.artifact_id} up to date")
         else:
@@ -66,6 +63,11 @@ def run_cmd(
             if not report.ok:
                 raise IntegrityError(f"{report.artifact.ref}: {len(report.problems)} problem(s) found")
             console.print(f"  audit {report.artifact.ref}: OK ({report.files_checked} files)")
+
+
+def _forced(step, forced: set[str]) -> bool:
+    """``--force`` names a step by its name or its stage."""
+    return step.name in forced or step.stage in forced
 
 
 def _print_plan(name: str, steps: list, ws, ids: dict[str, str], forced: set[str]) -> None:
@@ -92,7 +94,7 @@ def _print_plan(name: str, steps: list, ws, ids: dict[str, str], forced: set[str
             continue
         ids[step.name] = plan.artifact_id
         done = ws.find(step.stage, plan.artifact_id) is not None
-        state = "up to date" if done and step.name not in forced else "to run"
+        state = "up to date" if done and not _forced(step, forced) else "to run"
         staged = ws.staging(step.stage, plan.artifact_id).done_units()
         todo_units = [u for u in plan.units if u not in staged] if state == "to run" else []
         items = plan.stage.work_items(plan.config, plan.inputs, todo_units) if todo_units else 0

@@ -14,6 +14,7 @@ toward the index/thumb side, +x out of the palm's inner face (the approach direc
 from __future__ import annotations
 
 import copy
+import functools
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -252,8 +253,12 @@ def available_hands() -> list[str]:
     return sorted(p.stem for p in SPEC_DIR.glob("*.yaml"))
 
 
+@functools.lru_cache(maxsize=8)
 def load_hand(name: str = "hit_dlr2") -> HandSpec:
-    """Load a hand by name (a file in ``graspforge/hand/specs``) or by path to a YAML file."""
+    """Load a hand by name (a file in ``graspforge/hand/specs``) or by path to a YAML file.
+
+    Parsed once per process and name (a HandSpec is immutable).
+    """
     path = Path(name) if name.endswith((".yaml", ".yml")) else SPEC_DIR / f"{name}.yaml"
     if not path.is_file():
         raise InvalidInputError(f"unknown hand {name!r}: no spec file {path} (known: {', '.join(available_hands())})")

@@ -52,7 +52,7 @@ class ObjectsStage(Stage):
     schema_version = 1
     config_type = ObjectsConfig
 
-    def bind(self, config: ObjectsConfig, workspace: Workspace) -> ObjectsConfig:
+    def bind(self, config: ObjectsConfig, workspace: Workspace, input_ids: dict[str, str]) -> ObjectsConfig:
         if config.cache_dir is None:
             return dataclasses.replace(config, cache_dir=workspace.cache_dir / "coacd")
         return config

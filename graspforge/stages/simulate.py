@@ -26,7 +26,7 @@ from graspforge.hand import HandSpec, load_hand
 from graspforge.schemas import GRASPS_TABLE, table_version, write_table
 from graspforge.sim import FAILURE_REASONS, GraspResult, GraspSimulator, Protocol, SimObject, actuator_table
 from graspforge.stage import FinalizeResult, Inputs, Stage
-from graspforge.store import Artifact, UnitRecord, Workspace
+from graspforge.store import Artifact, UnitRecord, Workspace, sha256_file
 
 CANDIDATE_COLUMNS = ["object_id", "candidate", "type_index", "grasp_type", "wrist_pos", "wrist_quat", "pruned"]
 
@@ -56,10 +56,10 @@ class SimulateStage(Stage):
     config_type = SimulateConfig
     shardable = True
 
-    def bind(self, config: SimulateConfig, workspace: Workspace) -> SimulateConfig:
-        if config.objects:
+    def bind(self, config: SimulateConfig, workspace: Workspace, input_ids: dict[str, str]) -> SimulateConfig:
+        if config.objects or "objects" in input_ids:
             return config
-        candidates = workspace.resolve(config.candidates)
+        candidates = workspace.resolve(input_ids.get("candidates", config.candidates))
         objects_id = candidates.inputs.get("objects")
         if not objects_id:
             raise InvalidInputError(f"{config.candidates}: its manifest names no 'objects' input; pass objects=REF")
@@ -67,6 +67,9 @@ class SimulateStage(Stage):
 
     def input_refs(self, config: SimulateConfig) -> dict[str, str]:
         return {"candidates": config.candidates, "objects": config.objects}
+
+    def input_files(self, config: SimulateConfig) -> list[Path]:
+        return [Path(load_hand(config.hand).source)]
 
     def validate(self, config: SimulateConfig, inputs: Inputs) -> None:
         candidates, objects = inputs["candidates"], inputs["objects"]
@@ -77,11 +80,14 @@ class SimulateStage(Stage):
             raise InvalidInputError(f"{candidates.ref}: sampled from objects:{sampled_from[:12]}, "
                                     f"not from the given {objects.ref}")
         hand = load_hand(config.hand)
-        known = set(hand.grasp_type_names)
-        for path in _candidate_files(candidates):
-            types = set(_read_candidates(path, ["grasp_type"])["grasp_type"])
-            if types - known:
-                raise InvalidInputError(f"{path}: unknown grasp type {sorted(types - known)[0]!r} for hand {hand.name}")
+        spec = Path(hand.source)
+        sampled_spec = candidates.manifest.get("input_files", {}).get(spec.name)
+        if sampled_spec is None or sampled_spec != sha256_file(spec):
+            raise InvalidInputError(f"{candidates.ref}: sampled with another hand spec than {spec.name} "
+                                    f"(hand {config.hand!r}); resample or pass the same hand")
+        unknown = set(candidates.manifest.get("summary", {}).get("per_type", {})) - set(hand.grasp_type_names)
+        if unknown:
+            raise InvalidInputError(f"{candidates.ref}: unknown grasp type {sorted(unknown)[0]!r} for hand {hand.name}")
 
     def units(self, config: SimulateConfig, inputs: Inputs) -> list[str]:
         out = []
@@ -115,10 +121,10 @@ class SimulateStage(Stage):
         object_id, chunk_text = unit.rsplit(".", 1)
         chunk = int(chunk_text)
         path = inputs["candidates"].path / "candidates" / f"{object_id}.parquet"
-        rows = _read_candidates(path, CANDIDATE_COLUMNS, start=chunk * config.chunk_size, length=config.chunk_size)
+        rows = _chunk(_read_candidates(path), chunk * config.chunk_size, config.chunk_size)
         if (rows["object_id"] != object_id).any():
             raise InvalidInputError(f"{path}: rows name another object than {object_id!r}")
-        hand = _hand(config.hand)
+        hand = load_hand(config.hand)
         simulator = None
         results: list[GraspResult] = []
         for i in range(len(rows["candidate"])):
@@ -211,31 +217,30 @@ def _candidate_counts(candidates: Artifact) -> dict[str, int]:
     return {path.stem: pq.ParquetFile(path).metadata.num_rows for path in _candidate_files(candidates)}
 
 
-def _read_candidates(path: Path, columns: list[str], start: int = 0, length: int | None = None) -> dict[str, Any]:
-    """Columns of a candidates table (rows ``start:start+length``) as numpy arrays."""
+@functools.lru_cache(maxsize=1)
+def _read_candidates(path: Path) -> dict[str, np.ndarray]:
+    """The simulated columns of one object's candidates table as numpy arrays (the last one is
+    kept per process: consecutive units of one object reuse it)."""
     import pyarrow.parquet as pq
 
     try:
-        table = pq.read_table(path, columns=columns)
+        table = pq.read_table(path, columns=CANDIDATE_COLUMNS)
     except (OSError, ValueError, KeyError) as exc:
         raise InvalidInputError(f"{path}: cannot read candidates ({exc})") from None
-    table = table.slice(start, length)
-    out: dict[str, Any] = {}
-    for name in columns:
+    out: dict[str, np.ndarray] = {}
+    for name in CANDIDATE_COLUMNS:
         col = table.column(name)
         if name in ("wrist_pos", "wrist_quat"):
-            n = 3 if name == "wrist_pos" else 4
             flat = col.combine_chunks().flatten().to_numpy(zero_copy_only=False)
-            out[name] = np.asarray(flat, dtype=np.float64).reshape(-1, n)
+            out[name] = np.asarray(flat, dtype=np.float64).reshape(-1, 3 if name == "wrist_pos" else 4)
         else:
             out[name] = col.to_numpy(zero_copy_only=False)
     return out
 
 
-@functools.lru_cache(maxsize=4)
-def _hand(name: str) -> HandSpec:
-    """The hand spec, parsed once per process."""
-    return load_hand(name)
+def _chunk(rows: dict[str, np.ndarray], start: int, length: int) -> dict[str, np.ndarray]:
+    """Rows ``start:start+length`` of every column."""
+    return {name: col[start:start + length] for name, col in rows.items()}
 
 
 _CACHE: dict[str, GraspSimulator] = {}
