@@ -33,9 +33,6 @@ def main() -> None:
     except GraspforgeError as exc:
         err_console.print(f"[red]error:[/red] {escape(str(exc))}", soft_wrap=True)
         sys.exit(exc.exit_code)
-    except KeyboardInterrupt:
-        err_console.print("interrupted")
-        sys.exit(130)
     except Exception as exc:  # a bug: say so, show the traceback only with -v
         if ctx_state.verbose:
             raise

@@ -13,6 +13,7 @@ import json
 import logging
 import os
 import tempfile
+from importlib import metadata
 from pathlib import Path
 
 import manifold3d
@@ -167,7 +168,7 @@ def convex_decomposition(mesh: trimesh.Trimesh, cache_dir: Path | None) -> list[
     key = hashlib.sha256()
     key.update(np.ascontiguousarray(mesh.vertices, dtype="<f8").tobytes())
     key.update(np.ascontiguousarray(mesh.faces, dtype="<i8").tobytes())
-    key.update(json.dumps(COACD_PARAMS, sort_keys=True).encode())
+    key.update(json.dumps({"coacd": metadata.version("coacd"), **COACD_PARAMS}, sort_keys=True).encode())
     cache_file = None if cache_dir is None else cache_dir / f"coacd-{key.hexdigest()}.npz"
     if cache_file is not None and cache_file.is_file():
         with np.load(cache_file) as data:
@@ -180,9 +181,13 @@ def convex_decomposition(mesh: trimesh.Trimesh, cache_dir: Path | None) -> list[
         cache_dir.mkdir(parents=True, exist_ok=True)
         offsets = np.cumsum([0] + [len(p) for p in parts]).astype(np.int64)
         fd, tmp = tempfile.mkstemp(dir=cache_dir, suffix=".npz.tmp")
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, part_vertices=np.vstack(parts), part_offsets=offsets)
-        os.replace(tmp, cache_file)
+        try:
+            with os.fdopen(fd, "wb") as fh:
+                np.savez(fh, part_vertices=np.vstack(parts), part_offsets=offsets)
+            os.replace(tmp, cache_file)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
     return parts
 
 
