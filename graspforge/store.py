@@ -209,13 +209,19 @@ class Staging:
 
     @contextlib.contextmanager
     def unit_dir(self, key: str) -> Iterator[Path]:
-        """A private temporary directory for one attempt at a unit (removed afterwards)."""
+        """A private temporary directory for one attempt at a unit (removed afterwards).
+
+        It lives outside the staging folder, so publishing (by this or another run) never
+        touches an attempt in progress; the shared parent goes once its last attempt ends.
+        """
         tmp = self.tmp_root / f"{key}.{uuid.uuid4().hex[:8]}"
         tmp.mkdir(parents=True)
         try:
             yield tmp
         finally:
             shutil.rmtree(tmp, ignore_errors=True)
+            with contextlib.suppress(OSError):
+                self.tmp_root.rmdir()
 
     def commit_unit(self, key: str, tmp: Path, result: dict[str, Any], elapsed_s: float = 0.0) -> UnitRecord:
         """Move a finished unit's files into place, then write its marker (the commit point).
@@ -329,7 +335,6 @@ class Workspace:
         for entry in staging.path.iterdir():  # bookkeeping: unit markers, the run plan
             if entry.name.startswith("."):
                 shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
-        shutil.rmtree(staging.tmp_root, ignore_errors=True)
         (staging.path / MANIFEST).write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
         final.parent.mkdir(parents=True, exist_ok=True)
         if final.exists():
