@@ -167,6 +167,12 @@ def grasp_box(parts: list[np.ndarray], rot: np.ndarray | None = None, pad: float
     return AffordanceBox(center=r @ ((lo + hi) / 2), extents=hi - lo, rotation=matrix_to_quat(r))
 
 
+def resting_on_table(parts: list[np.ndarray]) -> list[np.ndarray]:
+    """The parts (each (n, 3) float64, metres) shifted along z so the lowest vertex is at z = 0."""
+    zmin = np.vstack(parts)[:, 2].min()
+    return [p - [0, 0, zmin] for p in parts]
+
+
 def _u(rng: np.random.Generator, lo: float, hi: float) -> float:
     return float(rng.uniform(lo, hi))
 
@@ -428,8 +434,7 @@ def knife(rng: np.random.Generator) -> Shape:
     prof = np.vstack([[[x0, z_spine], [x0 + _u(rng, 0.55, 0.85) * bl, z_spine]], edge])
     blade = np.vstack([np.column_stack([prof[:, 0], np.full(len(prof), y), prof[:, 1]]) for y in (-bt / 2, bt / 2)])
     parts = [handle, bolster, blade]
-    zmin = np.vstack(parts)[:, 2].min()
-    parts = [p - [0, 0, zmin] for p in parts]
+    parts = resting_on_table(parts)
     return Shape(parts, grasp_box(parts[:1]))
 
 
@@ -451,8 +456,7 @@ def spatula(rng: np.random.Generator) -> Shape:
     local = np.vstack([np.column_stack([outline[:, 0] - OVERLAP, outline[:, 1], np.full(len(outline), s)]) for s in (-ht / 2, ht / 2)])
     head = p1 + local @ rot.T
     parts = [handle, neck, head]
-    zmin = np.vstack(parts)[:, 2].min()
-    parts = [p - [0, 0, zmin] for p in parts]
+    parts = resting_on_table(parts)
     return Shape(parts, grasp_box(parts[:1]))
 
 
@@ -476,8 +480,7 @@ def clamp(rng: np.random.Generator) -> Shape:
     bar_l = _u(rng, 4.0, 6.0) * CM
     bar = frustum((reach, -bar_l / 2, sb + 0.4 * CM), (reach, bar_l / 2, sb + 0.4 * CM), 0.3 * CM, 0.3 * CM, 8)
     parts = back + [top, bottom, anvil, boss, screw, pad, bar]
-    zmin = np.vstack(parts)[:, 2].min()
-    parts = [p - [0, 0, zmin] for p in parts]
+    parts = resting_on_table(parts)
     return Shape(parts, grasp_box(parts[: len(back)]))
 
 
