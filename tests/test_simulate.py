@@ -87,10 +87,24 @@ def test_sphere_too_large_for_the_hand_fails(grasp_type: str) -> None:
     Protocol(gravity=(0.0, 0.0, -1e12)),
     Protocol(physics=Physics(integrator="Euler", timestep=0.01), actuators=Actuators(kp_scale=1e6, force_limit_scale=1e6)),
 ], ids=["absurd-gravity", "absurd-gains"])
-def test_unstable_physics_is_a_recorded_failure(protocol: Protocol) -> None:
-    sim = GraspSimulator(HAND, cylinder(), protocol)
-    r = sim.simulate("medium_wrap", *wrap_pose(0.03))
+def test_unstable_physics_is_a_recorded_failure(protocol: Protocol, tmp_path, monkeypatch) -> None:
+    import logging
+
+    monkeypatch.chdir(tmp_path)
+    messages: list[str] = []
+    handler = logging.Handler(logging.DEBUG)
+    handler.emit = lambda record: messages.append(record.getMessage())
+    logger = logging.getLogger("graspforge")
+    monkeypatch.setattr(logger, "level", logging.DEBUG)
+    logger.addHandler(handler)
+    try:
+        sim = GraspSimulator(HAND, cylinder(), protocol)
+        r = sim.simulate("medium_wrap", *wrap_pose(0.03))
+    finally:
+        logger.removeHandler(handler)
     assert not r.success and r.failure_reason == "unstable_physics" and r.steps > 0
+    assert any("unstable" in m for m in messages)  # MuJoCo's warning reaches the log ...
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()  # ... instead of a stray file in the cwd
     assert np.isfinite(r.theta).all() and np.isfinite([r.displacement_m, r.rotation_rad, r.penetration_m]).all()
     # the simulator is reusable afterwards: the next candidate starts from a clean state
     assert sim.simulate("medium_wrap", *wrap_pose(0.03, out=0.10)).failure_reason in ("no_contact", "unstable_physics")

@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
+from graspforge.console import log
 from graspforge.hand import HandSpec
 from graspforge.sim.model import GraspModel, SimObject
 from graspforge.sim.protocol import Protocol
@@ -25,6 +26,16 @@ FAILURE_REASONS = ("pruned", "no_contact", "slipped_while_closing", "fell_during
 UNSTABLE_WARNINGS = np.array([mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
                               mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_CONTACTFULL,
                               mujoco.mjtWarning.mjWARN_CNSTRFULL], dtype=int)
+
+
+
+def _log_mujoco_warning(message: str) -> None:
+    """MuJoCo's warnings go to the log (debug, ``-v``), not to stderr and a MUJOCO_LOG.TXT in the
+    working directory: an unstable candidate is already recorded as ``unstable_physics``."""
+    log.debug("mujoco: %s", message)
+
+
+mujoco.set_mju_user_warning(_log_mujoco_warning)
 
 
 @dataclass
