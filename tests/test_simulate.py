@@ -95,13 +95,15 @@ def test_unstable_physics_is_a_recorded_failure(protocol: Protocol, tmp_path, mo
     handler = logging.Handler(logging.DEBUG)
     handler.emit = lambda record: messages.append(record.getMessage())
     logger = logging.getLogger("graspforge")
-    monkeypatch.setattr(logger, "level", logging.DEBUG)
+    old_level = logger.level
+    logger.setLevel(logging.DEBUG)  # setLevel, not a bare attribute: it clears the enabled-for cache
     logger.addHandler(handler)
     try:
         sim = GraspSimulator(HAND, cylinder(), protocol)
         r = sim.simulate("medium_wrap", *wrap_pose(0.03))
     finally:
         logger.removeHandler(handler)
+        logger.setLevel(old_level)
     assert not r.success and r.failure_reason == "unstable_physics" and r.steps > 0
     assert any("unstable" in m for m in messages)  # MuJoCo's warning reaches the log ...
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()  # ... instead of a stray file in the cwd
