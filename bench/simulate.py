@@ -184,13 +184,10 @@ def export_held(path: Path, hand, library: ObjectLibrary, config: SimulateConfig
     r = sim.simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
                      np.array(table["wrist_quat"][i], dtype=float))
     d = sim.data
-    def f(values: np.ndarray) -> str:
-        return " ".join(f"{v:.17g}" for v in np.ravel(values))
-
-    key = (f'<keyframe><key name="held" qpos="{f(d.qpos)}" ctrl="{f(d.ctrl)}" mpos="{f(d.mocap_pos)}" '
-           f'mquat="{f(d.mocap_quat)}"/></keyframe>')
-    xml = sim.gm.xml.replace('<weld name="object_fix"', '<weld name="object_fix" active="false"')
-    path.write_text(xml.replace("</mujoco>", key + "\n</mujoco>"))
+    spec = sim.gm.spec
+    spec.equality("object_fix").active = False
+    spec.add_key(name="held", qpos=d.qpos, ctrl=d.ctrl, mpos=d.mocap_pos.ravel(), mquat=d.mocap_quat.ravel())
+    path.write_text(spec.to_xml())
     print(f"wrote {path} (held grasp of {table['object_id'][i]} candidate {table['candidate'][i]}, success={r.success})")
 
 

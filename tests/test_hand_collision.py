@@ -7,7 +7,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from graspforge.hand import HandCollision, HandIndex, forward_kinematics, hand_mjcf, load_hand
+from graspforge.hand import HandCollision, HandIndex, forward_kinematics, load_hand
+from graspforge.sim.builder import ModelBuilder
 from graspforge.transforms import matrix_to_quat
 
 HAND = load_hand()
@@ -16,14 +17,16 @@ BOX_HALF = np.array([0.02, 0.03, 0.015])
 SPHERE_R = 0.02
 
 
-def _obj(kind: str, pos: np.ndarray, rot: np.ndarray) -> tuple[str, fcl.CollisionObject]:
-    p = " ".join(f"{v:.9g}" for v in pos)
+def _obj(kind: str, pos: np.ndarray, rot: np.ndarray) -> tuple[mujoco.MjModel, fcl.CollisionObject]:
+    """The hand plus a fixed box or sphere geom "obj" at ``pos``/``rot``, and the same shape in FCL."""
+    builder = ModelBuilder()
+    builder.add_hand(HAND)
     if kind == "box":
-        quat = " ".join(f"{v:.12g}" for v in matrix_to_quat(rot))
-        xml = f'<geom name="obj" type="box" size="{" ".join(map(str, BOX_HALF))}" pos="{p}" quat="{quat}"/>'
-        return xml, fcl.CollisionObject(fcl.Box(*(2 * BOX_HALF)), fcl.Transform(rot, pos))
-    xml = f'<geom name="obj" type="sphere" size="{SPHERE_R}" pos="{p}"/>'
-    return xml, fcl.CollisionObject(fcl.Sphere(SPHERE_R), fcl.Transform(pos))
+        builder.spec.worldbody.add_geom(name="obj", type=mujoco.mjtGeom.mjGEOM_BOX, size=BOX_HALF, pos=pos,
+                                        quat=matrix_to_quat(rot))
+        return builder.compile(), fcl.CollisionObject(fcl.Box(*(2 * BOX_HALF)), fcl.Transform(rot, pos))
+    builder.spec.worldbody.add_geom(name="obj", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[SPHERE_R, 0.0, 0.0], pos=pos)
+    return builder.compile(), fcl.CollisionObject(fcl.Sphere(SPHERE_R), fcl.Transform(pos))
 
 
 def _cases():
@@ -48,8 +51,7 @@ def test_fcl_agrees_with_mujoco(kind: str, gtype: str, link: str, gap: float) ->
     normal = frames[li, :3, 0]
     surface = frames[li, :3, :3] @ g.centre + frames[li, :3, 3] + half * normal
     centre = surface + (extent + gap) * normal
-    xml, obj = _obj(kind, centre, frames[li, :3, :3])  # a box is aligned with the link: face on the surface
-    model = mujoco.MjModel.from_xml_string(hand_mjcf(HAND, extra_worldbody=xml))
+    model, obj = _obj(kind, centre, frames[li, :3, :3])  # a box is aligned with the link: face on the surface
     data = mujoco.MjData(model)
     index = HandIndex.from_model(HAND, model)
     index.set_hand(model, data, wrist_pos, wrist_quat, theta)

@@ -50,9 +50,12 @@ def info(hand: HandOpt = "hit_dlr2") -> None:
 @hand_app.command("mjcf")
 def mjcf(out: Annotated[Path, typer.Option("--out", help="Output MJCF file.")], hand: HandOpt = "hit_dlr2") -> None:
     """Export the hand as MJCF (open it with `python -m mujoco.viewer --mjcf FILE`)."""
-    from graspforge.hand import hand_mjcf, load_hand
+    from graspforge.hand import load_hand
+    from graspforge.sim.builder import ModelBuilder
 
-    xml = hand_mjcf(load_hand(hand))
+    builder = ModelBuilder(hand)
+    builder.add_hand(load_hand(hand))
+    xml = builder.spec.to_xml()
     try:
         _writable(out).write_text(xml)
     except OSError as exc:
@@ -68,14 +71,17 @@ def show(
     size: Annotated[int, typer.Option(help="Height of each view in pixels.")] = 360,
 ) -> None:
     """Render a grasp type's open and close pose side by side to a PNG."""
-    from graspforge.hand import HandIndex, hand_mjcf, load_hand
+    from graspforge.hand import HandIndex, load_hand
+    from graspforge.sim.builder import ModelBuilder
 
     import mujoco
 
     spec = load_hand(hand)
     grasp = spec.grasp_type(type_)
     _writable(out)
-    model = mujoco.MjModel.from_xml_string(hand_mjcf(spec))
+    builder = ModelBuilder(hand)
+    builder.add_hand(spec)
+    model = builder.compile()
     data = mujoco.MjData(model)
     index = HandIndex.from_model(spec, model)
     views = []

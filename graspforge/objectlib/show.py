@@ -4,43 +4,36 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from graspforge import render  # sets MUJOCO_GL=egl / EGL_PLATFORM=surfaceless before mujoco is imported
+
+import mujoco
 import numpy as np
 
-from graspforge import render  # sets MUJOCO_GL=egl / EGL_PLATFORM=surfaceless before mujoco is imported
 from graspforge.objectlib.types import ObjectRecord
+from graspforge.sim.builder import ModelBuilder
 
 
-def _floats(a: np.ndarray) -> str:
-    return " ".join(f"{x:.7g}" for x in np.asarray(a).ravel())
-
-
-def object_mjcf(record: ObjectRecord) -> str:
-    """A tiny MJCF scene: the object mesh at the origin (object frame), its translucent red affordance box, a light."""
-    box = ""
+def object_model(record: ObjectRecord) -> mujoco.MjModel:
+    """A tiny scene: the object mesh at the origin (object frame), its translucent red affordance box, a light."""
+    builder = ModelBuilder(record.id, offscreen=(1920, 1440))
+    builder.spec.visual.headlight.ambient = [0.35, 0.35, 0.35]
+    builder.spec.visual.headlight.diffuse = [0.5, 0.5, 0.5]
+    builder.add_light(pos=(0.3, -0.3, 0.6), direction=(-0.5, 0.5, -1.0))
+    builder.spec.add_mesh(name="object", uservert=np.asarray(record.vertices, dtype=float).ravel(),
+                          userface=np.asarray(record.faces, dtype=np.int32).ravel())
+    world = builder.spec.worldbody
+    world.add_geom(type=mujoco.mjtGeom.mjGEOM_MESH, meshname="object", rgba=[0.75, 0.75, 0.8, 1.0],
+                   contype=0, conaffinity=0)
     if record.affordance is not None:
         a = record.affordance
-        box = (
-            f'<geom type="box" pos="{_floats(a.center)}" quat="{_floats(a.rotation)}" size="{_floats(a.extents / 2)}" '
-            'rgba="1 0 0 0.3" contype="0" conaffinity="0" group="1"/>'
-        )
-    return f"""<mujoco model="{record.id}">
-  <visual><global offwidth="1920" offheight="1440"/><headlight ambient="0.35 0.35 0.35" diffuse="0.5 0.5 0.5"/></visual>
-  <asset>
-    <mesh name="object" vertex="{_floats(record.vertices)}" face="{" ".join(str(int(i)) for i in record.faces.ravel())}"/>
-  </asset>
-  <worldbody>
-    <light pos="0.3 -0.3 0.6" dir="-0.5 0.5 -1" directional="true"/>
-    <geom type="mesh" mesh="object" rgba="0.75 0.75 0.8 1" contype="0" conaffinity="0"/>
-    {box}
-  </worldbody>
-</mujoco>"""
+        world.add_geom(type=mujoco.mjtGeom.mjGEOM_BOX, pos=a.center, quat=a.rotation, size=a.extents / 2,
+                       rgba=[1.0, 0.0, 0.0, 0.3], contype=0, conaffinity=0, group=1)
+    return builder.compile()
 
 
 def render_object_png(record: ObjectRecord, out: Path, size: tuple[int, int] = (640, 480)) -> Path:
     """Render ``record`` (object frame, looking at its centre of mass) with its affordance box to the PNG ``out``."""
-    import mujoco
-
-    model = mujoco.MjModel.from_xml_string(object_mjcf(record))
+    model = object_model(record)
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     width, height = size

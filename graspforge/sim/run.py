@@ -16,7 +16,8 @@ import numpy as np
 
 from graspforge.console import log
 from graspforge.hand import HandSpec
-from graspforge.sim.model import GraspModel, SimObject
+from graspforge.sim.builder import SimObject
+from graspforge.sim.model import GraspModel
 from graspforge.sim.protocol import Protocol
 
 FAILURE_REASONS = ("pruned", "no_contact", "slipped_while_closing", "fell_during_hold", "fell_during_shake",

@@ -1,15 +1,15 @@
-"""MJCF export of a HandSpec and the index of the hand's elements in a compiled MuJoCo model.
+"""The hand as parts of a ``mujoco.MjSpec``, and the index of the hand's elements in a compiled model.
 
 The palm is a free body welded to the mocap body ``hand_mocap`` (set ``data.mocap_pos/quat`` to
 move the wrist); every non-coupled joint has a position actuator; coupled joints follow their
 master through a joint equality. Hand bodies are gravity compensated (``gravcomp=1``) so the
 weld and the actuators do not fight the hand's own weight. Contact settings: docs/hand.md.
+Models that hold a hand are composed by ``graspforge.sim.builder.ModelBuilder``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from xml.sax.saxutils import quoteattr
 
 import mujoco
 import numpy as np
@@ -19,47 +19,44 @@ from graspforge.hand.spec import GeomSpec, HandSpec
 MOCAP_BODY = "hand_mocap"
 ROOT_JOINT = "hand_root"
 WRIST_WELD = "wrist_weld"
-HAND_RGBA = "0.75 0.72 0.68 1"
-
-
-def _f(values) -> str:
-    return " ".join(f"{float(v):.9g}" for v in np.atleast_1d(values))
+HAND_RGBA = (0.75, 0.72, 0.68, 1.0)
+#: Weld data: anchor (3), relative pose (pos 3, quat wxyz 4), torque scale (1); identity relative pose.
+WELD_IDENTITY = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
 
 def geom_name(link: str, k: int) -> str:
-    """MJCF name of the k-th geom of link ``link``."""
+    """Name of the k-th geom of link ``link``."""
     return f"{link}_g{k}"
 
 
-def _geom_xml(name: str, g: GeomSpec) -> str:
-    mass = f' mass="{g.mass:.9g}"' if g.mass > 0 else ' mass="0"'
+def _set_shape(geom: mujoco.MjsGeom, g: GeomSpec) -> None:
     if g.type == "capsule":
-        shape = f'type="capsule" fromto="{_f(g.start)} {_f(g.end)}" size="{g.radius:.9g}"'
+        geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+        geom.fromto = [*g.start, *g.end]
+        geom.size = [g.radius, 0.0, 0.0]
     elif g.type == "box":
-        shape = f'type="box" pos="{_f(g.pos)}" size="{_f(g.half_size)}"'
+        geom.type = mujoco.mjtGeom.mjGEOM_BOX
+        geom.pos = g.pos
+        geom.size = g.half_size
     else:
-        shape = f'type="sphere" pos="{_f(g.pos)}" size="{g.radius:.9g}"'
-    return f'<geom name="{name}" class="hand" {shape}{mass}/>'
+        geom.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        geom.pos = g.pos
+        geom.size = [g.radius, 0.0, 0.0]
 
 
-def hand_mjcf(
+def add_hand(
+    spec: mujoco.MjSpec,
     hand: HandSpec,
     *,
     palm_pos: tuple[float, float, float] = (0.0, 0.0, 0.0),
     palm_quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0),
     self_collision: bool = True,
-    option: dict[str, str | float] | None = None,
-    extra_assets: str = "",
-    extra_worldbody: str = "",
-    extra_contact: str = "",
-    extra_equality: str = "",
     condim: int | None = None,
     friction: tuple[float, float, float] | None = None,
     solref: tuple[float, float] | None = None,
     solimp: tuple[float, ...] | None = None,
-    model_name: str | None = None,
-) -> str:
-    """The hand as a MuJoCo MJCF document.
+) -> None:
+    """Add the hand (mocap body, link tree, wrist weld, couplings, actuators) to ``spec``.
 
     Args:
         palm_pos, palm_quat: initial wrist pose (palm frame in world; metres, (w, x, y, z)); the
@@ -67,93 +64,46 @@ def hand_mjcf(
         self_collision: keep contacts between non-adjacent hand links (parent/child pairs are
             filtered by MuJoCo); False turns hand–hand contacts off via contype/conaffinity
             (hand geoms: contype 2, conaffinity 1; objects keep the default 1/1).
-        option: attributes of ``<option>`` overriding the defaults (timestep 0.002,
-            implicitfast integrator, the spec's friction cone, impratio 10).
-        extra_assets, extra_worldbody, extra_contact, extra_equality: raw MJCF inserted into
-            ``<asset>``, ``<worldbody>``, ``<contact>`` and ``<equality>`` (objects, table, cameras).
         condim, friction, solref, solimp: override the spec's contact settings for hand geoms.
     """
     c = hand.contact
-    opts: dict[str, str | float] = {"timestep": 0.002, "integrator": "implicitfast", "cone": c.cone, "impratio": 10}
-    opts.update(option or {})
-    opt_xml = " ".join(f"{k}={quoteattr(str(v))}" for k, v in opts.items())
     contype, conaffinity = (1, 1) if self_collision else (2, 1)
-    geom_default = (
-        f'<geom contype="{contype}" conaffinity="{conaffinity}" condim="{condim or c.condim}" '
-        f'friction="{_f(friction or c.friction)}" solref="{_f(solref or c.solref)}" '
-        f'solimp="{_f(solimp or c.solimp)}" margin="{c.margin:.9g}" rgba="{HAND_RGBA}" group="1"/>'
-    )
-
-    children: dict[int, list[int]] = {}
-    for i, link in enumerate(hand.links):
-        children.setdefault(link.parent, []).append(i)
+    world = spec.worldbody
+    world.add_body(name=MOCAP_BODY, mocap=True, pos=palm_pos, quat=palm_quat)
     tips = {t.link: t for t in hand.tips}
-
-    def body(i: int, indent: str) -> list[str]:
-        link = hand.links[i]
-        lines = []
+    bodies: list[mujoco.MjsBody] = []
+    for i, link in enumerate(hand.links):
+        parent = world if i == 0 else bodies[link.parent]
+        pos, quat = (palm_pos, palm_quat) if i == 0 else (link.pos, link.quat)
+        body = parent.add_body(name=link.name, pos=pos, quat=quat, gravcomp=1.0)
+        bodies.append(body)
         if i == 0:
-            lines.append(f'{indent}<body name="{link.name}" pos="{_f(palm_pos)}" quat="{_f(palm_quat)}" gravcomp="1">')
-            lines.append(f'{indent}  <freejoint name="{ROOT_JOINT}"/>')
-        else:
-            lines.append(f'{indent}<body name="{link.name}" pos="{_f(link.pos)}" quat="{_f(link.quat)}" gravcomp="1">')
+            body.add_freejoint(name=ROOT_JOINT)
         for j in link.joints:
             js = hand.joints[j]
-            lines.append(
-                f'{indent}  <joint name="{js.name}" class="hand" axis="{_f(js.axis)}" '
-                f'range="{js.lower:.9g} {js.upper:.9g}" damping="{js.damping:.9g}" armature="{js.armature:.9g}"/>'
-            )
+            body.add_joint(name=js.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=js.axis, range=[js.lower, js.upper],
+                           limited=mujoco.mjtLimited.mjLIMITED_TRUE, damping=js.damping, armature=js.armature)
         for k, g in enumerate(link.geoms):
-            lines.append(f"{indent}  {_geom_xml(geom_name(link.name, k), g)}")
+            geom = body.add_geom(
+                name=geom_name(link.name, k), contype=contype, conaffinity=conaffinity, condim=condim or c.condim,
+                friction=friction or c.friction, solref=solref or c.solref, solimp=solimp or c.solimp,
+                margin=c.margin, rgba=HAND_RGBA, group=1, mass=max(g.mass, 0.0),
+            )
+            _set_shape(geom, g)
         if i in tips:
-            lines.append(f'{indent}  <site name="{tips[i].finger}_tip" pos="{_f(tips[i].pos)}" size="0.003" group="3"/>')
-        for ch in children.get(i, []):
-            lines.extend(body(ch, indent + "  "))
-        lines.append(f"{indent}</body>")
-        return lines
-
-    equalities = [
-        f'<weld name="{WRIST_WELD}" body1="{MOCAP_BODY}" body2="{hand.links[0].name}" '
-        f'relpose="0 0 0 1 0 0 0" solref="0.005 1"/>'
-    ]
+            body.add_site(name=f"{tips[i].finger}_tip", pos=tips[i].pos, size=[0.003, 0.005, 0.005], group=3)
+    spec.add_equality(name=WRIST_WELD, type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
+                      name1=MOCAP_BODY, name2=hand.links[0].name, data=WELD_IDENTITY, solref=[0.005, 1.0])
     for cp in hand.couplings:
-        equalities.append(
-            f'<joint name="couple_{hand.joints[cp.joint].name}" joint1="{hand.joints[cp.joint].name}" '
-            f'joint2="{hand.joints[cp.master].name}" polycoef="0 {cp.ratio:.9g} 0 0 0" solref="0.005 1"/>'
-        )
-    actuators = []
+        couple = spec.add_equality(name=f"couple_{hand.joints[cp.joint].name}", type=mujoco.mjtEq.mjEQ_JOINT,
+                                   name1=hand.joints[cp.joint].name, name2=hand.joints[cp.master].name,
+                                   solref=[0.005, 1.0])
+        couple.data[:5] = [0.0, cp.ratio, 0.0, 0.0, 0.0]  # polycoef: joint = ratio * master
     for a in hand.actuators:
         js = hand.joints[a.joint]
-        actuators.append(
-            f'<position name="{a.name}" joint="{js.name}" kp="{a.kp:.9g}" ctrlrange="{js.lower:.9g} {js.upper:.9g}" '
-            f'forcerange="{-a.force_limit:.9g} {a.force_limit:.9g}"/>'
-        )
-    xml = [
-        f'<mujoco model="{model_name or hand.name}">',
-        '  <compiler angle="radian" autolimits="true"/>',
-        f"  <option {opt_xml}/>",
-        '  <visual><global offwidth="1280" offheight="960"/></visual>',
-        "  <default>",
-        f'    <default class="hand">{geom_default}<joint type="hinge" limited="true"/></default>',
-        "  </default>",
-        f"  <asset>{extra_assets}</asset>",
-        "  <worldbody>",
-        '    <light name="hand_light" pos="0.3 0.3 0.6" dir="-0.5 -0.5 -1" directional="true"/>',
-        f'    <body name="{MOCAP_BODY}" mocap="true" pos="{_f(palm_pos)}" quat="{_f(palm_quat)}"/>',
-        *body(0, "    "),
-        f"    {extra_worldbody}",
-        "  </worldbody>",
-        f"  <contact>{extra_contact}</contact>",
-        "  <equality>",
-        *(f"    {e}" for e in equalities),
-        f"    {extra_equality}",
-        "  </equality>",
-        "  <actuator>",
-        *(f"    {a}" for a in actuators),
-        "  </actuator>",
-        "</mujoco>",
-    ]
-    return "\n".join(xml) + "\n"
+        act = spec.add_actuator(name=a.name, target=js.name, trntype=mujoco.mjtTrn.mjTRN_JOINT,
+                                ctrlrange=[js.lower, js.upper], forcerange=[-a.force_limit, a.force_limit])
+        act.set_to_position(kp=a.kp)
 
 
 @dataclass(frozen=True)
@@ -178,7 +128,7 @@ class HandIndex:
 
     @classmethod
     def from_model(cls, hand: HandSpec, model: mujoco.MjModel) -> "HandIndex":
-        """Look the hand's names up in ``model`` (built by ``hand_mjcf``)."""
+        """Look the hand's names up in ``model`` (one holding ``add_hand``'s elements)."""
         jid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in hand.joint_names]
         bodies = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in hand.link_names])
         geom_link = np.full(model.ngeom, -1, dtype=int)

@@ -1,4 +1,4 @@
-"""MJCF: loads cleanly, matches the numpy/torch kinematics, coupling, self-contacts, a wrap."""
+"""The hand in MuJoCo (MjSpec): loads cleanly, matches the numpy/torch kinematics, coupling, self-contacts, a wrap."""
 
 from __future__ import annotations
 
@@ -7,15 +7,23 @@ import numpy as np
 import pytest
 import torch
 
-from graspforge.hand import HandIndex, HandLayer, forward_kinematics, hand_mjcf, load_hand
+from graspforge.hand import HandIndex, HandLayer, forward_kinematics, load_hand
+from graspforge.sim.builder import ModelBuilder
 from graspforge.transforms import quat_to_matrix
 
 HAND = load_hand()
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 
 
-def _model(**kw) -> tuple[mujoco.MjModel, mujoco.MjData, HandIndex]:
-    model = mujoco.MjModel.from_xml_string(hand_mjcf(HAND, **kw))
+def _model(gravity: tuple[float, float, float] = (0.0, 0.0, -9.81), cylinder_x: float | None = None
+           ) -> tuple[mujoco.MjModel, mujoco.MjData, HandIndex]:
+    """The hand alone, or with a fixed 6 cm cylinder (axis across the palm) at ``x = cylinder_x``."""
+    builder = ModelBuilder(gravity=gravity)
+    builder.add_hand(HAND)
+    if cylinder_x is not None:
+        builder.spec.worldbody.add_geom(name="obj", type=mujoco.mjtGeom.mjGEOM_CYLINDER, size=[0.03, 0.08, 0.0],
+                                        pos=[cylinder_x, 0.0, 0.128], quat=[np.sqrt(0.5), np.sqrt(0.5), 0.0, 0.0])
+    model = builder.compile()
     return model, mujoco.MjData(model), HandIndex.from_model(HAND, model)
 
 
@@ -77,7 +85,7 @@ def _close(model, data, index, g, steps: int = 600) -> None:
 
 
 def test_coupling_holds_after_closing_on_nothing() -> None:
-    model, data, index = _model(option={"gravity": "0 0 0"})
+    model, data, index = _model(gravity=(0.0, 0.0, 0.0))
     for g in HAND.grasp_types:
         _close(model, data, index, g)
         theta = index.theta(data)
@@ -89,8 +97,7 @@ def test_coupling_holds_after_closing_on_nothing() -> None:
 def test_medium_wrap_encloses_a_6cm_cylinder() -> None:
     """Cylinder (axis across the palm) just in front of the palm face: thumb opposes the fingers."""
     centre_x = HAND.palm_face_offset + 0.03 + 0.005
-    cyl = f'<geom name="obj" type="cylinder" size="0.03 0.08" pos="{centre_x} 0 0.128" euler="1.5708 0 0"/>'
-    model, data, index = _model(extra_worldbody=cyl, option={"gravity": "0 0 0"})
+    model, data, index = _model(gravity=(0.0, 0.0, 0.0), cylinder_x=centre_x)
     _close(model, data, index, HAND.grasp_type("medium_wrap"))
     touching = {HAND.link_names[i] for i in index.touching_links(model, data, [model.geom("obj").id])}
     assert "thumb_distal" in touching
