@@ -21,7 +21,7 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("EGL_PLATFORM", "surfaceless")
 
 from graspforge.executors import LocalExecutor, available_cores  # noqa: E402
-from graspforge.stage import run_stage  # noqa: E402
+from graspforge.runner import run_stage  # noqa: E402
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage  # noqa: E402
 from graspforge.stages.sample import SampleConfig, SampleStage  # noqa: E402
 from graspforge.stages.simulate import SimulateConfig, SimulateStage  # noqa: E402

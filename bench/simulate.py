@@ -32,9 +32,9 @@ import yaml
 from graspforge.config import apply_overrides, config_from_dict, config_to_dict
 from graspforge.executors import LocalExecutor
 from graspforge.hand import load_hand
-from graspforge.objectlib.store import ObjectLibrary
+from graspforge.artifacts.objects import ObjectsReader
 from graspforge.sim import GraspSimulator, SimObject
-from graspforge.stage import unit_seed
+from graspforge.runner import unit_seed
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage
@@ -56,7 +56,7 @@ def build_objects(ws: Workspace, tmp: Path) -> Artifact:
 
 
 def _run(stage, config, ws):
-    from graspforge.stage import run_stage
+    from graspforge.runner import run_stage
 
     return run_stage(stage, config, ws, executor=LocalExecutor(2)).artifact_id
 
@@ -95,7 +95,7 @@ class PhysicsTimer:
         mujoco.mj_step = self._inner
 
 
-def tight_loop_rate(library: ObjectLibrary, hand, config: SimulateConfig, table: dict, steps: int = 20000) -> float:
+def tight_loop_rate(library: ObjectsReader, hand, config: SimulateConfig, table: dict, steps: int = 20000) -> float:
     """mj_step/s of ``mj_step(model, data, nstep)`` in one C call from each object's first held grasp."""
     rates = []
     for oid in sorted(set(table["object_id"])):
@@ -103,7 +103,7 @@ def tight_loop_rate(library: ObjectLibrary, hand, config: SimulateConfig, table:
         if not rows:
             continue
         i = rows[0]
-        sim = GraspSimulator(hand, SimObject.from_record(library.get(oid)), config.protocol)
+        sim = GraspSimulator(hand, SimObject.from_record(library.object(oid)), config.protocol)
         sim.simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
                      np.array(table["wrist_quat"][i], dtype=float))
         t0 = time.perf_counter()
@@ -126,7 +126,7 @@ def main() -> None:
         tmp = Path(tmp_name)
         ws = Workspace(tmp / "ws")
         objects = build_objects(ws, tmp)
-        library = ObjectLibrary(objects.path)
+        library = ObjectsReader(objects)
         sample = sample_subset(ws, objects, args.points, args.per_object, rng, tmp / "subset")
         data = apply_overrides(config_to_dict(SimulateConfig(chunk_size=args.per_object)), args.overrides)
         config = config_from_dict(SimulateConfig, data)
@@ -151,7 +151,7 @@ def main() -> None:
         by_object = sorted({table["object_id"][i] for i in np.flatnonzero(~pruned)})
         # label stability: every phase twice as long
         long_protocol = dataclasses.replace(config.protocol, duration_scale=2.0)
-        longs = {oid: GraspSimulator(hand, SimObject.from_record(library.get(oid)), long_protocol) for oid in by_object}
+        longs = {oid: GraspSimulator(hand, SimObject.from_record(library.object(oid)), long_protocol) for oid in by_object}
         pick = rng.choice(np.flatnonzero(~pruned), size=min(args.recheck, simulated), replace=False)
         changed = 0
         for i in pick:
@@ -177,10 +177,10 @@ def main() -> None:
     print(f"failures                      : {reasons}")
 
 
-def export_held(path: Path, hand, library: ObjectLibrary, config: SimulateConfig, table: dict) -> None:
+def export_held(path: Path, hand, library: ObjectsReader, config: SimulateConfig, table: dict) -> None:
     """Write the model of the first successful grasp with a keyframe of its held state."""
     i = table["success"].index(True)
-    sim = GraspSimulator(hand, SimObject.from_record(library.get(table["object_id"][i])), config.protocol)
+    sim = GraspSimulator(hand, SimObject.from_record(library.object(table["object_id"][i])), config.protocol)
     r = sim.simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
                      np.array(table["wrist_quat"][i], dtype=float))
     d = sim.data

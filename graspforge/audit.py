@@ -64,10 +64,10 @@ def _check_tables(artifact: Artifact) -> list[str]:
     """Every Parquet file's table name and schema version match the manifest and the code."""
     import pyarrow.parquet as pq
 
-    from graspforge import schemas
+    from graspforge.artifacts.base import registry
 
     problems = []
-    known = schemas.registry()
+    known = registry()
     for path in sorted(artifact.path.rglob("*.parquet")):
         rel = path.relative_to(artifact.path).as_posix()
         try:

@@ -19,16 +19,20 @@ to date and redoes only what changed downstream of a change.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import typing
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from graspforge.config import config_from_dict
-from graspforge.errors import InvalidInputError
-from graspforge.stage import Plan, plan_stage
+from graspforge.errors import GraspforgeError, InvalidInputError
+from graspforge.executors import Executor
+from graspforge.runner import Plan, RunResult, plan_stage, run_stage
 from graspforge.stages import STAGES, get_stage
 from graspforge.store import Workspace
+from graspforge.yamlio import read_yaml_mapping
 
 _STEP_KEYS = {"stage", "name", "params", "inputs"}
 
@@ -61,9 +65,7 @@ class Pipeline:
 
 def load_pipeline(path: Path) -> Pipeline:
     """Parse and check a pipeline file (one-line errors naming the file and step)."""
-    from graspforge.cli.common import load_yaml_mapping
-
-    data = load_yaml_mapping(path)
+    data = read_yaml_mapping(path)
     unknown = sorted(set(data) - {"name", "description", "steps"})
     if unknown:
         raise InvalidInputError(f"{path}: unknown key {unknown[0]!r} (known: description, name, steps)")
@@ -125,3 +127,106 @@ def plan_step(step: Step, workspace: Workspace, ids: dict[str, str]) -> Plan:
         raise InvalidInputError(f"step {step.name}: input step {missing[0]!r} has no artifact yet (run it first)")
     return plan_stage(get_stage(step.stage), step.config, workspace,
                       {name: ids[s] for name, s in step.inputs.items()})
+
+
+def is_forced(step: Step, forced: set[str]) -> bool:
+    """``--force`` names a step by its name or its stage."""
+    return step.name in forced or step.stage in forced
+
+
+def upstream_ids(pipeline: Pipeline, first: Step, workspace: Workspace) -> dict[str, str]:
+    """Artifact ids of the steps before ``first`` (planned, not run: they need not be built)."""
+    ids: dict[str, str] = {}
+    for step in pipeline.steps[: pipeline.steps.index(first)]:
+        ids[step.name] = plan_step(step, workspace, ids).artifact_id
+    return ids
+
+
+def run_pipeline(pipeline: Pipeline, workspace: Workspace, executor: Executor, *, from_step: str | None = None,
+                 until: str | None = None, forced: set[str] | None = None,
+                 on_step: Callable[[Step, RunResult], None] | None = None) -> list[tuple[Step, RunResult]]:
+    """Run the selected steps in order, skipping those up to date; ``on_step`` is told as each one ends."""
+    forced = set(forced or ())
+    for name in forced:
+        pipeline.step(name)
+    selected = select_steps(pipeline, from_step=from_step, until=until)
+    ids = upstream_ids(pipeline, selected[0], workspace)
+    done: list[tuple[Step, RunResult]] = []
+    for step in selected:
+        plan = plan_step(step, workspace, ids)
+        result = run_stage(plan.stage, plan.config, workspace, executor=executor, force=is_forced(step, forced),
+                           plan=plan)
+        ids[step.name] = result.artifact_id
+        done.append((step, result))
+        if on_step is not None:
+            on_step(step, result)
+    return done
+
+
+class StepState(str, enum.Enum):
+    """What ``run`` would do with a step."""
+
+    UP_TO_DATE = "up to date"
+    TO_RUN = "to run"
+    WAITS = "waits for inputs"  # an input step is not built yet: estimated from its inputs' estimates
+
+
+@dataclass
+class StepPlan:
+    """A step of a dry run: its artifact (None while its inputs are not built), its work and its estimate."""
+
+    step: Step
+    state: StepState
+    artifact_id: str | None = None
+    units_todo: int | None = None
+    units_total: int | None = None
+    work_items: int | None = None  # still to do; None when it cannot be told
+    estimated: bool = False  # units/work items are estimates (the step waits for inputs)
+    seconds_per_item: float | None = None  # per core, from the newest measured run of the stage
+
+
+def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | None = None,
+                  until: str | None = None, forced: set[str] | None = None) -> list[StepPlan]:
+    """Per selected step: whether it is up to date, the units and work items left, and the throughput
+    measured by past runs of its stage (for core-hour estimates). Reads only."""
+    forced = set(forced or ())
+    for name in forced:
+        pipeline.step(name)
+    selected = select_steps(pipeline, from_step=from_step, until=until)
+    ids = upstream_ids(pipeline, selected[0], workspace)
+    estimates: dict[str, tuple[int, int]] = {}  # step name -> (units, work items) still to do
+    out: list[StepPlan] = []
+    for step in selected:
+        rate = seconds_per_item(workspace, step.stage)
+        try:
+            plan = plan_step(step, workspace, ids)
+        except GraspforgeError:
+            upstream = {n: estimates[s] for n, s in step.inputs.items() if s in estimates}
+            guess = get_stage(step.stage).estimate_work(step.config, upstream) if upstream else None
+            if guess is None:
+                out.append(StepPlan(step, StepState.WAITS))
+                continue
+            estimates[step.name] = guess
+            out.append(StepPlan(step, StepState.WAITS, units_todo=guess[0], units_total=guess[0],
+                                work_items=guess[1], estimated=True, seconds_per_item=rate))
+            continue
+        ids[step.name] = plan.artifact_id
+        built = workspace.find(step.stage, plan.artifact_id) is not None
+        state = StepState.UP_TO_DATE if built and not is_forced(step, forced) else StepState.TO_RUN
+        staged = workspace.staging(step.stage, plan.artifact_id).done_units()
+        todo = [u for u in plan.units if u not in staged] if state is StepState.TO_RUN else []
+        items = plan.stage.work_items(plan.config, plan.inputs, todo) if todo else 0
+        all_items = plan.stage.work_items(plan.config, plan.inputs, plan.units)
+        estimates[step.name] = (len(plan.units), all_items) if state is StepState.TO_RUN else (0, 0)
+        out.append(StepPlan(step, state, plan.artifact_id, len(todo), len(plan.units), items,
+                            seconds_per_item=rate))
+    return out
+
+
+def seconds_per_item(workspace: Workspace, stage: str) -> float | None:
+    """Core-seconds per work item measured by the newest run of ``stage`` (None: no measured run yet)."""
+    past = [a for a in workspace.artifacts(stage) if a.manifest.get("unit_seconds") and a.manifest.get("work_items")]
+    if not past:
+        return None
+    m = past[-1].manifest
+    return m["unit_seconds"] / m["work_items"]

@@ -39,7 +39,7 @@ def kill_after_units(proc, workspace, units: int, timeout_s: float = 300.0) -> N
     import signal
     import time
 
-    from graspforge.stage import staging_status
+    from graspforge.runner import staging_status
 
     deadline = time.time() + timeout_s
     while time.time() < deadline:

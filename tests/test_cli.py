@@ -16,7 +16,7 @@ from graspforge import __version__
 from graspforge.cli.app import app
 from graspforge.errors import EXIT_INTEGRITY, EXIT_INVALID_INPUT, EXIT_NOT_FOUND
 from graspforge.executors import LocalExecutor
-from graspforge.stage import run_stage
+from graspforge.runner import run_stage
 from graspforge.store import Workspace
 
 runner = CliRunner()
@@ -122,7 +122,7 @@ def test_real_subprocess_errors_are_one_line(tmp_path: Path) -> None:
 
 
 def test_artifacts_commit_publishes_a_run_whose_last_shard_died(tmp_path: Path) -> None:
-    from graspforge.stage import Shard, UnitTask, plan_stage, run_unit_task, write_plan
+    from graspforge.runner import Shard, UnitTask, plan_stage, run_unit_task, write_plan
 
     ws = Workspace(tmp_path / "ws")
     config = ToyConfig(n_units=3)

@@ -11,7 +11,7 @@ from toy_stage import ToyConfig, ToyStage
 
 from graspforge.audit import audit
 from graspforge.executors import DaskExecutor, LocalExecutor
-from graspforge.stage import run_stage
+from graspforge.runner import run_stage
 from graspforge.store import Workspace
 
 
@@ -30,10 +30,10 @@ import sys
 from conftest import *
 from toy_stage import ToyConfig, ToyStage
 from graspforge.executors import LocalExecutor
-from graspforge.stage import run_stage
+from graspforge.runner import run_stage
 from graspforge.store import Workspace
 r = run_stage(ToyStage(), ToyConfig(n_units=6, sleep_s=0.05), Workspace(sys.argv[1]), executor=LocalExecutor(1))
-print(r.status)
+print(r.status.value)
 """
 
 

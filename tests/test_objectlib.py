@@ -13,15 +13,10 @@ import zarr
 
 from graspforge.objectlib.build import build_object, validate_entry
 from graspforge.objectlib.manifest import load_manifest
-from graspforge.objectlib.store import (
-    ARRAYS,
-    ObjectLibrary,
-    finalize_zarr_root,
-    object_row,
-    write_object_group,
-    write_objects_table,
-)
-from graspforge.schemas import OBJECTS_TABLE
+from graspforge.artifacts import SchemaVersionError
+from graspforge.artifacts.objects import ARRAYS, OBJECTS_TABLE, ObjectsReader
+from graspforge.objectlib.store import finalize_zarr_root, object_row, write_object_group, write_objects_table
+from graspforge.store import Artifact
 
 REPO = Path(__file__).resolve().parents[1]
 MANIFEST = REPO / "objects_manifest.yaml"
@@ -141,17 +136,27 @@ def test_different_seed_changes_shapes(tmp_path):
 
 def test_library_reader_round_trip(library):
     root, records = library
-    lib = ObjectLibrary(root)
+    lib = ObjectsReader(Artifact(root, {"stage": "objects", "id": "test", "schema_version": 1,
+                                         "tables": {"objects": 1}}))
     assert lib.ids == [r.id for r in records]
     assert len(lib.split("test")) == 18 and len(lib.split("train")) == 161
     assert lib.table.schema.remove_metadata().equals(OBJECTS_TABLE.remove_metadata())
     for r in records[::40] + [records[0]]:
-        got = lib.get(r.id)
+        got = lib.object(r.id)
         for name in ARRAYS:
             assert np.array_equal(getattr(got, name), getattr(r, name)), (r.id, name)
         assert got.mass == r.mass and got.has_affordance == r.has_affordance
         if r.has_affordance:
             assert np.allclose(got.affordance.center, r.affordance.center)
+
+
+def test_reader_refuses_other_schema_versions(library):
+    root, _ = library
+    manifest = {"stage": "objects", "id": "0123456789abcdef", "schema_version": 1, "tables": {"objects": 0}}
+    with pytest.raises(SchemaVersionError, match=r"objects:0123456789ab.*table objects schema version 0.*reads 1"):
+        ObjectsReader(Artifact(root, manifest))
+    with pytest.raises(SchemaVersionError, match="schema version 2, this graspforge reads 1"):
+        ObjectsReader(Artifact(root, {**manifest, "schema_version": 2}))
 
 
 def test_artifact_readable_with_zarr_and_pyarrow_only(library):

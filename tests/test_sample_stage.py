@@ -14,7 +14,7 @@ import graspforge.cli.sample  # noqa: F401  (registers the command)
 from graspforge.errors import InvalidInputError
 from graspforge.executors import LocalExecutor
 from graspforge.hand import load_hand
-from graspforge.stage import run_stage
+from graspforge.runner import run_stage
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.store import Workspace

@@ -11,7 +11,7 @@ import pytest
 from conftest import kill_after_units, subprocess_env
 
 from graspforge.executors import DaskExecutor, LocalExecutor
-from graspforge.stage import run_stage, staging_status
+from graspforge.runner import run_stage, staging_status
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage

@@ -13,9 +13,12 @@ import pytest
 from test_simulate import HAND, cylinder, wrap_pose
 
 from graspforge.executors import LocalExecutor
-from graspforge.schemas import CANDIDATES_TABLE, write_table
+from graspforge.artifacts import SchemaVersionError
+from graspforge.artifacts.base import write_table
+from graspforge.artifacts.candidates import CANDIDATES_TABLE
 from graspforge.sim import Protocol, SimObject
-from graspforge.stage import FinalizeResult, Stage, run_stage
+from graspforge.runner import run_stage
+from graspforge.stage import FinalizeResult, Stage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage, summary_table
 from graspforge.store import Workspace
 
@@ -41,7 +44,7 @@ class StubObjects(Stage):
         return {"id": unit}
 
     def finalize(self, config, inputs, units, out):
-        return FinalizeResult(counts={"objects": len(units)})
+        return FinalizeResult(counts={"objects": len(units)}, tables={"objects": 1})
 
 
 @dataclass
@@ -71,7 +74,7 @@ class StubSample(Stage):
         return {}
 
     def finalize(self, config, inputs, units, out):
-        return FinalizeResult(counts={})
+        return FinalizeResult(counts={}, tables={"candidates": 1})
 
 
 def candidate_rows(oid: str) -> dict[str, Any]:
@@ -177,11 +180,11 @@ class RealObjectSample(StubSample):
     """Candidates around the real can: two wraps at its middle, two far out, one pruned."""
 
     def run_unit(self, config, inputs, unit, seed, out):
-        from graspforge.objectlib.store import ObjectLibrary
+        from graspforge.artifacts.objects import ObjectsReader
 
-        library = ObjectLibrary(inputs["objects"].path)
+        library = ObjectsReader(inputs["objects"])
         (oid,) = library.ids
-        record = library.get(oid)
+        record = library.object(oid)
         radius = float(np.abs(record.vertices[:, 0]).max())
         rows = candidate_rows(oid)
         good, q = wrap_pose(radius)
@@ -191,3 +194,20 @@ class RealObjectSample(StubSample):
         rows["pruned"] = [False, False, False, False, True]
         write_table(out / "candidates" / f"{oid}.parquet", rows, CANDIDATES_TABLE)
         return {}
+
+
+class StaleSample(StubSample):
+    """A sample artifact written by an older graspforge: its candidates table is version 0."""
+
+    def finalize(self, config, inputs, units, out):
+        return FinalizeResult(counts={}, tables={"candidates": 0})
+
+
+def test_stale_candidates_artifact_is_refused_by_name(tmp_path: Path) -> None:
+    ws = Workspace(tmp_path / "ws")
+    run_stage(StubObjects(), StubObjectsConfig(), ws, executor=LocalExecutor(1))
+    stale = run_stage(StaleSample(), StubSampleConfig(), ws, executor=LocalExecutor(1)).artifact
+    with pytest.raises(SchemaVersionError) as err:
+        simulate(ws, candidates=stale.ref)
+    assert str(err.value) == (f"{stale.ref}: table candidates schema version 0, this graspforge reads 1; rebuild it")
+    assert err.value.exit_code == 3

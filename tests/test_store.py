@@ -15,7 +15,7 @@ from toy_stage import ToyConfig, ToyStage
 from graspforge.audit import audit, diff, lineage
 from graspforge.errors import ArtifactNotFoundError, StageFailedError
 from graspforge.executors import LocalExecutor
-from graspforge.stage import Shard, plan_stage, run_stage, staging_status
+from graspforge.runner import RunStatus, Shard, plan_stage, run_stage, staging_status
 from graspforge.store import Workspace
 
 
@@ -35,10 +35,10 @@ def test_id_is_deterministic_and_ignores_non_identity_fields(workspace: Workspac
 
 def test_rerun_is_noop_and_force_recomputes_identically(workspace: Workspace) -> None:
     first = run(workspace)
-    assert first.status == "built" and first.units_run == 4
-    assert run(workspace).status == "up to date"
+    assert first.status is RunStatus.BUILT and first.units_run == 4
+    assert run(workspace).status is RunStatus.UP_TO_DATE
     forced = run(workspace, force=True)
-    assert forced.status == "built" and forced.units_run == 4
+    assert forced.status is RunStatus.BUILT and forced.units_run == 4
     assert forced.artifact.manifest["content_hash"] == first.artifact.manifest["content_hash"]
     assert len(workspace.artifacts("toy")) == 1
 
@@ -71,11 +71,11 @@ def test_shards_then_publish_equal_unsharded(tmp_path: Path) -> None:
     whole = run(Workspace(tmp_path / "a"), n_units=5).artifact
     ws = Workspace(tmp_path / "b")
     first = run(ws, n_units=5, shard=Shard(0, 2))
-    assert first.status == "shard done" and ws.artifacts("toy") == []
+    assert first.status is RunStatus.SHARD_DONE and ws.artifacts("toy") == []
     status = staging_status(ws)
     assert status[0].missing_shards == [1] and status[0].done == 3
     second = run(ws, n_units=5, shard=Shard(1, 2))
-    assert second.status == "built"
+    assert second.status is RunStatus.BUILT
     assert second.artifact.manifest["files"] == whole.manifest["files"]
 
 
@@ -144,7 +144,7 @@ def test_failed_unit_publishes_nothing_and_is_retried(workspace: Workspace, monk
     assert workspace.artifacts("toy") == []
     assert "u002" in staging_status(workspace)[0].failed
     again = run(workspace)
-    assert again.status == "built" and again.units_run == 1
+    assert again.status is RunStatus.BUILT and again.units_run == 1
 
 
 KILL_SCRIPT = """
@@ -152,7 +152,7 @@ import sys
 from conftest import *  # registers the toy stage
 from toy_stage import ToyConfig, ToyStage
 from graspforge.executors import LocalExecutor
-from graspforge.stage import run_stage
+from graspforge.runner import run_stage
 from graspforge.store import Workspace
 run_stage(ToyStage(), ToyConfig(n_units=8, sleep_s=float(sys.argv[2])), Workspace(sys.argv[1]),
           executor=LocalExecutor(1))
@@ -181,7 +181,7 @@ def test_sigkill_mid_stage_leaves_no_artifact_and_resume_redoes_no_unit(tmp_path
 
 
 def test_id_depends_on_which_input_file_holds_which_content(tmp_path: Path) -> None:
-    from graspforge.stage import hash_input_files
+    from graspforge.runner import hash_input_files
     from graspforge.store import artifact_id
 
     a, b = tmp_path / "a.obj", tmp_path / "b.obj"

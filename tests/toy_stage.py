@@ -12,7 +12,7 @@ import numpy as np
 import pyarrow as pa
 import zarr
 
-from graspforge.schemas import versioned, write_table
+from graspforge.artifacts.base import versioned, write_table
 from graspforge.stage import FinalizeResult, Stage
 from graspforge.store import UnitRecord
 

@@ -14,7 +14,7 @@ from graspforge.cli.app import app
 from graspforge.cli.common import workspace
 from graspforge.console import console
 from graspforge.errors import IntegrityError, StageFailedError
-from graspforge.stage import commit_artifact, replan, staging_status
+from graspforge.runner import commit_artifact, replan, staging_status
 from graspforge.stages import STAGES, get_stage
 from graspforge.store import Artifact
 

@@ -12,9 +12,9 @@ from graspforge.config import apply_overrides, config_from_dict
 from graspforge.console import console
 from graspforge.errors import InvalidInputError
 from graspforge.executors import describe, make_executor
-from graspforge.stage import RunResult, Shard, run_stage
+from graspforge.runner import RunResult, RunStatus, Shard, run_stage
 from graspforge.stages import get_stage
-from graspforge.yamlio import read_yaml
+from graspforge.yamlio import read_yaml_mapping
 from graspforge.store import Workspace
 
 ForceOpt = Annotated[bool, typer.Option("--force", help="Recompute even if an up-to-date artifact exists.")]
@@ -31,21 +31,11 @@ def workspace() -> Workspace:
     return Workspace(ctx_state.workspace)
 
 
-def load_yaml_mapping(path: Path) -> dict[str, Any]:
-    """A YAML file that must hold a mapping (one-line errors)."""
-    data = read_yaml(path)
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise InvalidInputError(f"{path}: expected a mapping of parameters")
-    return data
-
-
 def build_config(stage_name: str, config_file: Path | None, overrides: list[str] | None,
                  explicit: dict[str, Any]) -> Any:
     """Stage config from (file, then explicit CLI options that were given, then --set overrides)."""
     stage = get_stage(stage_name)
-    data = load_yaml_mapping(config_file) if config_file else {}
+    data = read_yaml_mapping(config_file) if config_file else {}
     data.update({k: v for k, v in explicit.items() if v is not None})
     data = apply_overrides(data, overrides or [])
     return config_from_dict(stage.config_type, data, f"{stage_name} config")
@@ -62,9 +52,9 @@ def run_and_report(stage_name: str, config: Any, *, force: bool = False, executo
     ex = make_executor(executor, workers=workers, scheduler=scheduler)
     result = run_stage(stage, config, workspace(), executor=ex, shard=parsed_shard, force=force, input_ids=input_ids)
     ref = f"{stage_name}:{result.artifact_id}"
-    if result.status == "up to date":
+    if result.status is RunStatus.UP_TO_DATE:
         console.print(f"{ref} up to date")
-    elif result.status == "shard done":
+    elif result.status is RunStatus.SHARD_DONE:
         console.print(f"{ref} shard {parsed_shard.index}/{parsed_shard.count} done ({result.units_run} units); "
                       f"waiting for other shards (graspforge status)")
     else:

@@ -61,8 +61,7 @@ def show_cmd(
 ) -> None:
     """Render one object with its affordance box (MuJoCo offscreen, EGL) to a PNG."""
     from graspforge.objectlib.show import render_object_png
-    from graspforge.objectlib.store import ObjectLibrary
+    from graspforge.artifacts.objects import ObjectsReader
 
-    library = ObjectLibrary(workspace().resolve(artifact).path)
-    render_object_png(library.get(object_id), out)
+    render_object_png(ObjectsReader(workspace().resolve(artifact)).object(object_id), out)
     console.print(f"wrote {out}")

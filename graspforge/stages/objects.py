@@ -14,17 +14,11 @@ from typing import Any, Optional
 
 import numpy as np
 
+from graspforge.artifacts.base import table_version
+from graspforge.artifacts.objects import OBJECTS_TABLE, TABLE_NAME, ZARR_NAME, ObjectsReader
 from graspforge.objectlib.build import build_object, validate_entry
 from graspforge.objectlib.manifest import ObjectManifest, load_manifest
-from graspforge.objectlib.store import (
-    TABLE_NAME,
-    ZARR_NAME,
-    finalize_zarr_root,
-    object_row,
-    write_object_group,
-    write_objects_table,
-)
-from graspforge.schemas import OBJECTS_TABLE, table_version
+from graspforge.objectlib.store import finalize_zarr_root, object_row, write_object_group, write_objects_table
 from graspforge.stage import FinalizeResult, Inputs, Stage
 from graspforge.store import UnitRecord, Workspace
 
@@ -49,7 +43,7 @@ class ObjectsConfig:
 
 class ObjectsStage(Stage):
     name = "objects"
-    schema_version = 1
+    schema_version = ObjectsReader.schema_version
     config_type = ObjectsConfig
 
     def bind(self, config: ObjectsConfig, workspace: Workspace, input_ids: dict[str, str]) -> ObjectsConfig:

@@ -17,10 +17,12 @@ from typing import Any, Optional
 import numpy as np
 import pyarrow as pa
 
+from graspforge.artifacts.base import table_version, write_table
+from graspforge.artifacts.candidates import CANDIDATES_TABLE, CandidatesReader, candidates_file
+from graspforge.artifacts.objects import ObjectsReader
 from graspforge.errors import InvalidInputError
 from graspforge.hand import HandSpec, load_hand
 from graspforge.objectlib.manifest import SPLITS
-from graspforge.objectlib.store import ObjectLibrary
 from graspforge.sampling import (
     ConvexParts,
     OpenHand,
@@ -31,7 +33,6 @@ from graspforge.sampling import (
     rotation_angles,
     wrist_positions,
 )
-from graspforge.schemas import CANDIDATES_TABLE, table_version, write_table
 from graspforge.stage import FinalizeResult, Inputs, Stage
 from graspforge.store import UnitRecord
 from graspforge.transforms import matrix_to_quat
@@ -39,7 +40,6 @@ from graspforge.transforms import matrix_to_quat
 HAND = "hit_dlr2"
 GRASP_TYPES = ("parallel_extension", "pen_pinch", "palmar_pinch", "precision_sphere", "medium_wrap")
 PRUNE_OPEN_HAND = "open_hand_penetrates"
-CANDIDATES_DIR = "candidates"
 
 
 @dataclass
@@ -89,7 +89,7 @@ class SampleConfig:
 
 class SampleStage(Stage):
     name = "sample"
-    schema_version = 1
+    schema_version = CandidatesReader.schema_version
     #: 2: wrist poses use each grasp type's own grasp centre (hand spec ``grasp_types.<t>.grasp_centre``).
     code_version = 2
     config_type = SampleConfig
@@ -105,7 +105,7 @@ class SampleStage(Stage):
         hand = load_hand(HAND)
         for name in config.grasp_types:
             hand.grasp_type(name)
-        library = ObjectLibrary(inputs["objects"].path)
+        library = ObjectsReader(inputs["objects"])
         for object_id in config.object_ids or []:
             if object_id not in library.ids:
                 raise InvalidInputError(f"sample: object '{object_id}' is not in {config.objects} "
@@ -114,14 +114,14 @@ class SampleStage(Stage):
         if not selected:
             raise InvalidInputError(f"sample: no objects selected from {config.objects} "
                                     f"(split={config.split}, object_ids={config.object_ids})")
-        samples = dict(zip(library.table["id"].to_pylist(), library.table["n_surface_samples"].to_pylist()))
         for object_id in selected:
-            if samples[object_id] < config.num_points:
-                raise InvalidInputError(f"sample: object '{object_id}' has {samples[object_id]} surface samples, "
+            n_samples = library.row(object_id)["n_surface_samples"]
+            if n_samples < config.num_points:
+                raise InvalidInputError(f"sample: object '{object_id}' has {n_samples} surface samples, "
                                         f"fewer than num_points={config.num_points}")
 
     def units(self, config: SampleConfig, inputs: Inputs) -> list[str]:
-        return _selected(config, ObjectLibrary(inputs["objects"].path))
+        return _selected(config, ObjectsReader(inputs["objects"]))
 
     def work_items(self, config: SampleConfig, inputs: Inputs, units: list[str]) -> int:
         """Candidates: objects x points x depths x rotations x grasp types."""
@@ -136,11 +136,11 @@ class SampleStage(Stage):
 
     def run_unit(self, config: SampleConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,
                  out: Path) -> dict[str, Any]:
-        record = ObjectLibrary(inputs["objects"].path).get(unit)
+        record = ObjectsReader(inputs["objects"]).object(unit)
         hand = load_hand(HAND)
         start = int(np.random.default_rng(seed).integers(len(record.surface_points)))
         candidates = sample_object(hand, config, record.surface_points, record.surface_normals, record.parts, start)
-        n = write_table(out / CANDIDATES_DIR / f"{unit}.parquet", candidate_columns(unit, hand, candidates),
+        n = write_table(out / candidates_file(unit), candidate_columns(unit, hand, candidates),
                         CANDIDATES_TABLE)
         names = [hand.grasp_type_names[t] for t in candidates.type_indices]
         pruned = candidates.pruned.reshape(-1, len(names))
@@ -187,7 +187,7 @@ class SampleStage(Stage):
         return table
 
 
-def _selected(config: SampleConfig, library: ObjectLibrary) -> list[str]:
+def _selected(config: SampleConfig, library: ObjectsReader) -> list[str]:
     """Object ids to sample, in library order."""
     ids = library.split(config.split) if config.split else library.ids
     if config.object_ids is not None:

@@ -11,7 +11,6 @@ docs/simulate.md.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 import math
 from collections import Counter
@@ -21,12 +20,15 @@ from typing import Any
 
 import numpy as np
 
+from graspforge.artifacts.base import table_version, write_table
+from graspforge.artifacts.candidates import CandidatesReader
+from graspforge.artifacts.grasps import GRASPS_TABLE, GraspsReader, grasps_file
+from graspforge.artifacts.objects import ObjectsReader
 from graspforge.errors import InvalidInputError
 from graspforge.hand import HandSpec, load_hand
-from graspforge.schemas import GRASPS_TABLE, table_version, write_table
 from graspforge.sim import FAILURE_REASONS, GraspResult, GraspSimulator, Protocol, SimObject, actuator_table
 from graspforge.stage import FinalizeResult, Inputs, Stage
-from graspforge.store import Artifact, UnitRecord, Workspace, sha256_file
+from graspforge.store import UnitRecord, Workspace, sha256_file
 
 CANDIDATE_COLUMNS = ["object_id", "candidate", "type_index", "grasp_type", "wrist_pos", "wrist_quat", "pruned"]
 
@@ -52,7 +54,7 @@ class SimulateConfig:
 
 class SimulateStage(Stage):
     name = "simulate"
-    schema_version = 1
+    schema_version = GraspsReader.schema_version
     config_type = SimulateConfig
     shardable = True
 
@@ -72,32 +74,30 @@ class SimulateStage(Stage):
         return [Path(load_hand(config.hand).source)]
 
     def validate(self, config: SimulateConfig, inputs: Inputs) -> None:
-        candidates, objects = inputs["candidates"], inputs["objects"]
-        if candidates.stage != "sample":
-            raise InvalidInputError(f"{candidates.ref}: expected a sample artifact, got stage {candidates.stage!r}")
-        sampled_from = candidates.inputs.get("objects")
-        if sampled_from and sampled_from != objects.id:
+        candidates, objects = CandidatesReader(inputs["candidates"]), ObjectsReader(inputs["objects"])
+        sampled_from = candidates.objects_id
+        if sampled_from and sampled_from != objects.artifact.id:
             raise InvalidInputError(f"{candidates.ref}: sampled from objects:{sampled_from[:12]}, "
                                     f"not from the given {objects.ref}")
         hand = load_hand(config.hand)
         spec = Path(hand.source)
-        sampled_spec = candidates.manifest.get("input_files", {}).get(spec.name)
+        sampled_spec = candidates.hand_spec_sha256(spec.name)
         if sampled_spec is None or sampled_spec != sha256_file(spec):
             raise InvalidInputError(f"{candidates.ref}: sampled with another hand spec than {spec.name} "
                                     f"(hand {config.hand!r}); resample or pass the same hand")
-        unknown = set(candidates.manifest.get("summary", {}).get("per_type", {})) - set(hand.grasp_type_names)
+        unknown = set(candidates.grasp_types) - set(hand.grasp_type_names)
         if unknown:
             raise InvalidInputError(f"{candidates.ref}: unknown grasp type {sorted(unknown)[0]!r} for hand {hand.name}")
 
     def units(self, config: SimulateConfig, inputs: Inputs) -> list[str]:
         out = []
-        for object_id, rows in _candidate_counts(inputs["candidates"]).items():
+        for object_id, rows in CandidatesReader(inputs["candidates"]).counts().items():
             out.extend(f"{object_id}.{k:05d}" for k in range(math.ceil(rows / config.chunk_size)))
         return out
 
     def work_items(self, config: SimulateConfig, inputs: Inputs, units: list[str]) -> int:
         """Candidates (pruned ones included) in ``units``."""
-        counts = _candidate_counts(inputs["candidates"])
+        counts = CandidatesReader(inputs["candidates"]).counts()
         total = 0
         for unit in units:
             object_id, chunk = unit.rsplit(".", 1)
@@ -112,18 +112,14 @@ class SimulateStage(Stage):
 
     def load_object(self, inputs: Inputs, object_id: str) -> SimObject:
         """The object to simulate, from the objects artifact."""
-        from graspforge.objectlib.store import ObjectLibrary
-
-        return SimObject.from_record(ObjectLibrary(inputs["objects"].path).get(object_id))
+        return SimObject.from_record(ObjectsReader(inputs["objects"]).object(object_id))
 
     def run_unit(self, config: SimulateConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,
                  out: Path) -> dict[str, Any]:
         object_id, chunk_text = unit.rsplit(".", 1)
         chunk = int(chunk_text)
-        path = inputs["candidates"].path / "candidates" / f"{object_id}.parquet"
-        rows = _chunk(_read_candidates(path), chunk * config.chunk_size, config.chunk_size)
-        if (rows["object_id"] != object_id).any():
-            raise InvalidInputError(f"{path}: rows name another object than {object_id!r}")
+        rows = _chunk(_candidate_arrays(CandidatesReader(inputs["candidates"]), object_id),
+                      chunk * config.chunk_size, config.chunk_size)
         hand = load_hand(config.hand)
         simulator = None
         results: list[GraspResult] = []
@@ -135,7 +131,7 @@ class SimulateStage(Stage):
             if simulator is None:
                 simulator = _simulator(self, config, inputs, hand, object_id)
             results.append(simulator.simulate(gtype, rows["wrist_pos"][i], rows["wrist_quat"][i]))
-        write_table(out / "grasps" / object_id / f"{chunk:05d}.parquet", _columns(rows, results), GRASPS_TABLE)
+        write_table(out / grasps_file(object_id, chunk), _columns(rows, results), GRASPS_TABLE)
         return _unit_counts(object_id, rows["grasp_type"], results)
 
     def finalize(self, config: SimulateConfig, inputs: Inputs, units: dict[str, UnitRecord],
@@ -203,39 +199,26 @@ def summary_table(summary: dict[str, Any]) -> Any:
     return table
 
 
-def _candidate_files(candidates: Artifact) -> list[Path]:
-    folder = candidates.path / "candidates"
-    if not folder.is_dir():
-        raise InvalidInputError(f"{candidates.ref}: no candidates/ folder in {candidates.path}")
-    return sorted(folder.glob("*.parquet"))
+_ROWS: dict[tuple[str, str], dict[str, np.ndarray]] = {}
 
 
-def _candidate_counts(candidates: Artifact) -> dict[str, int]:
-    """Candidate rows per object id, from the Parquet footers."""
-    import pyarrow.parquet as pq
-
-    return {path.stem: pq.ParquetFile(path).metadata.num_rows for path in _candidate_files(candidates)}
-
-
-@functools.lru_cache(maxsize=1)
-def _read_candidates(path: Path) -> dict[str, np.ndarray]:
-    """The simulated columns of one object's candidates table as numpy arrays (the last one is
+def _candidate_arrays(candidates: CandidatesReader, object_id: str) -> dict[str, np.ndarray]:
+    """The simulated columns of one object's candidates as numpy arrays (the last object read is
     kept per process: consecutive units of one object reuse it)."""
-    import pyarrow.parquet as pq
-
-    try:
-        table = pq.read_table(path, columns=CANDIDATE_COLUMNS)
-    except (OSError, ValueError, KeyError) as exc:
-        raise InvalidInputError(f"{path}: cannot read candidates ({exc})") from None
-    out: dict[str, np.ndarray] = {}
-    for name in CANDIDATE_COLUMNS:
-        col = table.column(name)
-        if name in ("wrist_pos", "wrist_quat"):
-            flat = col.combine_chunks().flatten().to_numpy(zero_copy_only=False)
-            out[name] = np.asarray(flat, dtype=np.float64).reshape(-1, 3 if name == "wrist_pos" else 4)
-        else:
-            out[name] = col.to_numpy(zero_copy_only=False)
-    return out
+    key = (candidates.artifact.id, object_id)
+    if key not in _ROWS:
+        table = candidates.candidates(object_id, CANDIDATE_COLUMNS)
+        out: dict[str, np.ndarray] = {}
+        for name in CANDIDATE_COLUMNS:
+            col = table.column(name)
+            if name in ("wrist_pos", "wrist_quat"):
+                flat = col.combine_chunks().flatten().to_numpy(zero_copy_only=False)
+                out[name] = np.asarray(flat, dtype=np.float64).reshape(-1, 3 if name == "wrist_pos" else 4)
+            else:
+                out[name] = col.to_numpy(zero_copy_only=False)
+        _ROWS.clear()
+        _ROWS[key] = out
+    return _ROWS[key]
 
 
 def _chunk(rows: dict[str, np.ndarray], start: int, length: int) -> dict[str, np.ndarray]:

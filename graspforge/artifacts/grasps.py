@@ -1,0 +1,80 @@
+"""The ``grasps`` artifact of stage ``simulate``: ``grasps/<object_id>/<chunk:05d>.parquet``.
+
+Chunk ``k`` of an object holds its candidates ``k * chunk_size ... (k+1) * chunk_size - 1``,
+one row per candidate, pruned ones included.
+"""
+
+from __future__ import annotations
+
+from functools import cached_property
+
+import pyarrow as pa
+
+from graspforge.artifacts.base import ArtifactReader, read_table, versioned
+from graspforge.errors import ArtifactNotFoundError
+
+GRASPS_DIR = "grasps"
+
+
+def _vec(n: int) -> pa.DataType:
+    return pa.list_(pa.float32(), n)
+
+
+#: One row per candidate, always (grasps/<object_id>/<chunk>.parquet).
+GRASPS_TABLE = versioned("grasps", 1, [
+    pa.field("object_id", pa.string(), nullable=False),
+    pa.field("candidate", pa.int64(), nullable=False),
+    pa.field("type_index", pa.int8(), nullable=False),
+    pa.field("grasp_type", pa.string(), nullable=False),
+    pa.field("success", pa.bool_(), nullable=False),
+    # "" on success; else pruned | no_contact | slipped_while_closing | fell_during_hold |
+    # fell_during_shake | unstable_physics
+    pa.field("failure_reason", pa.string(), nullable=False),
+    pa.field("theta", _vec(20), nullable=False),  # final joint angles, rad (the grasp label)
+    pa.field("wrist_pos", _vec(3), nullable=False),  # m, object frame (as sampled)
+    pa.field("wrist_quat", _vec(4), nullable=False),  # unit wxyz, object frame
+    pa.field("n_contacts", pa.int16(), nullable=False),  # hand-object contacts after closing
+    pa.field("touched_links", pa.list_(pa.string()), nullable=False),  # hand links touching the object
+    pa.field("contact_coverage", pa.float32(), nullable=False),  # fraction of the type's contact links touched
+    pa.field("displacement_m", pa.float32(), nullable=False),  # object motion relative to the hand
+    pa.field("rotation_rad", pa.float32(), nullable=False),  # object rotation relative to the hand
+    pa.field("penetration_m", pa.float32(), nullable=False),  # deepest hand-object penetration at closure
+    pa.field("steps", pa.int32(), nullable=False),  # mj_step calls spent on this candidate
+])
+
+
+def grasps_file(object_id: str, chunk: int) -> str:
+    """Artifact-relative path of one chunk of an object's grasps (for the stage that writes it)."""
+    return f"{GRASPS_DIR}/{object_id}/{chunk:05d}.parquet"
+
+
+class GraspsReader(ArtifactReader):
+    """A simulate artifact: per object, the simulated label of every candidate."""
+
+    stage = "simulate"
+    schema_version = 1
+    tables = (GRASPS_TABLE,)
+
+    @cached_property
+    def _chunks(self) -> dict[str, list[str]]:
+        out: dict[str, list[str]] = {}
+        for rel in self.files(f"{GRASPS_DIR}/", ".parquet"):
+            out.setdefault(rel.split("/")[1], []).append(rel)
+        return out
+
+    @property
+    def object_ids(self) -> list[str]:
+        """Objects with grasps, sorted."""
+        return sorted(self._chunks)
+
+    @property
+    def candidates_id(self) -> str | None:
+        """Id of the sample artifact whose candidates were simulated."""
+        return self.artifact.inputs.get("candidates")
+
+    def grasps(self, object_id: str, columns: list[str] | None = None) -> pa.Table:
+        """Every candidate's label for ``object_id`` (``GRASPS_TABLE``), candidate order."""
+        if object_id not in self._chunks:
+            raise ArtifactNotFoundError(f"{self.ref}: no grasps of object '{object_id}'")
+        return pa.concat_tables([read_table(self.root / rel, GRASPS_TABLE, columns, ref=self.ref)
+                                 for rel in self._chunks[object_id]])
