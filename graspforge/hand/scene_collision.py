@@ -1,0 +1,164 @@
+"""Batched collision of many hand configurations against one static scene (objects + table).
+
+``SceneCollider`` is built once per scene: every object's convex parts become ``fcl.Convex``
+shapes in one ``DynamicAABBTreeCollisionManager`` per object, at the object's world pose, and the
+table is the half-space below its top surface. A batch of N hand configurations is checked in
+three steps, each cheaper than the next:
+
+1. forward kinematics of all N configurations at once (numpy) → every hand primitive's world
+   transform, (N, P, 4, 4);
+2. the table: each primitive's lowest point against the top surface, exactly and vectorised;
+3. the objects: each primitive's world AABB (grown by the margin) against each object's world
+   AABB, vectorised; only the (configuration, primitive, object) triples whose boxes overlap go to
+   FCL's narrow phase (GJK on the primitive, grown by the margin, against the object's parts).
+
+Primitives are the hand spec's capsules, boxes and spheres: the same geometry as MuJoCo's model
+and ``HandCollision`` (docs/hand.md). Units: metres, world frame, quaternions (w, x, y, z).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import fcl
+import numpy as np
+import trimesh
+
+from graspforge.errors import InvalidInputError
+from graspforge.hand.kinematics import forward_kinematics
+from graspforge.hand.spec import GeomSpec, HandSpec
+
+FREE, TABLE, OBJECT = 0, 1, 2
+
+
+def _grown_geometry(g: GeomSpec, margin: float) -> fcl.CollisionGeometry:
+    """The fcl shape of a primitive grown by ``margin`` (exact for capsules and spheres)."""
+    if g.type == "capsule":
+        return fcl.Capsule(g.radius + margin, g.length)
+    if g.type == "box":
+        return fcl.Box(*(2.0 * (np.asarray(g.half_size) + margin)))
+    return fcl.Sphere(g.radius + margin)
+
+
+def _half_extents(g: GeomSpec) -> np.ndarray:
+    """(3,) half extents of a primitive's bounding box in its own frame (capsule axis = local z)."""
+    if g.type == "capsule":
+        return np.array([g.radius, g.radius, g.length / 2 + g.radius])
+    if g.type == "box":
+        return np.asarray(g.half_size, dtype=float)
+    return np.full(3, g.radius)
+
+
+def convex_shape(points: np.ndarray) -> fcl.Convex:
+    """An ``fcl.Convex`` of the convex hull of ``points`` (n, 3) m."""
+    hull = trimesh.convex.convex_hull(np.asarray(points, dtype=float))
+    faces = np.hstack([np.full((len(hull.faces), 1), 3), hull.faces]).ravel()
+    return fcl.Convex(np.asarray(hull.vertices, dtype=float), len(hull.faces), faces)
+
+
+class SceneCollider:
+    """Collision of hand configurations with a static scene.
+
+    Args:
+        hand: the hand spec.
+        objects: per scene object, its convex parts ((n_i, 3) m, object frame) and its pose
+            ((4, 4) object frame → world).
+        table_top_z: height of the table's top surface (m, world); None: no table.
+        table_size_xy: full x, y extents of the table (centred on the z axis), m.
+        margin: clearance required from other objects (m); the table must not be penetrated.
+    """
+
+    def __init__(self, hand: HandSpec, objects: Sequence[tuple[Sequence[np.ndarray], np.ndarray]], *,
+                 table_top_z: float | None = 0.0, table_size_xy: tuple[float, float] = (np.inf, np.inf),
+                 margin: float = 0.0) -> None:
+        if margin < 0:
+            raise InvalidInputError(f"collision margin must be >= 0 m, got {margin}")
+        self.hand = hand
+        geoms = [(li, g) for li, link in enumerate(hand.links) for g in link.geoms]
+        self._link_of = np.array([li for li, _ in geoms])
+        local = np.tile(np.eye(4), (len(geoms), 1, 1))
+        for k, (_, g) in enumerate(geoms):
+            local[k, :3, :3] = g.rotation
+            local[k, :3, 3] = g.centre
+        self._local = local
+        self._half = np.stack([_half_extents(g) for _, g in geoms])  # (P, 3)
+        self._kind = np.array([g.type for _, g in geoms])
+        self._radius = np.array([g.radius for _, g in geoms])
+        self._seg_half = np.array([g.length / 2 if g.type == "capsule" else 0.0 for _, g in geoms])
+        self._prims = [fcl.CollisionObject(_grown_geometry(g, margin), fcl.Transform()) for _, g in geoms]
+        self.margin = margin
+        self.table_top_z = table_top_z
+        self.table_half_xy = np.asarray(table_size_xy, dtype=float) / 2
+        self._managers: list[fcl.DynamicAABBTreeCollisionManager] = []
+        boxes = []
+        for parts, pose in objects:
+            pose = np.asarray(pose, dtype=float)
+            manager = fcl.DynamicAABBTreeCollisionManager()
+            world_parts = [np.asarray(p, dtype=float) @ pose[:3, :3].T + pose[:3, 3] for p in parts]
+            manager.registerObjects([fcl.CollisionObject(convex_shape(p), fcl.Transform()) for p in world_parts])
+            manager.setup()
+            self._managers.append(manager)
+            allv = np.vstack(world_parts)
+            boxes.append((allv.min(axis=0) - margin, allv.max(axis=0) + margin))
+        self._obj_lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
+        self._obj_hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
+        self.narrow_checks = 0  # FCL narrow-phase queries run (for the benchmark)
+
+    @property
+    def n_objects(self) -> int:
+        return len(self._managers)
+
+    def primitive_transforms(self, wrist_pos: np.ndarray, wrist_quat: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """(N, P, 4, 4) world transforms of every hand primitive for N configurations
+        (wrist_pos (N, 3) m, wrist_quat (N, 4) wxyz, theta (N, J) or (J,) rad; couplings applied)."""
+        frames = forward_kinematics(self.hand, wrist_pos, wrist_quat, self.hand.couple(np.asarray(theta, float)))
+        return frames[:, self._link_of] @ self._local
+
+    def check(self, wrist_pos: np.ndarray, wrist_quat: np.ndarray, theta: np.ndarray,
+              ignore: np.ndarray | None = None) -> np.ndarray:
+        """What each of N hand configurations hits: (N,) int8, ``FREE``, ``TABLE`` or ``OBJECT``.
+
+        ``ignore``: (N,) int, per configuration the index of an object not to check (the grasped
+        object itself, whose contact simulate has judged), -1 for none. The table is checked first.
+        """
+        wrist_pos = np.asarray(wrist_pos, dtype=float).reshape(-1, 3)
+        n = len(wrist_pos)
+        ignore = np.full(n, -1) if ignore is None else np.asarray(ignore).reshape(n)
+        t = self.primitive_transforms(wrist_pos, np.asarray(wrist_quat, dtype=float).reshape(n, 4), theta)
+        out = np.zeros(n, dtype=np.int8)
+        if self.table_top_z is not None:
+            out[self._below_table(t).any(axis=1)] = TABLE
+        if not self.n_objects:
+            return out
+        centre = t[..., :3, 3]  # (N, P, 3)
+        reach = np.einsum("npij,pj->npi", np.abs(t[..., :3, :3]), self._half) + self.margin  # world AABB half extents
+        lo, hi = centre - reach, centre + reach
+        overlap = ((lo[:, :, None, :] <= self._obj_hi[None, None]) & (hi[:, :, None, :] >= self._obj_lo[None, None])).all(-1)
+        rows = np.flatnonzero(out == FREE)
+        valid = np.arange(self.n_objects)[None, :] != ignore[rows, None]  # (R, K)
+        overlap = overlap[rows] & valid[:, None, :]
+        request = fcl.CollisionRequest()
+        for r in np.flatnonzero(overlap.any(axis=(1, 2))):
+            i = rows[r]
+            for p, k in zip(*np.nonzero(overlap[r])):
+                prim = self._prims[p]
+                m = t[i, p]
+                prim.setTransform(fcl.Transform(m[:3, :3], m[:3, 3]))
+                data = fcl.CollisionData(request=request)
+                self._managers[k].collide(prim, data, fcl.defaultCollisionCallback)
+                self.narrow_checks += 1
+                if data.result.is_collision:
+                    out[i] = OBJECT
+                    break
+        return out
+
+    def _below_table(self, t: np.ndarray) -> np.ndarray:
+        """(N, P) bool: primitives reaching below the table top (within the table's x, y extent)."""
+        rot, centre = t[..., :3, :3], t[..., :3, 3]
+        z = centre[..., 2]
+        low_capsule = z - np.abs(rot[..., 2, 2]) * self._seg_half - self._radius
+        low_box = z - np.einsum("npj,pj->np", np.abs(rot[..., 2, :]), self._half)
+        low_sphere = z - self._radius
+        low = np.where(self._kind == "capsule", low_capsule, np.where(self._kind == "box", low_box, low_sphere))
+        over = (np.abs(centre[..., :2]) <= self.table_half_xy).all(axis=-1)
+        return (low < self.table_top_z) & over

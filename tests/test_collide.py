@@ -1,0 +1,84 @@
+"""collide on a hand-built scene: a neighbour blocks one grasp and not its mirror; the table blocks a grasp
+from below; counts and grasp points add up."""
+
+from __future__ import annotations
+
+import numpy as np
+import trimesh
+from test_simulate import HAND, R_WRAP, wrap_pose
+
+from graspforge.artifacts.scenes import Placement, Scene
+from graspforge.stages.collide import CollideConfig, collide_scene
+from graspforge.transforms import matrix_to_quat
+
+CYL = trimesh.creation.cylinder(radius=0.03, height=0.15, sections=32)
+BLOCK = trimesh.creation.box(extents=(0.05, 0.20, 0.15))
+RZ180 = np.diag([-1.0, -1.0, 1.0])
+WRAP = HAND.grasp_type_names.index("medium_wrap")
+
+
+class SceneObjects:
+    """The two objects of the scene and the cylinder's three grasps, as ``collide_scene`` reads them."""
+
+    def __init__(self) -> None:
+        self.hand = HAND
+        self.open_theta = np.array([HAND.couple(g.open) for g in HAND.grasp_types])
+        wrist0, _ = wrap_pose(0.03)
+        below = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]).T  # palm +x (approach) = object +z
+        rotations = [R_WRAP, RZ180 @ R_WRAP, below]  # blocked by the neighbour, its free mirror, from below
+        positions = [wrist0, RZ180 @ wrist0, np.array([0.0, 0.0, -0.12])]
+        close = HAND.couple(HAND.grasp_type("medium_wrap").close)
+        self.grasps = {
+            "point_index_all": np.array([0, 1, 2]), "type_index_all": np.full(3, WRAP),
+            "points": np.array([[0.03, 0.0, 0.0], [-0.03, 0.0, 0.0], [0.0, 0.0, -0.075]]),
+            "candidate": np.array([4, 9, 14]), "point_index": np.array([0, 1, 2]), "type_index": np.full(3, WRAP),
+            "depth_m": np.zeros(3), "robust": np.ones(3, dtype=bool), "wrist_pos": np.array(positions),
+            "wrist_quat": np.array([matrix_to_quat(r) for r in rotations]), "theta": np.tile(close, (3, 1)),
+        }
+
+    def parts(self, object_id: str) -> list[np.ndarray]:
+        return [(CYL if object_id == "cyl" else BLOCK).vertices]
+
+    def get(self, object_id: str):
+        return self.grasps if object_id == "cyl" else None
+
+
+def _scene(block_x: float) -> Scene:
+    identity = np.array([1.0, 0.0, 0.0, 0.0])
+    return Scene("train_00000", "train", 0, np.array([0.8, 0.8, 0.04]), (
+        Placement(2, "cyl", np.array([0.0, 0.0, 0.075]), identity),
+        Placement(3, "block", np.array([block_x, 0.0, 0.075]), identity)))
+
+
+def test_neighbour_blocks_one_grasp_and_not_its_mirror_and_the_table_blocks_one_from_below() -> None:
+    grasps, points, counts, checks = collide_scene(_scene(block_x=0.13), SceneObjects(), CollideConfig())
+    assert list(grasps["candidate"]) == [9]  # only the mirror on the free side survives
+    assert grasps["grasp_type"] == ["medium_wrap"] and grasps["instance"].tolist() == [2]
+    np.testing.assert_allclose(grasps["point"][0], [-0.03, 0.0, 0.075])  # moved by the object's pose
+    np.testing.assert_allclose(grasps["wrist_pos"][0], RZ180 @ wrap_pose(0.03)[0] + [0.0, 0.0, 0.075])
+    removed = {k: v[0] for k, v in counts.items() if k.endswith(("_table", "_object"))}
+    assert removed["pregrasp_table"] + removed["open_table"] + removed["grasp_table"] == 1
+    assert removed["pregrasp_object"] + removed["open_object"] + removed["grasp_object"] == 1
+    assert counts["grasps_in"] == [3] and counts["kept"] == [1] and counts["objects_without_grasps"] == [1]
+    assert points["kept"].tolist() == [0, 1, 0] and points["valid"].tolist() == [1, 1, 1]
+    assert 3 <= checks <= 7  # each grasp checked until its first hit
+
+
+def test_without_the_neighbour_both_side_grasps_stay() -> None:
+    grasps, _, counts, _ = collide_scene(_scene(block_x=0.35), SceneObjects(), CollideConfig())
+    assert sorted(grasps["candidate"]) == [4, 9] and counts["kept"] == [2]
+
+
+def test_the_pre_grasp_back_off_is_what_the_neighbour_blocks() -> None:
+    """At the wrist pose the open hand clears the neighbour; backed off 5 cm along the approach it does not."""
+    at_wrist = collide_scene(_scene(block_x=0.13), SceneObjects(), CollideConfig(pregrasp_m=0.0, margin_m=0.0))
+    backed_off = collide_scene(_scene(block_x=0.13), SceneObjects(), CollideConfig(pregrasp_m=0.05, margin_m=0.0))
+    assert 4 in at_wrist[0]["candidate"] and 4 not in backed_off[0]["candidate"]
+    assert backed_off[2]["pregrasp_object"] == [1]
+
+
+def test_margin_removes_a_near_miss() -> None:
+    """Moving the neighbour out until the grasp is just free; a 1 cm margin then removes it again."""
+    x = next(x for x in np.arange(0.13, 0.40, 0.0025)
+             if 4 in collide_scene(_scene(x), SceneObjects(), CollideConfig(margin_m=0.0))[0]["candidate"])
+    assert 4 not in collide_scene(_scene(x), SceneObjects(), CollideConfig(margin_m=0.01))[0]["candidate"]
