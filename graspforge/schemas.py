@@ -43,6 +43,10 @@ def write_table(path: Path, columns: dict[str, Any], schema: pa.Schema) -> int:
     return table.num_rows
 
 
+#: Column suffixes of the robustness re-test's gravity directions (+x, -x, +y, -y, +z, -z of the object frame).
+GRAVITY_COLUMNS = ("px", "nx", "py", "ny", "pz", "nz")
+
+
 def _vec(n: int) -> pa.DataType:
     return pa.list_(pa.float32(), n)
 
@@ -70,15 +74,23 @@ CANDIDATES_TABLE = versioned("candidates", 1, [
 ])
 
 #: ``simulate`` — one row per candidate, always (grasps/<object_id>/<chunk>.parquet).
-GRASPS_TABLE = versioned("grasps", 1, [
+#: Version 2: the physical-validity gates' failure reasons, ``self_penetration_m``, the robustness
+#: re-test (``held_*`` per gravity direction, ``robust``) and ``robust_steps``.
+GRASPS_TABLE = versioned("grasps", 2, [
     pa.field("object_id", pa.string(), nullable=False),
     pa.field("candidate", pa.int64(), nullable=False),
     pa.field("type_index", pa.int8(), nullable=False),
     pa.field("grasp_type", pa.string(), nullable=False),
+    # held through closing, gravity and shaking within the thresholds, and passed the gates
     pa.field("success", pa.bool_(), nullable=False),
-    # "" on success; else pruned | no_contact | slipped_while_closing | fell_during_hold |
-    # fell_during_shake | unstable_physics
+    # a success that also held under gravity along each of +-x, +-y, +-z (object frame)
+    pa.field("robust", pa.bool_(), nullable=False),
+    # "" on success; else pruned | no_contact | penetration | self_collision | missing_key_links |
+    # slipped_while_closing | fell_during_hold | fell_during_shake | unstable_physics
     pa.field("failure_reason", pa.string(), nullable=False),
+    # per gravity direction of the robustness re-test: held; null = not tested (no success, or an
+    # earlier direction failed)
+    *(pa.field(f"held_{name}", pa.bool_(), nullable=True) for name in GRAVITY_COLUMNS),
     pa.field("theta", _vec(20), nullable=False),  # final joint angles, rad (the grasp label)
     pa.field("wrist_pos", _vec(3), nullable=False),  # m, object frame (as sampled)
     pa.field("wrist_quat", _vec(4), nullable=False),  # unit wxyz, object frame
@@ -88,7 +100,9 @@ GRASPS_TABLE = versioned("grasps", 1, [
     pa.field("displacement_m", pa.float32(), nullable=False),  # object motion relative to the hand
     pa.field("rotation_rad", pa.float32(), nullable=False),  # object rotation relative to the hand
     pa.field("penetration_m", pa.float32(), nullable=False),  # deepest hand-object penetration at closure
+    pa.field("self_penetration_m", pa.float32(), nullable=False),  # deepest hand-hand penetration at closure
     pa.field("steps", pa.int32(), nullable=False),  # mj_step calls spent on this candidate
+    pa.field("robust_steps", pa.int32(), nullable=False),  # of them, in the robustness re-test
 ])
 
 

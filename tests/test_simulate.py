@@ -1,4 +1,5 @@
-"""The grasp protocol core (graspforge.sim) on hand-built objects: good, missed, too big, unstable."""
+"""The grasp protocol core (graspforge.sim) on hand-built objects: good, missed, too big, unstable,
+the physical-validity gates and the robustness re-test."""
 
 from __future__ import annotations
 
@@ -8,9 +9,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from graspforge.hand import load_hand
+from graspforge.hand import HandSpec, load_hand
 from graspforge.hand.kinematics import matrix_to_quat
-from graspforge.sim import Actuators, GraspResult, GraspSimulator, Physics, Protocol, SimObject
+from graspforge.hand.spec import GraspType
+from graspforge.sim import ROBUST_DIRECTIONS, Actuators, Gates, GraspResult, GraspSimulator, Physics, Protocol, SimObject
 
 HAND = load_hand()
 #: Palm axes in the object frame for an approach along -x onto a z-axis cylinder: palm +x (approach)
@@ -48,10 +50,13 @@ def test_medium_wrap_around_cylinder_succeeds(cylinder_sim: GraspSimulator) -> N
     assert r.displacement_m < 0.05 and np.rad2deg(r.rotation_rad) < 15
     assert 0 <= r.penetration_m < 0.003
     assert r.theta.shape == (20,) and HAND.within_limits(r.theta, tol=0.02)
+    assert r.robust and r.held == (True,) * 6  # held under gravity along each of +-x, +-y, +-z
+    assert r.self_penetration_m <= Protocol().gates.max_self_penetration_m
     # the whole protocol ran: close + release + hold (>= hold_min) + the full shake
     p = Protocol()
     minimum = p.steps(p.phases.close_ramp_s) + p.steps(p.phases.release_s) + p.steps(p.phases.hold_min_s)
-    assert r.steps >= minimum + len(p.shake_trajectory())
+    assert r.steps >= minimum + len(p.shake_trajectory()) + r.robust_steps
+    assert r.robust_steps >= 6 * p.steps(p.robust.hold_min_s)
 
 
 def test_same_grasp_10cm_out_has_no_contact(cylinder_sim: GraspSimulator) -> None:
@@ -122,3 +127,68 @@ def test_shake_profile_is_smooth_and_bounded() -> None:
     accel = np.diff(np.vstack([np.zeros(3), path]), n=2, axis=0) / dt**2
     assert np.abs(accel).max() < 83.2 * p.shake.amplitude_m * p.shake.frequency_hz**2 * 1.01
     assert len(Protocol(duration_scale=2.0).shake_trajectory()) == 2 * len(path)
+
+
+def degrees(pose: dict[str, list[float]]) -> np.ndarray:
+    """(20,) rad from per-finger [ABD, IN, OUT, TIP] degrees."""
+    return np.deg2rad([v for finger in HAND.fingers for v in pose[finger]])
+
+
+FLAT = {"thumb": [-57, -6, 2, 2], "index": [0, 2, 2, 2], "middle": [0, 2, 2, 2], "ring": [0, 2, 2, 2],
+        "little": [0, 2, 2, 2]}
+
+
+def hand_with(grasp_type: GraspType) -> HandSpec:
+    """The hand with one extra grasp type (for poses no real grasp type has)."""
+    return dataclasses.replace(HAND, grasp_types=(*HAND.grasp_types, grasp_type))
+
+
+def test_key_link_gate_rejects_a_pinch_held_by_palm_and_one_finger() -> None:
+    """The index alone presses a box against the palm: it holds, but a pinch needs the thumb's
+    and the index finger's distal links on the object."""
+    close = dict(FLAT, index=[0, 50, 50, 50])
+    pinch = HAND.grasp_type("pen_pinch")
+    hand = hand_with(GraspType("index_press", degrees(FLAT), degrees(close), pinch.contact_links,
+                               key_links=pinch.key_links))
+    box = SimObject.from_mesh("box", trimesh.creation.box((0.03, 0.03, 0.03)), density=300.0, friction=1.0)
+    pose = (-np.array([0.025, 0.037, 0.095]), np.array([1.0, 0.0, 0.0, 0.0]))  # box against the palm face
+    without = GraspSimulator(hand, box, Protocol(gates=Gates(key_links=False))).simulate("index_press", *pose)
+    assert without.success and set(without.touched_links) <= {"palm", "index_proximal", "index_middle", "index_distal"}
+    r = GraspSimulator(hand, box, Protocol()).simulate("index_press", *pose)
+    assert not r.success and not r.robust and r.failure_reason == "missing_key_links"
+    assert r.steps < without.steps  # the gate ends the candidate at closure
+
+
+def test_palm_up_carry_is_a_success_but_not_robust() -> None:
+    """A plate lying on the upturned palm, fingers straight: gravity -z and the shake keep it
+    there, gravity +z lifts it off."""
+    hand = hand_with(GraspType("carry", degrees(FLAT), degrees(FLAT), ("palm",), key_links=(("palm",),)))
+    plate = SimObject.from_mesh("plate", trimesh.creation.box((0.08, 0.06, 0.02)), density=500.0, friction=1.0)
+    rot = np.stack([[0, 0, 1], [0, -1, 0], [1, 0, 0]], axis=1).astype(float)  # palm +x (its face) = world +z
+    centre = np.array([HAND.palm_face_offset + 0.01 - 0.0005, 0.0, 0.05])  # plate 0.5 mm into the palm face
+    r = GraspSimulator(hand, plate, Protocol()).simulate("carry", -rot @ centre, matrix_to_quat(rot))
+    assert r.success and r.failure_reason == "" and r.touched_links == ["palm"]
+    assert not r.robust
+    held = dict(zip(ROBUST_DIRECTIONS, r.held))
+    assert held["+z"] is False  # the first direction tested (default order) fails: the rest are not run
+    assert [d for d, h in held.items() if h is not None] == ["+z"] and r.robust_steps > 0
+
+
+def test_self_collision_gate_rejects_crossed_fingers(cylinder_sim: GraspSimulator) -> None:
+    """The wrap with index and middle abducted toward each other: they overlap at closure."""
+    wrap = HAND.grasp_type("medium_wrap")
+    crossed = HAND.couple(wrap.close.copy())
+    index_abd, middle_abd = HAND.joint_names.index("index_ABD"), HAND.joint_names.index("middle_ABD")
+    crossed[index_abd], crossed[middle_abd] = np.deg2rad(-15), np.deg2rad(15)
+    hand = hand_with(GraspType("crossed", wrap.open, crossed, wrap.contact_links, key_links=wrap.key_links))
+    r = GraspSimulator(hand, cylinder(), Protocol()).simulate("crossed", *wrap_pose(0.03))
+    assert not r.success and r.failure_reason == "self_collision" and r.self_penetration_m > 0.005
+    off = Protocol(gates=Gates(max_self_penetration_m=None))
+    assert GraspSimulator(hand, cylinder(), off).simulate("crossed", *wrap_pose(0.03)).failure_reason != "self_collision"
+
+
+def test_penetration_gate_is_configurable(cylinder_sim: GraspSimulator) -> None:
+    r = cylinder_sim.simulate("medium_wrap", *wrap_pose(0.03))
+    assert r.success and r.penetration_m > 0
+    strict = GraspSimulator(HAND, cylinder(), Protocol(gates=Gates(max_penetration_m=r.penetration_m / 2)))
+    assert strict.simulate("medium_wrap", *wrap_pose(0.03)).failure_reason == "penetration"

@@ -125,16 +125,22 @@ def test_one_row_per_candidate_and_labels(ws: Workspace, chunk_size: int) -> Non
     reasons = rows["failure_reason"][:n]
     assert reasons == [""] * N_GOOD + ["no_contact"] * N_FAR + ["pruned"] * N_PRUNED
     assert rows["success"][:n] == [True] * N_GOOD + [False] * (N_FAR + N_PRUNED)
+    assert rows["robust"][:n] == rows["success"][:n]  # the wraps hold under every gravity direction
+    assert rows["held_pz"][:n] == [True] * N_GOOD + [None] * (N_FAR + N_PRUNED)  # null = not tested
+    assert all(s > 0 for s in rows["robust_steps"][:N_GOOD]) and not any(rows["robust_steps"][N_GOOD:n])
     assert all(s == 0 for s in rows["steps"][n - N_PRUNED:n]) and all(s > 0 for s in rows["steps"][:N_GOOD])
     assert all(len(t) == 20 for t in rows["theta"])
     m = art.manifest
     assert m["counts"]["candidates"] == 2 * n and m["counts"]["pruned"] == 2 * N_PRUNED
     assert m["counts"]["valid"] == 2 * N_GOOD and m["counts"]["steps"] == sum(rows["steps"])
     assert m["params"]["protocol"]["physics"]["timestep"] == 0.002  # every constant is in the manifest
-    assert m["params"]["objects"].startswith("objects:") and m["tables"] == {"grasps": 1}
+    assert m["params"]["objects"].startswith("objects:") and m["tables"] == {"grasps": 2}
+    assert m["params"]["protocol"]["robust"]["gravity_m_s2"] == 9.81 and m["summary"]["valid_criterion"] == "robust"
+    assert m["counts"]["robust"] == 2 * N_GOOD and m["summary"]["robust"]["held_all"] == 2 * N_GOOD
     wrap = next(r for r in m["summary"]["table_i"] if r["grasp_type"] == "medium_wrap")
     assert wrap["valid"] == 2 * N_GOOD and wrap["proportion"] == 1.0
-    assert wrap["success_rate"] == pytest.approx(N_GOOD / (N_GOOD + N_FAR))
+    assert wrap["success_rate"] == pytest.approx(N_GOOD / (N_GOOD + N_FAR)) and wrap["robust"] == 2 * N_GOOD
+    assert wrap["gates"] == {"penetration": 0, "self_collision": 0, "missing_key_links": 0}
     assert summary_table(m["summary"]).row_count == len(HAND.grasp_type_names) + 1
 
 

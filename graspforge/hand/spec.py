@@ -121,6 +121,10 @@ class GraspType:
     #: Metres, palm frame: the point the sample stage puts at ``p + d a`` for this type
     #: (the spec's per-type ``grasp_centre``, defaulting to the hand-level one).
     grasp_centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: The key-link gate of the simulate stage: every group must have at least one of its links
+    #: touching the object at closure (a group of one link: that link; e.g. a pinch:
+    #: ``(("thumb_distal",), ("index_distal",))``).
+    key_links: tuple[tuple[str, ...], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -353,11 +357,12 @@ def _build(data: dict[str, Any], source: str) -> HandSpec:
             if len(theta) != len(joints):
                 raise ValueError(f"grasp type {gname} {key}: {len(theta)} angles for {len(joints)} joints")
             poses.append(np.deg2rad(np.asarray(theta, dtype=float)))
-        missing = set(g["contact_links"]) - link_names
-        if missing:
-            raise ValueError(f"grasp type {gname}: unknown contact links {sorted(missing)}")
+        key_links = tuple((k,) if isinstance(k, str) else tuple(k) for k in g.get("key_links", ()))
+        for kind, names in (("contact", set(g["contact_links"])), ("key", {n for k in key_links for n in k})):
+            if names - link_names:
+                raise ValueError(f"grasp type {gname}: unknown {kind} links {sorted(names - link_names)}")
         grasp_types.append(GraspType(name=gname, open=poses[0], close=poses[1], contact_links=tuple(g["contact_links"]),
-                                     grasp_centre=_vec(g.get("grasp_centre", default_centre), 3)))
+                                     grasp_centre=_vec(g.get("grasp_centre", default_centre), 3), key_links=key_links))
 
     c = data["contact"]
     contact = ContactSpec(

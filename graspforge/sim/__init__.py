@@ -1,4 +1,4 @@
-"""The MuJoCo grasp protocol (close, release, hold, shake), shared by ``simulate`` and ``evaluate``.
+"""The MuJoCo grasp protocol (close, gates, release, hold, shake, robustness re-test), shared by ``simulate`` and ``evaluate``.
 
 ``Protocol`` holds every constant; ``SimObject`` is the object as plain arrays;
 ``GraspSimulator(hand, obj, protocol).simulate(type, wrist_pos, wrist_quat)`` runs one
@@ -6,10 +6,22 @@ candidate and returns a ``GraspResult``. See docs/simulate.md.
 """
 
 from graspforge.sim.model import GraspModel, SimObject, actuator_table, grasp_mjcf
-from graspforge.sim.protocol import Actuators, Contact, Phases, Physics, Protocol, Shake, Success
-from graspforge.sim.run import FAILURE_REASONS, GraspResult, GraspSimulator
+from graspforge.sim.protocol import (
+    ROBUST_DIRECTIONS,
+    Actuators,
+    Contact,
+    Gates,
+    Phases,
+    Physics,
+    Protocol,
+    Robust,
+    Shake,
+    Success,
+)
+from graspforge.sim.run import FAILURE_REASONS, GATE_REASONS, GraspResult, GraspSimulator
 
 __all__ = [
-    "FAILURE_REASONS", "Actuators", "Contact", "GraspModel", "GraspResult", "GraspSimulator", "Phases", "Physics",
-    "Protocol", "Shake", "SimObject", "Success", "actuator_table", "grasp_mjcf",
+    "FAILURE_REASONS", "GATE_REASONS", "ROBUST_DIRECTIONS", "Actuators", "Contact", "Gates", "GraspModel",
+    "GraspResult", "GraspSimulator", "Phases", "Physics", "Protocol", "Robust", "Shake", "SimObject", "Success",
+    "actuator_table", "grasp_mjcf",
 ]

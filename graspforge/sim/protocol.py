@@ -8,33 +8,34 @@ label-stability check runs the protocol with 2.0).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
+
+
+def knob(default: Any, help_text: str) -> Any:
+    """A config field with its default and its CLI help text (``metadata["help"]``)."""
+    return field(default=default, metadata={"help": help_text})
 
 
 @dataclass
 class Physics:
     """MuJoCo ``<option>``: step size, integrator, friction cone, flags."""
 
-    #: Step size (s). 2 ms is MuJoCo's default and stable with these soft contacts.
-    timestep: float = 0.002
-    #: ``implicitfast``: implicit in velocity (joint damping, actuator gains) at Euler cost.
-    integrator: Literal["Euler", "implicitfast", "implicit", "RK4"] = "implicitfast"
-    #: Elliptic friction cones: no pyramid approximation error on grasp friction.
-    cone: Literal["elliptic", "pyramidal"] = "elliptic"
-    #: Ratio of frictional to normal constraint impedance; 10 makes sticking contacts hold.
-    impratio: float = 10.0
-    #: Constraint solver: Newton converges in a few iterations on small grasp problems.
-    solver: Literal["Newton", "CG", "PGS"] = "Newton"
-    #: Solver iteration cap (MuJoCo default 100).
-    iterations: int = 100
-    #: Line-search iteration cap (MuJoCo default 50).
-    ls_iterations: int = 50
-    #: Solver stops when the relative cost improvement is below this (MuJoCo default 1e-8).
-    tolerance: float = 1e-8
-    #: Extra ``<option><flag>`` attributes (e.g. ``{"warmstart": "disable"}``); none by default.
-    flags: dict[str, str] = field(default_factory=dict)
+    timestep: float = knob(0.002, "Step size (s). 2 ms is MuJoCo's default and stable with these soft contacts.")
+    integrator: Literal["Euler", "implicitfast", "implicit", "RK4"] = knob("implicitfast",
+        "``implicitfast``: implicit in velocity (joint damping, actuator gains) at Euler cost.")
+    cone: Literal["elliptic", "pyramidal"] = knob("elliptic",
+        "Elliptic friction cones: no pyramid approximation error on grasp friction.")
+    impratio: float = knob(10.0, "Ratio of frictional to normal constraint impedance; 10 makes sticking contacts hold.")
+    solver: Literal["Newton", "CG", "PGS"] = knob("Newton",
+        "Constraint solver: Newton converges in a few iterations on small grasp problems.")
+    iterations: int = knob(100, "Solver iteration cap (MuJoCo default 100).")
+    ls_iterations: int = knob(50, "Line-search iteration cap (MuJoCo default 50).")
+    tolerance: float = knob(1e-8,
+        "Solver stops when the relative cost improvement is below this (MuJoCo default 1e-8).")
+    flags: dict[str, str] = field(default_factory=dict, metadata={
+        "help": "Extra ``<option><flag>`` attributes (e.g. ``{warmstart: disable}``); none by default."})
 
     def __post_init__(self) -> None:
         if not 0 < self.timestep <= 0.1:
@@ -47,18 +48,16 @@ class Physics:
 class Contact:
     """Contact parameters of hand and object geoms (MuJoCo units)."""
 
-    #: 4 = normal + 2 tangential + torsional friction (resists the object spinning in a pinch).
-    condim: Literal[1, 3, 4, 6] = 4
-    #: Hand sliding friction; unused hand–object (object geoms have priority), kept for hand–hand.
-    hand_friction: float = 1.0
-    #: Torsional friction (m): a 1 cm contact patch.
-    torsional_friction: float = 0.01
-    #: Rolling friction (m): practically none, as for rigid bodies.
-    rolling_friction: float = 0.0001
-    #: (timeconst s, dampratio): critically damped, 2 timesteps (MuJoCo's recommended minimum).
-    solref: tuple[float, float] = (0.004, 1.0)
-    #: (dmin, dmax, width m, midpoint, power): stiff contacts reaching full impedance within 1 mm.
-    solimp: tuple[float, float, float, float, float] = (0.95, 0.99, 0.001, 0.5, 2.0)
+    condim: Literal[1, 3, 4, 6] = knob(4,
+        "4 = normal + 2 tangential + torsional friction (resists the object spinning in a pinch).")
+    hand_friction: float = knob(1.0,
+        "Hand sliding friction; unused hand–object (object geoms have priority), kept for hand–hand.")
+    torsional_friction: float = knob(0.01, "Torsional friction (m): a 1 cm contact patch.")
+    rolling_friction: float = knob(0.0001, "Rolling friction (m): practically none, as for rigid bodies.")
+    solref: tuple[float, float] = knob((0.004, 1.0),
+        "(timeconst s, dampratio): critically damped, 2 timesteps (MuJoCo's recommended minimum).")
+    solimp: tuple[float, float, float, float, float] = knob((0.95, 0.99, 0.001, 0.5, 2.0),
+        "(dmin, dmax, width m, midpoint, power): stiff contacts reaching full impedance within 1 mm.")
 
     def __post_init__(self) -> None:
         if self.solref[0] <= 0 or self.solref[1] <= 0:
@@ -69,10 +68,8 @@ class Contact:
 class Actuators:
     """Scales applied to the hand spec's position-actuator gains and torque limits."""
 
-    #: Multiplies every actuator's kp (spec: 4-6 N·m/rad).
-    kp_scale: float = 1.0
-    #: Multiplies every torque limit (spec: ~10 N at the fingertip).
-    force_limit_scale: float = 1.0
+    kp_scale: float = knob(1.0, "Multiplies every actuator's kp (spec: 4-6 N·m/rad).")
+    force_limit_scale: float = knob(1.0, "Multiplies every torque limit (spec: ~10 N at the fingertip).")
 
     def __post_init__(self) -> None:
         if self.kp_scale <= 0 or self.force_limit_scale <= 0:
@@ -83,24 +80,18 @@ class Actuators:
 class Phases:
     """Durations and early-exit thresholds of close → release → hold (seconds of simulated time)."""
 
-    #: Steps between the cheap numpy checks (early exits, NaN/instability); 10 = every 20 ms.
-    check_steps: int = 10
-    #: Actuator targets ramp linearly from theta_open to theta_close over this time.
-    close_ramp_s: float = 0.25
-    #: After the ramp, at most this long for the fingers to come to rest on the object.
-    close_settle_s: float = 0.15
-    #: Fingers are at rest when every joint speed is below this (rad/s).
-    settle_joint_speed: float = 0.1
-    #: Weld released, gravity still off: an object squeezed out of the fingers here slipped.
-    release_s: float = 0.05
-    #: Gravity on: hold at least this long before checking for rest ...
-    hold_min_s: float = 0.1
-    #: ... and at most this long.
-    hold_max_s: float = 0.5
-    #: The object is at rest when its speed is below this (m/s) ...
-    rest_speed: float = 0.01
-    #: ... and its angular speed below this (rad/s).
-    rest_angular_speed: float = 0.1
+    check_steps: int = knob(10,
+        "Steps between the cheap numpy checks (early exits, NaN/instability); 10 = every 20 ms.")
+    close_ramp_s: float = knob(0.25, "Actuator targets ramp linearly from theta_open to theta_close over this time.")
+    close_settle_s: float = knob(0.15,
+        "After the ramp, at most this long for the fingers to come to rest on the object.")
+    settle_joint_speed: float = knob(0.1, "Fingers are at rest when every joint speed is below this (rad/s).")
+    release_s: float = knob(0.05,
+        "Weld released, gravity still off: an object squeezed out of the fingers here slipped.")
+    hold_min_s: float = knob(0.1, "Gravity on: hold at least this long before checking for rest ...")
+    hold_max_s: float = knob(0.5, "... and at most this long.")
+    rest_speed: float = knob(0.01, "The object is at rest when its speed is below this (m/s) ...")
+    rest_angular_speed: float = knob(0.1, "... and its angular speed below this (rad/s).")
 
     def __post_init__(self) -> None:
         if self.check_steps < 1:
@@ -117,12 +108,10 @@ class Shake:
     ``d(t) = A/1.299 (sin 2πft − ½ sin 4πft)``: peak ±A, zero velocity at both ends.
     """
 
-    #: Peak displacement A (m).
-    amplitude_m: float = 0.005
-    #: Pulse frequency f (Hz): peak acceleration ≈ 83 A f² (6.7 m/s² ≈ 0.68 g at the defaults).
-    frequency_hz: float = 4.0
-    #: Pulses per axis (multiplied by ``duration_scale``).
-    cycles: int = 1
+    amplitude_m: float = knob(0.005, "Peak displacement A (m).")
+    frequency_hz: float = knob(4.0,
+        "Pulse frequency f (Hz): peak acceleration ≈ 83 A f² (6.7 m/s² ≈ 0.68 g at the defaults).")
+    cycles: int = knob(1, "Pulses per axis (multiplied by ``duration_scale``).")
 
     def __post_init__(self) -> None:
         if self.amplitude_m < 0 or self.frequency_hz <= 0 or self.cycles < 0:
@@ -133,15 +122,65 @@ class Shake:
 class Success:
     """Success = after the shake the object moved less than both thresholds relative to the palm."""
 
-    #: Translation of the object's COM in the palm frame since closure (m).
-    max_displacement_m: float = 0.05
-    #: Rotation of the object relative to the palm since closure (degrees).
-    max_rotation_deg: float = 15.0
+    max_displacement_m: float = knob(0.05, "Translation of the object's COM in the palm frame since closure (m).")
+    max_rotation_deg: float = knob(15.0, "Rotation of the object relative to the palm since closure (degrees).")
+
+
+@dataclass
+class Gates:
+    """Physical-validity gates a grasp must pass at closure to count as a success (docs/simulate.md).
+
+    Each is checked once the fingers have closed; a candidate failing one ends there with the
+    gate's failure reason (``penetration``, ``self_collision``, ``missing_key_links``).
+    """
+
+    max_penetration_m: float | None = knob(0.002,
+        "Deepest hand-object penetration allowed at closure (m); null turns the gate off.")
+    max_self_penetration_m: float | None = knob(0.001,
+        "Deepest penetration allowed between two non-adjacent hand links at closure (m); null turns the gate off.")
+    key_links: bool = knob(True, "Every key link of the grasp type (hand spec ``key_links``) must touch the object.")
+
+    def __post_init__(self) -> None:
+        for name in ("max_penetration_m", "max_self_penetration_m"):
+            value = getattr(self, name)
+            if value is not None and not value >= 0:
+                raise ValueError(f"gates.{name} must be >= 0 or null, got {value}")
+
+
+#: The six gravity directions of the robustness test, object frame (``Robust.order`` permutes them).
+ROBUST_DIRECTIONS: dict[str, tuple[float, float, float]] = {
+    "+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0), "+y": (0.0, 1.0, 0.0),
+    "-y": (0.0, -1.0, 0.0), "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0),
+}
+
+
+@dataclass
+class Robust:
+    """Robustness re-test of every success: hold under gravity along each of +-x, +-y, +-z (Dexonomy).
+
+    Each direction starts from the state at closure (weld on, gravity off): the weld is
+    released with gravity of ``gravity_m_s2`` along the direction, and the object must stay
+    within the ``success`` thresholds of the closure reference for the hold. Directions run
+    in ``order`` and stop at the first one that fails.
+    """
+
+    enabled: bool = knob(True, "Re-test successes under the six gravity directions (false: robust = null columns).")
+    gravity_m_s2: float = knob(9.81, "Magnitude of the gravity applied along each direction (m/s^2).")
+    order: tuple[str, ...] = knob(("+z", "+y", "-y", "+x", "-x", "-z"),
+        "Order the six directions are tested in (a permutation of +x -x +y -y +z -z): the likeliest failures first.")
+    hold_min_s: float = knob(0.1, "Each direction holds at least this long before checking for rest ...")
+    hold_max_s: float = knob(0.5, "... and at most this long (rest: phases.rest_speed and rest_angular_speed).")
+
+    def __post_init__(self) -> None:
+        if sorted(self.order) != sorted(ROBUST_DIRECTIONS):
+            raise ValueError(f"robust.order must list each of {', '.join(ROBUST_DIRECTIONS)} once, got {list(self.order)}")
+        if not self.gravity_m_s2 > 0 or not 0 < self.hold_min_s <= self.hold_max_s:
+            raise ValueError("robust: gravity_m_s2 > 0 and 0 < hold_min_s <= hold_max_s required")
 
 
 @dataclass
 class Protocol:
-    """The whole grasp protocol: physics, contacts, actuators, phase timing, shake, success."""
+    """The whole grasp protocol: physics, contacts, actuators, phase timing, shake, success, gates, robustness."""
 
     physics: Physics = field(default_factory=Physics)
     contact: Contact = field(default_factory=Contact)
@@ -149,14 +188,16 @@ class Protocol:
     phases: Phases = field(default_factory=Phases)
     shake: Shake = field(default_factory=Shake)
     success: Success = field(default_factory=Success)
-    #: Gravity during hold and shake (m/s^2, object frame = world: procedural objects stand on z = 0).
-    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
-    #: Sliding friction of the object surface; None = the object library's value.
-    object_friction: float | None = None
-    #: Hand–hand contacts; off: candidate poses are self-collision free and fingers close in parallel.
-    hand_self_collision: bool = False
-    #: Multiplies every phase duration and the shake's cycle count (label-stability checks).
-    duration_scale: float = 1.0
+    gates: Gates = field(default_factory=Gates)
+    robust: Robust = field(default_factory=Robust)
+    gravity: tuple[float, float, float] = knob((0.0, 0.0, -9.81),
+        "Gravity during hold and shake (m/s^2, object frame = world: procedural objects stand on z = 0).")
+    object_friction: float | None = knob(None,
+        "Sliding friction of the object surface; null = the object library's value.")
+    hand_self_collision: bool = knob(False,
+        "Hand-hand contacts in the physics; off: fingers close in parallel (the self_collision gate rejects overlaps).")
+    duration_scale: float = knob(1.0,
+        "Multiplies every phase duration and the shake's cycle count (label-stability checks).")
 
     def __post_init__(self) -> None:
         if self.duration_scale <= 0:
@@ -166,13 +207,13 @@ class Protocol:
 
     def steps(self, seconds: float) -> int:
         """Steps of ``seconds`` of simulated time, scaled by ``duration_scale`` (at least 1)."""
-        return max(1, int(round(seconds * self.duration_scale / self.physics.timestep)))
+        return max(1, round(seconds * self.duration_scale / self.physics.timestep))
 
     def shake_trajectory(self) -> np.ndarray:
         """(n, 3) float64, metres, palm frame: the mocap offset at the end of each shake step."""
         s = self.shake
-        cycles = int(round(s.cycles * self.duration_scale))
-        n_axis = int(round(cycles / s.frequency_hz / self.physics.timestep))
+        cycles = round(s.cycles * self.duration_scale)
+        n_axis = round(cycles / s.frequency_hz / self.physics.timestep)
         if n_axis == 0 or s.amplitude_m == 0:
             return np.zeros((0, 3))
         u = 2 * np.pi * s.frequency_hz * self.physics.timestep * np.arange(1, n_axis + 1)

@@ -1,4 +1,5 @@
-"""The grasp protocol on one hand + object model: close, release, hold, shake (paper §IV-A).
+"""The grasp protocol on one hand + object model: close, gates, release, hold, shake (paper §IV-A),
+then the robustness re-test of a success under gravity along +-x, +-y, +-z.
 
 ``GraspSimulator.simulate`` runs one candidate. The hot loop is MuJoCo's: ``mj_step`` runs
 ``phases.check_steps`` steps in C between cheap numpy checks (early exits, NaN and MuJoCo
@@ -17,10 +18,13 @@ import numpy as np
 from graspforge.console import log
 from graspforge.hand import HandSpec
 from graspforge.sim.model import GraspModel, SimObject
-from graspforge.sim.protocol import Protocol
+from graspforge.sim.protocol import ROBUST_DIRECTIONS, Protocol
 
-FAILURE_REASONS = ("pruned", "no_contact", "slipped_while_closing", "fell_during_hold", "fell_during_shake",
-                   "unstable_physics")
+#: Why a candidate is not a success; the three gates (``penetration``, ``self_collision``,
+#: ``missing_key_links``) are checked at closure, in this order.
+FAILURE_REASONS = ("pruned", "no_contact", "penetration", "self_collision", "missing_key_links",
+                   "slipped_while_closing", "fell_during_hold", "fell_during_shake", "unstable_physics")
+GATE_REASONS = ("penetration", "self_collision", "missing_key_links")
 #: MuJoCo warnings that make a candidate's physics untrustworthy (NaN/inf state or acceleration,
 #: or a full contact/constraint buffer).
 UNSTABLE_WARNINGS = np.array([mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
@@ -46,7 +50,12 @@ class GraspResult:
     ``touched_links``: names of hand links touching the object after closing;
     ``displacement_m`` / ``rotation_rad``: object motion relative to the palm since closure
     (at the end of the last phase simulated); ``penetration_m``: deepest hand–object
-    penetration after closing; ``steps``: mj_step calls spent.
+    penetration after closing; ``self_penetration_m``: deepest penetration between two
+    non-adjacent hand links after closing; ``held``: per gravity direction of
+    ``ROBUST_DIRECTIONS`` (+x, -x, +y, -y, +z, -z) whether the object held, None where not
+    tested (not a success, the re-test is off, or an earlier direction failed); ``robust``:
+    a success that held in all six; ``steps``: mj_step calls spent, ``robust_steps`` of them
+    in the re-test.
     """
 
     success: bool
@@ -58,12 +67,17 @@ class GraspResult:
     displacement_m: float
     rotation_rad: float
     penetration_m: float
+    self_penetration_m: float
+    held: tuple[bool | None, ...]
+    robust: bool
     steps: int
+    robust_steps: int
 
     @classmethod
-    def pruned(cls, theta_open: np.ndarray) -> "GraspResult":
+    def pruned(cls, theta_open: np.ndarray) -> GraspResult:
         """The row of a candidate the sample stage pruned (never simulated: 0 steps)."""
-        return cls(False, "pruned", np.asarray(theta_open, dtype=float), 0, [], 0.0, 0.0, 0.0, 0.0, 0)
+        return cls(False, "pruned", np.asarray(theta_open, dtype=float), 0, [], 0.0, 0.0, 0.0, 0.0, 0.0,
+                   (None,) * len(ROBUST_DIRECTIONS), False, 0, 0)
 
 
 class _Unstable(Exception):
@@ -81,10 +95,17 @@ class GraspSimulator:
         self._types = {}
         for g in hand.grasp_types:
             links = {hand.link_index(n) for n in g.contact_links}
-            self._types[g.name] = (hand.couple(g.open), hand.couple(g.close), links)
-        ph, idx = protocol.phases, self.gm.index
+            key = [{hand.link_index(n) for n in k} for k in g.key_links] if protocol.gates.key_links else []
+            self._types[g.name] = (hand.couple(g.open), hand.couple(g.close), links, key)
+        ph, idx, rb = protocol.phases, self.gm.index, protocol.robust
         self._n = {k: protocol.steps(getattr(ph, k)) for k in ("close_ramp_s", "close_settle_s", "release_s",
                                                                 "hold_min_s", "hold_max_s")}
+        self._n["robust_min"], self._n["robust_max"] = protocol.steps(rb.hold_min_s), protocol.steps(rb.hold_max_s)
+        names = list(ROBUST_DIRECTIONS)
+        self._robust = [(names.index(k), rb.gravity_m_s2 * np.array(ROBUST_DIRECTIONS[k])) for k in rb.order]
+        self._state_kind = mujoco.mjtState.mjSTATE_INTEGRATION
+        self._closure = np.empty(mujoco.mj_stateSize(self.model, self._state_kind))
+        self._self_pairs = _self_collision_pairs(hand, self.model, idx.geom_link)
         self._shake = protocol.shake_trajectory()
         self._k = ph.check_steps
         self._act_joint = idx.actuator_joint
@@ -123,7 +144,7 @@ class GraspSimulator:
         disp, rot = self._moved(ref)
         return disp >= self._max_disp or rot >= self._max_rot
 
-    def _step(self, t: "_Trace", n: int) -> None:
+    def _step(self, t: _Trace, n: int) -> None:
         """``n`` steps in C, counted in ``t``, then the instability check."""
         t.steps += n
         mujoco.mj_step(self.model, self.data, nstep=n)
@@ -150,7 +171,7 @@ class GraspSimulator:
     def simulate(self, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray) -> GraspResult:
         """Run close → release → hold → shake for one candidate (wrist pose in the object frame:
         ``wrist_pos`` (3,) m, ``wrist_quat`` (4,) unit wxyz). Unstable physics is a failure row."""
-        theta_open, theta_close, type_links = self._types[grasp_type]
+        theta_open, theta_close, type_links, key_links = self._types[grasp_type]
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         d.qpos[self._oq:self._oq + 7] = (0, 0, 0, 1, 0, 0, 0)
@@ -159,21 +180,29 @@ class GraspSimulator:
         m.opt.gravity[:] = self._zero_g
         trace = _Trace(theta=theta_open.copy())
         try:
-            reason = self._protocol(trace, theta_open, theta_close)
+            reason = self._protocol(trace, theta_open, theta_close, key_links)
         except _Unstable:
             reason = "unstable_physics"
         if trace.ref is not None and reason != "unstable_physics":
             trace.disp, trace.rot = self._moved(trace.ref)
+        held: list[bool | None] = [None] * len(ROBUST_DIRECTIONS)
+        robust_steps = 0
+        if reason == "" and self.protocol.robust.enabled:
+            before = trace.steps
+            self._robust_test(trace, held)
+            robust_steps = trace.steps - before
         theta = trace.theta if np.isfinite(trace.theta).all() else theta_open.copy()
         coverage = len(trace.touched & type_links) / len(type_links) if type_links else 0.0
         return GraspResult(
             success=reason == "", failure_reason=reason, theta=theta, n_contacts=trace.n_contacts,
             touched_links=[self.hand.links[i].name for i in sorted(trace.touched)], contact_coverage=float(coverage),
             displacement_m=trace.disp, rotation_rad=trace.rot,
-            penetration_m=trace.penetration if np.isfinite(trace.penetration) else 0.0, steps=trace.steps,
+            penetration_m=trace.penetration if np.isfinite(trace.penetration) else 0.0,
+            self_penetration_m=trace.self_penetration, held=tuple(held), robust=all(h is True for h in held),
+            steps=trace.steps, robust_steps=robust_steps,
         )
 
-    def _protocol(self, t: "_Trace", theta_open: np.ndarray, theta_close: np.ndarray) -> str:
+    def _protocol(self, t: _Trace, theta_open: np.ndarray, theta_close: np.ndarray, key_links: list[set[int]]) -> str:
         """The phases, updating ``t``; returns the failure reason ("" on success)."""
         m, d, idx, n, k, ph = self.model, self.data, self.gm.index, self._n, self._k, self.protocol.phases
         # 1. close on the static object: ramp the targets, then let the fingers come to rest
@@ -192,7 +221,16 @@ class GraspSimulator:
         t.n_contacts, t.touched, t.penetration = self._contacts()
         if t.n_contacts == 0:
             return "no_contact"
+        gates = self.protocol.gates
+        if gates.max_penetration_m is not None and t.penetration > gates.max_penetration_m:
+            return "penetration"
+        t.self_penetration = self._self_penetration()
+        if gates.max_self_penetration_m is not None and t.self_penetration > gates.max_self_penetration_m:
+            return "self_collision"
+        if not all(group & t.touched for group in key_links):
+            return "missing_key_links"
         t.ref = ref = self._relative()
+        mujoco.mj_getState(m, d, self._closure, self._state_kind)
         # 2a. release the weld, gravity still off: an object squeezed out slipped while closing
         d.eq_active[self.gm.fix_eq] = 0
         end = t.steps + n["release_s"]
@@ -225,6 +263,56 @@ class GraspSimulator:
                     return "fell_during_shake"
         return ""
 
+    def _robust_test(self, t: _Trace, held: list[bool | None]) -> None:
+        """From the closure state, hold under gravity along each direction in turn (``protocol.robust``),
+        filling ``held``; stops at the first direction the object falls (or the physics fails) in."""
+        m, d, k, n, ph = self.model, self.data, self._k, self._n, self.protocol.phases
+        for i, gravity in self._robust:
+            mujoco.mj_setState(m, d, self._closure, self._state_kind)
+            d.eq_active[self.gm.fix_eq] = 0
+            m.opt.gravity[:] = gravity
+            start, end = t.steps, t.steps + n["robust_max"]
+            held[i] = True
+            try:
+                while t.steps < end:
+                    self._step(t, min(k, end - t.steps))
+                    if self._fell(t.ref):
+                        held[i] = False
+                        break
+                    v = self._qvel[self._ov:self._ov + 6]
+                    if (t.steps - start >= n["robust_min"] and np.linalg.norm(v[:3]) < ph.rest_speed
+                            and np.linalg.norm(v[3:]) < ph.rest_angular_speed):
+                        break
+            except _Unstable:
+                held[i] = False
+            if not held[i]:
+                return
+
+    def _self_penetration(self) -> float:
+        """Deepest penetration (m, >= 0) between two non-adjacent hand links in the current state."""
+        pairs = self._self_pairs
+        if len(pairs) == 0:
+            return 0.0
+        xpos, rbound = self.data.geom_xpos, self.model.geom_rbound
+        gap = np.linalg.norm(xpos[pairs[:, 0]] - xpos[pairs[:, 1]], axis=1) - rbound[pairs[:, 0]] - rbound[pairs[:, 1]]
+        deepest = 0.0
+        for a, b in pairs[gap < 0]:  # bounding spheres overlap: the exact signed distance
+            deepest = max(deepest, -mujoco.mj_geomDistance(self.model, self.data, int(a), int(b), 0.0, None))
+        return deepest
+
+
+def _self_collision_pairs(hand: HandSpec, model: mujoco.MjModel, geom_link: np.ndarray) -> np.ndarray:
+    """(P, 2) int: geom pairs of hand links that are neither the same link nor parent and child
+    (the pairs MuJoCo would collide with self-collision on)."""
+    geoms = np.flatnonzero(geom_link >= 0)
+    out = []
+    for i, a in enumerate(geoms):
+        for b in geoms[i + 1:]:
+            la, lb = int(geom_link[a]), int(geom_link[b])
+            if la != lb and hand.links[la].parent != lb and hand.links[lb].parent != la:
+                out.append((a, b))
+    return np.array(out, dtype=int).reshape(-1, 2)
+
 
 @dataclass
 class _Trace:
@@ -235,6 +323,7 @@ class _Trace:
     n_contacts: int = 0
     touched: set[int] = field(default_factory=set)
     penetration: float = 0.0
+    self_penetration: float = 0.0
     ref: tuple[np.ndarray, np.ndarray] | None = None
     disp: float = 0.0
     rot: float = 0.0

@@ -4,8 +4,9 @@ Input ``candidates`` (a ``sample`` artifact: ``candidates/<object_id>.parquet``)
 ``objects`` artifact (by default the one the candidates were sampled from, named in their
 manifest; ``bind`` fills it in). Units are chunks of one object's candidates, keyed
 ``<object_id>.<chunk:05d>``; each writes ``grasps/<object_id>/<chunk:05d>.parquet`` with one
-row per candidate (``GRASPS_TABLE``), pruned ones included. Protocol: ``graspforge.sim`` and
-docs/simulate.md.
+row per candidate (``GRASPS_TABLE``), pruned ones included, labelled ``success`` (the paper's
+test and the physical-validity gates) and ``robust`` (a success that also holds under gravity
+along +-x, +-y, +-z). Protocol: ``graspforge.sim`` and docs/simulate.md.
 """
 
 from __future__ import annotations
@@ -17,14 +18,23 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 from graspforge.errors import InvalidInputError
 from graspforge.hand import HandSpec, load_hand
-from graspforge.schemas import GRASPS_TABLE, table_version, write_table
-from graspforge.sim import FAILURE_REASONS, GraspResult, GraspSimulator, Protocol, SimObject, actuator_table
+from graspforge.schemas import GRASPS_TABLE, GRAVITY_COLUMNS, table_version, write_table
+from graspforge.sim import (
+    FAILURE_REASONS,
+    GATE_REASONS,
+    ROBUST_DIRECTIONS,
+    GraspResult,
+    GraspSimulator,
+    Protocol,
+    SimObject,
+    actuator_table,
+)
 from graspforge.stage import FinalizeResult, Inputs, Stage
 from graspforge.store import Artifact, UnitRecord, Workspace, sha256_file
 
@@ -35,15 +45,18 @@ CANDIDATE_COLUMNS = ["object_id", "candidate", "type_index", "grasp_type", "wris
 class SimulateConfig:
     """Parameters of the simulate stage (every protocol constant is in ``protocol``)."""
 
-    #: The sample artifact whose candidates are simulated.
-    candidates: str = field(default="sample:latest", metadata={"identity": False})
-    #: The objects artifact; "" = the one the candidates were sampled from (their manifest's input).
-    objects: str = field(default="", metadata={"identity": False})
-    #: The hand (a spec name under graspforge/hand/specs or a YAML path).
-    hand: str = "hit_dlr2"
-    #: Candidates per unit of work (one object's candidates are split into chunks of this size).
-    chunk_size: int = 2048
-    protocol: Protocol = field(default_factory=Protocol)
+    candidates: str = field(default="sample:latest", metadata={
+        "identity": False, "help": "The sample artifact whose candidates are simulated."})
+    objects: str = field(default="", metadata={
+        "identity": False, "help": "The objects artifact; empty = the one the candidates were sampled from."})
+    hand: str = field(default="hit_dlr2", metadata={
+        "help": "The hand: a spec name under graspforge/hand/specs or a YAML path."})
+    chunk_size: int = field(default=2048, metadata={
+        "help": "Candidates per unit of work (one object's candidates are split into chunks of this size)."})
+    valid_criterion: Literal["robust", "success"] = field(default="robust", metadata={
+        "help": "The label downstream stages treat as a valid grasp (manifest summary.valid_criterion): "
+                "robust (also held under gravity along +-x, +-y, +-z) or success (the paper's test and the gates)."})
+    protocol: Protocol = field(default_factory=Protocol, metadata={"help": "Every constant of the grasp protocol."})
 
     def __post_init__(self) -> None:
         if self.chunk_size < 1:
@@ -52,7 +65,10 @@ class SimulateConfig:
 
 class SimulateStage(Stage):
     name = "simulate"
-    schema_version = 1
+    #: 2: grasps table version 2 (gates, robustness re-test columns).
+    schema_version = 2
+    #: 2: physical-validity gates in ``success``; the ``robust`` label.
+    code_version = 2
     config_type = SimulateConfig
     shardable = True
 
@@ -87,7 +103,7 @@ class SimulateStage(Stage):
                                     f"(hand {config.hand!r}); resample or pass the same hand")
         unknown = set(candidates.manifest.get("summary", {}).get("per_type", {})) - set(hand.grasp_type_names)
         if unknown:
-            raise InvalidInputError(f"{candidates.ref}: unknown grasp type {sorted(unknown)[0]!r} for hand {hand.name}")
+            raise InvalidInputError(f"{candidates.ref}: unknown grasp type {min(unknown)!r} for hand {hand.name}")
 
     def units(self, config: SimulateConfig, inputs: Inputs) -> list[str]:
         out = []
@@ -143,36 +159,51 @@ class SimulateStage(Stage):
         hand = load_hand(config.hand)
         per_type = {t: Counter() for t in hand.grasp_type_names}
         failures: Counter = Counter()
-        steps = 0
+        first_failure: Counter = Counter()
         for key in sorted(units):
             r = units[key].result
             for t, c in r["by_type"].items():
                 per_type[t].update(c)
             failures.update(r["failures"])
-            steps += r["steps"]
-        total = sum(c["candidates"] for c in per_type.values())
-        simulated = sum(c["simulated"] for c in per_type.values())
-        valid = sum(c["success"] for c in per_type.values())
+            first_failure.update(r["robust_first_failure"])
+        totals = Counter()
+        for c in per_type.values():
+            totals.update(c)
+        valid, robust, simulated = totals["success"], totals["robust"], totals["simulated"]
         counts = {
             "objects": len({k.rsplit(".", 1)[0] for k in units}),
-            "candidates": total,
-            "pruned": total - simulated,
+            "candidates": totals["candidates"],
+            "pruned": totals["candidates"] - simulated,
             "simulated": simulated,
             "valid": valid,
-            "steps": steps,
+            "robust": robust,
+            "steps": totals["steps"],
+            "robust_steps": totals["robust_steps"],
         }
         table = []
         for t, c in per_type.items():
             table.append({
                 "grasp_type": t, "candidates": c["candidates"], "simulated": c["simulated"], "valid": c["success"],
+                "robust": c["robust"],
                 "proportion": c["success"] / valid if valid else 0.0,
+                "robust_proportion": c["robust"] / robust if robust else 0.0,
                 "success_rate": c["success"] / c["simulated"] if c["simulated"] else 0.0,
+                "robust_rate": c["robust"] / c["simulated"] if c["simulated"] else 0.0,
+                "gates": {g: c[g] for g in GATE_REASONS},
             })
         summary = {
+            "valid_criterion": config.valid_criterion,
             "table_i": table,
             "failures": {r: failures.get(r, 0) for r in FAILURE_REASONS},
-            "valid_fraction": valid / total if total else 0.0,
-            "mean_steps_per_simulated": steps / simulated if simulated else 0.0,
+            "gates": {g: failures.get(g, 0) for g in GATE_REASONS},
+            "robust": {
+                "tested": valid if config.protocol.robust.enabled else 0,
+                "held_all": robust,
+                "first_failure": {d: first_failure.get(d, 0) for d in config.protocol.robust.order},
+            },
+            "valid_fraction": valid / totals["candidates"] if totals["candidates"] else 0.0,
+            "robust_fraction": robust / totals["candidates"] if totals["candidates"] else 0.0,
+            "mean_steps_per_simulated": totals["steps"] / simulated if simulated else 0.0,
             "actuators": actuator_table(hand, config.protocol),
         }
         return FinalizeResult(counts=counts, summary=summary, tables={"grasps": table_version(GRASPS_TABLE)})
@@ -185,21 +216,31 @@ def summary_table(summary: dict[str, Any]) -> Any:
     """A rich Table in the style of the paper's Table I (valid grasps, proportion, success rate per type)."""
     from rich.table import Table
 
-    table = Table("grasp type", "valid grasps", "proportion (%)", "success rate (%)", "simulated", "candidates",
+    gates = [g.replace("_", " ") for g in GATE_REASONS]
+    table = Table("grasp type", "valid grasps", "proportion (%)", "success rate (%)", "robust", "robust rate (%)",
+                  *(f"gate: {g}" for g in gates), "simulated", "candidates",
                   title="valid grasps per type (paper Table I)", title_justify="left", box=None)
     rows = summary.get("table_i", [])
     for r in rows:
         table.add_row(r["grasp_type"].replace("_", " "), f"{r['valid']:,}", f"{100 * r['proportion']:.1f}",
-                      f"{100 * r['success_rate']:.1f}", f"{r['simulated']:,}", f"{r['candidates']:,}")
+                      f"{100 * r['success_rate']:.1f}", f"{r['robust']:,}", f"{100 * r['robust_rate']:.1f}",
+                      *(f"{r['gates'][g]:,}" for g in GATE_REASONS), f"{r['simulated']:,}", f"{r['candidates']:,}")
     if rows:
         valid = sum(r["valid"] for r in rows)
+        robust = sum(r["robust"] for r in rows)
         simulated = sum(r["simulated"] for r in rows)
         table.add_row("total", f"{valid:,}", "100.0" if valid else "0.0",
-                      f"{100 * valid / simulated if simulated else 0.0:.1f}", f"{simulated:,}",
+                      f"{100 * valid / simulated if simulated else 0.0:.1f}", f"{robust:,}",
+                      f"{100 * robust / simulated if simulated else 0.0:.1f}",
+                      *(f"{sum(r['gates'][g] for r in rows):,}" for g in GATE_REASONS), f"{simulated:,}",
                       f"{sum(r['candidates'] for r in rows):,}", style="bold")
     failures = summary.get("failures", {})
+    caption = []
     if failures:
-        table.caption = "failures: " + ", ".join(f"{k} {v:,}" for k, v in failures.items())
+        caption.append("failures: " + ", ".join(f"{k} {v:,}" for k, v in failures.items()))
+    if "valid_criterion" in summary:
+        caption.append(f"downstream stages use: {summary['valid_criterion']}")
+    table.caption = "; ".join(caption) or None
     return table
 
 
@@ -264,7 +305,9 @@ def _columns(rows: dict[str, Any], results: list[GraspResult]) -> dict[str, Any]
         "type_index": rows["type_index"].tolist(),
         "grasp_type": rows["grasp_type"].tolist(),
         "success": [r.success for r in results],
+        "robust": [r.robust for r in results],
         "failure_reason": [r.failure_reason for r in results],
+        **{f"held_{name}": [r.held[i] for r in results] for i, name in enumerate(GRAVITY_COLUMNS)},
         "theta": [r.theta.astype(np.float32).tolist() for r in results],
         "wrist_pos": rows["wrist_pos"].astype(np.float32).tolist(),
         "wrist_quat": rows["wrist_quat"].astype(np.float32).tolist(),
@@ -274,22 +317,35 @@ def _columns(rows: dict[str, Any], results: list[GraspResult]) -> dict[str, Any]
         "displacement_m": [r.displacement_m for r in results],
         "rotation_rad": [r.rotation_rad for r in results],
         "penetration_m": [r.penetration_m for r in results],
+        "self_penetration_m": [r.self_penetration_m for r in results],
         "steps": [r.steps for r in results],
+        "robust_steps": [r.robust_steps for r in results],
     }
 
 
 def _unit_counts(object_id: str, types: np.ndarray, results: list[GraspResult]) -> dict[str, Any]:
-    """The unit's JSON result: per-type candidate/simulated/success counts, failures, steps."""
+    """The unit's JSON result: per-type counts (candidates, simulated, success, robust, gate rejections,
+    steps), failures, and the first failing direction of each success that is not robust."""
+    keys = ("candidates", "simulated", "success", "robust", *GATE_REASONS, "steps", "robust_steps")
+    names = list(ROBUST_DIRECTIONS)
     by_type: dict[str, Counter] = {}
+    first_failure: Counter = Counter()
     for t, r in zip(types.tolist(), results):
         c = by_type.setdefault(t, Counter())
         c["candidates"] += 1
         c["simulated"] += r.failure_reason != "pruned"
         c["success"] += r.success
+        c["robust"] += r.robust
+        c["steps"] += r.steps
+        c["robust_steps"] += r.robust_steps
+        if r.failure_reason in GATE_REASONS:
+            c[r.failure_reason] += 1
+        if False in r.held:
+            first_failure[names[r.held.index(False)]] += 1
     return {
         "object_id": object_id,
         "rows": len(results),
-        "by_type": {t: {k: int(c[k]) for k in ("candidates", "simulated", "success")} for t, c in sorted(by_type.items())},
+        "by_type": {t: {k: int(c[k]) for k in keys} for t, c in sorted(by_type.items())},
         "failures": dict(sorted(Counter(r.failure_reason for r in results if r.failure_reason).items())),
-        "steps": int(sum(r.steps for r in results)),
+        "robust_first_failure": dict(sorted(first_failure.items())),
     }

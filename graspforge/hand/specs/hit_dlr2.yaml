@@ -66,6 +66,8 @@ fingers:   # thumb first: the order of theta
 # Per finger [ABD, IN, OUT, TIP] in degrees, TIP = OUT. Changes from the published poses: docs/hand.md.
 # grasp_centre (m, palm frame): the point the sample stage puts at p + d a for that type (default: the
 # hand-level grasp_centre). Poses and centres tuned in simulation, with the evidence: docs/hand.md.
+# key_links: the simulate stage's key-link gate: each entry (a link, or a list = any one of them)
+# must touch the object at closure (docs/hand.md, "Key links").
 grasp_types:
   parallel_extension:
     grasp_centre: [0.042, 0.031, 0.167]
@@ -73,21 +75,25 @@ grasp_types:
     close: {thumb: [-3, 19, 0, 0], index: [0, 10, 0, 0], middle: [-1, 0, 41, 41], ring: [-2, 21, 8, 8], little: [-5, 36, 10, 10]}
     contact_links: [palm, thumb_middle, thumb_distal, index_middle, index_distal, middle_middle, middle_distal,
                     ring_middle, ring_distal, little_middle, little_distal]
+    key_links: [[thumb_middle, thumb_distal], [index_middle, index_distal]]
   pen_pinch:
     grasp_centre: [0.049, 0.053, 0.163]
     open:  {thumb: [-57, -6, 2, 2], index: [5, 2, 2, 2], middle: [0, 2, 2, 2], ring: [0, 60, 65, 65], little: [-5, 60, 65, 65]}
     close: {thumb: [5, -6, 35, 35], index: [5, 10, 45, 45], middle: [0, 10, 50, 50], ring: [0, 60, 65, 65], little: [-5, 60, 65, 65]}
     contact_links: [index_distal, middle_middle, thumb_distal]
+    key_links: [thumb_distal, index_distal]
   palmar_pinch:
     grasp_centre: [0.062, 0.038, 0.149]
     open:  {thumb: [-57, -6, 2, 2], index: [5, 2, 2, 2], middle: [5, 2, 2, 2], ring: [0, 60, 65, 65], little: [-5, 60, 65, 65]}
     close: {thumb: [3, 6, 20, 20], index: [5, 25, 15, 15], middle: [3, 32, 20, 20], ring: [0, 60, 65, 65], little: [-5, 60, 65, 65]}
     contact_links: [index_distal, thumb_distal]
+    key_links: [thumb_distal, index_distal]
   precision_sphere:
     grasp_centre: [0.039, 0.007, 0.121]
     open:  {thumb: [-40, -6, 2, 2], index: [15, 2, 2, 2], middle: [5, 2, 2, 2], ring: [-5, 2, 2, 2], little: [-15, 2, 2, 2]}
     close: {thumb: [13, -6, 34, 34], index: [15, 27, 24, 24], middle: [15, 0, 50, 50], ring: [-9, 42, 57, 57], little: [-6, 75, 3, 3]}
     contact_links: [thumb_distal, index_distal, middle_distal, ring_distal, little_distal]
+    key_links: [thumb_distal, index_distal, [middle_distal, ring_distal, little_distal]]
   medium_wrap:
     grasp_centre: [0.030, 0.007, 0.116]
     open:  {thumb: [-57, -6, 2, 2], index: [0, 2, 2, 2], middle: [0, 2, 2, 2], ring: [0, 2, 2, 2], little: [0, 2, 2, 2]}
@@ -95,3 +101,6 @@ grasp_types:
     contact_links: [palm, index_proximal, index_middle, index_distal, middle_proximal, middle_middle, middle_distal,
                     ring_proximal, ring_middle, ring_distal, little_proximal, little_middle, little_distal,
                     thumb_distal]
+    key_links: [[thumb_proximal, thumb_middle, thumb_distal],
+                [index_proximal, index_middle, index_distal, middle_proximal, middle_middle, middle_distal],
+                [ring_proximal, ring_middle, ring_distal, little_proximal, little_middle, little_distal]]

@@ -1,0 +1,230 @@
+"""Benchmark of grasp-label generalisation (not a test): tuning vs untuned objects on one grid.
+
+Usage::
+
+    python bench/generalise.py [--sets tuning,report] [--points 16] [--depths 3] [--depth-step 0.03]
+                               [--rotations 4] [--recheck 400] [--workspace DIR] [--set KEY=VALUE ...]
+
+It builds the default object library (``objects_manifest.yaml``) with the real ``objects``
+stage, samples the chosen object sets with the real ``sample`` stage on one grid (default the
+issue's 16 points x 3 depths 30 mm apart x 4 rotations x 5 types) and runs
+``SimulateStage.run_unit`` on every candidate in this one process. Object sets:
+
+* ``tuning``: ``<generator>_000`` of each of the 17 procedural generators: the only objects
+  the grasp types and closing strategy were tuned on;
+* ``report``: objects never used for tuning: the test split (minus tuning objects), the first
+  train instance of each generator that is neither a tuning nor a test object, and every
+  imported mesh of the library.
+
+Printed per set: valid fraction of all candidates under ``success`` and under ``robust``, per
+category and per grasp type (with the share of all valid grasps beside the paper's Table I),
+gate rejections; label stability (up to ``--recheck`` successes and as many simulated failures
+per set re-run with every phase twice as long: success -> failure flips among successes and
+failure -> success flips among failures, separately); throughput in candidates/s per core
+(process CPU time) and efficiency (share of the stage's CPU time spent inside ``mj_step``),
+and the robustness re-test's extra cost (its steps over the other steps).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import re
+import tempfile
+import time
+from collections import Counter, defaultdict
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pyarrow.parquet as pq
+
+from graspforge.config import apply_overrides, config_from_dict, config_to_dict
+from graspforge.executors import LocalExecutor
+from graspforge.hand import load_hand
+from graspforge.objectlib.procedural import GENERATORS
+from graspforge.objectlib.store import ObjectLibrary
+from graspforge.sim import GraspSimulator, SimObject
+from graspforge.stage import run_stage, unit_seed
+from graspforge.stages.objects import ObjectsConfig, ObjectsStage
+from graspforge.stages.sample import SampleConfig, SampleStage
+from graspforge.stages.simulate import SimulateConfig, SimulateStage
+from graspforge.store import Artifact, Workspace
+
+REPO = Path(__file__).resolve().parent.parent
+#: Paper Table I: share of all valid grasps per type (%).
+PAPER_SHARE = {"parallel_extension": 24.8, "pen_pinch": 13.7, "palmar_pinch": 4.6, "precision_sphere": 27.9,
+               "medium_wrap": 29.0}
+
+
+class CpuTimer:
+    """Accumulates the process CPU time spent inside ``mujoco.mj_step`` while installed (a context manager)."""
+
+    def __init__(self) -> None:
+        self.seconds = 0.0
+        self._inner = mujoco.mj_step
+
+    def __enter__(self) -> CpuTimer:
+        inner, clock = self._inner, time.process_time
+
+        def timed(*args, **kwargs):
+            t0 = clock()
+            inner(*args, **kwargs)
+            self.seconds += clock() - t0
+
+        mujoco.mj_step = timed
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        mujoco.mj_step = self._inner
+
+
+def object_sets(library: ObjectLibrary) -> dict[str, list[str]]:
+    """The tuning and report object ids (see the module docstring), in library order."""
+    table = library.table.to_pydict()
+    ids, splits, sources = table["id"], table["split"], table["source"]
+    tuning = [f"{g}_000" for g in GENERATORS if f"{g}_000" in ids]
+    test = [i for i, s in zip(ids, splits) if s == "test" and i not in tuning]
+    extra = []
+    for g in GENERATORS:
+        pattern = re.compile(rf"^{re.escape(g)}_\d{{3}}$")
+        extra += [i for i, s in zip(ids, splits) if pattern.match(i) and s == "train" and i not in tuning][:1]
+    meshes = [i for i, src in zip(ids, sources) if src.startswith("file:")]
+    report = [i for i in ids if i in set(test) | set(extra) | set(meshes)]
+    return {"tuning": tuning, "report": report}
+
+
+def simulate(config: SimulateConfig, inputs: dict[str, Artifact], out: Path) -> tuple[dict, float, float]:
+    """Run every unit in this process: (grasps table as pydict, stage CPU s, CPU s inside mj_step)."""
+    stage = SimulateStage()
+    with CpuTimer() as physics:
+        t0 = time.process_time()
+        for unit in stage.units(config, inputs):
+            stage.run_unit(config, inputs, unit, unit_seed(None, unit), out)
+        cpu = time.process_time() - t0
+    table = pq.read_table(out / "grasps").sort_by([("object_id", "ascending"), ("candidate", "ascending")])
+    return table.to_pydict(), cpu, physics.seconds
+
+
+def recheck(hand, library: ObjectLibrary, config: SimulateConfig, table: dict, n: int,
+            rng: np.random.Generator) -> dict[str, tuple[int, int]]:
+    """Re-run up to ``n`` successes and ``n`` simulated failures with every phase twice as long:
+    flips (changed, re-run) for success -> failure, failure -> success and robust -> not robust."""
+    success = np.array(table["success"])
+    robust = np.array(table["robust"])
+    simulated = np.array(table["failure_reason"]) != "pruned"
+    picks = {
+        "success": rng.permutation(np.flatnonzero(success))[:n],
+        "failure": rng.permutation(np.flatnonzero(simulated & ~success))[:n],
+    }
+    long = dataclasses.replace(config.protocol, duration_scale=2.0)
+    sims: dict[str, GraspSimulator] = {}
+    out = {"success -> failure": [0, 0], "failure -> success": [0, 0], "robust -> not robust": [0, 0]}
+    for kind, rows in picks.items():
+        for i in sorted(rows):
+            oid = table["object_id"][i]
+            if oid not in sims:
+                sims[oid] = GraspSimulator(hand, SimObject.from_record(library.get(oid)), long)
+            r = sims[oid].simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
+                                   np.array(table["wrist_quat"][i], dtype=float))
+            key = "success -> failure" if kind == "success" else "failure -> success"
+            out[key][0] += r.success != success[i]
+            out[key][1] += 1
+            if robust[i]:
+                out["robust -> not robust"][0] += not r.robust
+                out["robust -> not robust"][1] += 1
+    return {k: (v[0], v[1]) for k, v in out.items()}
+
+
+def fraction(num: int, den: int) -> str:
+    return f"{100 * num / den:5.1f} %" if den else "    — "
+
+
+def report(name: str, table: dict, categories: dict[str, str], hand) -> None:
+    """Print the valid fractions of one set: overall, per category, per type, gates."""
+    n = len(table["candidate"])
+    success, robust = np.array(table["success"]), np.array(table["robust"])
+    print(f"\n== {name}: {len(set(table['object_id']))} objects, {n} candidates")
+    print(f"valid fraction: success {fraction(success.sum(), n)}, robust {fraction(robust.sum(), n)}")
+    by_cat: dict[str, Counter] = defaultdict(Counter)
+    for oid, s, r in zip(table["object_id"], success, robust):
+        c = by_cat[categories[oid]]
+        c["n"] += 1
+        c["success"] += s
+        c["robust"] += r
+    print("per category  (objects)   success    robust")
+    for cat in sorted(by_cat):
+        c = by_cat[cat]
+        k = len({o for o in table["object_id"] if categories[o] == cat})
+        print(f"  {cat:<12} ({k:>2})     {fraction(c['success'], c['n'])}   {fraction(c['robust'], c['n'])}")
+    types = np.array(table["grasp_type"])
+    total_valid, total_robust = max(int(success.sum()), 1), max(int(robust.sum()), 1)
+    print("per type            success    robust   share of valid: success / robust / paper Table I")
+    for t in hand.grasp_type_names:
+        m = types == t
+        print(f"  {t:<18} {fraction(success[m].sum(), m.sum())}   {fraction(robust[m].sum(), m.sum())}"
+              f"   {100 * success[m].sum() / total_valid:5.1f} / {100 * robust[m].sum() / total_valid:5.1f}"
+              f" / {PAPER_SHARE.get(t, float('nan')):4.1f} %  (robust share of robust "
+              f"{100 * robust[m].sum() / total_robust:4.1f} %)")
+    reasons = Counter(table["failure_reason"])
+    print("failures:", ", ".join(f"{k or 'success'} {v}" for k, v in sorted(reasons.items())))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sets", default="tuning,report", help="comma-separated object sets: tuning, report")
+    ap.add_argument("--points", type=int, default=16)
+    ap.add_argument("--depths", type=int, default=3)
+    ap.add_argument("--depth-step", type=float, default=0.03, help="metres between depths")
+    ap.add_argument("--rotations", type=int, default=4)
+    ap.add_argument("--recheck", type=int, default=400, help="successes (and failures) per set re-run at 2x")
+    ap.add_argument("--objects", default="", help="only these comma-separated object ids (overrides --sets)")
+    ap.add_argument("--workspace", type=Path, help="reuse this workspace (objects/sample artifacts are cached)")
+    ap.add_argument("--dump", type=Path, help="write each set's grasps table to DUMP/<set>.parquet")
+    ap.add_argument("--set", dest="overrides", action="append", default=[], help="simulate config KEY=VALUE")
+    args = ap.parse_args()
+    hand = load_hand()
+    rng = np.random.default_rng(0)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        ws = Workspace(args.workspace or tmp / "ws")
+        objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=REPO / "objects_manifest.yaml"), ws,
+                            executor=LocalExecutor(2)).artifact
+        library = ObjectLibrary(objects.path)
+        lib = library.table.to_pydict()
+        categories = dict(zip(lib["id"], lib["category"]))
+        sets = object_sets(library)
+        chosen = {"objects": args.objects.split(",")} if args.objects else {k: sets[k] for k in args.sets.split(",")}
+        for name, ids in chosen.items():
+            print(f"{name}: {', '.join(ids)}")
+        data = apply_overrides(config_to_dict(SimulateConfig()), args.overrides)
+        config = dataclasses.replace(config_from_dict(SimulateConfig, data), objects=objects.ref)
+        cpu = physics = 0.0
+        candidates = steps = robust_steps = 0
+        for name, ids in chosen.items():
+            sample = run_stage(SampleStage(), SampleConfig(
+                objects=objects.ref, num_points=args.points, depths=args.depths, depth_step_m=args.depth_step,
+                rotations=args.rotations, object_ids=ids), ws, executor=LocalExecutor(2)).artifact
+            table, set_cpu, set_physics = simulate(config, {"candidates": sample, "objects": objects}, tmp / name)
+            if args.dump:
+                args.dump.mkdir(parents=True, exist_ok=True)
+                pq.write_table(pq.read_table(tmp / name / "grasps"), args.dump / f"{name}.parquet")
+            cpu, physics = cpu + set_cpu, physics + set_physics
+            candidates += len(table["candidate"])
+            steps += int(np.sum(table["steps"]))
+            robust_steps += int(np.sum(table["robust_steps"]))
+            report(name, table, categories, hand)
+            if args.recheck:
+                flips = recheck(hand, library, config, table, args.recheck, rng)
+                print("label stability (every phase 2x):",
+                      "; ".join(f"{k} {c}/{m} = {fraction(c, m).strip()}" for k, (c, m) in flips.items()))
+    print(f"\nmujoco {mujoco.__version__}; grid {args.points} points x {args.depths} depths ({args.depth_step * 1000:.0f} mm"
+          f" apart) x {args.rotations} rotations x {len(hand.grasp_types)} types")
+    print(f"throughput: {candidates / cpu:,.1f} candidates/s/core ({candidates} candidates, {cpu:,.1f} s process CPU)")
+    print(f"efficiency: {physics / cpu:.3f} (CPU inside mj_step / stage CPU; raw {steps / physics:,.0f} mj_step/s, "
+          f"stage {steps / cpu:,.0f} steps/s)")
+    print(f"robust re-test extra cost: {robust_steps / max(steps - robust_steps, 1):.3f} x the other steps")
+
+
+if __name__ == "__main__":
+    main()
