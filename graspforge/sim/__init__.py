@@ -5,7 +5,8 @@
 candidate and returns a ``GraspResult``. See docs/simulate.md.
 """
 
-from graspforge.sim.model import GraspModel, SimObject, actuator_table, grasp_mjcf
+from graspforge.sim.builder import ModelBuilder, SimObject
+from graspforge.sim.model import GraspModel, actuator_table, grasp_builder
 from graspforge.sim.protocol import (
     ROBUST_DIRECTIONS,
     Actuators,
@@ -22,6 +23,6 @@ from graspforge.sim.run import FAILURE_REASONS, GATE_REASONS, GraspResult, Grasp
 
 __all__ = [
     "FAILURE_REASONS", "GATE_REASONS", "ROBUST_DIRECTIONS", "Actuators", "Contact", "Gates", "GraspModel",
-    "GraspResult", "GraspSimulator", "Phases", "Physics", "Protocol", "Robust", "Shake", "SimObject", "Success",
-    "actuator_table", "grasp_mjcf",
+    "GraspResult", "GraspSimulator", "ModelBuilder", "Phases", "Physics", "Protocol", "Robust", "Shake", "SimObject",
+    "Success", "actuator_table", "grasp_builder",
 ]

@@ -17,7 +17,8 @@ import numpy as np
 
 from graspforge.console import log
 from graspforge.hand import HandSpec
-from graspforge.sim.model import GraspModel, SimObject
+from graspforge.sim.builder import SimObject
+from graspforge.sim.model import GraspModel
 from graspforge.sim.protocol import ROBUST_DIRECTIONS, Protocol
 
 #: Why a candidate is not a success; the three gates (``penetration``, ``self_collision``,
