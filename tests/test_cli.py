@@ -139,3 +139,40 @@ def test_artifacts_commit_publishes_a_run_whose_last_shard_died(tmp_path: Path) 
     clean = run_stage(ToyStage(), config, Workspace(tmp_path / "clean"), executor=LocalExecutor(1)).artifact
     assert ws.resolve("toy:latest").manifest["content_hash"] == clean.manifest["content_hash"]
     assert "no unpublished runs" in cli(ws.root, "status").output
+
+
+def test_a_registered_stage_gets_its_command_with_no_cli_code(tmp_path: Path) -> None:
+    """``toy`` is only a registry line (conftest) and a config dataclass: its command is generated."""
+    help_ = cli(tmp_path, "toy", "--help")
+    assert help_.exit_code == 0
+    for flag in ("--n-units", "--values", "--seed", "--config", "--set", "--force", "--executor", "--workers",
+                 "--scheduler", "--shard"):
+        assert flag in help_.output
+    built = cli(tmp_path, "toy", "--n-units", "3", "--set", "values=7")
+    assert built.exit_code == 0, built.output
+    (artifact,) = Workspace(tmp_path).artifacts("toy")
+    assert artifact.params["n_units"] == 3 and artifact.params["values"] == 7 and artifact.counts["values"] == 21
+    assert "up to date" in cli(tmp_path, "toy", "--n-units", "3", "--set", "values=7").output
+
+
+def test_stage_options_show_the_dataclass_defaults() -> None:
+    import dataclasses
+
+    from graspforge.cli.stages import stage_click_command
+    from graspforge.stages.sample import SampleConfig
+    from graspforge.stages.simulate import SimulateConfig
+
+    for name, config in (("sample", SampleConfig()), ("simulate", SimulateConfig())):
+        options = {p.name: p for p in stage_click_command(name).params}
+        for f in dataclasses.fields(config):
+            value = getattr(config, f.name)
+            if dataclasses.is_dataclass(value):
+                assert f.name not in options  # nested: --set only
+                continue
+            option = options[f.name]
+            assert option.default is None and option.help == f.metadata["help"]
+            shown = ", ".join(value) if isinstance(value, list) else ("" if value in (None, "") else str(value))
+            assert (option.show_default or "") == shown, (name, f.name)
+    sample = {p.name: p for p in stage_click_command("sample").params}
+    assert sample["num_points"].opts == ["--num-points", "-p"] and sample["num_points"].show_default == "512"
+    assert "shard" in sample and "shard" not in {p.name for p in stage_click_command("objects").params}

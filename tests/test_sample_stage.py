@@ -10,7 +10,6 @@ import pyarrow.parquet as pq
 import pytest
 from test_cli import cli
 
-import graspforge.cli.sample  # noqa: F401  (registers the command)
 from graspforge.errors import InvalidInputError
 from graspforge.executors import LocalExecutor
 from graspforge.hand import load_hand
@@ -141,13 +140,13 @@ def test_bad_input_writes_nothing(ws: Workspace, kw: dict, needle: str) -> None:
 
 
 def test_cli_sample_and_show(ws: Workspace) -> None:
-    result = cli(ws.root, "sample", "--points", "4", "--depths", "2", "--rotations", "3", "--shard", "0/1")
+    result = cli(ws.root, "sample", "--num-points", "4", "--depths", "2", "--rotations", "3", "--shard", "0/1")
     assert result.exit_code == 0, result.output
     art = ws.resolve("sample:latest")
     assert art.counts["candidates"] == 2 * 4 * 2 * 3 * 5 and art.params["num_points"] == 4
     shown = cli(ws.root, "artifacts", "show", "sample:latest")
     assert shown.exit_code == 0 and "medium_wrap" in shown.output and "pruned" in shown.output
-    bad = cli(ws.root, "sample", "--points", "0")
+    bad = cli(ws.root, "sample", "--num-points", "0")
     assert bad.exit_code == InvalidInputError.exit_code and "num_points" in bad.output + str(bad.exception)
 
 

@@ -4,16 +4,9 @@ from __future__ import annotations
 
 import sys
 
+from graspforge.cli import artifacts, hand, objects, run  # noqa: F401  (each registers its commands on import)
 from graspforge.cli.app import app, ctx_state
 from graspforge.errors import EXIT_FAILURE, GraspforgeError
-
-# Command modules register themselves on ``app`` when imported (in the order --help lists them).
-from graspforge.cli import objects as _objects  # noqa: E402,F401
-from graspforge.cli import sample as _sample  # noqa: E402,F401
-from graspforge.cli import simulate as _simulate  # noqa: E402,F401
-from graspforge.cli import run as _run  # noqa: E402,F401
-from graspforge.cli import artifacts as _artifacts  # noqa: E402,F401
-from graspforge.cli import hand as _hand  # noqa: E402,F401
 
 __all__ = ["app", "main"]
 

@@ -1,56 +1,18 @@
-"""``graspforge objects``: build the object library; ``objects show``: picture one object."""
+"""``graspforge objects show``: picture one object (``graspforge objects`` itself is generated)."""
 
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 
-from graspforge.cli.app import app
-from graspforge.cli.common import (
-    ConfigOpt,
-    ExecutorOpt,
-    ForceOpt,
-    SchedulerOpt,
-    SetOpt,
-    WorkersOpt,
-    build_config,
-    run_and_report,
-    workspace,
-)
+from graspforge.cli.common import workspace
+from graspforge.cli.stages import stage_group
 from graspforge.console import console
 
-objects_app = typer.Typer(
-    help="Build the validated object library from objects_manifest.yaml (or show one object).",
-    invoke_without_command=True,
-)
-app.add_typer(objects_app, name="objects")
-
-
-@objects_app.callback()
-def objects_cmd(
-    ctx: typer.Context,
-    manifest: Annotated[Optional[Path], typer.Option("--manifest", "-m", help="Object manifest YAML.",
-                                                     show_default="objects_manifest.yaml")] = None,
-    surface_samples: Annotated[Optional[int], typer.Option(help="Surface samples with normals per object.")] = None,
-    seed: Annotated[Optional[int], typer.Option(help="Seed of the surface sampling.")] = None,
-    config: ConfigOpt = None,
-    set_: SetOpt = None,
-    force: ForceOpt = False,
-    executor: ExecutorOpt = "local",
-    workers: WorkersOpt = 0,
-    scheduler: SchedulerOpt = None,
-) -> None:
-    """Build the object library (one unit of work per object, in parallel)."""
-    if ctx.invoked_subcommand is not None:
-        return
-    cfg = build_config("objects", config, set_, {
-        "manifest": str(manifest) if manifest else None,
-        "surface_samples": surface_samples,
-        "seed": seed,
-    })
-    run_and_report("objects", cfg, force=force, executor=executor, workers=workers, scheduler=scheduler)
+objects_app = stage_group("objects", "Build the validated object library from objects_manifest.yaml "
+                                     "(or show one object).")
 
 
 @objects_app.command("show")
@@ -60,8 +22,8 @@ def show_cmd(
     artifact: Annotated[str, typer.Option("--artifact", help="Objects artifact.")] = "objects:latest",
 ) -> None:
     """Render one object with its affordance box (MuJoCo offscreen, EGL) to a PNG."""
-    from graspforge.objectlib.show import render_object_png
     from graspforge.artifacts.objects import ObjectsReader
+    from graspforge.objectlib.show import render_object_png
 
     render_object_png(ObjectsReader(workspace().resolve(artifact)).object(object_id), out)
     console.print(f"wrote {out}")

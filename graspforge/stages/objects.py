@@ -27,14 +27,15 @@ from graspforge.store import UnitRecord, Workspace
 class ObjectsConfig:
     """Parameters of the objects stage."""
 
-    #: The object manifest (its content, and every mesh it names, is hashed into the artifact id).
-    manifest: Path = field(default=Path("objects_manifest.yaml"), metadata={"identity": False})
-    #: Surface samples with normals stored per object (grasp points are later drawn from them).
-    surface_samples: int = 2048
-    #: Seed of the surface sampling (procedural shapes take their seed from the manifest).
-    seed: int = 0
-    #: Where coacd decompositions of imported meshes are cached (default: <workspace>/.cache/coacd).
-    cache_dir: Optional[Path] = field(default=None, metadata={"identity": False})
+    manifest: Path = field(default=Path("objects_manifest.yaml"), metadata={
+        "identity": False, "short": "-m",
+        "help": "Object manifest YAML (its content, and every mesh it names, is hashed into the artifact id)."})
+    surface_samples: int = field(default=2048, metadata={
+        "help": "Surface samples with normals stored per object (grasp points are later drawn from them)."})
+    seed: int = field(default=0, metadata={
+        "help": "Seed of the surface sampling (procedural shapes take their seed from the manifest)."})
+    cache_dir: Optional[Path] = field(default=None, metadata={
+        "identity": False, "help": "Cache of coacd decompositions of imported meshes (default: <workspace>/.cache/coacd)."})
 
     def __post_init__(self) -> None:
         if self.surface_samples < 64:
@@ -42,6 +43,8 @@ class ObjectsConfig:
 
 
 class ObjectsStage(Stage):
+    """Build the object library: mesh, convex parts, mass and surface samples per object (one unit each)."""
+
     name = "objects"
     schema_version = ObjectsReader.schema_version
     config_type = ObjectsConfig

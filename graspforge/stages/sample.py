@@ -46,29 +46,27 @@ PRUNE_OPEN_HAND = "open_hand_penetrates"
 class SampleConfig:
     """Parameters of the sample stage (defaults: the paper's 512 x 15 x 24 x 5 grid)."""
 
-    #: The objects artifact to sample (its id, not this reference, is part of the artifact id).
-    objects: str = field(default="objects:latest", metadata={"identity": False})
-    #: Grasp points per object, farthest-point sampled from its stored surface samples.
-    num_points: int = 512
-    #: Depths per point and rotation; depth i is ``depth_start_m + i * depth_step_m``.
-    depths: int = 15
-    #: Metres between depths.
-    depth_step_m: float = 0.005
-    #: Metres: the first depth (grasp centre this far past the surface point along the approach;
-    #: -0.035 puts the palm face 70 mm off the point, the last default depth puts it on the tangent plane).
-    depth_start_m: float = -0.035
-    #: In-plane rotations about the approach, ``360 / rotations`` degrees apart.
-    rotations: int = 24
-    #: Grasp types of the hand to sample (default: all five).
-    grasp_types: list[str] = field(default_factory=lambda: list(GRASP_TYPES))
-    #: Seed of the farthest-point-sampling start point (per object, via its unit seed).
-    seed: int = 0
-    #: Metres: an open hand penetrating the object deeper than this is pruned (grazing contact is kept).
-    penetration_tolerance_m: float = 0.002
-    #: Only these objects (default: all of the artifact, or of ``split``).
-    object_ids: Optional[list[str]] = None
-    #: Only objects of this split (train | test).
-    split: Optional[str] = None
+    objects: str = field(default="objects:latest", metadata={
+        "identity": False, "help": "Objects artifact to sample (its id, not this reference, is part of the artifact id)."})
+    num_points: int = field(default=512, metadata={
+        "short": "-p", "help": "Grasp points per object, farthest-point sampled from its stored surface samples."})
+    depths: int = field(default=15, metadata={
+        "help": "Depths per point and rotation; depth i is depth_start_m + i * depth_step_m."})
+    depth_step_m: float = field(default=0.005, metadata={"help": "Metres between depths."})
+    # -0.035 puts the palm face 70 mm off the point; the last default depth puts it on the tangent plane.
+    depth_start_m: float = field(default=-0.035, metadata={
+        "help": "Metres: the first depth (grasp centre this far past the surface point along the approach)."})
+    rotations: int = field(default=24, metadata={
+        "help": "In-plane rotations about the approach, 360 / rotations degrees apart."})
+    grasp_types: list[str] = field(default_factory=lambda: list(GRASP_TYPES), metadata={
+        "help": "Grasp types of the hand to sample (repeatable; default: all five)."})
+    seed: int = field(default=0, metadata={
+        "help": "Seed of the farthest-point-sampling start point (per object, via its unit seed)."})
+    penetration_tolerance_m: float = field(default=0.002, metadata={
+        "help": "Metres: an open hand penetrating the object deeper than this is pruned (grazing contact is kept)."})
+    object_ids: Optional[list[str]] = field(default=None, metadata={
+        "help": "Only these objects (repeatable; default: all of the artifact, or of --split)."})
+    split: Optional[str] = field(default=None, metadata={"help": "Only objects of this split (train | test)."})
 
     def __post_init__(self) -> None:
         for name in ("num_points", "depths", "rotations"):
@@ -88,6 +86,9 @@ class SampleConfig:
 
 
 class SampleStage(Stage):
+    """Sample grasp candidates (points x depths x rotations x grasp types) on every object and prune
+    those whose open hand already penetrates it (one unit of work per object)."""
+
     name = "sample"
     schema_version = CandidatesReader.schema_version
     #: 2: wrist poses use each grasp type's own grasp centre (hand spec ``grasp_types.<t>.grasp_centre``).

@@ -37,15 +37,16 @@ CANDIDATE_COLUMNS = ["object_id", "candidate", "type_index", "grasp_type", "wris
 class SimulateConfig:
     """Parameters of the simulate stage (every protocol constant is in ``protocol``)."""
 
-    #: The sample artifact whose candidates are simulated.
-    candidates: str = field(default="sample:latest", metadata={"identity": False})
-    #: The objects artifact; "" = the one the candidates were sampled from (their manifest's input).
-    objects: str = field(default="", metadata={"identity": False})
-    #: The hand (a spec name under graspforge/hand/specs or a YAML path).
-    hand: str = "hit_dlr2"
-    #: Candidates per unit of work (one object's candidates are split into chunks of this size).
-    chunk_size: int = 2048
-    protocol: Protocol = field(default_factory=Protocol)
+    candidates: str = field(default="sample:latest", metadata={
+        "identity": False, "help": "Sample artifact whose candidates are simulated."})
+    objects: str = field(default="", metadata={
+        "identity": False, "help": "Objects artifact (default: the one the candidates were sampled from)."})
+    hand: str = field(default="hit_dlr2", metadata={
+        "help": "The hand: a spec name under graspforge/hand/specs or a YAML path (the sample's own)."})
+    chunk_size: int = field(default=2048, metadata={
+        "help": "Candidates per unit of work (one object's candidates are split into chunks of this size)."})
+    protocol: Protocol = field(default_factory=Protocol, metadata={
+        "help": "Every protocol constant (set with --set protocol.phases.hold_max_s=1.0 ...)."})
 
     def __post_init__(self) -> None:
         if self.chunk_size < 1:
@@ -53,6 +54,9 @@ class SimulateConfig:
 
 
 class SimulateStage(Stage):
+    """Close, hold and shake every candidate in MuJoCo and print the Table-I summary (protocol constants:
+    --set protocol.phases.hold_max_s=1.0 ...)."""
+
     name = "simulate"
     schema_version = GraspsReader.schema_version
     config_type = SimulateConfig

@@ -1,0 +1,171 @@
+"""One command per registered stage, generated from the stage and its config dataclass.
+
+A stage in ``graspforge.stages.STAGES`` gets ``graspforge <name>`` with no CLI code: every
+top-level config field of a plain type (int, float, str, bool, path, enum, list of those) is an
+option ``--field-name`` whose help text and optional short flag come from the field's metadata
+(``field(default=..., metadata={"help": "...", "short": "-p"})``) and whose shown default is
+the dataclass's own; nested dataclasses (e.g. ``protocol``) are set with ``--set a.b=V``. The
+common options are defined once here. An option given on the command line overrides the
+``--config`` file, and ``--set`` overrides both.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import inspect
+import types
+import typing
+from pathlib import Path
+from typing import Annotated, Any, Optional
+
+import click
+import typer
+
+from graspforge.cli.common import build_config, run_and_report
+from graspforge.console import console
+from graspforge.stage import Stage
+from graspforge.stages import STAGES, get_stage
+
+_SCALARS = (int, float, str, bool, Path)
+
+#: Stage name -> a group that also holds hand-written subcommands (e.g. ``objects show``).
+STAGE_GROUPS: dict[str, typer.Typer] = {}
+
+
+def _common_options(shardable: bool) -> list[inspect.Parameter]:
+    """The options every stage command has (``--shard`` only for sharded stages)."""
+    specs: list[tuple[str, Any, Any]] = [
+        ("config", Optional[Path], typer.Option("--config", "-c", help="YAML file of stage parameters.")),
+        ("set_", Optional[list[str]], typer.Option("--set", help="Override a parameter: KEY=VALUE (repeatable).")),
+        ("force", bool, typer.Option("--force", help="Recompute even if an up-to-date artifact exists.")),
+        ("executor", str, typer.Option("--executor", help="Where units run: local (process pool) or dask.")),
+        ("workers", int, typer.Option("--workers", "-j", help="Local worker processes (0 = all cores).")),
+        ("scheduler", Optional[str], typer.Option("--scheduler", help="Dask scheduler address (with --executor dask).")),
+    ]
+    if shardable:
+        specs.append(("shard", Optional[str], typer.Option(
+            "--shard", help="Run shard I/N of the units (0-based); default from SLURM_ARRAY_TASK_ID/COUNT.")))
+    defaults = {"config": None, "set_": None, "force": False, "executor": "local", "workers": 0, "scheduler": None,
+                "shard": None}
+    return [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=defaults[name],
+                              annotation=Annotated[typ, option]) for name, typ, option in specs]
+
+
+def _option_type(annotation: Any) -> Any | None:
+    """The CLI type of a config field (``None``: not an option, set it with ``--set``)."""
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        args = [a for a in typing.get_args(annotation) if a is not type(None)]
+        return _option_type(args[0]) if len(args) == 1 else None
+    if typing.get_origin(annotation) is typing.Literal:
+        return str
+    if typing.get_origin(annotation) is list:
+        (item,) = typing.get_args(annotation) or (str,)
+        return list[item] if item in _SCALARS else None
+    if annotation in _SCALARS or (isinstance(annotation, type) and issubclass(annotation, enum.Enum)):
+        return annotation
+    return None
+
+
+def _default(f: dataclasses.Field) -> Any:
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None
+
+
+def _shown(value: Any) -> str | bool:
+    """How ``--help`` shows a default (False: shows none)."""
+    if value is None or value == "":
+        return False
+    if isinstance(value, enum.Enum):
+        return str(value.value)
+    if isinstance(value, (list, tuple)):
+        return ", ".join(map(str, value))
+    return str(value).lower() if isinstance(value, bool) else str(value)
+
+
+def config_options(config_type: type) -> list[inspect.Parameter]:
+    """One keyword parameter per option field of ``config_type`` (default None: "not given")."""
+    hints = typing.get_type_hints(config_type)
+    taken = {"-c", "-j", "-h"}
+    out = []
+    for f in dataclasses.fields(config_type):
+        typ = _option_type(hints[f.name])
+        if typ is None:
+            continue
+        decls = [f"--{f.name.replace('_', '-')}"]
+        short = f.metadata.get("short")
+        if short:
+            if short in taken:
+                raise ValueError(f"{config_type.__name__}.{f.name}: short flag {short} is already taken")
+            taken.add(short)
+            decls.append(short)
+        option = typer.Option(*decls, help=f.metadata.get("help", ""), show_default=_shown(_default(f)))
+        out.append(inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=None,
+                                     annotation=Annotated[Optional[typ], option]))
+    return out
+
+
+def _given(value: Any) -> Any:
+    """A CLI value as config data (paths and enums as plain values)."""
+    if isinstance(value, Path):
+        return str(value)
+    if isinstance(value, enum.Enum):
+        return value.value
+    return value
+
+
+def stage_command(name: str) -> typer.models.CommandFunctionType:
+    """The command function of stage ``name``: parse options, build the config, run, print."""
+    stage = get_stage(name)
+    fields = config_options(stage.config_type)
+    field_names = [p.name for p in fields]
+
+    def command(ctx: typer.Context, **options: Any) -> None:
+        if ctx.invoked_subcommand is not None:
+            return
+        config = build_config(name, options["config"], options["set_"],
+                              {k: _given(options[k]) for k in field_names})
+        result = run_and_report(name, config, force=options["force"], executor=options["executor"],
+                                workers=options["workers"], scheduler=options["scheduler"],
+                                shard=options.get("shard"))
+        if result.artifact is not None:
+            summary = stage.render_summary(result.artifact.manifest)
+            if summary is not None:
+                console.print(summary)
+
+    ctx_param = inspect.Parameter("ctx", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=typer.Context)
+    command.__signature__ = inspect.Signature([ctx_param, *fields, *_common_options(stage.shardable)])
+    command.__doc__ = stage_help(stage)
+    command.__name__ = f"{name.replace('-', '_')}_cmd"
+    return command
+
+
+def stage_help(stage: Stage) -> str:
+    """The command's help: the stage class's docstring (else its module's first line)."""
+    doc = inspect.getdoc(type(stage))
+    if doc and doc != inspect.getdoc(Stage):
+        return doc
+    module = inspect.getmodule(type(stage))
+    return (inspect.getdoc(module) or stage.name).split("\n\n")[0]
+
+
+def stage_group(name: str, help_: str) -> typer.Typer:
+    """A group for stage ``name`` whose own invocation runs the stage; add subcommands to it."""
+    group = typer.Typer(name=name, help=help_, invoke_without_command=True)
+    STAGE_GROUPS[name] = group
+    return group
+
+
+def stage_click_command(name: str) -> click.Command:
+    """The click command of stage ``name`` (a group when hand-written subcommands were added to it)."""
+    command = stage_command(name)
+    group = STAGE_GROUPS.get(name)
+    if group is None:
+        single = typer.Typer()
+        single.command(name)(command)
+        return typer.main.get_command(single)
+    group.callback()(command)
+    return typer.main.get_command(group)
