@@ -48,17 +48,18 @@ class SimulateConfig:
     """Parameters of the simulate stage (every protocol constant is in ``protocol``)."""
 
     candidates: str = field(default="sample:latest", metadata={
-        "identity": False, "help": "The sample artifact whose candidates are simulated."})
+        "identity": False, "help": "Sample artifact whose candidates are simulated."})
     objects: str = field(default="", metadata={
-        "identity": False, "help": "The objects artifact; empty = the one the candidates were sampled from."})
+        "identity": False, "help": "Objects artifact (default: the one the candidates were sampled from)."})
     hand: str = field(default="hit_dlr2", metadata={
-        "help": "The hand: a spec name under graspforge/hand/specs or a YAML path."})
+        "help": "The hand: a spec name under graspforge/hand/specs or a YAML path (the sample's own)."})
     chunk_size: int = field(default=2048, metadata={
         "help": "Candidates per unit of work (one object's candidates are split into chunks of this size)."})
     valid_criterion: Literal["robust", "success"] = field(default="robust", metadata={
-        "help": "The label downstream stages treat as a valid grasp (manifest summary.valid_criterion): "
+        "help": "The label downstream stages count as a valid grasp (manifest summary.valid_criterion): "
                 "robust (also held under gravity along +-x, +-y, +-z) or success (the paper's test and the gates)."})
-    protocol: Protocol = field(default_factory=Protocol, metadata={"help": "Every constant of the grasp protocol."})
+    protocol: Protocol = field(default_factory=Protocol, metadata={
+        "help": "Every protocol constant (set with --set protocol.phases.hold_max_s=1.0 ...)."})
 
     def __post_init__(self) -> None:
         if self.chunk_size < 1:
@@ -66,6 +67,9 @@ class SimulateConfig:
 
 
 class SimulateStage(Stage):
+    """Close, hold and shake every candidate in MuJoCo and print the Table-I summary (protocol constants:
+    --set protocol.phases.hold_max_s=1.0 ...)."""
+
     name = "simulate"
     schema_version = GraspsReader.schema_version
     config_type = SimulateConfig
