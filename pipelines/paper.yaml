@@ -19,3 +19,9 @@ steps:
   - stage: simulate
     inputs: {candidates: sample}
     params: {}
+  - stage: scene-build           # §IV-B: 5,000 training scenes of 10 objects (+100 test scenes of held-out objects)
+    inputs: {objects: objects}
+    params:
+      train_scenes: 5000
+      test_scenes: 100
+      objects_per_scene: 10

@@ -18,3 +18,10 @@ steps:
     inputs: {candidates: sample}
     params:
       chunk_size: 512
+  - stage: scene-build
+    inputs: {objects: objects}
+    params:
+      train_scenes: 2
+      test_scenes: 1
+      objects_per_scene: 4
+      block_size: 1

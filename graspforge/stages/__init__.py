@@ -12,6 +12,7 @@ STAGES: dict[str, str] = {
     "objects": "graspforge.stages.objects:ObjectsStage",
     "sample": "graspforge.stages.sample:SampleStage",
     "simulate": "graspforge.stages.simulate:SimulateStage",
+    "scene-build": "graspforge.stages.scene_build:SceneBuildStage",
 }
 
 
