@@ -8,10 +8,11 @@ from __future__ import annotations
 
 from functools import cached_property
 
+import numpy as np
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
-from graspforge.errors import ArtifactNotFoundError
+from graspforge.errors import ArtifactNotFoundError, InvalidInputError
 
 GRASPS_DIR = "grasps"
 
@@ -20,16 +21,29 @@ def _vec(n: int) -> pa.DataType:
     return pa.list_(pa.float32(), n)
 
 
+#: Column suffixes of the robustness re-test's gravity directions (+x, -x, +y, -y, +z, -z of the object frame).
+GRAVITY_COLUMNS = ("px", "nx", "py", "ny", "pz", "nz")
+#: The labels a consumer may count as a valid grasp (``SimulateConfig.valid_criterion``).
+VALID_CRITERIA = ("robust", "success")
+
 #: One row per candidate, always (grasps/<object_id>/<chunk>.parquet).
-GRASPS_TABLE = versioned("grasps", 1, [
+#: Version 2: the physical-validity gates' failure reasons, ``self_penetration_m``, the robustness
+#: re-test (``held_*`` per gravity direction, ``robust``) and ``robust_steps``.
+GRASPS_TABLE = versioned("grasps", 2, [
     pa.field("object_id", pa.string(), nullable=False),
     pa.field("candidate", pa.int64(), nullable=False),
     pa.field("type_index", pa.int8(), nullable=False),
     pa.field("grasp_type", pa.string(), nullable=False),
+    # held through closing, gravity and shaking within the thresholds, and passed the gates
     pa.field("success", pa.bool_(), nullable=False),
-    # "" on success; else pruned | no_contact | slipped_while_closing | fell_during_hold |
-    # fell_during_shake | unstable_physics
+    # a success that also held under gravity along each of +-x, +-y, +-z (object frame)
+    pa.field("robust", pa.bool_(), nullable=False),
+    # "" on success; else pruned | no_contact | penetration | self_collision | missing_key_links |
+    # slipped_while_closing | fell_during_hold | fell_during_shake | unstable_physics
     pa.field("failure_reason", pa.string(), nullable=False),
+    # per gravity direction of the robustness re-test: held; null = not tested (no success, or an
+    # earlier direction failed)
+    *(pa.field(f"held_{name}", pa.bool_(), nullable=True) for name in GRAVITY_COLUMNS),
     pa.field("theta", _vec(20), nullable=False),  # final joint angles, rad (the grasp label)
     pa.field("wrist_pos", _vec(3), nullable=False),  # m, object frame (as sampled)
     pa.field("wrist_quat", _vec(4), nullable=False),  # unit wxyz, object frame
@@ -39,7 +53,9 @@ GRASPS_TABLE = versioned("grasps", 1, [
     pa.field("displacement_m", pa.float32(), nullable=False),  # object motion relative to the hand
     pa.field("rotation_rad", pa.float32(), nullable=False),  # object rotation relative to the hand
     pa.field("penetration_m", pa.float32(), nullable=False),  # deepest hand-object penetration at closure
+    pa.field("self_penetration_m", pa.float32(), nullable=False),  # deepest hand-hand penetration at closure
     pa.field("steps", pa.int32(), nullable=False),  # mj_step calls spent on this candidate
+    pa.field("robust_steps", pa.int32(), nullable=False),  # of them, in the robustness re-test
 ])
 
 
@@ -52,7 +68,7 @@ class GraspsReader(ArtifactReader):
     """A simulate artifact: per object, the simulated label of every candidate."""
 
     stage = "simulate"
-    schema_version = 1
+    schema_version = 2
     tables = (GRASPS_TABLE,)
 
     @cached_property
@@ -78,3 +94,17 @@ class GraspsReader(ArtifactReader):
             raise ArtifactNotFoundError(f"{self.ref}: no grasps of object '{object_id}'")
         return pa.concat_tables([read_table(self.root / rel, GRASPS_TABLE, columns, ref=self.ref)
                                  for rel in self._chunks[object_id]])
+
+    @property
+    def valid_criterion(self) -> str:
+        """The label the simulate run declared valid for downstream stages (``robust`` or ``success``)."""
+        return str(self.artifact.manifest.get("summary", {}).get("valid_criterion", "robust"))
+
+    def valid_mask(self, object_id: str, criterion: str | None = None) -> np.ndarray:
+        """(N,) bool in candidate order: the object's valid grasps under ``criterion`` (``robust`` or
+        ``success``; None = the artifact's ``valid_criterion``)."""
+        criterion = criterion or self.valid_criterion
+        if criterion not in VALID_CRITERIA:
+            raise InvalidInputError(f"{self.ref}: unknown valid criterion {criterion!r} "
+                                    f"(known: {', '.join(VALID_CRITERIA)})")
+        return self.grasps(object_id, columns=[criterion]).column(criterion).to_numpy(zero_copy_only=False)
