@@ -9,9 +9,6 @@ from __future__ import annotations
 import logging
 import sys
 import time
-from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
-from typing import TypeVar
 
 from rich.console import Console
 from rich.logging import RichHandler
@@ -23,8 +20,6 @@ from rich.progress import (
     TimeElapsedColumn,
     TimeRemainingColumn,
 )
-
-T = TypeVar("T")
 
 console = Console(stderr=False, highlight=False)
 err_console = Console(stderr=True, highlight=False)
@@ -96,25 +91,3 @@ class ProgressReporter:
     def __exit__(self, *exc: object) -> None:
         if self._progress is not None:
             self._progress.__exit__(*exc)  # type: ignore[arg-type]
-
-
-def track(items: Iterable[T], description: str, total: int | None = None) -> Iterator[T]:
-    """Iterate ``items`` with a progress reporter."""
-    items = list(items) if total is None else items
-    n = len(items) if total is None else total  # type: ignore[arg-type]
-    with ProgressReporter(description, n) as bar:
-        for item in items:
-            yield item
-            bar.advance()
-
-
-@contextmanager
-def status(message: str) -> Iterator[None]:
-    """A spinner on a terminal; one log line otherwise."""
-    if is_interactive():
-        with err_console.status(message):
-            yield
-    else:
-        if not _QUIET:
-            log.info(message)
-        yield

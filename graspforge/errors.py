@@ -2,14 +2,13 @@
 
 Every error a user can cause (bad input, a missing artifact) is a ``GraspforgeError``
 subclass whose message is one line naming the file/object and the problem; the CLI prints
-it without a traceback and exits with the class's ``exit_code``.
+it without a traceback and exits with the class's ``exit_code`` (2 is left to typer/click: a bad
+command line).
 """
 
 from __future__ import annotations
 
-EXIT_OK = 0
 EXIT_FAILURE = 1  # unexpected internal error (a bug): traceback with -v
-EXIT_USAGE = 2  # bad command line (typer/click's own code)
 EXIT_INVALID_INPUT = 3  # the inputs (manifest, mesh, pipeline file, config) are invalid
 EXIT_STAGE_FAILED = 4  # a stage could not complete (a unit of work failed)
 EXIT_INTEGRITY = 5  # an artifact failed its audit (hash, schema or lineage mismatch)

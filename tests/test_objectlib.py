@@ -54,7 +54,6 @@ def test_default_manifest_counts(manifest):
     assert {e.source.split(":")[0] for e in entries} == {"file", "procedural"}
     assert manifest.input_files()[0] == MANIFEST
     assert {p.suffix for p in manifest.input_files()[1:]} == {".obj", ".stl", ".ply"}
-    assert manifest.to_dict()["procedural"]["seed"] == 0
 
 
 def test_every_default_object_is_a_sane_solid(library):

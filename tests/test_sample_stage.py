@@ -16,7 +16,7 @@ from graspforge.hand import load_hand
 from graspforge.runner import run_stage
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig, SampleStage
-from graspforge.store import Workspace
+from graspforge.store import Workspace, sha256_file
 from graspforge.transforms import quat_to_matrix
 
 TINY = """
@@ -154,3 +154,18 @@ def test_config_is_plain_data() -> None:
     fields = {f.name: f.default for f in dataclasses.fields(SampleConfig) if f.default is not dataclasses.MISSING}
     assert fields["num_points"] == 512 and fields["depths"] == 15 and fields["rotations"] == 24
     assert SampleConfig().grasp_types == HAND.grasp_type_names
+
+
+def test_the_hand_is_an_input_hashed_into_the_id(ws: Workspace, tmp_path: Path) -> None:
+    from graspforge.runner import plan_stage
+
+    spec = Path(HAND.source)
+    edited = tmp_path / "hands" / spec.name
+    edited.parent.mkdir()
+    edited.write_text(spec.read_text() + "\n# an edit that changes no value, only the file's bytes\n")
+    default = plan_stage(SampleStage(), SampleConfig(**SMOKE), ws)
+    other = plan_stage(SampleStage(), SampleConfig(**SMOKE, hand=str(edited)), ws)
+    assert default.input_files == {spec.name: sha256_file(spec)}
+    assert other.input_files == {spec.name: sha256_file(edited)} and other.artifact_id != default.artifact_id
+    with pytest.raises(InvalidInputError):
+        plan_stage(SampleStage(), SampleConfig(**SMOKE, hand="no_such_hand"), ws)

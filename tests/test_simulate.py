@@ -109,8 +109,18 @@ def test_unstable_physics_is_a_recorded_failure(protocol: Protocol, tmp_path, mo
     assert any("unstable" in m for m in messages)  # MuJoCo's warning reaches the log ...
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()  # ... instead of a stray file in the cwd
     assert np.isfinite(r.theta).all() and np.isfinite([r.displacement_m, r.rotation_rad, r.penetration_m]).all()
-    # the simulator is reusable afterwards: the next candidate starts from a clean state
-    assert sim.simulate("medium_wrap", *wrap_pose(0.03, out=0.10)).failure_reason in ("no_contact", "unstable_physics")
+    # the simulator is reusable afterwards: the next candidate starts from a clean state, so it
+    # ends exactly as it does on a fresh simulator
+    after = sim.simulate("medium_wrap", *wrap_pose(0.03, out=0.10))
+    fresh = GraspSimulator(HAND, cylinder(), protocol).simulate("medium_wrap", *wrap_pose(0.03, out=0.10))
+    assert_same_result(after, fresh)
+
+
+def assert_same_result(a: GraspResult, b: GraspResult) -> None:
+    """Two results are the same label, bit for bit."""
+    for f in dataclasses.fields(GraspResult):
+        x, y = getattr(a, f.name), getattr(b, f.name)
+        assert np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y, f.name
 
 
 def test_shake_profile_is_smooth_and_bounded() -> None:

@@ -172,7 +172,8 @@ def test_real_object_library_end_to_end(tmp_path: Path) -> None:
     art = run_stage(SimulateStage(), SimulateConfig(chunk_size=3), ws, executor=LocalExecutor(1)).artifact
     rows = grasps(art)
     assert rows["object_id"] == ["can_000"] * 5 and rows["candidate"] == list(range(5))
-    assert rows["failure_reason"][2:] == ["no_contact", "no_contact", "pruned"]
+    assert rows["failure_reason"] == ["", "", "no_contact", "no_contact", "pruned"]
+    assert rows["success"] == [True, True, False, False, False]  # the two wraps at its middle hold
     assert art.inputs["objects"] == objects.id and art.manifest["counts"]["simulated"] == 4
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from graspforge import render  # noqa: F401  (sets the headless GL backend before mujoco is imported)
+from graspforge import snapshot  # sets the headless GL backend before mujoco is imported
 from graspforge.cli.app import app
 from graspforge.console import console
 from graspforge.errors import InvalidInputError
@@ -88,7 +88,7 @@ def show(
     for theta in (grasp.open, grasp.close):
         index.set_hand(model, data, np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), spec.couple(theta))
         mujoco.mj_forward(model, data)
-        views.append(render.render_rgb(model, data, lookat=(0.03, 0.0, 0.11), distance=0.42, azimuth=150.0,
+        views.append(snapshot.render_rgb(model, data, lookat=(0.03, 0.0, 0.11), distance=0.42, azimuth=150.0,
                                        elevation=-15.0, width=int(size * 4 / 3), height=size))
-    render.save_png(out, np.concatenate(views, axis=1))
+    snapshot.save_png(out, np.concatenate(views, axis=1))
     console.print(f"wrote {out}")

@@ -18,9 +18,8 @@ and the problem.
 
 from __future__ import annotations
 
-import copy
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -44,19 +43,14 @@ MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb")
 
 @dataclass
 class ObjectManifest:
-    """A loaded manifest: its ``path``, the expanded ``entries`` and the raw parsed mapping."""
+    """A loaded manifest: its ``path`` and the expanded ``entries``."""
 
     path: Path
     entries: list[ObjectEntry]
-    raw: dict[str, Any] = field(repr=False)
 
     def input_files(self) -> list[Path]:
         """The manifest file and every referenced mesh file (for content hashing)."""
         return [self.path] + [e.mesh_path for e in self.entries if e.mesh_path is not None]
-
-    def to_dict(self) -> dict[str, Any]:
-        """A deep copy of the parsed YAML mapping."""
-        return copy.deepcopy(self.raw)
 
 
 class _Ctx:
@@ -258,4 +252,4 @@ def load_manifest(path: Path) -> ObjectManifest:
         if e.id in seen:
             raise ctx.fail(label, f"duplicate id '{e.id}' (also {seen[e.id]})")
         seen[e.id] = label
-    return ObjectManifest(path=path, entries=entries, raw=raw)
+    return ObjectManifest(path=path, entries=entries)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from graspforge import render  # sets MUJOCO_GL=egl / EGL_PLATFORM=surfaceless before mujoco is imported
+from graspforge import snapshot  # sets MUJOCO_GL=egl / EGL_PLATFORM=surfaceless before mujoco is imported
 
 import mujoco
 import numpy as np
@@ -37,7 +37,7 @@ def render_object_png(record: ObjectRecord, out: Path, size: tuple[int, int] = (
     data = mujoco.MjData(model)
     mujoco.mj_forward(model, data)
     width, height = size
-    rgb = render.render_rgb(
+    rgb = snapshot.render_rgb(
         model,
         data,
         lookat=tuple(float(x) for x in (record.vertices.max(axis=0) + record.vertices.min(axis=0)) / 2),
@@ -47,4 +47,4 @@ def render_object_png(record: ObjectRecord, out: Path, size: tuple[int, int] = (
         width=width,
         height=height,
     )
-    return render.save_png(out, rgb)
+    return snapshot.save_png(out, rgb)

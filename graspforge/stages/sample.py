@@ -37,7 +37,6 @@ from graspforge.stage import FinalizeResult, Inputs, Stage
 from graspforge.store import UnitRecord
 from graspforge.transforms import matrix_to_quat
 
-HAND = "hit_dlr2"
 GRASP_TYPES = ("parallel_extension", "pen_pinch", "palmar_pinch", "precision_sphere", "medium_wrap")
 PRUNE_OPEN_HAND = "open_hand_penetrates"
 
@@ -48,6 +47,8 @@ class SampleConfig:
 
     objects: str = field(default="objects:latest", metadata={
         "identity": False, "help": "Objects artifact to sample (its id, not this reference, is part of the artifact id)."})
+    hand: str = field(default="hit_dlr2", metadata={
+        "help": "The hand: a spec name under graspforge/hand/specs or a YAML path (its file is hashed into the id)."})
     num_points: int = field(default=512, metadata={
         "short": "-p", "help": "Grasp points per object, farthest-point sampled from its stored surface samples."})
     depths: int = field(default=15, metadata={
@@ -59,7 +60,7 @@ class SampleConfig:
     rotations: int = field(default=24, metadata={
         "help": "In-plane rotations about the approach, 360 / rotations degrees apart."})
     grasp_types: list[str] = field(default_factory=lambda: list(GRASP_TYPES), metadata={
-        "help": "Grasp types of the hand to sample (repeatable; default: all five)."})
+        "help": "Grasp types of the hand to sample (repeatable; default: all five of hit_dlr2)."})
     seed: int = field(default=0, metadata={
         "help": "Seed of the farthest-point-sampling start point (per object, via its unit seed)."})
     penetration_tolerance_m: float = field(default=0.002, metadata={
@@ -100,10 +101,10 @@ class SampleStage(Stage):
         return {"objects": config.objects}
 
     def input_files(self, config: SampleConfig) -> list[Path]:
-        return [Path(load_hand(HAND).source)]
+        return [Path(load_hand(config.hand).source)]
 
     def validate(self, config: SampleConfig, inputs: Inputs) -> None:
-        hand = load_hand(HAND)
+        hand = load_hand(config.hand)
         for name in config.grasp_types:
             hand.grasp_type(name)
         library = ObjectsReader(inputs["objects"])
@@ -138,7 +139,7 @@ class SampleStage(Stage):
     def run_unit(self, config: SampleConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,
                  out: Path) -> dict[str, Any]:
         record = ObjectsReader(inputs["objects"]).object(unit)
-        hand = load_hand(HAND)
+        hand = load_hand(config.hand)
         start = int(np.random.default_rng(seed).integers(len(record.surface_points)))
         candidates = sample_object(hand, config, record.surface_points, record.surface_normals, record.parts, start)
         n = write_table(out / candidates_file(unit), candidate_columns(unit, hand, candidates),

@@ -1,4 +1,7 @@
-"""Offscreen MuJoCo rendering to RGB arrays and PNG files (headless: EGL, surfaceless).
+"""Snapshots for people: offscreen MuJoCo renders to RGB arrays and PNG files (headless: EGL, surfaceless).
+
+(Dataset images are the ``render`` stage's; this module pictures one model for ``objects show`` and
+``hand show``.)
 
 Import this module before ``mujoco`` is first imported anywhere, or set ``MUJOCO_GL=egl`` and
 ``EGL_PLATFORM=surfaceless`` in the environment yourself: MuJoCo picks its GL backend on import.
@@ -11,8 +14,6 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("EGL_PLATFORM", "surfaceless")
 
-import struct  # noqa: E402
-import zlib  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 import mujoco  # noqa: E402
@@ -46,21 +47,15 @@ def render_rgb(
 
 
 def save_png(path: str | Path, rgb: np.ndarray) -> Path:
-    """Write an (H, W, 3) uint8 RGB array as a PNG file (zlib, no extra dependency)."""
+    """Write an (H, W, 3) uint8 RGB array as a PNG file (Pillow)."""
+    from PIL import Image
+
     path = Path(path)
     rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
     if rgb.ndim != 3 or rgb.shape[2] != 3:
         raise InvalidInputError(f"{path}: expected an (H, W, 3) image, got shape {rgb.shape}")
-    h, w, _ = rgb.shape
-    raw = b"".join(b"\x00" + rgb[row].tobytes() for row in range(h))
-
-    def chunk(tag: bytes, payload: bytes) -> bytes:
-        return struct.pack(">I", len(payload)) + tag + payload + struct.pack(">I", zlib.crc32(tag + payload) & 0xFFFFFFFF)
-
-    png = b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
-    png += chunk(b"IDAT", zlib.compress(raw, 6)) + chunk(b"IEND", b"")
     try:
-        path.write_bytes(png)
+        Image.fromarray(rgb).save(path, format="PNG")
     except OSError as exc:
         raise InvalidInputError(f"{path}: cannot write PNG: {exc.strerror or exc}") from exc
     return path
