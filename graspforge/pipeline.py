@@ -91,7 +91,9 @@ def load_pipeline(path: Path) -> Pipeline:
             raise InvalidInputError(f"{where}: 'inputs' must map input names to step names")
         for input_name, step_name in inputs.items():
             if not any(s.name == step_name for s in steps):
-                raise InvalidInputError(f"{where}: input {input_name!r} names {step_name!r}, which is not an earlier step")
+                raise InvalidInputError(
+                    f"{where}: input {input_name!r} names {step_name!r}, which is not an earlier step"
+                )
         stage = get_stage(stage_name)
         config = config_from_dict(stage.config_type, raw.get("params") or {}, f"{where} ({name}).params")
         steps.append(Step(name, stage_name, _resolve_paths(config, path.parent), dict(inputs)))

@@ -323,10 +323,20 @@ def commit_artifact(plan: Plan, workspace: Workspace, *, started: float | None =
         files = hash_tree(staging.path, known=committed)
         unit_seconds = sum(r.elapsed_s for r in records.values())
         manifest = build_manifest(
-            stage=stage.name, schema_version=stage.schema_version, artifact_id_=plan.artifact_id,
-            params=plan.params, identity_params=identity_params(stage, plan.config), inputs={k: a.id for k, a in sorted(plan.inputs.items())},
-            input_files=plan.input_files, seed=stage.seed(plan.config), files=files, counts=final.counts,
-            summary=final.summary, tables=final.tables, units=len(plan.units), unit_seconds=unit_seconds,
+            stage=stage.name,
+            schema_version=stage.schema_version,
+            artifact_id_=plan.artifact_id,
+            params=plan.params,
+            identity_params=identity_params(stage, plan.config),
+            inputs={k: a.id for k, a in sorted(plan.inputs.items())},
+            input_files=plan.input_files,
+            seed=stage.seed(plan.config),
+            files=files,
+            counts=final.counts,
+            summary=final.summary,
+            tables=final.tables,
+            units=len(plan.units),
+            unit_seconds=unit_seconds,
             work_items=stage.work_items(plan.config, plan.inputs, plan.units),
             started=started if started is not None else time.time(),
         )

@@ -351,11 +351,25 @@ class Workspace:
         return Artifact.load(final)
 
 
-def build_manifest(*, stage: str, schema_version: int, artifact_id_: str, params: dict[str, Any],
-                   identity_params: dict[str, Any], inputs: dict[str, str], input_files: dict[str, str], seed: int | None,
-                   files: dict[str, dict[str, Any]], counts: dict[str, Any], summary: dict[str, Any],
-                   tables: dict[str, int], units: int, unit_seconds: float, work_items: int,
-                   started: float) -> dict[str, Any]:
+def build_manifest(
+    *,
+    stage: str,
+    schema_version: int,
+    artifact_id_: str,
+    params: dict[str, Any],
+    identity_params: dict[str, Any],
+    inputs: dict[str, str],
+    input_files: dict[str, str],
+    seed: int | None,
+    files: dict[str, dict[str, Any]],
+    counts: dict[str, Any],
+    summary: dict[str, Any],
+    tables: dict[str, int],
+    units: int,
+    unit_seconds: float,
+    work_items: int,
+    started: float,
+) -> dict[str, Any]:
     """The manifest of an artifact about to be published."""
     return {
         "format": MANIFEST_FORMAT,

@@ -116,6 +116,7 @@ class ArtifactReader:
         return self.artifact.path
 
     def files(self, prefix: str, suffix: str) -> list[str]:
-        """Artifact-relative paths of the data files under ``prefix`` ending in ``suffix``, sorted (from the manifest)."""
+        """Artifact-relative paths of the data files under ``prefix`` ending in ``suffix``, sorted
+        (from the manifest's file list)."""
         return sorted(rel for rel in self.artifact.manifest.get("files", {})
                       if rel.startswith(prefix) and rel.endswith(suffix))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import click
 import typer
@@ -72,7 +72,7 @@ def _version_callback(value: bool) -> None:
 @app.callback()
 def main_callback(
     workspace: Annotated[
-        Optional[Path],
+        Path | None,
         typer.Option(
             "--workspace",
             "-w",
@@ -84,7 +84,7 @@ def main_callback(
     verbose: Annotated[int, typer.Option("--verbose", "-v", count=True, help="More log output (debug).")] = 0,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Only warnings and errors.")] = False,
     version: Annotated[
-        Optional[bool],
+        bool | None,
         typer.Option("--version", callback=_version_callback, is_eager=True, help="Print the version and exit."),
     ] = None,
 ) -> None:

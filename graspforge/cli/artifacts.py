@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any
 
 import typer
 from rich.table import Table
@@ -41,7 +41,7 @@ def _short_counts(counts: dict[str, Any]) -> str:
 
 
 @artifacts_app.command("list")
-def list_cmd(stage: Annotated[Optional[str], typer.Argument(help="Only this stage.")] = None) -> None:
+def list_cmd(stage: Annotated[str | None, typer.Argument(help="Only this stage.")] = None) -> None:
     """List published artifacts, oldest first."""
     table = Table("stage", "id", "created", "size", "counts", box=None)
     for a in workspace().artifacts(stage):
@@ -50,7 +50,9 @@ def list_cmd(stage: Annotated[Optional[str], typer.Argument(help="Only this stag
 
 
 @artifacts_app.command("show")
-def show_cmd(ref: RefArg, as_json: Annotated[bool, typer.Option("--json", help="Print the raw manifest.")] = False) -> None:
+def show_cmd(
+    ref: RefArg, as_json: Annotated[bool, typer.Option("--json", help="Print the raw manifest.")] = False
+) -> None:
     """Print an artifact's manifest in a readable form."""
     a = workspace().resolve(ref)
     m = a.manifest
@@ -96,7 +98,9 @@ def lineage_cmd(ref: RefArg) -> None:
             return f"{node.name}: [red]{node.artifact_id} (missing)[/red]"
         files = ", ".join(k.rsplit("/", 1)[-1] for k in node.artifact.manifest.get("input_files", {}))
         extra = f"  files: {files}" if files else ""
-        return f"{node.name}: {node.artifact.stage}:{node.artifact_id}  ({node.artifact.manifest.get('created')}){extra}"
+        return (
+            f"{node.name}: {node.artifact.stage}:{node.artifact_id}  ({node.artifact.manifest.get('created')}){extra}"
+        )
 
     def add(tree: Tree, node: Any) -> None:
         for child in node.inputs:

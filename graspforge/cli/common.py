@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any
 
 import typer
 
@@ -14,16 +14,16 @@ from graspforge.errors import InvalidInputError
 from graspforge.executors import describe, make_executor
 from graspforge.runner import RunResult, RunStatus, Shard, run_stage
 from graspforge.stages import get_stage
-from graspforge.yamlio import read_yaml_mapping
 from graspforge.store import Workspace
+from graspforge.yamlio import read_yaml_mapping
 
 ForceOpt = Annotated[bool, typer.Option("--force", help="Recompute even if an up-to-date artifact exists.")]
-ConfigOpt = Annotated[Optional[Path], typer.Option("--config", "-c", help="YAML file of stage parameters.")]
-SetOpt = Annotated[Optional[list[str]], typer.Option("--set", help="Override a parameter: KEY=VALUE (repeatable).")]
+ConfigOpt = Annotated[Path | None, typer.Option("--config", "-c", help="YAML file of stage parameters.")]
+SetOpt = Annotated[list[str] | None, typer.Option("--set", help="Override a parameter: KEY=VALUE (repeatable).")]
 ExecutorOpt = Annotated[str, typer.Option("--executor", help="Where units run: local (process pool) or dask.")]
 WorkersOpt = Annotated[int, typer.Option("--workers", "-j", help="Local worker processes (0 = all cores).")]
-SchedulerOpt = Annotated[Optional[str], typer.Option("--scheduler", help="Dask scheduler address (with --executor dask).")]
-ShardOpt = Annotated[Optional[str], typer.Option(
+SchedulerOpt = Annotated[str | None, typer.Option("--scheduler", help="Dask scheduler address (with --executor dask).")]
+ShardOpt = Annotated[str | None, typer.Option(
     "--shard", help="Run shard I/N of the units (0-based); default from SLURM_ARRAY_TASK_ID/COUNT.")]
 
 

@@ -71,10 +71,10 @@ def show(
     size: Annotated[int, typer.Option(help="Height of each view in pixels.")] = 360,
 ) -> None:
     """Render a grasp type's open and close pose side by side to a PNG."""
+    import mujoco
+
     from graspforge.hand import HandIndex, load_hand
     from graspforge.sim.builder import ModelBuilder
-
-    import mujoco
 
     spec = load_hand(hand)
     grasp = spec.grasp_type(type_)

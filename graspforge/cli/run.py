@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated, Optional
+from typing import Annotated
 
 import typer
 from rich.table import Table
@@ -21,9 +21,9 @@ from graspforge.runner import RunResult, RunStatus
 @app.command("run")
 def run_cmd(
     pipeline_file: Annotated[Path, typer.Argument(help="Pipeline YAML (e.g. pipelines/smoke.yaml).")],
-    from_step: Annotated[Optional[str], typer.Option("--from", help="Start at this step.")] = None,
-    until: Annotated[Optional[str], typer.Option("--until", help="Stop after this step.")] = None,
-    force: Annotated[Optional[list[str]], typer.Option("--force", help="Recompute this step (repeatable).")] = None,
+    from_step: Annotated[str | None, typer.Option("--from", help="Start at this step.")] = None,
+    until: Annotated[str | None, typer.Option("--until", help="Stop after this step.")] = None,
+    force: Annotated[list[str] | None, typer.Option("--force", help="Recompute this step (repeatable).")] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Print the plan; run nothing.")] = False,
     audit_after: Annotated[bool, typer.Option("--audit", help="Audit every step's artifact afterwards.")] = False,
     executor: ExecutorOpt = "local",

@@ -17,7 +17,7 @@ import inspect
 import types
 import typing
 from pathlib import Path
-from typing import Annotated, Any, Optional
+from typing import Annotated, Any
 
 import click
 import typer
@@ -25,7 +25,7 @@ import typer
 from graspforge.cli.common import build_config, run_and_report
 from graspforge.console import console
 from graspforge.stage import Stage
-from graspforge.stages import STAGES, get_stage
+from graspforge.stages import get_stage
 
 _SCALARS = (int, float, str, bool, Path)
 
@@ -36,15 +36,15 @@ STAGE_GROUPS: dict[str, typer.Typer] = {}
 def _common_options(shardable: bool) -> list[inspect.Parameter]:
     """The options every stage command has (``--shard`` only for sharded stages)."""
     specs: list[tuple[str, Any, Any]] = [
-        ("config", Optional[Path], typer.Option("--config", "-c", help="YAML file of stage parameters.")),
-        ("set_", Optional[list[str]], typer.Option("--set", help="Override a parameter: KEY=VALUE (repeatable).")),
+        ("config", Path | None, typer.Option("--config", "-c", help="YAML file of stage parameters.")),
+        ("set_", list[str] | None, typer.Option("--set", help="Override a parameter: KEY=VALUE (repeatable).")),
         ("force", bool, typer.Option("--force", help="Recompute even if an up-to-date artifact exists.")),
         ("executor", str, typer.Option("--executor", help="Where units run: local (process pool) or dask.")),
         ("workers", int, typer.Option("--workers", "-j", help="Local worker processes (0 = all cores).")),
-        ("scheduler", Optional[str], typer.Option("--scheduler", help="Dask scheduler address (with --executor dask).")),
+        ("scheduler", str | None, typer.Option("--scheduler", help="Dask scheduler address (with --executor dask).")),
     ]
     if shardable:
-        specs.append(("shard", Optional[str], typer.Option(
+        specs.append(("shard", str | None, typer.Option(
             "--shard", help="Run shard I/N of the units (0-based); default from SLURM_ARRAY_TASK_ID/COUNT.")))
     defaults = {"config": None, "set_": None, "force": False, "executor": "local", "workers": 0, "scheduler": None,
                 "shard": None}
@@ -104,7 +104,7 @@ def config_options(config_type: type) -> list[inspect.Parameter]:
             decls.append(short)
         option = typer.Option(*decls, help=f.metadata.get("help", ""), show_default=_shown(_default(f)))
         out.append(inspect.Parameter(f.name, inspect.Parameter.KEYWORD_ONLY, default=None,
-                                     annotation=Annotated[Optional[typ], option]))
+                                     annotation=Annotated[typ | None, option]))
     return out
 
 

@@ -13,8 +13,8 @@ import numpy as np
 
 from graspforge.errors import InvalidInputError
 from graspforge.hand.kinematics import forward_kinematics
-from graspforge.transforms import quat_to_matrix
 from graspforge.hand.spec import GeomSpec, HandSpec
+from graspforge.transforms import quat_to_matrix
 
 
 def fcl_geometry(g: GeomSpec) -> fcl.CollisionGeometry:
@@ -63,7 +63,7 @@ class HandCollision:
         self.world_transforms = np.tile(np.eye(4), (len(self.objects), 1, 1))
         self.set_pose(np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), np.zeros(hand.n_joints))
 
-    def set_pose(self, wrist_pos: np.ndarray, wrist_quat: np.ndarray, theta: np.ndarray) -> "HandCollision":
+    def set_pose(self, wrist_pos: np.ndarray, wrist_quat: np.ndarray, theta: np.ndarray) -> HandCollision:
         """Move the geometry: wrist_pos (3,) metres, wrist_quat (4,) (w, x, y, z), theta (J,) radians.
 
         Couplings are applied to theta first. Returns self.

@@ -41,7 +41,9 @@ class HandLayer(torch.nn.Module):
 
         self.parents = [link.parent for link in hand.links]
         self.link_joints = [list(link.joints) for link in hand.links]
-        self.register_buffer("fixed_rot", torch.tensor(np.stack([quat_to_matrix(np.asarray(lk.quat)) for lk in hand.links])))
+        self.register_buffer(
+            "fixed_rot", torch.tensor(np.stack([quat_to_matrix(np.asarray(lk.quat)) for lk in hand.links]))
+        )
         self.register_buffer("fixed_pos", torch.tensor(np.array([lk.pos for lk in hand.links], dtype=float)))
         axes = np.array([j.axis for j in hand.joints], dtype=float)
         skew = np.zeros((n_joints, 3, 3))

@@ -127,7 +127,7 @@ class HandIndex:
     tip_site_ids: np.ndarray  # (n_fingers,) int
 
     @classmethod
-    def from_model(cls, hand: HandSpec, model: mujoco.MjModel) -> "HandIndex":
+    def from_model(cls, hand: HandSpec, model: mujoco.MjModel) -> HandIndex:
         """Look the hand's names up in ``model`` (one holding ``add_hand``'s elements)."""
         jid = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, n) for n in hand.joint_names]
         bodies = np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, n) for n in hand.link_names])
@@ -139,14 +139,18 @@ class HandIndex:
         return cls(
             qpos_adr=model.jnt_qposadr[jid].copy(),
             dof_adr=model.jnt_dofadr[jid].copy(),
-            actuator_ids=np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a.name) for a in hand.actuators]),
+            actuator_ids=np.array(
+                [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, a.name) for a in hand.actuators]
+            ),
             actuator_joint=np.array([a.joint for a in hand.actuators]),
             palm_body_id=int(bodies[0]),
             mocap_id=int(model.body_mocapid[mocap_body]),
             root_qpos_adr=int(model.jnt_qposadr[root]),
             link_body_ids=bodies,
             geom_link=geom_link,
-            tip_site_ids=np.array([mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{f}_tip") for f in hand.fingers]),
+            tip_site_ids=np.array(
+                [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, f"{f}_tip") for f in hand.fingers]
+            ),
         )
 
     def set_hand(self, model: mujoco.MjModel, data: mujoco.MjData, wrist_pos, wrist_quat, theta) -> None:

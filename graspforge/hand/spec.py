@@ -208,7 +208,9 @@ class HandSpec:
         for g in self.grasp_types:
             if g.name == name:
                 return g
-        raise InvalidInputError(f"unknown grasp type {name!r} for hand {self.name} (known: {', '.join(self.grasp_type_names)})")
+        raise InvalidInputError(
+            f"unknown grasp type {name!r} for hand {self.name} (known: {', '.join(self.grasp_type_names)})"
+        )
 
     def grasp_centre_of(self, name: str) -> np.ndarray:
         """(3,) float64, metres, palm frame: grasp type ``name``'s grasp centre (see docs/sample.md)."""
@@ -326,7 +328,10 @@ def _build(data: dict[str, Any], source: str) -> HandSpec:
                 parent, pos, quat = 0, _vec(finger["pos"], 3), tuple(rpy_to_quat(_vec(finger["rpy"], 3)).tolist())
             else:
                 parent = lindex[link.get("parent", module["links"][i - 1]["name"])]
-                pos, quat = _vec(link.get("pos", (0, 0, 0)), 3), tuple(rpy_to_quat(_vec(link.get("rpy", (0, 0, 0)), 3)).tolist())
+                pos, quat = (
+                    _vec(link.get("pos", (0, 0, 0)), 3),
+                    tuple(rpy_to_quat(_vec(link.get("rpy", (0, 0, 0)), 3)).tolist()),
+                )
             lindex[link["name"]] = len(links)
             links.append(LinkSpec(
                 name=f"{fname}_{link['name']}", parent=parent, pos=pos, quat=quat,
@@ -334,7 +339,9 @@ def _build(data: dict[str, Any], source: str) -> HandSpec:
                 geoms=tuple(_geom(g) for g in link["geoms"]), finger=fname,
             ))
         for c in module.get("couplings", ()):
-            couplings.append(CouplingSpec(joint=jindex[c["joint"]], master=jindex[c["master"]], ratio=float(c["ratio"])))
+            couplings.append(
+                CouplingSpec(joint=jindex[c["joint"]], master=jindex[c["master"]], ratio=float(c["ratio"]))
+            )
         for jname, a in module["actuators"].items():
             actuators.append(ActuatorSpec(name=f"{fname}_{jname}", joint=jindex[jname], kp=float(a["kp"]),
                                           force_limit=float(a["force_limit"])))

@@ -83,10 +83,14 @@ def _procedural_shape(entry: ObjectEntry) -> Shape:
     assert entry.generator is not None and entry.seed is not None
     shape = generate(entry.generator, entry.seed, entry.id)
     if not 1 <= len(shape.parts) <= MAX_PARTS:
-        raise InvalidInputError(f"{_where(entry)}: generator made {len(shape.parts)} convex parts (allowed 1-{MAX_PARTS})")
+        raise InvalidInputError(
+            f"{_where(entry)}: generator made {len(shape.parts)} convex parts (allowed 1-{MAX_PARTS})"
+        )
     largest = max(len(p) for p in shape.parts)
     if largest > MAX_PART_VERTICES:
-        raise InvalidInputError(f"{_where(entry)}: generator made a convex part of {largest} points (allowed {MAX_PART_VERTICES})")
+        raise InvalidInputError(
+            f"{_where(entry)}: generator made a convex part of {largest} points (allowed {MAX_PART_VERTICES})"
+        )
     points = np.vstack(shape.parts)
     _check_size(entry, points.max(axis=0) - points.min(axis=0))
     return shape
@@ -126,8 +130,14 @@ def load_mesh_file(entry: ObjectEntry) -> trimesh.Trimesh:
         trimesh.repair.fill_holes(mesh)
         trimesh.repair.fix_normals(mesh)
         if not mesh.is_watertight:
-            raise InvalidInputError(f"{where}: mesh is not watertight ({open_edges} open edges) and could not be repaired")
-        log.warning("%s: mesh was not watertight (%d open edges); repaired by merging vertices and filling holes", where, open_edges)
+            raise InvalidInputError(
+                f"{where}: mesh is not watertight ({open_edges} open edges) and could not be repaired"
+            )
+        log.warning(
+            "%s: mesh was not watertight (%d open edges); repaired by merging vertices and filling holes",
+            where,
+            open_edges,
+        )
     elif not mesh.is_winding_consistent:
         trimesh.repair.fix_normals(mesh)
         log.warning("%s: mesh had inconsistent face winding; repaired", where)
@@ -175,7 +185,9 @@ def convex_decomposition(mesh: trimesh.Trimesh, cache_dir: Path | None) -> list[
             verts, offsets = data["part_vertices"], data["part_offsets"]
         return [verts[offsets[i] : offsets[i + 1]] for i in range(len(offsets) - 1)]
     coacd.set_log_level("error")
-    result = coacd.run_coacd(coacd.Mesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int32)), **COACD_PARAMS)
+    result = coacd.run_coacd(
+        coacd.Mesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int32)), **COACD_PARAMS
+    )
     parts = [_hull(np.asarray(v, dtype=np.float64)).vertices for v, _ in result]
     if cache_file is not None:
         cache_dir.mkdir(parents=True, exist_ok=True)
@@ -205,7 +217,11 @@ def _solid_union(entry: ObjectEntry, parts: list[np.ndarray]) -> tuple[list[trim
     j % 3)`` (at most ~0.2%, deterministic), which turns touching into overlapping.
     """
     for attempt in range(UNION_ATTEMPTS):
-        grown = [c + (p - c) * (1 + INFLATE_STEP * attempt * (1 + j % 3)) for j, p in enumerate(parts) for c in [p.mean(axis=0)]]
+        grown = [
+            c + (p - c) * (1 + INFLATE_STEP * attempt * (1 + j % 3))
+            for j, p in enumerate(parts)
+            for c in [p.mean(axis=0)]
+        ]
         hulls = [_hull(p) for p in grown]
         mesh = union_of_parts(hulls)
         if _stores_watertight(mesh):
@@ -240,7 +256,9 @@ def build_object(entry: ObjectEntry, *, surface_samples: int, seed: int, cache_d
     density = entry.density if entry.density is not None else entry.mass / volume
     mesh.density = density
     tensor = mesh.moment_inertia
-    points, face_index = trimesh.sample.sample_surface(mesh, surface_samples, seed=_derived_seed(seed, f"{entry.id}:surface"))
+    points, face_index = trimesh.sample.sample_surface(
+        mesh, surface_samples, seed=_derived_seed(seed, f"{entry.id}:surface")
+    )
     return ObjectRecord(
         id=entry.id,
         category=entry.category,
@@ -251,7 +269,9 @@ def build_object(entry: ObjectEntry, *, surface_samples: int, seed: int, cache_d
         mass=float(density * volume),
         volume=volume,
         com=np.asarray(mesh.center_mass, dtype=np.float64),
-        inertia=np.array([tensor[0, 0], tensor[1, 1], tensor[2, 2], tensor[0, 1], tensor[0, 2], tensor[1, 2]], dtype=np.float64),
+        inertia=np.array(
+            [tensor[0, 0], tensor[1, 1], tensor[2, 2], tensor[0, 1], tensor[0, 2], tensor[1, 2]], dtype=np.float64
+        ),
         source_offset=offset,
         vertices=vertices,
         faces=faces,

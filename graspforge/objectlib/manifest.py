@@ -25,10 +25,10 @@ from typing import Any
 
 import numpy as np
 
-from graspforge.yamlio import parse_yaml
 from graspforge.errors import InvalidInputError
 from graspforge.objectlib.procedural import GENERATORS, object_rng
 from graspforge.objectlib.types import AffordanceBox, ObjectEntry
+from graspforge.yamlio import parse_yaml
 
 SPLITS = ("train", "test")
 ID_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_\-]*$")

@@ -55,7 +55,8 @@ def _rot(axis: str, angle: float) -> np.ndarray:
 
 
 def _basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Two unit vectors (u, v) completing unit ``axis`` to a right-handed frame; v lies in the axis-y plane when it can."""
+    """Two unit vectors (u, v) completing unit ``axis`` to a right-handed frame; v lies in the
+    axis-y plane when it can."""
     ref = np.array([0.0, 1.0, 0.0]) if abs(axis[1]) < 0.9 else np.array([1.0, 0.0, 0.0])
     u = np.cross(ref, axis)
     u /= np.linalg.norm(u)
@@ -63,7 +64,8 @@ def _basis(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def frustum(p0, p1, r0: float, r1: float, n: int, phase: float = 0.0, squash: float = 1.0) -> np.ndarray:
-    """A frustum between points ``p0`` and ``p1`` with n-gon ends of radius r0, r1 (radius along v times ``squash``): (2n, 3)."""
+    """A frustum between points ``p0`` and ``p1`` with n-gon ends of radius r0, r1 (radius along v
+    times ``squash``): (2n, 3)."""
     p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
     axis = (p1 - p0) / np.linalg.norm(p1 - p0)
     u, v = _basis(axis)
@@ -83,7 +85,9 @@ def zfrustum(z0: float, z1: float, r0: float, r1: float, n: int, phase: float = 
 
 def box(center, size, rot: np.ndarray | None = None) -> np.ndarray:
     """The 8 corners of a box of edge lengths ``size`` centred at ``center``, axes rotated by ``rot``: (8, 3)."""
-    corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float) * np.asarray(size) / 2
+    corners = (
+        np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], float) * np.asarray(size) / 2
+    )
     r = np.eye(3) if rot is None else rot
     return np.asarray(center, float) + corners @ r.T
 
@@ -109,7 +113,9 @@ def _level(k: int, n: int) -> int:
     return 2 if (n % 2 and k == n - 1) else k % 2
 
 
-def wedge_ring(z0: float, z1: float, rin0: float, rout0: float, rin1: float, rout1: float, n: int, phase: float = 0.0) -> list[np.ndarray]:
+def wedge_ring(
+    z0: float, z1: float, rin0: float, rout0: float, rin1: float, rout1: float, n: int, phase: float = 0.0
+) -> list[np.ndarray]:
     """A (possibly tapered) n-sided tube wall from z0 to z1 as n convex wedges of 8 points.
 
     Radii are apothems (distance to the flat faces) of the inner/outer polygons at z0, z1.
@@ -185,12 +191,18 @@ def _n(rng: np.random.Generator, lo: int, hi: int) -> int:
 # ---------------------------------------------------------------- generators
 
 
-def _hollow(rng: np.random.Generator, r_bottom: float, r_top: float, height: float, wall: float, n: int) -> list[np.ndarray]:
+def _hollow(
+    rng: np.random.Generator, r_bottom: float, r_top: float, height: float, wall: float, n: int
+) -> list[np.ndarray]:
     """An open-top container: a tapered n-wedge wall plus a bottom slab overlapping it."""
     phase = 0.0
     parts = wedge_ring(0.0, height, r_bottom - wall, r_bottom, r_top - wall, r_top, n, phase)
     floor = _u(rng, 0.8, 1.5) * wall
-    parts.append(zfrustum(STAGGER / 2, floor, r_bottom - wall / 2, r_bottom - wall / 2 + (r_top - r_bottom) * floor / height, n, phase))
+    parts.append(
+        zfrustum(
+            STAGGER / 2, floor, r_bottom - wall / 2, r_bottom - wall / 2 + (r_top - r_bottom) * floor / height, n, phase
+        )
+    )
     return parts
 
 
@@ -231,10 +243,15 @@ def bowl(rng: np.random.Generator) -> Shape:
             pts = []
             dt = 0.003 * _level(k, n)
             for t in (th[j] - (0.02 if j else 0.0) + dt, th[j + 1] - dt):
-                for a in (2 * half * (k + 0.01 * j) - half - ANGULAR_OVERLAP, 2 * half * (k + 0.01 * j) + half + ANGULAR_OVERLAP):
+                for a in (
+                    2 * half * (k + 0.01 * j) - half - ANGULAR_OVERLAP,
+                    2 * half * (k + 0.01 * j) + half + ANGULAR_OVERLAP,
+                ):
                     for rr in (R - wall, R):
                         rr = rr / np.cos(half)
-                        pts.append((rr * np.sin(t) * np.cos(a), rr * np.sin(t) * np.sin(a), squash * (R - rr * np.cos(t))))
+                        pts.append(
+                            (rr * np.sin(t) * np.cos(a), rr * np.sin(t) * np.sin(a), squash * (R - rr * np.cos(t)))
+                        )
             parts.append(np.array(pts))
     z_foot = squash * (R - (R - wall / 2) * np.cos(t_min))
     r_foot = (R - wall / 2) * np.sin(t_min)
@@ -386,7 +403,14 @@ def hammer(rng: np.random.Generator) -> Shape:
     zc = L - hh * 0.3
     head = box((0, 0, zc), (head_len, hw, hh))
     face_len = _u(rng, 2.0, 3.5) * CM
-    face = frustum((head_len / 2 - OVERLAP, 0, zc), (head_len / 2 + face_len, 0, zc), hw * 0.55, hw * _u(rng, 0.5, 0.65), _n(rng, 8, 12), np.pi / 8)
+    face = frustum(
+        (head_len / 2 - OVERLAP, 0, zc),
+        (head_len / 2 + face_len, 0, zc),
+        hw * 0.55,
+        hw * _u(rng, 0.5, 0.65),
+        _n(rng, 8, 12),
+        np.pi / 8,
+    )
     parts = [grip, neck, head, face]
     if rng.random() < 0.7:
         cl = _u(rng, 3.0, 5.0) * CM
@@ -397,7 +421,16 @@ def hammer(rng: np.random.Generator) -> Shape:
         c2 = c1 + rot @ np.array([-cl / 2, 0, 0])
         parts.append(box(c2, (cl / 2, hw * 0.7, hh * 0.45), rot))
     else:
-        parts.append(frustum((-head_len / 2 + OVERLAP, 0, zc), (-head_len / 2 - face_len * 0.8, 0, zc), hw * 0.55, hw * 0.45, 8, np.pi / 8))
+        parts.append(
+            frustum(
+                (-head_len / 2 + OVERLAP, 0, zc),
+                (-head_len / 2 - face_len * 0.8, 0, zc),
+                hw * 0.55,
+                hw * 0.45,
+                8,
+                np.pi / 8,
+            )
+        )
     return Shape(parts, grasp_box([grip]))
 
 
@@ -451,9 +484,13 @@ def spatula(rng: np.random.Generator) -> Shape:
     p1 = p0 + rot @ [nl, 0, 0]
     hw, hlen, ht = _u(rng, 5.0, 8.0) * CM, _u(rng, 5.5, 8.0) * CM, _u(rng, 0.2, 0.35) * CM
     a = np.linspace(-np.pi / 2, np.pi / 2, 9)
-    outline = np.vstack([[[0, -r * 0.6], [0, r * 0.6]], np.column_stack([hlen * 0.6 + hlen * 0.4 * np.cos(a), hw / 2 * np.sin(a)])])
+    outline = np.vstack(
+        [[[0, -r * 0.6], [0, r * 0.6]], np.column_stack([hlen * 0.6 + hlen * 0.4 * np.cos(a), hw / 2 * np.sin(a)])]
+    )
     outline = np.vstack([outline, [[hlen * 0.6, -hw / 2], [hlen * 0.6, hw / 2]]])
-    local = np.vstack([np.column_stack([outline[:, 0] - OVERLAP, outline[:, 1], np.full(len(outline), s)]) for s in (-ht / 2, ht / 2)])
+    local = np.vstack(
+        [np.column_stack([outline[:, 0] - OVERLAP, outline[:, 1], np.full(len(outline), s)]) for s in (-ht / 2, ht / 2)]
+    )
     head = p1 + local @ rot.T
     parts = [handle, neck, head]
     parts = resting_on_table(parts)
@@ -485,7 +522,8 @@ def clamp(rng: np.random.Generator) -> Shape:
 
 
 def drill(rng: np.random.Generator) -> Shape:
-    """An L-shaped power drill: body along x, chuck and bit, tilted pistol grip, trigger and battery (grasp: the grip)."""
+    """An L-shaped power drill: body along x, chuck and bit, tilted pistol grip, trigger and battery
+    (grasp: the grip)."""
     bl, br = _u(rng, 10.0, 13.0) * CM, _u(rng, 2.2, 3.0) * CM
     gl, tilt = _u(rng, 8.0, 10.5) * CM, _u(rng, 0.12, 0.35)
     bat = np.array([_u(rng, 6.5, 8.5), _u(rng, 5.0, 7.0), _u(rng, 2.5, 3.5)]) * CM

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from graspforge import snapshot  # sets MUJOCO_GL=egl / EGL_PLATFORM=surfaceless before mujoco is imported
-
 import mujoco
 import numpy as np
 
+from graspforge import snapshot  # sets MUJOCO_GL=egl / EGL_PLATFORM=surfaceless before mujoco is imported
 from graspforge.objectlib.types import ObjectRecord
 from graspforge.sim.builder import ModelBuilder
 

@@ -23,17 +23,24 @@ from graspforge.artifacts.base import write_table
 from graspforge.artifacts.objects import ARRAYS, OBJECTS_TABLE
 from graspforge.objectlib.types import ObjectRecord
 
-ROOT_ATTRIBUTES = {"graspforge.artifact": "objects", "units": "m", "frame": "object frame: origin at the centre of mass, source axes"}
+ROOT_ATTRIBUTES = {
+    "graspforge.artifact": "objects",
+    "units": "m",
+    "frame": "object frame: origin at the centre of mass, source axes",
+}
 
 
 def write_object_group(zarr_root_dir: Path, record: ObjectRecord) -> None:
-    """Write (replacing) ``<zarr_root_dir>/<id>/`` only: the object's arrays; safe to run concurrently for different ids."""
+    """Write (replacing) ``<zarr_root_dir>/<id>/`` only: the object's arrays; safe to run
+    concurrently for different ids."""
     group = zarr.open_group(store=zarr.storage.LocalStore(Path(zarr_root_dir) / record.id), mode="w", zarr_format=3)
     group.attrs.update({"id": record.id, "category": record.category})
     for name, (dtype, cols) in ARRAYS.items():
         data = np.ascontiguousarray(getattr(record, name), dtype=dtype)
         chunks = (max(len(data), 1), cols) if cols else (max(len(data), 1),)
-        group.create_array(name, shape=data.shape, dtype=dtype, chunks=chunks, compressors=ZstdCodec(level=3), fill_value=0)[...] = data
+        group.create_array(
+            name, shape=data.shape, dtype=dtype, chunks=chunks, compressors=ZstdCodec(level=3), fill_value=0
+        )[...] = data
 
 
 def finalize_zarr_root(zarr_root_dir: Path) -> None:

@@ -11,6 +11,19 @@ from graspforge.sim.protocol import Actuators, Contact, Phases, Physics, Protoco
 from graspforge.sim.run import FAILURE_REASONS, GraspResult, GraspSimulator
 
 __all__ = [
-    "FAILURE_REASONS", "Actuators", "Contact", "GraspModel", "GraspResult", "ModelBuilder", "GraspSimulator", "Phases", "Physics",
-    "Protocol", "Shake", "SimObject", "Success", "actuator_table", "grasp_builder",
+    "FAILURE_REASONS",
+    "Actuators",
+    "Contact",
+    "GraspModel",
+    "GraspResult",
+    "ModelBuilder",
+    "GraspSimulator",
+    "Phases",
+    "Physics",
+    "Protocol",
+    "Shake",
+    "SimObject",
+    "Success",
+    "actuator_table",
+    "grasp_builder",
 ]

@@ -55,14 +55,14 @@ class SimObject:
     friction: float
 
     @classmethod
-    def from_record(cls, record: Any) -> "SimObject":
+    def from_record(cls, record: Any) -> SimObject:
         """From an object-library record (``graspforge.objectlib.types.ObjectRecord``)."""
         return cls(id=record.id, parts=tuple(np.asarray(p, dtype=float) for p in record.parts),
                    mass=float(record.mass), inertia=np.asarray(record.inertia, dtype=float),
                    friction=float(record.friction))
 
     @classmethod
-    def from_mesh(cls, object_id: str, mesh: Any, *, density: float, friction: float) -> "SimObject":
+    def from_mesh(cls, object_id: str, mesh: Any, *, density: float, friction: float) -> SimObject:
         """From a convex ``trimesh.Trimesh`` (moved so its COM is the origin); tests and benches."""
         mesh = mesh.copy()
         mesh.apply_translation(-mesh.center_mass)

@@ -56,7 +56,7 @@ class GraspModel:
     spec: mujoco.MjSpec
 
     @classmethod
-    def build(cls, hand: HandSpec, obj: SimObject, protocol: Protocol) -> "GraspModel":
+    def build(cls, hand: HandSpec, obj: SimObject, protocol: Protocol) -> GraspModel:
         """Compile the model of ``hand`` grasping ``obj`` (InvalidInputError if MuJoCo rejects it)."""
         builder = grasp_builder(hand, obj, protocol)
         model = builder.compile()

@@ -62,7 +62,7 @@ class GraspResult:
     steps: int
 
     @classmethod
-    def pruned(cls, theta_open: np.ndarray) -> "GraspResult":
+    def pruned(cls, theta_open: np.ndarray) -> GraspResult:
         """The row of a candidate the sample stage pruned (never simulated: 0 steps)."""
         return cls(False, "pruned", np.asarray(theta_open, dtype=float), 0, [], 0.0, 0.0, 0.0, 0.0, 0)
 
@@ -124,7 +124,7 @@ class GraspSimulator:
         disp, rot = self._moved(ref)
         return disp >= self._max_disp or rot >= self._max_rot
 
-    def _step(self, t: "_Trace", n: int) -> None:
+    def _step(self, t: _Trace, n: int) -> None:
         """``n`` steps in C, counted in ``t``, then the instability check."""
         t.steps += n
         mujoco.mj_step(self.model, self.data, nstep=n)
@@ -174,7 +174,7 @@ class GraspSimulator:
             penetration_m=trace.penetration if np.isfinite(trace.penetration) else 0.0, steps=trace.steps,
         )
 
-    def _protocol(self, t: "_Trace", theta_open: np.ndarray, theta_close: np.ndarray) -> str:
+    def _protocol(self, t: _Trace, theta_open: np.ndarray, theta_close: np.ndarray) -> str:
         """The phases, updating ``t``; returns the failure reason ("" on success)."""
         m, d, idx, n, k, ph = self.model, self.data, self.gm.index, self._n, self._k, self.protocol.phases
         # 1. close on the static object: ramp the targets, then let the fingers come to rest

@@ -10,7 +10,7 @@ import dataclasses
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
@@ -34,8 +34,13 @@ class ObjectsConfig:
         "help": "Surface samples with normals stored per object (grasp points are later drawn from them)."})
     seed: int = field(default=0, metadata={
         "help": "Seed of the surface sampling (procedural shapes take their seed from the manifest)."})
-    cache_dir: Optional[Path] = field(default=None, metadata={
-        "identity": False, "help": "Cache of coacd decompositions of imported meshes (default: <workspace>/.cache/coacd)."})
+    cache_dir: Path | None = field(
+        default=None,
+        metadata={
+            "identity": False,
+            "help": "Cache of coacd decompositions of imported meshes (default: <workspace>/.cache/coacd).",
+        },
+    )
 
     def __post_init__(self) -> None:
         if self.surface_samples < 64:

@@ -12,7 +12,7 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -45,8 +45,13 @@ PRUNE_OPEN_HAND = "open_hand_penetrates"
 class SampleConfig:
     """Parameters of the sample stage (defaults: the paper's 512 x 15 x 24 x 5 grid)."""
 
-    objects: str = field(default="objects:latest", metadata={
-        "identity": False, "help": "Objects artifact to sample (its id, not this reference, is part of the artifact id)."})
+    objects: str = field(
+        default="objects:latest",
+        metadata={
+            "identity": False,
+            "help": "Objects artifact to sample (its id, not this reference, is part of the artifact id).",
+        },
+    )
     hand: str = field(default="hit_dlr2", metadata={
         "help": "The hand: a spec name under graspforge/hand/specs or a YAML path (its file is hashed into the id)."})
     num_points: int = field(default=512, metadata={
@@ -65,9 +70,9 @@ class SampleConfig:
         "help": "Seed of the farthest-point-sampling start point (per object, via its unit seed)."})
     penetration_tolerance_m: float = field(default=0.002, metadata={
         "help": "Metres: an open hand penetrating the object deeper than this is pruned (grazing contact is kept)."})
-    object_ids: Optional[list[str]] = field(default=None, metadata={
+    object_ids: list[str] | None = field(default=None, metadata={
         "help": "Only these objects (repeatable; default: all of the artifact, or of --split)."})
-    split: Optional[str] = field(default=None, metadata={"help": "Only objects of this split (train | test)."})
+    split: str | None = field(default=None, metadata={"help": "Only objects of this split (train | test)."})
 
     def __post_init__(self) -> None:
         for name in ("num_points", "depths", "rotations"):

@@ -279,7 +279,9 @@ def _unit_counts(object_id: str, types: np.ndarray, results: list[GraspResult]) 
     return {
         "object_id": object_id,
         "rows": len(results),
-        "by_type": {t: {k: int(c[k]) for k in ("candidates", "simulated", "success")} for t, c in sorted(by_type.items())},
+        "by_type": {
+            t: {k: int(c[k]) for k in ("candidates", "simulated", "success")} for t, c in sorted(by_type.items())
+        },
         "failures": dict(sorted(Counter(r.failure_reason for r in results if r.failure_reason).items())),
         "steps": int(sum(r.steps for r in results)),
     }
