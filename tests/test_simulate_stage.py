@@ -197,7 +197,10 @@ class RealObjectSample(StubSample):
         good, q = wrap_pose(radius)
         far, _ = wrap_pose(radius, out=0.10)
         rows = {k: v[:5] for k, v in rows.items()}
-        rows["wrist_pos"] = [good.tolist(), (good + [0, 0, 0.005]).tolist(), far.tolist(), far.tolist(), good.tolist()]
+        good = good - [0, 0, 0.005]  # 5 mm below the centre (level with it, the fingers overlap: self_collision)
+        back, _ = wrap_pose(radius, out=0.002)
+        rows["wrist_pos"] = [good.tolist(), (back - [0, 0, 0.005]).tolist(), far.tolist(), far.tolist(),
+                             good.tolist()]
         rows["pruned"] = [False, False, False, False, True]
         write_table(out / "candidates" / f"{oid}.parquet", rows, CANDIDATES_TABLE)
         return {}
