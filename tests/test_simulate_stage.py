@@ -178,7 +178,8 @@ def test_real_object_library_end_to_end(tmp_path: Path) -> None:
     art = run_stage(SimulateStage(), SimulateConfig(chunk_size=3), ws, executor=LocalExecutor(1)).artifact
     rows = grasps(art)
     assert rows["object_id"] == ["can_000"] * 5 and rows["candidate"] == list(range(5))
-    assert rows["failure_reason"][2:] == ["no_contact", "no_contact", "pruned"]
+    assert rows["failure_reason"] == ["", "", "no_contact", "no_contact", "pruned"]
+    assert rows["success"] == [True, True, False, False, False]  # the two wraps at its middle hold
     assert art.inputs["objects"] == objects.id and art.manifest["counts"]["simulated"] == 4
 
 
@@ -196,7 +197,10 @@ class RealObjectSample(StubSample):
         good, q = wrap_pose(radius)
         far, _ = wrap_pose(radius, out=0.10)
         rows = {k: v[:5] for k, v in rows.items()}
-        rows["wrist_pos"] = [good.tolist(), (good + [0, 0, 0.005]).tolist(), far.tolist(), far.tolist(), good.tolist()]
+        good = good - [0, 0, 0.005]  # 5 mm below the centre (level with it, the fingers overlap: self_collision)
+        back, _ = wrap_pose(radius, out=0.002)
+        rows["wrist_pos"] = [good.tolist(), (back - [0, 0, 0.005]).tolist(), far.tolist(), far.tolist(),
+                             good.tolist()]
         rows["pruned"] = [False, False, False, False, True]
         write_table(out / "candidates" / f"{oid}.parquet", rows, CANDIDATES_TABLE)
         return {}

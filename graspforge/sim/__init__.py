@@ -1,4 +1,5 @@
-"""The MuJoCo grasp protocol (close, gates, release, hold, shake, robustness re-test), shared by ``simulate`` and ``evaluate``.
+"""The MuJoCo grasp protocol (close, gates, release, hold, shake, robustness re-test), shared by
+``simulate`` and ``evaluate``.
 
 ``Protocol`` holds every constant; ``SimObject`` is the object as plain arrays;
 ``GraspSimulator(hand, obj, protocol).simulate(type, wrist_pos, wrist_quat)`` runs one

@@ -173,7 +173,9 @@ class Robust:
 
     def __post_init__(self) -> None:
         if sorted(self.order) != sorted(ROBUST_DIRECTIONS):
-            raise ValueError(f"robust.order must list each of {', '.join(ROBUST_DIRECTIONS)} once, got {list(self.order)}")
+            raise ValueError(
+                f"robust.order must list each of {', '.join(ROBUST_DIRECTIONS)} once, got {list(self.order)}"
+            )
         if not self.gravity_m_s2 > 0 or not 0 < self.hold_min_s <= self.hold_max_s:
             raise ValueError("robust: gravity_m_s2 > 0 and 0 < hold_min_s <= hold_max_s required")
 
