@@ -25,3 +25,6 @@ steps:
       train_scenes: 5000
       test_scenes: 100
       objects_per_scene: 10
+  - stage: collide               # §IV-B scene grasp transformation: every valid grasp into every scene, collision-filtered
+    inputs: {scenes: scene-build, grasps: simulate}
+    params: {}

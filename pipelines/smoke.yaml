@@ -9,7 +9,7 @@ steps:
   - stage: sample
     inputs: {objects: objects}
     params:
-      object_ids: [mug_000, can_000, hammer_000, ball_000]
+      object_ids: [can_000, hammer_000, ball_000, mug_000, can_007, box_003]  # 3 train, 3 test objects
       num_points: 32
       depths: 3
       depth_step_m: 0.03     # -35, -5, +25 mm: the span of the default 15 depths
@@ -23,5 +23,10 @@ steps:
     params:
       train_scenes: 2
       test_scenes: 1
-      objects_per_scene: 4
+      objects_per_scene: 3
+      object_ids: [can_000, hammer_000, ball_000, mug_000, can_007, box_003]  # the objects with grasps
       block_size: 1
+  - stage: collide
+    inputs: {scenes: scene-build, grasps: simulate}
+    params:
+      scenes_per_unit: 1

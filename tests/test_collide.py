@@ -3,12 +3,27 @@ from below; counts and grasp points add up."""
 
 from __future__ import annotations
 
+import shutil
+from pathlib import Path
+
 import numpy as np
+import pytest
 import trimesh
 from test_simulate import HAND, R_WRAP, wrap_pose
 
+from graspforge.artifacts.grasps import GraspsReader
+from graspforge.artifacts.scene_grasps import REMOVAL_REASONS, SceneGraspsReader
 from graspforge.artifacts.scenes import Placement, Scene
-from graspforge.stages.collide import CollideConfig, collide_scene
+from graspforge.errors import InvalidInputError
+from graspforge.executors import LocalExecutor
+from graspforge.hand.scene_collision import ConvexObject
+from graspforge.runner import run_stage
+from graspforge.stages.collide import CollideConfig, CollideStage, collide_scene
+from graspforge.stages.objects import ObjectsConfig, ObjectsStage
+from graspforge.stages.sample import SampleConfig, SampleStage
+from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
+from graspforge.stages.simulate import SimulateConfig, SimulateStage
+from graspforge.store import Workspace
 from graspforge.transforms import matrix_to_quat
 
 CYL = trimesh.creation.cylinder(radius=0.03, height=0.15, sections=32)
@@ -36,8 +51,8 @@ class SceneObjects:
             "wrist_quat": np.array([matrix_to_quat(r) for r in rotations]), "theta": np.tile(close, (3, 1)),
         }
 
-    def parts(self, object_id: str) -> list[np.ndarray]:
-        return [(CYL if object_id == "cyl" else BLOCK).vertices]
+    def shapes(self, object_id: str) -> ConvexObject:
+        return ConvexObject.from_parts([(CYL if object_id == "cyl" else BLOCK).vertices])
 
     def get(self, object_id: str):
         return self.grasps if object_id == "cyl" else None
@@ -82,3 +97,68 @@ def test_margin_removes_a_near_miss() -> None:
     x = next(x for x in np.arange(0.13, 0.40, 0.0025)
              if 4 in collide_scene(_scene(x), SceneObjects(), CollideConfig(margin_m=0.0))[0]["candidate"])
     assert 4 not in collide_scene(_scene(x), SceneObjects(), CollideConfig(margin_m=0.01))[0]["candidate"]
+
+
+MANIFEST = """
+version: 1
+procedural:
+  seed: 3
+  density: 500.0
+  friction: 0.8
+  test_count: 0
+  categories:
+    can: {count: 1, affordance: false}
+    box: {count: 1, affordance: false}
+    cup: {count: 1, affordance: false}
+"""
+
+
+@pytest.fixture(scope="module")
+def pipeline_ws(tmp_path_factory) -> Workspace:
+    """objects -> sample -> simulate -> scene-build, tiny, with the real stages."""
+    root = tmp_path_factory.mktemp("collide")
+    (root / "objects.yaml").write_text(MANIFEST)
+    ws, one = Workspace(root / "ws"), LocalExecutor(1)
+    objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=root / "objects.yaml", surface_samples=256), ws,
+                        executor=one).artifact
+    sample = run_stage(SampleStage(), SampleConfig(objects=objects.ref, num_points=8, depths=2, depth_step_m=0.03,
+                                                   rotations=4), ws, executor=one).artifact
+    run_stage(SimulateStage(), SimulateConfig(candidates=sample.ref, valid_criterion="success"), ws,
+              executor=LocalExecutor(2))
+    run_stage(SceneBuildStage(), SceneBuildConfig(objects=objects.ref, train_scenes=3, test_scenes=0,
+                                                  objects_per_scene=3, block_size=3), ws, executor=one)
+    return ws
+
+
+def test_stage_output_adds_up_and_is_the_same_on_any_executor(pipeline_ws: Workspace, tmp_path: Path) -> None:
+    ws = pipeline_ws
+    first = run_stage(CollideStage(), CollideConfig(scenes_per_unit=2), ws, executor=LocalExecutor(1)).artifact
+    shutil.copytree(ws.root, tmp_path / "copy")
+    shutil.rmtree(tmp_path / "copy" / "collide")
+    again = run_stage(CollideStage(), CollideConfig(scenes_per_unit=2), Workspace(tmp_path / "copy"),
+                      executor=LocalExecutor(2)).artifact
+    assert again.id == first.id and again.manifest["content_hash"] == first.manifest["content_hash"]
+    reader = SceneGraspsReader(first)
+    grasps = GraspsReader(ws.resolve("simulate:latest"))
+    counts = reader.scene_table.to_pylist()
+    assert len(counts) == 3 and first.counts["grasps_in"] > 0
+    for row in counts:
+        assert row["grasps_in"] == row["kept"] + sum(row[r] for r in REMOVAL_REASONS)
+        kept = reader.grasps(row["scene_id"])
+        assert kept.num_rows == row["kept"]
+        for object_id, candidate in zip(kept.column("object_id").to_pylist(), kept.column("candidate").to_pylist()):
+            assert grasps.valid_mask(object_id, "success")[candidate]  # provenance: a valid simulated grasp
+        points = reader.grasp_points(row["scene_id"])
+        assert sum(points.column("kept").to_pylist()) == row["kept"]
+        assert sum(points.column("valid").to_pylist()) == row["grasps_in"]
+
+
+def test_scenes_of_another_library_are_invalid_input(pipeline_ws: Workspace, tmp_path: Path) -> None:
+    (tmp_path / "other.yaml").write_text(MANIFEST.replace("seed: 3", "seed: 4"))
+    ws = pipeline_ws
+    other = run_stage(ObjectsStage(), ObjectsConfig(manifest=tmp_path / "other.yaml", surface_samples=256), ws,
+                      executor=LocalExecutor(1)).artifact
+    scenes = run_stage(SceneBuildStage(), SceneBuildConfig(objects=other.ref, train_scenes=1, test_scenes=0,
+                                                           objects_per_scene=2), ws, executor=LocalExecutor(1))
+    with pytest.raises(InvalidInputError, match="built from objects"):
+        run_stage(CollideStage(), CollideConfig(scenes=scenes.artifact.ref, grasps="simulate:latest"), ws)

@@ -9,7 +9,7 @@ import pytest
 import trimesh
 
 from graspforge.hand import HandCollision, HandIndex, load_hand
-from graspforge.hand.scene_collision import FREE, OBJECT, TABLE, SceneCollider, convex_shape
+from graspforge.hand.scene_collision import FREE, OBJECT, TABLE, ConvexObject, SceneCollider, convex_shape
 from graspforge.sim.builder import ModelBuilder, SimObject
 from graspforge.transforms import matrix_to_quat, quat_to_matrix
 
@@ -35,7 +35,7 @@ def _pose(pos=(0.0, 0.0, 0.0), quat=(1.0, 0.0, 0.0, 0.0)) -> np.ndarray:
 
 def test_agrees_with_hand_collision_on_random_poses() -> None:
     pose = _pose((0.01, -0.02, 0.0), matrix_to_quat(trimesh.transformations.rotation_matrix(0.4, [1, 1, 0])[:3, :3]))
-    collider = SceneCollider(HAND, [([BOX.vertices], pose)], table_top_z=None)
+    collider = SceneCollider(HAND, [(ConvexObject.from_parts([BOX.vertices]), pose)], table_top_z=None)
     obj = fcl.CollisionObject(convex_shape(BOX.vertices), fcl.Transform(pose[:3, :3], pose[:3, 3]))
     pos, quat, theta = _random_poses(300, seed=3)
     got = collider.check(pos, quat, theta)
@@ -48,7 +48,7 @@ def test_agrees_with_hand_collision_on_random_poses() -> None:
 
 def test_penetrating_poses_agree_with_mujoco_contacts() -> None:
     pose = _pose((0.0, 0.0, 0.0))
-    collider = SceneCollider(HAND, [([BOX.vertices], pose)], table_top_z=None)
+    collider = SceneCollider(HAND, [(ConvexObject.from_parts([BOX.vertices]), pose)], table_top_z=None)
     b = ModelBuilder("check", gravity=(0.0, 0.0, 0.0))
     b.add_hand(HAND)
     b.add_object(SimObject.from_mesh("box", BOX, density=500.0, friction=0.8), name="box", free=False)
@@ -83,8 +83,8 @@ def test_table_is_the_half_space_below_its_top() -> None:
 
 
 def test_margin_and_ignored_object() -> None:
-    collider0 = SceneCollider(HAND, [([BOX.vertices], _pose())], table_top_z=None, margin=0.0)
-    collider5 = SceneCollider(HAND, [([BOX.vertices], _pose())], table_top_z=None, margin=0.005)
+    collider0 = SceneCollider(HAND, [(ConvexObject.from_parts([BOX.vertices]), _pose())], table_top_z=None, margin=0.0)
+    collider5 = SceneCollider(HAND, [(ConvexObject.from_parts([BOX.vertices]), _pose())], table_top_z=None, margin=0.005)
     hc = HandCollision(HAND)
     obj = fcl.CollisionObject(convex_shape(BOX.vertices), fcl.Transform())
     pos, quat, theta = _random_poses(400, seed=11)

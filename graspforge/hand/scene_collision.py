@@ -1,7 +1,8 @@
 """Batched collision of many hand configurations against one static scene (objects + table).
 
-``SceneCollider`` is built once per scene: every object's convex parts become ``fcl.Convex``
-shapes in one ``DynamicAABBTreeCollisionManager`` per object, at the object's world pose, and the
+``SceneCollider`` is built once per scene: every object's convex parts (``fcl.Convex`` shapes made
+once per object, ``ConvexObject``) go into one ``DynamicAABBTreeCollisionManager`` per object, at the
+object's world pose, and the
 table is the half-space below its top surface. A batch of N hand configurations is checked in
 three steps, each cheaper than the next:
 
@@ -19,6 +20,7 @@ and ``HandCollision`` (docs/hand.md). Units: metres, world frame, quaternions (w
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import fcl
 import numpy as np
@@ -49,11 +51,33 @@ def _half_extents(g: GeomSpec) -> np.ndarray:
     return np.full(3, g.radius)
 
 
-def convex_shape(points: np.ndarray) -> fcl.Convex:
-    """An ``fcl.Convex`` of the convex hull of ``points`` (n, 3) m."""
+def _hull(points: np.ndarray) -> tuple[fcl.Convex, np.ndarray]:
     hull = trimesh.convex.convex_hull(np.asarray(points, dtype=float))
     faces = np.hstack([np.full((len(hull.faces), 1), 3), hull.faces]).ravel()
-    return fcl.Convex(np.asarray(hull.vertices, dtype=float), len(hull.faces), faces)
+    vertices = np.asarray(hull.vertices, dtype=float)
+    return fcl.Convex(vertices, len(hull.faces), faces), vertices
+
+
+def convex_shape(points: np.ndarray) -> fcl.Convex:
+    """An ``fcl.Convex`` of the convex hull of ``points`` (n, 3) m."""
+    return _hull(points)[0]
+
+
+@dataclass(frozen=True)
+class ConvexObject:
+    """An object as FCL convex shapes, made once and placed in any number of scenes.
+
+    ``shapes``: one ``fcl.Convex`` per convex part (object frame); ``vertices`` (V, 3) m: every hull vertex.
+    """
+
+    shapes: tuple[fcl.Convex, ...]
+    vertices: np.ndarray
+
+    @classmethod
+    def from_parts(cls, parts: Sequence[np.ndarray]) -> ConvexObject:
+        """From convex parts, (n_i, 3) m each, object frame."""
+        hulls = [_hull(p) for p in parts]
+        return cls(tuple(h[0] for h in hulls), np.vstack([h[1] for h in hulls]))
 
 
 class SceneCollider:
@@ -61,14 +85,13 @@ class SceneCollider:
 
     Args:
         hand: the hand spec.
-        objects: per scene object, its convex parts ((n_i, 3) m, object frame) and its pose
-            ((4, 4) object frame → world).
+        objects: per scene object, its shapes (``ConvexObject``) and its pose ((4, 4) object frame → world).
         table_top_z: height of the table's top surface (m, world); None: no table.
         table_size_xy: full x, y extents of the table (centred on the z axis), m.
         margin: clearance required from other objects (m); the table must not be penetrated.
     """
 
-    def __init__(self, hand: HandSpec, objects: Sequence[tuple[Sequence[np.ndarray], np.ndarray]], *,
+    def __init__(self, hand: HandSpec, objects: Sequence[tuple[ConvexObject, np.ndarray]], *,
                  table_top_z: float | None = 0.0, table_size_xy: tuple[float, float] = (np.inf, np.inf),
                  margin: float = 0.0) -> None:
         if margin < 0:
@@ -91,15 +114,15 @@ class SceneCollider:
         self.table_half_xy = np.asarray(table_size_xy, dtype=float) / 2
         self._managers: list[fcl.DynamicAABBTreeCollisionManager] = []
         boxes = []
-        for parts, pose in objects:
+        for shapes, pose in objects:
             pose = np.asarray(pose, dtype=float)
             manager = fcl.DynamicAABBTreeCollisionManager()
-            world_parts = [np.asarray(p, dtype=float) @ pose[:3, :3].T + pose[:3, 3] for p in parts]
-            manager.registerObjects([fcl.CollisionObject(convex_shape(p), fcl.Transform()) for p in world_parts])
+            placed = fcl.Transform(pose[:3, :3], pose[:3, 3])
+            manager.registerObjects([fcl.CollisionObject(shape, placed) for shape in shapes.shapes])
             manager.setup()
             self._managers.append(manager)
-            allv = np.vstack(world_parts)
-            boxes.append((allv.min(axis=0) - margin, allv.max(axis=0) + margin))
+            world = shapes.vertices @ pose[:3, :3].T + pose[:3, 3]
+            boxes.append((world.min(axis=0) - margin, world.max(axis=0) + margin))
         self._obj_lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
         self._obj_hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
         self.narrow_checks = 0  # FCL narrow-phase queries run (for the benchmark)

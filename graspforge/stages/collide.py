@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.compute as pc
 
 from graspforge.artifacts.base import table_version, write_table
@@ -37,10 +38,10 @@ from graspforge.artifacts.scene_grasps import (
     SCENE_GRASPS_TABLE,
     table_file,
 )
-from graspforge.artifacts.scenes import Scene, ScenesReader
+from graspforge.artifacts.scenes import Placement, Scene, ScenesReader
 from graspforge.errors import InvalidInputError
 from graspforge.hand import HandSpec, load_hand
-from graspforge.hand.scene_collision import FREE, TABLE, SceneCollider
+from graspforge.hand.scene_collision import FREE, TABLE, ConvexObject, SceneCollider
 from graspforge.stage import FinalizeResult, Inputs, Stage
 from graspforge.store import UnitRecord, Workspace, sha256_file
 from graspforge.transforms import matrix_to_quat, quat_to_matrix
@@ -65,7 +66,7 @@ class CollideConfig:
         "help": "Clearance the hand keeps from the other objects, m (the table must not be penetrated)."})
     pregrasp_m: float = field(default=0.05, metadata={
         "help": "Back-off of the pre-grasp pose along the approach axis, m."})
-    scenes_per_unit: int = field(default=8, metadata={"help": "Scenes per unit of work."})
+    scenes_per_unit: int = field(default=16, metadata={"help": "Scenes per unit of work (each reads its objects once)."})
 
     def __post_init__(self) -> None:
         if self.margin_m < 0 or self.pregrasp_m < 0:
@@ -135,7 +136,7 @@ class CollideStage(Stage):
                  out: Path) -> dict[str, Any]:
         scenes_reader = ScenesReader(inputs["scenes"])
         ids = scenes_reader.scene_ids()[int(unit) * config.scenes_per_unit:][: config.scenes_per_unit]
-        library = _ObjectGrasps(config, inputs, load_hand(config.hand))
+        library = ObjectGrasps(config, inputs, load_hand(config.hand))
         columns: dict[str, list[dict[str, Any]]] = {"grasps": [], "points": [], "scenes": []}
         checks = 0
         for scene_id in ids:
@@ -196,10 +197,13 @@ class ObjectGrasps:
         self.open_theta = np.array([hand.couple(g.open) for g in hand.grasp_types])  # (T, J) rad
         self._simulated = set(self.grasps.object_ids)
         self._cache: dict[str, dict[str, np.ndarray] | None] = {}
+        self._shapes: dict[str, ConvexObject] = {}
 
-    def parts(self, object_id: str) -> list[np.ndarray]:
-        """The object's convex parts, (n_i, 3) m each, object frame."""
-        return [np.asarray(p, dtype=float) for p in self.objects.object(object_id).parts]
+    def shapes(self, object_id: str) -> ConvexObject:
+        """The object's convex parts as FCL shapes (made once per object)."""
+        if object_id not in self._shapes:
+            self._shapes[object_id] = ConvexObject.from_parts(self.objects.object(object_id).parts)
+        return self._shapes[object_id]
 
     def get(self, object_id: str) -> dict[str, np.ndarray] | None:
         """The object's candidates as arrays (``valid`` marks the simulate run's valid grasps), or None
@@ -236,58 +240,70 @@ def collide_scene(scene: Scene, library: ObjectGrasps, config: CollideConfig
                   ) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any], int]:
     """Move every scene object's valid grasps into ``scene`` and keep the collision-free ones.
 
-    Returns the columns of the scene's ``SCENE_GRASPS_TABLE``, ``GRASP_POINTS_TABLE`` and
-    ``COLLIDE_SCENES_TABLE`` rows, and the number of hand configurations checked.
+    All the scene's grasps are checked together, one batch per pose (``POSES``), each batch only with
+    the grasps that survived the previous one. Returns the columns of the scene's
+    ``SCENE_GRASPS_TABLE``, ``GRASP_POINTS_TABLE`` and ``COLLIDE_SCENES_TABLE`` rows, and the number of
+    hand configurations checked.
     """
-    collider = SceneCollider(library.hand, [(library.parts(p.object_id), p.matrix) for p in scene.objects],
+    collider = SceneCollider(library.hand, [(library.shapes(p.object_id), p.matrix) for p in scene.objects],
                              table_top_z=0.0, table_size_xy=tuple(scene.table_size_m[:2]), margin=config.margin_m)
-    kept_cols: list[dict[str, np.ndarray]] = []
-    point_cols: list[dict[str, np.ndarray]] = []
-    removed: Counter = Counter()
-    grasps_in = checks = without = 0
+    moved: list[dict[str, Any]] = []
+    placed: list[tuple[Placement, dict[str, np.ndarray], np.ndarray]] = []  # objects with grasps
+    without = 0
     for k, placement in enumerate(scene.objects):
         data = library.get(placement.object_id)
         if data is None:
             without += 1
             continue
         rot, pos = placement.matrix[:3, :3], placement.matrix[:3, 3]
-        n_valid = len(data["candidate"])
-        grasps_in += n_valid
-        wrist_rot = rot @ quat_to_matrix(data["wrist_quat"].astype(float)).reshape(-1, 3, 3)  # (V, 3, 3) palm -> world
-        wrist_pos = data["wrist_pos"].astype(float).reshape(-1, 3) @ rot.T + pos
-        open_theta = library.open_theta[data["type_index"]]
-        wrist_quat = matrix_to_quat(wrist_rot).reshape(-1, 4)
-        alive = np.ones(n_valid, dtype=bool)
-        poses = {"pregrasp": (wrist_pos - config.pregrasp_m * wrist_rot[:, :, 0], open_theta),
-                 "open": (wrist_pos, open_theta),
-                 "grasp": (wrist_pos, data["theta"].astype(float))}
+        wrist_rot = rot @ quat_to_matrix(data["wrist_quat"].astype(float)).reshape(-1, 3, 3)  # palm -> world
+        points_world = data["points"] @ rot.T + pos  # (P, 3) the object's grasp points in the scene
+        placed.append((placement, data, points_world))
+        n = len(data["candidate"])
+        moved.append({
+            "k": np.full(n, k), "instance": np.full(n, placement.instance), "object_id": [placement.object_id] * n,
+            **{name: data[name] for name in ("candidate", "point_index", "type_index", "robust", "depth_m", "theta")},
+            "point": points_world[data["point_index"]], "wrist_rot": wrist_rot,
+            "wrist_pos": data["wrist_pos"].astype(float).reshape(-1, 3) @ rot.T + pos,
+            "open_theta": library.open_theta[data["type_index"]],
+        })
+    merged = _merge(moved)
+    n_in = len(merged.get("candidate", []))
+    alive = np.ones(n_in, dtype=bool)
+    removed: Counter = Counter()
+    checks = 0
+    if n_in:
+        wrist_quat = matrix_to_quat(merged["wrist_rot"]).reshape(-1, 4)
+        poses = {"pregrasp": (merged["wrist_pos"] - config.pregrasp_m * merged["wrist_rot"][:, :, 0],
+                              merged["open_theta"]),
+                 "open": (merged["wrist_pos"], merged["open_theta"]),
+                 "grasp": (merged["wrist_pos"], merged["theta"].astype(float))}
         for pose in POSES:
             idx = np.flatnonzero(alive)
             if not len(idx):
                 break
             at, theta = poses[pose]
-            hit = collider.check(at[idx], wrist_quat[idx], theta[idx], ignore=np.full(len(idx), k))
+            hit = collider.check(at[idx], wrist_quat[idx], theta[idx], ignore=merged["k"][idx])
             checks += len(idx)
             removed[f"{pose}_table"] += int((hit == TABLE).sum())
             removed[f"{pose}_object"] += int(((hit != FREE) & (hit != TABLE)).sum())
             alive[idx[hit != FREE]] = False
-        points_world = data["points"] @ rot.T + pos  # (P, 3) grasp points in the scene
-        kept_cols.append({
-            "instance": np.full(int(alive.sum()), placement.instance),
-            "object_id": [placement.object_id] * int(alive.sum()),
-            **{name: data[name][alive] for name in ("candidate", "point_index", "type_index", "robust", "depth_m",
-                                                    "theta")},
-            "point": points_world[data["point_index"][alive]], "wrist_pos": wrist_pos[alive],
-            "wrist_quat": wrist_quat[alive]})
-        point_cols.append(_grasp_points(placement.instance, placement.object_id, data, points_world, alive))
-    kept = _merge(kept_cols)
-    n_kept = len(kept.get("candidate", []))
+        merged["wrist_quat"] = wrist_quat
+    kept = {name: (values[alive] if isinstance(values, np.ndarray) else [v for v, a in zip(values, alive) if a])
+            for name, values in merged.items() if name not in ("k", "wrist_rot", "open_theta")}
+    n_kept = int(alive.sum())
     grasps = {"scene_id": [scene.scene_id] * n_kept, **kept,
               "grasp_type": [library.hand.grasp_types[int(t)].name for t in kept.get("type_index", [])]}
+    start, point_cols = 0, []
+    for placement, data, points_world in placed:
+        n = len(data["candidate"])
+        point_cols.append(_grasp_points(placement.instance, placement.object_id, data, points_world,
+                                        alive[start:start + n]))
+        start += n
     points = _merge(point_cols)
     points["scene_id"] = [scene.scene_id] * len(points.get("point_index", []))
     counts = {"scene_id": [scene.scene_id], "objects": [len(scene.objects)], "objects_without_grasps": [without],
-              "grasps_in": [grasps_in], "kept": [n_kept], **{r: [removed[r]] for r in REMOVAL_REASONS}}
+              "grasps_in": [n_in], "kept": [n_kept], **{r: [removed[r]] for r in REMOVAL_REASONS}}
     return grasps, points, counts, checks
 
 
@@ -321,11 +337,19 @@ def _merge(parts: list[dict[str, Any]]) -> dict[str, Any]:
     out = {}
     for name in parts[0]:
         values = [p[name] for p in parts]
-        out[name] = sum(values, []) if isinstance(values[0], list) else np.concatenate(values)
+        out[name] = [v for part in values for v in part] if isinstance(values[0], list) else np.concatenate(values)
     return out
 
 
-def _concat(parts: list[dict[str, Any]], schema: Any) -> dict[str, Any]:
-    """One table's columns from per-scene column dicts (empty scenes give empty columns)."""
+def _concat(parts: list[dict[str, Any]], schema: pa.Schema) -> dict[str, Any]:
+    """One table's columns from per-scene column dicts (empty scenes give empty columns); (n, k) arrays
+    become fixed-size list columns."""
     merged = _merge([p for p in parts if p.get("scene_id")])
-    return {f.name: merged.get(f.name, []) for f in schema}
+    out = {}
+    for f in schema:
+        values = merged.get(f.name, [])
+        if hasattr(f.type, "list_size"):
+            flat = np.asarray(values, dtype=f.type.value_type.to_pandas_dtype()).reshape(-1)
+            values = pa.FixedSizeListArray.from_arrays(pa.array(flat, type=f.type.value_type), f.type.list_size)
+        out[f.name] = values
+    return out

@@ -42,6 +42,8 @@ class SceneBuildConfig:
     train_scenes: int = field(default=5000, metadata={"help": "Scenes drawn from the train split (paper: 5,000)."})
     test_scenes: int = field(default=100, metadata={"help": "Scenes drawn from the test split."})
     objects_per_scene: int = field(default=10, metadata={"help": "Objects dropped per scene (paper: 10)."})
+    object_ids: list[str] = field(default_factory=list, metadata={
+        "help": "Draw only from these objects (each split from its own among them); empty: the whole split."})
     block_size: int = field(default=16, metadata={"help": "Scenes per unit of work."})
     seed: int = field(default=0, metadata={"help": "Seed; scene k of a split derives its own from (seed, split, k)."})
     table: Table = field(default_factory=Table, metadata={"help": "The table."})
@@ -55,6 +57,12 @@ class SceneBuildConfig:
             raise ValueError(f"objects_per_scene must be in 1..{MAX_OBJECTS}, got {self.objects_per_scene}")
         if self.block_size < 1:
             raise ValueError(f"block_size must be >= 1, got {self.block_size}")
+
+
+def _pool(reader: ObjectsReader, split: str, object_ids: list[str]) -> list[str]:
+    """The objects a scene of ``split`` draws from: the split, or its members among ``object_ids``."""
+    wanted = set(object_ids)
+    return [o for o in reader.split(split) if not wanted or o in wanted]
 
 
 def scene_id(split: str, index: int) -> str:
@@ -78,8 +86,11 @@ class SceneBuildStage(Stage):
 
     def validate(self, config: SceneBuildConfig, inputs: Inputs) -> None:
         reader = ObjectsReader(inputs["objects"])
+        unknown = sorted(set(config.object_ids) - set(reader.ids))
+        if unknown:
+            raise InvalidInputError(f"{reader.ref}: no object {unknown[0]!r} (object_ids)")
         for split, count in self._counts(config).items():
-            have = len(reader.split(split))
+            have = len(_pool(reader, split, config.object_ids))
             if count and have < config.objects_per_scene:
                 raise InvalidInputError(f"{reader.ref}: the {split} split has {have} objects, fewer than "
                                         f"objects_per_scene={config.objects_per_scene}")
@@ -109,7 +120,7 @@ class SceneBuildStage(Stage):
                  out: Path) -> dict[str, Any]:
         split, indices = self._scene_range(config, unit)
         reader = ObjectsReader(inputs["objects"])
-        pool = reader.split(split)
+        pool = _pool(reader, split, config.object_ids)
         scenes: list[dict[str, Any]] = []
         objects: list[dict[str, Any]] = []
         for k in indices:
