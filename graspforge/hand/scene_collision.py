@@ -156,7 +156,8 @@ class SceneCollider:
         centre = t[..., :3, 3]  # (N, P, 3)
         reach = np.einsum("npij,pj->npi", np.abs(t[..., :3, :3]), self._half) + self.margin  # world AABB half extents
         lo, hi = centre - reach, centre + reach
-        overlap = ((lo[:, :, None, :] <= self._obj_hi[None, None]) & (hi[:, :, None, :] >= self._obj_lo[None, None])).all(-1)
+        overlap = ((lo[:, :, None, :] <= self._obj_hi[None, None])
+                   & (hi[:, :, None, :] >= self._obj_lo[None, None])).all(-1)  # (N, P, K)
         rows = np.flatnonzero(out == FREE)
         valid = np.arange(self.n_objects)[None, :] != ignore[rows, None]  # (R, K)
         overlap = overlap[rows] & valid[:, None, :]

@@ -66,7 +66,8 @@ class CollideConfig:
         "help": "Clearance the hand keeps from the other objects, m (the table must not be penetrated)."})
     pregrasp_m: float = field(default=0.05, metadata={
         "help": "Back-off of the pre-grasp pose along the approach axis, m."})
-    scenes_per_unit: int = field(default=16, metadata={"help": "Scenes per unit of work (each reads its objects once)."})
+    scenes_per_unit: int = field(default=16, metadata={
+        "help": "Scenes per unit of work (each unit reads its objects once)."})
 
     def __post_init__(self) -> None:
         if self.margin_m < 0 or self.pregrasp_m < 0:
