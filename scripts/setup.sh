@@ -46,7 +46,7 @@ fi
 # 4. graspforge and its pinned dependencies (constraints.txt holds the tested versions).
 log "installing graspforge and its dependencies"
 "$VPY" -m pip install -q -c constraints.txt -e ".[dev]" 2>&1 | grep -v '^WARNING: Location' >&2 || true
-"$VPY" -c 'import graspforge, mujoco, fcl, torch, zarr, pyarrow, trimesh, manifold3d, coacd, distributed' \
+"$VPY" -c 'import graspforge, mujoco, fcl, torch, zarr, pyarrow, trimesh, manifold3d, coacd, igl, distributed' \
     || { log "installation failed"; exit 1; }
 echo "$want" > "$stamp"
 log "ready: .venv/bin/graspforge"

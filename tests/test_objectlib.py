@@ -13,10 +13,13 @@ import zarr
 
 from graspforge.objectlib.build import build_object, validate_entry
 from graspforge.objectlib.manifest import load_manifest
+from graspforge.objectlib.types import RepairTolerance
 from graspforge.artifacts import SchemaVersionError
 from graspforge.artifacts.objects import ARRAYS, OBJECTS_TABLE, ObjectsReader
 from graspforge.objectlib.store import finalize_zarr_root, object_row, write_object_group, write_objects_table
 from graspforge.store import Artifact
+
+TOL = RepairTolerance()  # the objects stage default
 
 REPO = Path(__file__).resolve().parents[1]
 MANIFEST = REPO / "objects_manifest.yaml"
@@ -34,8 +37,8 @@ def library(manifest, tmp_path_factory):
     cache = tmp_path_factory.mktemp("coacd")
     records = []
     for entry in manifest.entries:
-        validate_entry(entry)
-        records.append(build_object(entry, surface_samples=512, seed=0, cache_dir=cache))
+        validate_entry(entry, TOL)
+        records.append(build_object(entry, surface_samples=512, seed=0, cache_dir=cache, tolerance=TOL))
     for r in records:
         write_object_group(root / "objects.zarr", r)
     finalize_zarr_root(root / "objects.zarr")
@@ -97,7 +100,7 @@ def test_mass_properties_of_a_box(tmp_path):
     (tmp_path / "m.yaml").write_text(
         "objects:\n  - {id: b, mesh: b.stl, category: box, split: train, friction: 0.5, mass: 0.2}\n"
     )
-    r = build_object(load(tmp_path / "m.yaml").entries[0], surface_samples=64, seed=0, cache_dir=tmp_path / "c")
+    r = build_object(load(tmp_path / "m.yaml").entries[0], surface_samples=64, seed=0, cache_dir=tmp_path / "c", tolerance=TOL)
     assert r.mass == pytest.approx(0.2)
     assert r.density == pytest.approx(0.2 / 8e-5)
     assert r.inertia[:3] == pytest.approx(0.2 / 12 * np.array([0.04**2 + 0.02**2, 0.1**2 + 0.02**2, 0.1**2 + 0.04**2]), rel=1e-6)
@@ -111,8 +114,8 @@ def _tree_digest(path: Path) -> dict[str, str]:
 def test_determinism_same_seed_same_vertices_and_bytes(manifest, tmp_path):
     picks = [e for e in manifest.entries if e.id in ("mug_003", "drill_005", "toy_002", "clamp_004")]
     for entry in picks:
-        a = build_object(entry, surface_samples=256, seed=3, cache_dir=None)
-        b = build_object(entry, surface_samples=256, seed=3, cache_dir=None)
+        a = build_object(entry, surface_samples=256, seed=3, cache_dir=None, tolerance=TOL)
+        b = build_object(entry, surface_samples=256, seed=3, cache_dir=None, tolerance=TOL)
         for name in ARRAYS:
             assert np.array_equal(getattr(a, name), getattr(b, name)), (entry.id, name)
         write_object_group(tmp_path / "a", a)
@@ -129,15 +132,15 @@ def test_different_seed_changes_shapes(tmp_path):
     (tmp_path / "objects_manifest.yaml").write_text(text)
     e1 = next(e for e in load_manifest(tmp_path / "objects_manifest.yaml").entries if e.id == "mug_000")
     e0 = next(e for e in load_manifest(MANIFEST).entries if e.id == "mug_000")
-    a = build_object(e0, surface_samples=16, seed=0, cache_dir=None)
-    b = build_object(e1, surface_samples=16, seed=0, cache_dir=None)
+    a = build_object(e0, surface_samples=16, seed=0, cache_dir=None, tolerance=TOL)
+    b = build_object(e1, surface_samples=16, seed=0, cache_dir=None, tolerance=TOL)
     assert a.vertices.shape != b.vertices.shape or not np.array_equal(a.vertices, b.vertices)
 
 
 def test_library_reader_round_trip(library):
     root, records = library
-    lib = ObjectsReader(Artifact(root, {"stage": "objects", "id": "test", "schema_version": 1,
-                                         "tables": {"objects": 1}}))
+    lib = ObjectsReader(Artifact(root, {"stage": "objects", "id": "test", "schema_version": 2,
+                                         "tables": {"objects": 2, "objects_refused": 1}}))
     assert lib.ids == [r.id for r in records]
     assert len(lib.split("test")) == 18 and len(lib.split("train")) == 161
     assert lib.table.schema.remove_metadata().equals(OBJECTS_TABLE.remove_metadata())
@@ -152,11 +155,12 @@ def test_library_reader_round_trip(library):
 
 def test_reader_refuses_other_schema_versions(library):
     root, _ = library
-    manifest = {"stage": "objects", "id": "0123456789abcdef", "schema_version": 1, "tables": {"objects": 0}}
-    with pytest.raises(SchemaVersionError, match=r"objects:0123456789ab.*table objects schema version 0.*reads 1"):
+    manifest = {"stage": "objects", "id": "0123456789abcdef", "schema_version": 2,
+                "tables": {"objects": 1, "objects_refused": 1}}
+    with pytest.raises(SchemaVersionError, match=r"objects:0123456789ab.*table objects schema version 1.*reads 2"):
         ObjectsReader(Artifact(root, manifest))
-    with pytest.raises(SchemaVersionError, match="schema version 2, this graspforge reads 1"):
-        ObjectsReader(Artifact(root, {**manifest, "schema_version": 2}))
+    with pytest.raises(SchemaVersionError, match="schema version 1, this graspforge reads 2"):
+        ObjectsReader(Artifact(root, {**manifest, "schema_version": 1}))
 
 
 def test_artifact_readable_with_zarr_and_pyarrow_only(library):

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import logging
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +11,9 @@ import trimesh
 from graspforge.errors import InvalidInputError
 from graspforge.objectlib.build import build_object, validate_entry
 from graspforge.objectlib.manifest import load_manifest
+from graspforge.objectlib.types import RepairTolerance
+
+TOL = RepairTolerance()  # the objects stage default
 
 GOOD = {"id": "thing", "mesh": "m.stl", "category": "box", "split": "train", "friction": 0.5, "density": 500.0}
 
@@ -121,15 +123,23 @@ def _entry(tmp_path: Path, mesh_bytes: bytes | None = None, mesh: trimesh.Trimes
     return load_manifest(tmp_path / "objects_manifest.yaml").entries[0]
 
 
-def _mesh_error(entry) -> str:
-    msg = _error(validate_entry, entry)
+def _mesh_error(entry, tolerance: RepairTolerance = TOL) -> str:
+    msg = _error(validate_entry, entry, tolerance)
     assert msg.startswith(f"{entry.mesh_path}: object 'thing': ")
     return msg
 
 
+@pytest.mark.parametrize("suffix", ["obj", "stl", "ply", "glb"])
+def test_garbage_mesh_file_is_one_clear_line(tmp_path, suffix):
+    garbage = np.random.default_rng(0).integers(0, 256, 2048, dtype=np.uint8).tobytes()
+    msg = _mesh_error(_entry(tmp_path, mesh_bytes=garbage, name=f"bad.{suffix}"))
+    assert "cannot read mesh file: " in msg
+    assert "charset" not in msg and "module" not in msg.lower()
+
+
 def test_unreadable_and_empty_mesh_files(tmp_path):
     msg = _mesh_error(_entry(tmp_path, mesh_bytes=b"\x00\xff" * 7, name="bad.glb"))
-    assert "cannot read mesh" in msg
+    assert "cannot read mesh file" in msg
     assert "empty mesh" in _mesh_error(_entry(tmp_path, mesh_bytes=b"# nothing here\n", name="empty.obj"))
 
 
@@ -138,9 +148,9 @@ def test_nan_vertices(tmp_path):
     assert "non-finite" in _mesh_error(_entry(tmp_path, mesh_bytes=obj.encode(), name="nan.obj"))
 
 
-def test_flat_mesh_has_zero_volume(tmp_path):
+def test_flat_mesh_is_not_a_solid(tmp_path):
     flat = trimesh.Trimesh([[0, 0, 0], [0.05, 0, 0], [0, 0.05, 0], [0.01, 0.01, 0]], [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]], process=False)
-    assert "zero volume" in _mesh_error(_entry(tmp_path, mesh=flat, name="flat.ply"))
+    assert "all 4 vertices lie in one plane" in _mesh_error(_entry(tmp_path, mesh=flat, name="flat.ply"))
 
 
 def test_too_small_and_too_big(tmp_path):
@@ -148,40 +158,46 @@ def test_too_small_and_too_big(tmp_path):
     assert "outside 5 mm - 1 m" in _mesh_error(_entry(tmp_path, scale=100))
 
 
-def test_non_watertight_unrepairable(tmp_path):
+def test_open_tube_is_closed_by_remeshing_within_the_bound(tmp_path):
     tube = trimesh.creation.cylinder(radius=0.02, height=0.08, sections=16)
     keep = np.abs(tube.face_normals[:, 2]) < 0.5  # drop both caps: two 16-gon holes
     open_tube = trimesh.Trimesh(tube.vertices, tube.faces[keep])
-    assert "not watertight" in _mesh_error(_entry(tmp_path, mesh=open_tube, name="tube.stl"))
+    repair = validate_entry(_entry(tmp_path, mesh=open_tube, name="tube.stl"), TOL)
+    assert (repair.method, repair.defects) == ("remeshed", "32 open edges")
+    assert 0 < repair.max_deviation_m <= TOL.bound_m(0.08)
+    strict = RepairTolerance(absolute_m=1e-5, fraction=0.0)
+    msg = _mesh_error(_entry(tmp_path, mesh=open_tube, name="tube2.stl"), strict)
+    assert "moves the surface by up to" in msg and "more than the 0.01 mm allowed" in msg
 
 
-def test_non_watertight_repairable_warns_and_builds(tmp_path, caplog):
+def test_small_hole_is_filled_exactly(tmp_path):
     cube = trimesh.creation.box((0.05, 0.05, 0.05))
     holed = trimesh.Trimesh(cube.vertices, cube.faces[1:])  # one missing triangle
     entry = _entry(tmp_path, mesh=holed, name="holed.obj")
-    with caplog.at_level(logging.WARNING, logger="graspforge"):
-        validate_entry(entry)
-    assert any("repaired" in r.getMessage() and "thing" in r.getMessage() for r in caplog.records)
-    record = build_object(entry, surface_samples=32, seed=0, cache_dir=tmp_path / "cache")
+    repair = validate_entry(entry, TOL)
+    assert (repair.method, repair.defects) == ("cleaned", "3 open edges")
+    assert repair.max_deviation_m < 1e-9
+    record = build_object(entry, surface_samples=32, seed=0, cache_dir=tmp_path / "cache", tolerance=TOL)
     assert trimesh.Trimesh(record.vertices, record.faces).is_watertight
     assert record.volume == pytest.approx(0.05**3, rel=1e-6)
+    assert record.repair == repair
 
 
 def test_affordance_far_from_object(tmp_path):
     far = {"affordance": "{center: [0.5, 0.5, 0.5], extents: [0.01, 0.01, 0.01]}"}
     assert "does not touch the object" in _mesh_error(_entry(tmp_path, **far))
     near = {"affordance": "{center: [0.025, 0.0, 0.0], extents: [0.01, 0.01, 0.01], rotation: [0.92388, 0.38268, 0, 0]}"}
-    validate_entry(_entry(tmp_path, **near))
+    validate_entry(_entry(tmp_path, **near), TOL)
 
 
 @pytest.mark.parametrize("suffix", ["obj", "stl", "ply", "glb"])
 def test_mesh_formats_load(tmp_path, suffix):
     mesh = trimesh.creation.annulus(r_min=0.01, r_max=0.025, height=0.02, sections=24)
     entry = _entry(tmp_path, mesh=mesh, name=f"ring.{suffix}")
-    validate_entry(entry)
+    validate_entry(entry, TOL)
     if suffix == "obj":
         cache = tmp_path / "cache"
-        first = build_object(entry, surface_samples=64, seed=0, cache_dir=cache)
+        first = build_object(entry, surface_samples=64, seed=0, cache_dir=cache, tolerance=TOL)
         assert len(list(cache.glob("coacd-*.npz"))) == 1
         assert first.mass == pytest.approx(500.0 * mesh.volume, rel=1e-5)
         assert len(first.parts) >= 2  # a ring is not convex
@@ -191,7 +207,7 @@ def test_mesh_formats_load(tmp_path, suffix):
         real = coacd.run_coacd
         coacd.run_coacd = lambda *a, **k: calls.append(1) or real(*a, **k)
         try:
-            second = build_object(entry, surface_samples=64, seed=0, cache_dir=cache)
+            second = build_object(entry, surface_samples=64, seed=0, cache_dir=cache, tolerance=TOL)
         finally:
             coacd.run_coacd = real
         assert calls == [] and np.array_equal(first.part_vertices, second.part_vertices)

@@ -14,8 +14,9 @@ from test_simulate import HAND, cylinder, wrap_pose
 
 from graspforge.executors import LocalExecutor
 from graspforge.artifacts import SchemaVersionError
-from graspforge.artifacts.base import write_table
+from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.candidates import CANDIDATES_TABLE
+from graspforge.artifacts.objects import ObjectsReader
 from graspforge.sim import Protocol, SimObject
 from graspforge.runner import run_stage
 from graspforge.stage import FinalizeResult, Stage
@@ -34,7 +35,7 @@ class StubObjects(Stage):
     """Stands in for the objects stage: names objects (the simulate stage below builds cylinders)."""
 
     name = "objects"
-    schema_version = 1
+    schema_version = ObjectsReader.schema_version
     config_type = StubObjectsConfig
 
     def units(self, config, inputs):
@@ -44,7 +45,8 @@ class StubObjects(Stage):
         return {"id": unit}
 
     def finalize(self, config, inputs, units, out):
-        return FinalizeResult(counts={"objects": len(units)}, tables={"objects": 1})
+        tables = {s.metadata[b"graspforge.table"].decode(): table_version(s) for s in ObjectsReader.tables}
+        return FinalizeResult(counts={"objects": len(units)}, tables=tables)
 
 
 @dataclass

@@ -1,4 +1,7 @@
-"""The ``objects`` artifact: ``objects.parquet`` (one row per object) and ``objects.zarr/``.
+"""The ``objects`` artifact: ``objects.parquet`` (one row per object), ``refused.parquet`` and ``objects.zarr/``.
+
+``refused.parquet`` lists the manifest's objects left out by ``skip_invalid`` with the reason
+(empty when every object was built).
 
 ``objects.zarr`` is a Zarr v3 hierarchy with one group per object id holding
 ``vertices`` (V, 3) float32 m, ``faces`` (F, 3) int32, ``part_vertices`` (P_total, 3)
@@ -16,9 +19,10 @@ import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
 from graspforge.errors import ArtifactNotFoundError
-from graspforge.objectlib.types import AffordanceBox, ObjectRecord
+from graspforge.objectlib.types import AffordanceBox, ObjectRecord, Repair
 
 TABLE_NAME = "objects.parquet"
+REFUSED_TABLE_NAME = "refused.parquet"
 ZARR_NAME = "objects.zarr"
 #: Per-object Zarr arrays: name -> (dtype, columns; 0 for 1-D).
 ARRAYS: dict[str, tuple[str, int]] = {
@@ -36,7 +40,7 @@ def _vec64(n: int) -> pa.DataType:
 
 
 #: One row per object (objects.parquet). SI units; object frame = origin at the COM, source axes.
-OBJECTS_TABLE = versioned("objects", 1, [
+OBJECTS_TABLE = versioned("objects", 2, [
     pa.field("id", pa.string(), nullable=False),  # names the Zarr group objects.zarr/<id>/
     pa.field("category", pa.string(), nullable=False),
     pa.field("split", pa.string(), nullable=False),  # train | test
@@ -58,6 +62,17 @@ OBJECTS_TABLE = versioned("objects", 1, [
     pa.field("affordance_center_m", _vec64(3), nullable=True),  # object frame; null: unknown
     pa.field("affordance_extents_m", _vec64(3), nullable=True),  # full edge lengths
     pa.field("affordance_rotation_wxyz", _vec64(4), nullable=True),  # unit quaternion, box axes -> object frame
+    pa.field("repair_method", pa.string(), nullable=False),  # none | cleaned | united | remeshed (docs/objects_manifest.md)
+    pa.field("repair_defects", pa.string(), nullable=False),  # what the input mesh had, e.g. "80 open edges"; "" none
+    pa.field("repair_max_deviation_m", pa.float64(), nullable=False),  # symmetric Hausdorff, stored vs input surface
+])
+
+#: One row per manifest object that was not built (refused.parquet; only with skip_invalid), manifest order.
+REFUSED_TABLE = versioned("objects_refused", 1, [
+    pa.field("id", pa.string(), nullable=False),
+    pa.field("category", pa.string(), nullable=False),
+    pa.field("source", pa.string(), nullable=False),  # file:<path relative to the manifest> | procedural:<generator>
+    pa.field("reason", pa.string(), nullable=False),  # the one-line error strict mode would have stopped with
 ])
 
 
@@ -65,13 +80,18 @@ class ObjectsReader(ArtifactReader):
     """An objects artifact: the table of objects, and each object's arrays from Zarr on request."""
 
     stage = "objects"
-    schema_version = 1
-    tables = (OBJECTS_TABLE,)
+    schema_version = 2
+    tables = (OBJECTS_TABLE, REFUSED_TABLE)
 
     @cached_property
     def table(self) -> pa.Table:
         """``objects.parquet`` (``OBJECTS_TABLE``), library order."""
         return read_table(self.root / TABLE_NAME, OBJECTS_TABLE, ref=self.ref)
+
+    @cached_property
+    def refused(self) -> pa.Table:
+        """``refused.parquet`` (``REFUSED_TABLE``): objects left out with their reasons, manifest order."""
+        return read_table(self.root / REFUSED_TABLE_NAME, REFUSED_TABLE, ref=self.ref)
 
     @cached_property
     def _rows(self) -> dict[str, dict]:
@@ -123,5 +143,6 @@ class ObjectsReader(ArtifactReader):
             inertia=np.array(r["inertia_kg_m2"]),
             source_offset=np.array(r["source_offset_m"]),
             affordance=box,
+            repair=Repair(r["repair_method"], r["repair_defects"], r["repair_max_deviation_m"]),
             **arrays,
         )

@@ -35,6 +35,10 @@ def objects_cmd(
                                                      show_default="objects_manifest.yaml")] = None,
     surface_samples: Annotated[Optional[int], typer.Option(help="Surface samples with normals per object.")] = None,
     seed: Annotated[Optional[int], typer.Option(help="Seed of the surface sampling.")] = None,
+    skip_invalid: Annotated[Optional[bool], typer.Option(
+        "--skip-invalid", help="Build every object that can be built; list the refused ones with their reasons in "
+        "the artifact's refused.parquet and exit 0 with a warning (default: stop at the first invalid object, exit 3).",
+        show_default=False)] = None,
     config: ConfigOpt = None,
     set_: SetOpt = None,
     force: ForceOpt = False,
@@ -49,6 +53,7 @@ def objects_cmd(
         "manifest": str(manifest) if manifest else None,
         "surface_samples": surface_samples,
         "seed": seed,
+        "skip_invalid": skip_invalid,
     })
     run_and_report("objects", cfg, force=force, executor=executor, workers=workers, scheduler=scheduler)
 

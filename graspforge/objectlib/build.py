@@ -3,14 +3,15 @@
 The object frame has its origin at the centre of mass and keeps the source axes (see
 ``graspforge.objectlib.types``). Procedural objects are the manifold3d union of their
 convex parts, which are kept as their exact convex decomposition; imported meshes are
-decomposed with CoACD, cached by mesh content and parameters.
+made solid by ``graspforge.objectlib.repair`` and decomposed with CoACD, cached by mesh
+content and parameters.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
-import logging
 import os
 import tempfile
 from importlib import metadata
@@ -22,12 +23,10 @@ import trimesh
 
 from graspforge.errors import InvalidInputError, StageFailedError
 from graspforge.objectlib.procedural import Shape, generate
-from graspforge.objectlib.types import AffordanceBox, ObjectEntry, ObjectRecord
-
-log = logging.getLogger("graspforge")
+from graspforge.objectlib.repair import MIN_VOLUME_M3, NotASolidError, make_solid
+from graspforge.objectlib.types import AffordanceBox, ObjectEntry, ObjectRecord, Repair, RepairTolerance
 
 MIN_SIZE_M, MAX_SIZE_M = 0.005, 1.0  # allowed longest bounding-box side after scaling
-MIN_VOLUME_M3 = 1e-9  # 1 mm^3: below this a mesh counts as flat
 AFFORDANCE_TOUCH_M = 0.001  # an affordance box must come this close to the surface
 UNION_ATTEMPTS = 4  # unions retried with parts grown by INFLATE_STEP (see _solid_union)
 INFLATE_STEP = 2e-4  # relative growth of a part per retry
@@ -88,57 +87,101 @@ def _procedural_shape(entry: ObjectEntry) -> Shape:
     if largest > MAX_PART_VERTICES:
         raise InvalidInputError(f"{_where(entry)}: generator made a convex part of {largest} points (allowed {MAX_PART_VERTICES})")
     points = np.vstack(shape.parts)
-    _check_size(entry, points.max(axis=0) - points.min(axis=0))
+    _check_size(_where(entry), entry.scale, points.max(axis=0) - points.min(axis=0))
     return shape
 
 
-def _check_size(entry: ObjectEntry, extents: np.ndarray) -> None:
+def _check_size(where: str, scale: float, extents: np.ndarray) -> None:
     size = float(np.max(extents))
     if not MIN_SIZE_M <= size <= MAX_SIZE_M:
         raise InvalidInputError(
-            f"{_where(entry)}: bounding box longest side {size * 1000:.1f} mm is outside "
-            f"{MIN_SIZE_M * 1000:.0f} mm - {MAX_SIZE_M:.0f} m (after scale {entry.scale:g})"
+            f"{where}: bounding box longest side {size * 1000:.1f} mm is outside "
+            f"{MIN_SIZE_M * 1000:.0f} mm - {MAX_SIZE_M:.0f} m (after scale {scale:g})"
         )
 
 
-def load_mesh_file(entry: ObjectEntry) -> trimesh.Trimesh:
-    """The entry's mesh file, scaled, checked and (when trimesh can) repaired; source frame, float64 m."""
-    assert entry.mesh_path is not None
-    where = _where(entry)
-    if not entry.mesh_path.is_file():
-        raise InvalidInputError(f"{where}: mesh file not found")
+def _text_problem(data: bytes, suffix: str) -> str | None:
+    """Why ``data`` cannot be a text mesh file of ``suffix`` (None: it can, or the format is binary)."""
+    binary_stl = suffix == ".stl" and len(data) >= 84 and len(data) == 84 + 50 * int.from_bytes(data[80:84], "little")
+    if suffix not in (".obj", ".stl") or binary_stl:
+        return None
     try:
-        loaded = trimesh.load(entry.mesh_path, force="mesh", process=False)
+        data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        kind = "text OBJ file" if suffix == ".obj" else "binary STL (size does not match its triangle count) nor ASCII STL"
+        return f"not a {kind} (byte {data[exc.start]:#04x} at offset {exc.start} is not UTF-8 text)"
+    return None
+
+
+def _read_mesh(path: Path, scale: float, where: str) -> trimesh.Trimesh:
+    """The mesh file ``path`` scaled by ``scale`` (exact duplicate vertices merged), source frame, float64 m."""
+    unreadable = f"{where}: cannot read mesh file"
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InvalidInputError(f"{unreadable}: {exc.strerror or exc}") from None
+    problem = _text_problem(data, path.suffix.lower())
+    if problem is not None:
+        raise InvalidInputError(f"{unreadable}: {problem}")
+    try:
+        loaded = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for unparsable files
         detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise InvalidInputError(f"{where}: cannot read mesh ({detail})") from exc
+        raise InvalidInputError(f"{unreadable}: {detail}") from None
     if not isinstance(loaded, trimesh.Trimesh) or len(loaded.faces) == 0 or len(loaded.vertices) == 0:
         raise InvalidInputError(f"{where}: empty mesh (no triangles)")
     if not np.isfinite(loaded.vertices).all():
         raise InvalidInputError(f"{where}: mesh has non-finite (NaN/inf) vertex coordinates")
-    mesh = trimesh.Trimesh(np.asarray(loaded.vertices, dtype=np.float64) * entry.scale, loaded.faces, process=True)
+    mesh = trimesh.Trimesh(np.asarray(loaded.vertices, dtype=np.float64) * scale, loaded.faces, process=True)
     if len(mesh.faces) == 0:
         raise InvalidInputError(f"{where}: empty mesh (only degenerate triangles)")
-    _check_size(entry, mesh.extents)
-    if not mesh.is_watertight:
-        open_edges = len(trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1))
-        mesh.merge_vertices()
-        trimesh.repair.fill_holes(mesh)
-        trimesh.repair.fix_normals(mesh)
-        if not mesh.is_watertight:
-            raise InvalidInputError(f"{where}: mesh is not watertight ({open_edges} open edges) and could not be repaired")
-        log.warning("%s: mesh was not watertight (%d open edges); repaired by merging vertices and filling holes", where, open_edges)
-    elif not mesh.is_winding_consistent:
-        trimesh.repair.fix_normals(mesh)
-        log.warning("%s: mesh had inconsistent face winding; repaired", where)
-    with np.errstate(invalid="ignore", divide="ignore"):  # trimesh divides by the volume for the centre of mass
-        volume = float(mesh.volume)
-    if abs(volume) < MIN_VOLUME_M3:
-        raise InvalidInputError(f"{where}: mesh has zero volume ({abs(volume):.3g} m^3; flat or degenerate)")
-    if volume < 0:
-        mesh.invert()
-        log.warning("%s: mesh faces pointed inwards; inverted", where)
+    _check_size(where, scale, mesh.extents)
     return mesh
+
+
+def load_mesh_file(entry: ObjectEntry, tolerance: RepairTolerance) -> tuple[trimesh.Trimesh, Repair]:
+    """The entry's mesh file, scaled, checked and made a solid (see ``graspforge.objectlib.repair``).
+
+    Returns the watertight mesh (source frame, float64 m; shared, do not modify) and what
+    repair did, computed once per process and file version; a mesh that cannot be a solid
+    within ``tolerance`` raises ``InvalidInputError`` saying why.
+    """
+    assert entry.mesh_path is not None
+    stat = entry.mesh_path.stat() if entry.mesh_path.is_file() else None
+    version = (stat.st_mtime_ns, stat.st_size) if stat else None
+    return _solid_mesh(entry.mesh_path, version, entry.scale, tolerance, _where(entry))
+
+
+@functools.lru_cache(maxsize=64)
+def _solid_mesh(path: Path, version: tuple[int, int] | None, scale: float, tolerance: RepairTolerance,
+                where: str) -> tuple[trimesh.Trimesh, Repair]:
+    """``load_mesh_file``'s work, cached by file, file ``version`` (mtime, size), scale and tolerance."""
+    mesh = _read_mesh(path, scale, where)
+    try:
+        solid, repair = make_solid(mesh, tolerance.bound_m(float(np.max(mesh.extents))))
+    except NotASolidError as exc:
+        raise InvalidInputError(f"{where}: {exc}") from None
+    with np.errstate(invalid="ignore", divide="ignore"):  # trimesh divides by the volume for the centre of mass
+        volume = float(solid.volume)
+    if volume < MIN_VOLUME_M3:
+        raise InvalidInputError(f"{where}: mesh encloses {volume:.3g} m^3, less than 1 mm^3 (flat or degenerate)")
+    return solid, repair
+
+
+_DONE = {
+    "none": "kept its surface",
+    "cleaned": "dropped bad faces, filled small holes and fixed the winding",
+    "united": "united its shells",
+    "remeshed": "remeshed its winding-number signed distance",
+}
+
+
+def describe_repair(entry: ObjectEntry, repair: Repair) -> str:
+    """One line saying what was wrong with the entry's mesh and what repair did (``""`` if nothing was wrong)."""
+    if not repair.defects:
+        return ""
+    return (f"{_where(entry)}: mesh had {repair.defects}; {_DONE[repair.method]} "
+            f"(surface moved by up to {repair.max_deviation_m * 1000:.2f} mm)")
 
 
 def _check_affordance(entry: ObjectEntry, mesh: trimesh.Trimesh, box: AffordanceBox) -> None:
@@ -151,14 +194,16 @@ def _check_affordance(entry: ObjectEntry, mesh: trimesh.Trimesh, box: Affordance
         )
 
 
-def validate_entry(entry: ObjectEntry) -> None:
-    """Cheap checks of one entry; raise ``InvalidInputError`` (one line naming file/object) on a problem."""
+def validate_entry(entry: ObjectEntry, tolerance: RepairTolerance) -> Repair:
+    """Check one entry (repairing its mesh) and say what repair did; raise ``InvalidInputError``
+    (one line naming file/object) on a problem."""
     if entry.mesh_path is None:
         _procedural_shape(entry)
-        return
-    mesh = load_mesh_file(entry)
+        return Repair()
+    mesh, repair = load_mesh_file(entry, tolerance)
     if entry.affordance is not None:
         _check_affordance(entry, mesh, entry.affordance)
+    return repair
 
 
 def convex_decomposition(mesh: trimesh.Trimesh, cache_dir: Path | None) -> list[np.ndarray]:
@@ -213,19 +258,21 @@ def _solid_union(entry: ObjectEntry, parts: list[np.ndarray]) -> tuple[list[trim
     raise StageFailedError(f"{_where(entry)}: the union of the convex parts is not a watertight solid")
 
 
-def build_object(entry: ObjectEntry, *, surface_samples: int, seed: int, cache_dir: Path | None) -> ObjectRecord:
+def build_object(entry: ObjectEntry, *, surface_samples: int, seed: int, cache_dir: Path | None,
+                 tolerance: RepairTolerance) -> ObjectRecord:
     """Build one object: mesh, convex parts, mass properties, ``surface_samples`` surface points with normals.
 
     ``seed`` seeds the surface sampling (combined with the object id); ``cache_dir`` holds
-    CoACD results of imported meshes (None: no cache).
+    CoACD results of imported meshes (None: no cache); ``tolerance`` bounds mesh repair.
     """
     if entry.mesh_path is None:
         shape = _procedural_shape(entry)
         hulls, source_mesh = _solid_union(entry, shape.parts)
         source_parts: list[np.ndarray] | None = [h.vertices for h in hulls]
         box = shape.grasp if entry.has_affordance else None
+        repair = Repair()
     else:
-        source_mesh = load_mesh_file(entry)
+        source_mesh, repair = load_mesh_file(entry, tolerance)
         source_parts = None
         box = entry.affordance
     offset = np.asarray(source_mesh.center_mass, dtype=np.float64)
@@ -260,4 +307,5 @@ def build_object(entry: ObjectEntry, *, surface_samples: int, seed: int, cache_d
         surface_points=np.asarray(points, dtype=np.float32),
         surface_normals=np.asarray(mesh.face_normals[face_index], dtype=np.float32),
         affordance=None if box is None else box.translated(-offset),
+        repair=repair,
     )

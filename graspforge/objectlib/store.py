@@ -1,4 +1,4 @@
-"""Writing the objects artifact: ``objects.parquet`` (one row per object) and ``objects.zarr/``.
+"""Writing the objects artifact: ``objects.parquet`` (one row per object), ``refused.parquet`` and ``objects.zarr/``.
 
 ``objects.zarr`` is a Zarr v3 hierarchy with one group per object id holding
 ``vertices`` (V, 3) float32 m, ``faces`` (F, 3) int32, ``part_vertices`` (P_total, 3)
@@ -20,8 +20,8 @@ import zarr
 from zarr.codecs import ZstdCodec
 
 from graspforge.artifacts.base import write_table
-from graspforge.artifacts.objects import ARRAYS, OBJECTS_TABLE
-from graspforge.objectlib.types import ObjectRecord
+from graspforge.artifacts.objects import ARRAYS, OBJECTS_TABLE, REFUSED_TABLE
+from graspforge.objectlib.types import ObjectEntry, ObjectRecord
 
 ROOT_ATTRIBUTES = {"graspforge.artifact": "objects", "units": "m", "frame": "object frame: origin at the centre of mass, source axes"}
 
@@ -73,9 +73,19 @@ def object_row(record: ObjectRecord) -> dict[str, Any]:
         "affordance_center_m": _vec(None if box is None else box.center),
         "affordance_extents_m": _vec(None if box is None else box.extents),
         "affordance_rotation_wxyz": _vec(None if box is None else box.rotation),
+        "repair_method": record.repair.method,
+        "repair_defects": record.repair.defects,
+        "repair_max_deviation_m": record.repair.max_deviation_m,
     }
 
 
 def write_objects_table(path: Path, rows: list[dict[str, Any]]) -> int:
     """Write ``rows`` (from :func:`object_row`, in library order) as ``objects.parquet``; return the row count."""
     return write_table(Path(path), {f.name: [r[f.name] for r in rows] for f in OBJECTS_TABLE}, OBJECTS_TABLE)
+
+
+def write_refused_table(path: Path, refused: list[tuple[ObjectEntry, str]]) -> int:
+    """Write the objects left out and why (``(entry, reason)``, manifest order) as ``refused.parquet``."""
+    columns = {"id": [e.id for e, _ in refused], "category": [e.category for e, _ in refused],
+               "source": [e.source for e, _ in refused], "reason": [r for _, r in refused]}
+    return write_table(Path(path), columns, REFUSED_TABLE)

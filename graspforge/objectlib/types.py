@@ -45,6 +45,33 @@ class AffordanceBox:
 
 
 @dataclass(frozen=True)
+class Repair:
+    """What making an imported mesh solid did (``graspforge.objectlib.repair``).
+
+    ``method`` is ``none`` (kept; procedural objects too), ``cleaned``, ``united`` or ``remeshed``;
+    ``defects`` lists what was wrong (``""``: nothing); ``max_deviation_m`` is the symmetric
+    Hausdorff distance between the stored surface and the input's (0 for ``none``).
+    """
+
+    method: str = "none"
+    defects: str = ""
+    max_deviation_m: float = 0.0
+
+
+@dataclass(frozen=True)
+class RepairTolerance:
+    """How far mesh repair may move a surface: ``absolute_m`` or ``fraction`` of the longest bounding-box side,
+    whichever is larger."""
+
+    absolute_m: float = 0.002
+    fraction: float = 0.02
+
+    def bound_m(self, size_m: float) -> float:
+        """The allowed deviation (m) for an object whose longest bounding-box side is ``size_m``."""
+        return max(self.absolute_m, self.fraction * size_m)
+
+
+@dataclass(frozen=True)
 class ObjectEntry:
     """One object of a manifest, before it is built.
 
@@ -102,6 +129,7 @@ class ObjectRecord:
     surface_points: np.ndarray
     surface_normals: np.ndarray
     affordance: AffordanceBox | None
+    repair: Repair = Repair()
 
     @property
     def has_affordance(self) -> bool:

@@ -1,0 +1,124 @@
+"""Regenerate the imperfect "third-party" meshes in ``assets/imported/`` (outputs are committed).
+
+    python assets/make_imported.py
+
+Each file imitates a defect that real scans and CAD exports have; ``assets/imported_manifest.yaml``
+lists them. Everything is deterministic (fixed geometry, seeded noise), so rerunning the script
+rewrites identical bytes.
+
+- ``mug_rim_hole.obj``: a mug whose scan missed a patch of the rim (an open hole).
+- ``can_no_cap.stl``: a food can exported without its top cap (80 open edges), millimetres.
+- ``brick_crack.ply``: a toy brick with studs whose seam vertices were not merged (a crack).
+- ``bottle_messy.obj``: a bottle with duplicated and zero-area faces and half its faces flipped.
+- ``jar_two_shells.obj``: a jar body and its lid as two overlapping closed shells (a CAD assembly).
+- ``blocks_shared_edge.stl``: two toy blocks that touch along one edge (non-manifold edges).
+- ``coaster_plane.obj``: a flat coaster modelled as a single plane (no volume; must be refused).
+- ``garbage.obj``: random bytes with a mesh suffix (not a mesh; must be refused).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import manifold3d as m3
+import numpy as np
+import trimesh
+
+OUT = Path(__file__).resolve().parent / "imported"
+
+
+def _trimesh(m: m3.Manifold) -> trimesh.Trimesh:
+    mesh = m.to_mesh()
+    return trimesh.Trimesh(np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3], np.asarray(mesh.tri_verts), process=True)
+
+
+def _drop_faces(mesh: trimesh.Trimesh, keep: np.ndarray) -> trimesh.Trimesh:
+    """``mesh`` without the faces where ``keep`` (F,) is False (vertices kept as they are)."""
+    return trimesh.Trimesh(mesh.vertices, mesh.faces[keep], process=False)
+
+
+def mug_rim_hole() -> trimesh.Trimesh:
+    """A 9 cm mug (metres) with a C handle; the faces of the rim within 16 mm of one point are missing."""
+    wall = m3.Manifold.cylinder(0.095, 0.04, 0.04, 48) - m3.Manifold.cylinder(0.1, 0.035, 0.035, 48).translate((0, 0, 0.006))
+    handle = (m3.Manifold.cylinder(0.012, 0.03, 0.03, 32, center=True) - m3.Manifold.cylinder(0.014, 0.022, 0.022, 32, center=True))
+    handle = handle.rotate((90.0, 0.0, 0.0)).translate((0.045, 0.0, 0.05)) - m3.Manifold.cylinder(0.1, 0.037, 0.037, 48)
+    mesh = _trimesh(wall + handle)
+    centres = mesh.triangles_center
+    return _drop_faces(mesh, np.linalg.norm(centres - [-0.0375, 0.0, 0.095], axis=1) > 0.016)
+
+
+def can_no_cap() -> trimesh.Trimesh:
+    """A 66 x 115 mm can (millimetres), 80 sides, without its top cap."""
+    mesh = _trimesh(m3.Manifold.cylinder(115.0, 33.0, 33.0, 80))
+    top = np.abs(mesh.face_normals[:, 2] - 1.0) < 1e-9
+    return _drop_faces(mesh, ~top)
+
+
+def brick_crack() -> trimesh.Trimesh:
+    """A 2x4 toy brick (32 x 16 x 11 mm, metres) whose vertices on one seam are 0.05 mm apart, unmerged."""
+    body = m3.Manifold.cube((0.032, 0.016, 0.0096), center=False)
+    studs = [m3.Manifold.cylinder(0.0017, 0.0024, 0.0024, 16).translate((0.004 + 0.008 * i, 0.004 + 0.008 * j, 0.0096))
+             for i in range(4) for j in range(2)]
+    mesh = _trimesh(m3.Manifold.batch_boolean([body, *studs], m3.OpType.Add))
+    vertices, faces = mesh.vertices.copy(), mesh.faces.copy()
+    seam = np.flatnonzero((np.abs(vertices[:, 0]) < 1e-9) & (np.abs(vertices[:, 2]) < 1e-9))
+    side = np.abs(mesh.face_normals[:, 0] + 1.0) < 1e-9
+    copies = {int(v): len(vertices) + k for k, v in enumerate(seam)}
+    vertices = np.vstack([vertices, vertices[seam] + [0.0, 0.0, 5e-5]])
+    faces[side] = np.vectorize(lambda v: copies.get(int(v), int(v)))(faces[side])
+    return trimesh.Trimesh(vertices, faces, process=False)
+
+
+def bottle_messy() -> trimesh.Trimesh:
+    """A 22 cm bottle (metres): 40 duplicated faces, 12 zero-area faces and every other face flipped."""
+    body = m3.Manifold.cylinder(0.15, 0.035, 0.035, 40)
+    shoulder = m3.Manifold.cylinder(0.04, 0.035, 0.013, 40).translate((0.0, 0.0, 0.15))
+    neck = m3.Manifold.cylinder(0.032, 0.013, 0.013, 40).translate((0.0, 0.0, 0.188))
+    mesh = _trimesh(body + shoulder + neck)
+    faces = mesh.faces.copy()
+    faces[::2] = faces[::2, ::-1]
+    degenerate = np.stack([faces[:12, 0], faces[:12, 1], faces[:12, 1]], axis=1)
+    return trimesh.Trimesh(mesh.vertices, np.vstack([faces, faces[::20][:40], degenerate]), process=False)
+
+
+def jar_two_shells() -> trimesh.Trimesh:
+    """A 12 cm jar (metres): body and lid are separate closed shells; the lid overlaps the body's top 4 mm."""
+    body = _trimesh(m3.Manifold.cylinder(0.1, 0.04, 0.04, 40))
+    lid = _trimesh(m3.Manifold.cylinder(0.022, 0.043, 0.043, 40).translate((0.0, 0.0, 0.096)))
+    return trimesh.Trimesh(np.vstack([body.vertices, lid.vertices]), np.vstack([body.faces, lid.faces + len(body.vertices)]),
+                           process=False)
+
+
+def blocks_shared_edge() -> trimesh.Trimesh:
+    """Two 4 cm toy blocks (metres), the second resting on the first's top edge: they share one edge."""
+    a = trimesh.creation.box((0.04, 0.04, 0.04))
+    b = trimesh.creation.box((0.04, 0.04, 0.04))
+    b.apply_translation((0.04, 0.0, 0.04))
+    return trimesh.util.concatenate([a, b])
+
+
+def coaster_plane() -> trimesh.Trimesh:
+    """A 10 cm square coaster as a single plane (two triangles, metres)."""
+    vertices = np.array([[0, 0, 0], [0.1, 0, 0], [0.1, 0.1, 0], [0, 0.1, 0]], dtype=np.float64)
+    return trimesh.Trimesh(vertices, [[0, 1, 2], [0, 2, 3]], process=False)
+
+
+def garbage() -> bytes:
+    """2 KiB of seeded random bytes."""
+    return np.random.default_rng(0).integers(0, 256, 2048, dtype=np.uint8).tobytes()
+
+
+def main() -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    mug_rim_hole().export(OUT / "mug_rim_hole.obj")
+    can_no_cap().export(OUT / "can_no_cap.stl")
+    brick_crack().export(OUT / "brick_crack.ply")
+    bottle_messy().export(OUT / "bottle_messy.obj")
+    jar_two_shells().export(OUT / "jar_two_shells.obj")
+    blocks_shared_edge().export(OUT / "blocks_shared_edge.stl")
+    coaster_plane().export(OUT / "coaster_plane.obj")
+    (OUT / "garbage.obj").write_bytes(garbage())
+
+
+if __name__ == "__main__":
+    main()

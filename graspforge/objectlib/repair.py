@@ -1,0 +1,291 @@
+"""Making imported meshes solid: diagnose the defects, clean, unite shells or remesh, measure the deviation.
+
+Scans and CAD exports arrive with open holes, non-manifold edges, duplicate or zero-area faces,
+inconsistent winding and several shells. :func:`make_solid` returns a watertight mesh and a
+:class:`~graspforge.objectlib.types.Repair` naming what was wrong, what was done and how far the
+surface moved (metres, the mesh file's frame after scaling):
+
+1. ``none``: a watertight mesh of one shell, or of shells that do not overlap, is kept as it is
+   (only its winding made consistent and outward, as before repair existed).
+2. ``cleaned``: zero-area and duplicate faces are dropped, 3- and 4-edge holes filled and the
+   winding made consistent per shell (trimesh); the result is used when that closes every shell.
+3. ``united``: closed but overlapping shells are united with manifold3d (exact booleans).
+4. ``remeshed``: anything else becomes the zero level of a signed distance on a grid (libigl; inside
+   where the generalized winding number exceeds 1/2, which closes a hole with the surface spanning
+   it) extracted by marching cubes and decimated (libigl ``qslim``). The grid is refined until the
+   deviation is within the tolerance or the grid would exceed ``MAX_GRID_CELLS`` cells a side.
+
+The deviation is a symmetric Hausdorff distance measured on vertices and ``DEVIATION_SAMPLES``
+seeded surface samples of each mesh: between the result and the cleaned input closed by a fan over
+each hole. Input surface inside the solid (winding number above 3/4, e.g. the walls of overlapping
+shells) bounds nothing and is not compared. A mesh that cannot be a solid (all vertices in one
+plane, or no enclosed volume) or whose repair deviates more than the tolerance is refused with a
+:class:`NotASolidError` saying why.
+"""
+
+from __future__ import annotations
+
+import igl
+import manifold3d
+import numpy as np
+import trimesh
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+from graspforge.objectlib.types import Repair
+
+FLAT_RELATIVE = 1e-6  # a mesh thinner than this fraction of its size is a surface, not a solid
+MIN_VOLUME_M3 = 1e-9  # 1 mm^3: below this a mesh encloses no volume
+INTERIOR_WINDING = 0.75  # input surface with a winding number above this lies inside the solid
+DEVIATION_SAMPLES = 20000  # surface samples per mesh for the Hausdorff distance
+GRID_CELLS = 64  # first remesh grid: cells along the longest side (at least; finer when the tolerance asks)
+MAX_GRID_CELLS = 128  # finest remesh grid tried (2M nodes for a cube-shaped object)
+MAX_REMESH_FACES = 2000  # marching-cubes output is decimated to at most this many faces (CoACD slows with more)
+COARSE_STRIDE = 8  # winding numbers are computed exactly on every 8th node, then refined near the surface
+EXACT_WINDING_FACES = 1000  # below this many faces the exact winding number is faster than the fast one
+GRID_SHIFT = 0.37  # grid origin offset (cells) so that axis-aligned faces never pass through nodes
+
+
+class NotASolidError(ValueError):
+    """The mesh cannot be made a solid within the tolerance; the message says why."""
+
+
+def make_solid(mesh: trimesh.Trimesh, tolerance_m: float) -> tuple[trimesh.Trimesh, Repair]:
+    """A watertight, outward-wound version of ``mesh`` (float64 m) and what repair did.
+
+    ``tolerance_m`` bounds the deviation of a cleaned, united or remeshed result.
+    """
+    _check_not_flat(mesh)
+    defects = _Defects(mesh)
+    if mesh.is_watertight:
+        kept = _outward(mesh.copy())
+        if defects.shells == 1 or _disjoint(kept):
+            return kept, Repair("none", defects.describe(), 0.0)
+    cleaned = _clean(mesh)
+    closed = cleaned.is_watertight and cleaned.is_winding_consistent
+    if closed and cleaned.body_count == 1:
+        result, method = _outward(cleaned), "cleaned"
+    elif closed and _shells_closed(cleaned):
+        result, method = _unite(cleaned), "united"
+    else:
+        return _remesh(cleaned, defects.describe(), tolerance_m)
+    deviation = surface_deviation(cleaned, result)
+    _check_tolerance(deviation, tolerance_m, method)
+    return result, Repair(method, defects.describe(), deviation)
+
+
+class _Defects:
+    """Counts of what is wrong with a mesh (edges after exact vertex merging)."""
+
+    def __init__(self, mesh: trimesh.Trimesh) -> None:
+        _, counts = np.unique(mesh.edges_sorted, axis=0, return_counts=True)
+        self.open_edges = int((counts == 1).sum())
+        self.nonmanifold_edges = int((counts > 2).sum())
+        self.degenerate_faces = int(len(mesh.faces) - mesh.nondegenerate_faces().sum())
+        self.duplicate_faces = int(len(mesh.faces) - len(np.unique(np.sort(mesh.faces, axis=1), axis=0)))
+        self.inconsistent_winding = not mesh.is_winding_consistent
+        self.shells = int(mesh.body_count)
+
+    def describe(self) -> str:
+        """E.g. ``"24 open edges, 2 shells"``; ``""`` for a clean single shell."""
+        counts = [(self.open_edges, "open edge"), (self.nonmanifold_edges, "non-manifold edge"),
+                  (self.duplicate_faces, "duplicate face"), (self.degenerate_faces, "zero-area face")]
+        parts = [f"{n} {what}{'s' if n > 1 else ''}" for n, what in counts if n]
+        if self.inconsistent_winding:
+            parts.append("inconsistent winding")
+        if self.shells > 1:
+            parts.append(f"{self.shells} shells")
+        return ", ".join(parts)
+
+
+def _check_not_flat(mesh: trimesh.Trimesh) -> None:
+    centred = mesh.vertices - mesh.vertices.mean(axis=0)
+    normal = np.linalg.svd(centred, full_matrices=False)[2][-1]
+    thickness = float(np.ptp(centred @ normal))
+    if thickness <= FLAT_RELATIVE * float(np.max(mesh.extents)):
+        raise NotASolidError(f"all {len(mesh.vertices)} vertices lie in one plane (thickness {thickness * 1000:.3g} mm): "
+                             "a surface, not a solid")
+
+
+def _outward(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """``mesh`` with consistent winding and positive volume (in place)."""
+    if not mesh.is_winding_consistent:
+        trimesh.repair.fix_normals(mesh)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        if mesh.volume < 0:
+            mesh.invert()
+    return mesh
+
+
+def _clean(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """Without zero-area and duplicate faces, 3/4-edge holes filled, winding consistent per shell."""
+    out = mesh.copy()
+    out.update_faces(out.nondegenerate_faces())
+    out.update_faces(out.unique_faces())
+    out.remove_unreferenced_vertices()
+    trimesh.repair.fill_holes(out)
+    trimesh.repair.fix_normals(out, multibody=True)
+    return out
+
+
+def _shells_closed(mesh: trimesh.Trimesh) -> bool:
+    return all(s.is_watertight and s.is_winding_consistent for s in mesh.split(only_watertight=False))
+
+
+def _manifolds(mesh: trimesh.Trimesh) -> list[manifold3d.Manifold]:
+    """One manifold3d solid per shell of ``mesh`` (each wound outward)."""
+    out = []
+    for shell in mesh.split(only_watertight=False):
+        shell = _outward(shell)
+        out.append(manifold3d.Manifold(manifold3d.Mesh(vert_properties=np.ascontiguousarray(shell.vertices, dtype=np.float32),
+                                                       tri_verts=np.ascontiguousarray(shell.faces, dtype=np.uint32))))
+    return out
+
+
+def _disjoint(mesh: trimesh.Trimesh) -> bool:
+    """Whether the closed shells of ``mesh`` enclose disjoint volumes (their union loses no volume)."""
+    parts = _manifolds(mesh)
+    union = manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add).volume()
+    return bool(np.isclose(union, sum(p.volume() for p in parts), rtol=1e-6, atol=0.0))
+
+
+def _unite(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    out = manifold3d.Manifold.batch_boolean(_manifolds(mesh), manifold3d.OpType.Add).to_mesh()
+    vertices = np.asarray(out.vert_properties, dtype=np.float64)[:, :3]
+    return trimesh.Trimesh(vertices, np.asarray(out.tri_verts, dtype=np.int64), process=True)
+
+
+def _winding(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Generalized winding numbers (N,) of ``points`` (N, 3) m w.r.t. the triangles (``faces`` (F, 3))."""
+    if len(points) == 0:
+        return np.zeros(0)
+    if len(faces) < EXACT_WINDING_FACES:
+        return igl.winding_number(vertices, faces, points)
+    return igl.fast_winding_number(vertices, faces, points)
+
+
+def _grid_inside(vertices: np.ndarray, faces: np.ndarray, nodes: np.ndarray, distance: np.ndarray, pitch: float) -> np.ndarray:
+    """Inside mask of grid ``nodes`` (nx, ny, nz, 3) m with unsigned ``distance`` (nx, ny, nz) m to the surface.
+
+    Winding numbers are exact on every ``COARSE_STRIDE``-th node; halving the stride, a new node takes
+    the side of its coarse cell when all 8 corners agree and the node is farther from the surface than
+    the cell's diagonal, else its winding number is computed. (nx - 1) etc. are multiples of the stride.
+    """
+    inside = np.zeros(distance.shape, dtype=bool)
+    known = np.zeros(distance.shape, dtype=bool)
+    s = COARSE_STRIDE
+    coarse = (slice(None, None, s),) * 3
+    inside[coarse] = _winding(vertices, faces, nodes[coarse].reshape(-1, 3)).reshape(inside[coarse].shape) > 0.5
+    known[coarse] = True
+    while s > 1:
+        half = s // 2
+        fine = (slice(None, None, half),) * 3
+        sub_inside, sub_known = inside[fine], known[fine]
+        corners = sub_inside[::2, ::2, ::2]
+        stacked = np.stack([corners[i:i + corners.shape[0] - 1, j:j + corners.shape[1] - 1, k:k + corners.shape[2] - 1]
+                            for i in (0, 1) for j in (0, 1) for k in (0, 1)])
+        uniform, side = stacked.all(axis=0) | ~stacked.any(axis=0), stacked[0]
+        cell = [np.minimum(np.arange(n) // 2, c - 1) for n, c in zip(sub_inside.shape, uniform.shape)]
+        ci, cj, ck = np.meshgrid(*cell, indexing="ij")
+        far = distance[fine] > s * pitch * np.sqrt(3.0)
+        inherit = ~sub_known & uniform[ci, cj, ck] & far
+        compute = ~sub_known & ~inherit
+        sub_inside[inherit] = side[ci, cj, ck][inherit]
+        sub_inside[compute] = _winding(vertices, faces, nodes[fine][compute]) > 0.5
+        inside[fine], known[fine] = sub_inside, True
+        s = half
+    return inside
+
+
+def _marching_cubes(mesh: trimesh.Trimesh, pitch: float) -> trimesh.Trimesh:
+    """The zero level of the winding-number-signed distance to ``mesh`` on a grid of ``pitch`` m."""
+    pad = (2.0 + GRID_SHIFT) * pitch
+    lo = mesh.bounds[0] - pad
+    cells = np.ceil((mesh.bounds[1] + pad - lo) / pitch / COARSE_STRIDE).astype(int) * COARSE_STRIDE
+    axes = [lo[i] + pitch * np.arange(cells[i] + 1) for i in range(3)]
+    nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    squared, _, _ = igl.point_mesh_squared_distance(nodes.reshape(-1, 3), mesh.vertices, faces)
+    distance = np.sqrt(squared).reshape(nodes.shape[:3])
+    inside = _grid_inside(mesh.vertices, faces, nodes, distance, pitch)
+    signed = np.where(inside, -distance, distance)
+    grid = np.stack([nodes[..., i].ravel(order="F") for i in range(3)], axis=1)  # libigl: index x + nx * (y + ny * z)
+    nx, ny, nz = (int(n) for n in signed.shape)
+    vertices, tris, _ = igl.marching_cubes(signed.ravel(order="F"), grid, nx, ny, nz, 0.0)
+    return trimesh.Trimesh(vertices, tris, process=True)
+
+
+def _decimate(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """``mesh`` reduced to at most ``MAX_REMESH_FACES`` faces (libigl qslim), if that keeps it watertight."""
+    if len(mesh.faces) <= MAX_REMESH_FACES:
+        return mesh
+    vertices, faces, _, _ = igl.qslim(np.asfortranarray(mesh.vertices), np.asfortranarray(mesh.faces, dtype=np.int32),
+                                      MAX_REMESH_FACES)
+    out = trimesh.Trimesh(vertices, faces, process=True)
+    return out if out.is_watertight and out.is_winding_consistent else mesh
+
+
+def _remesh(cleaned: trimesh.Trimesh, defects: str, tolerance_m: float) -> tuple[trimesh.Trimesh, Repair]:
+    size = float(np.max(cleaned.extents))
+    pitch = max(min(tolerance_m, size / GRID_CELLS), size / MAX_GRID_CELLS)
+    while True:
+        raw = _marching_cubes(cleaned, pitch)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            volume = float(raw.volume) if len(raw.faces) else 0.0
+        if abs(volume) < MIN_VOLUME_M3 or not raw.is_watertight:
+            raise NotASolidError(f"the surface encloses no volume ({defects}; generalized winding number nowhere "
+                                 "above 1/2): an open sheet, not a solid")
+        result = _outward(_decimate(raw))
+        deviation = surface_deviation(cleaned, result)
+        finer = pitch / 2.0
+        if deviation <= tolerance_m or size / finer > MAX_GRID_CELLS:
+            break
+        pitch = finer
+    _check_tolerance(deviation, tolerance_m, f"remeshing on a {pitch * 1000:.3g} mm grid")
+    return result, Repair("remeshed", defects, deviation)
+
+
+def _check_tolerance(deviation: float, tolerance_m: float, how: str) -> None:
+    if deviation > tolerance_m:
+        raise NotASolidError(f"repair by {how} moves the surface by up to {deviation * 1000:.2f} mm, more than the "
+                             f"{tolerance_m * 1000:.2f} mm allowed (objects config repair_tolerance_mm / "
+                             "repair_tolerance_fraction)")
+
+
+def _hole_fans(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """``mesh`` plus, for each loop of open edges, a fan of triangles from the loop's centroid."""
+    edges = mesh.edges_sorted[trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)]
+    if len(edges) == 0:
+        return mesh
+    n = len(mesh.vertices)
+    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    loops = np.unique(label[edges[:, 0]], return_inverse=True)[1]
+    centroids = np.stack([mesh.vertices[np.unique(edges[loops == k])].mean(axis=0) for k in range(loops.max() + 1)])
+    fans = np.column_stack([edges, n + loops])
+    return trimesh.Trimesh(np.vstack([mesh.vertices, centroids]), np.vstack([mesh.faces, fans]), process=False)
+
+
+def _points(mesh: trimesh.Trimesh) -> np.ndarray:
+    """Vertices and ``DEVIATION_SAMPLES`` seeded surface samples of ``mesh``, (N, 3) m."""
+    samples, _ = trimesh.sample.sample_surface(mesh, DEVIATION_SAMPLES, seed=0)
+    return np.vstack([mesh.vertices, samples])
+
+
+def _distances(points: np.ndarray, mesh: trimesh.Trimesh) -> np.ndarray:
+    squared, _, _ = igl.point_mesh_squared_distance(points, mesh.vertices, np.asarray(mesh.faces, dtype=np.int64))
+    return np.sqrt(squared)
+
+
+def surface_deviation(source: trimesh.Trimesh, result: trimesh.Trimesh) -> float:
+    """Symmetric Hausdorff distance (m, on vertices and samples) between ``result`` and ``source`` with its holes fanned.
+
+    ``source`` points whose winding number w.r.t. the fanned source exceeds ``INTERIOR_WINDING``
+    lie inside the solid and are left out.
+    """
+    reference = _hole_fans(source)
+    ref_points = _points(reference)
+    boundary = _winding(reference.vertices, np.asarray(reference.faces, dtype=np.int64), ref_points) <= INTERIOR_WINDING
+    forward = _distances(ref_points[boundary], result)
+    backward = _distances(_points(result), reference)
+    return float(max(forward.max(initial=0.0), backward.max(initial=0.0)))

@@ -1,0 +1,142 @@
+"""Imported third-party meshes (assets/imported/): repaired within the bound, refused with a reason, --skip-invalid."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+import trimesh
+from conftest import REPO, subprocess_env
+
+from graspforge.artifacts.objects import ObjectsReader
+from graspforge.errors import EXIT_INVALID_INPUT, InvalidInputError
+from graspforge.objectlib.build import validate_entry
+from graspforge.objectlib.manifest import load_manifest
+from graspforge.objectlib.repair import make_solid
+from graspforge.objectlib.types import RepairTolerance
+from graspforge.store import Workspace
+
+TOL = RepairTolerance()
+IMPORTED = REPO / "assets" / "imported_manifest.yaml"
+ENTRIES = {e.id: e for e in load_manifest(IMPORTED).entries}
+REPAIRED = {  # id -> (method, defects)
+    "mug_rim_hole": ("remeshed", "16 open edges"),
+    "can_no_cap": ("remeshed", "80 open edges"),
+    "brick_crack": ("remeshed", "6 open edges"),
+    "bottle_messy": ("cleaned", "10 open edges, 57 non-manifold edges, 17 duplicate faces, 12 zero-area faces, "
+                                "inconsistent winding"),
+    "jar_two_shells": ("united", "2 shells"),
+    "blocks_shared_edge": ("remeshed", "1 non-manifold edge"),
+}
+
+
+@pytest.mark.parametrize("object_id", sorted(REPAIRED))
+def test_imported_mesh_is_repaired_within_the_bound(object_id: str) -> None:
+    entry = ENTRIES[object_id]
+    repair = validate_entry(entry, TOL)
+    assert (repair.method, repair.defects) == REPAIRED[object_id]
+    size = float(np.max(trimesh.load(entry.mesh_path, force="mesh").extents)) * entry.scale
+    assert repair.max_deviation_m <= TOL.bound_m(size)
+    assert "(0 open edges)" not in repair.defects
+
+
+def test_repaired_solids_keep_their_volume() -> None:
+    from graspforge.objectlib.build import load_mesh_file
+
+    can, _ = load_mesh_file(ENTRIES["can_no_cap"], TOL)
+    assert can.is_watertight and can.volume == pytest.approx(np.pi * 0.033**2 * 0.115, rel=0.02)  # the cap is closed
+    jar, _ = load_mesh_file(ENTRIES["jar_two_shells"], TOL)
+    body, lid = np.pi * 0.04**2 * 0.1, np.pi * 0.043**2 * 0.022
+    assert jar.body_count == 1
+    assert jar.volume == pytest.approx(body + lid - np.pi * 0.04**2 * 0.004, rel=0.01)  # overlap counted once
+
+
+def _refusal(object_id: str) -> str:
+    with pytest.raises(InvalidInputError) as info:
+        validate_entry(ENTRIES[object_id], TOL)
+    message = str(info.value)
+    assert "\n" not in message and message.startswith(f"{ENTRIES[object_id].mesh_path}: object '{object_id}': ")
+    return message
+
+
+def test_a_plane_is_refused_as_no_solid() -> None:
+    assert _refusal("coaster_plane").endswith("all 4 vertices lie in one plane (thickness 0 mm): a surface, not a solid")
+
+
+def test_a_garbage_file_is_refused_as_unreadable() -> None:
+    message = _refusal("garbage")
+    assert "cannot read mesh file: not a text OBJ file (byte 0x" in message and "charset" not in message
+
+
+def test_deviation_above_the_bound_is_refused() -> None:
+    with pytest.raises(InvalidInputError, match=r"moves the surface by up to \d+\.\d\d mm, more than the 0\.05 mm allowed"):
+        validate_entry(ENTRIES["brick_crack"], RepairTolerance(absolute_m=5e-5, fraction=0.0))
+
+
+def test_repair_is_deterministic() -> None:
+    loaded = trimesh.load(ENTRIES["blocks_shared_edge"].mesh_path, force="mesh", process=False)
+    mesh = trimesh.Trimesh(loaded.vertices, loaded.faces, process=True)
+    (a, ra), (b, rb) = make_solid(mesh.copy(), 0.002), make_solid(mesh.copy(), 0.002)
+    assert ra == rb and ra.method == "remeshed"
+    assert np.array_equal(a.vertices, b.vertices) and np.array_equal(a.faces, b.faces)
+
+
+def test_watertight_mesh_is_kept_byte_identical() -> None:
+    duck = trimesh.load(REPO / "assets" / "meshes" / "duck.ply", force="mesh", process=False)
+    mesh = trimesh.Trimesh(duck.vertices, duck.faces, process=True)
+    solid, repair = make_solid(mesh, 0.002)
+    assert (repair.method, repair.defects, repair.max_deviation_m) == ("none", "", 0.0)
+    assert solid.vertices.tobytes() == mesh.vertices.tobytes() and solid.faces.tobytes() == mesh.faces.tobytes()
+
+
+SMALL = ["can_no_cap", "bottle_messy", "jar_two_shells", "coaster_plane", "garbage"]
+
+
+@pytest.fixture
+def small_manifest(tmp_path: Path) -> Path:
+    """The imported manifest cut to three repairable objects (fast to decompose) and the two refused ones."""
+    text = IMPORTED.read_text()
+    head, *blocks = text.split("\n  - id: ")
+    kept = [b for b in blocks if b.split()[0] in SMALL]
+    (tmp_path / "imported").mkdir()
+    for object_id in SMALL:
+        shutil.copy(ENTRIES[object_id].mesh_path, tmp_path / "imported" / ENTRIES[object_id].mesh_path.name)
+    path = tmp_path / "imported.yaml"
+    path.write_text("\n  - id: ".join([head, *kept]))
+    return path
+
+
+def _objects(ws: Path, manifest: Path, *flags: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "graspforge", "-w", str(ws), "objects", "--manifest", str(manifest),
+                           "--surface-samples", "64", "-j", "1", *flags], capture_output=True, text=True,
+                          env=subprocess_env(), timeout=600)
+
+
+def test_strict_build_stops_at_the_first_refused_object(tmp_path: Path, small_manifest: Path) -> None:
+    proc = _objects(tmp_path / "ws", small_manifest)
+    assert proc.returncode == EXIT_INVALID_INPUT, proc.stderr
+    assert "coaster_plane.obj: object 'coaster_plane': all 4 vertices lie in one plane" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert not (tmp_path / "ws").exists() or Workspace(tmp_path / "ws").artifacts() == []
+
+
+def test_skip_invalid_builds_the_rest_and_lists_the_refused(tmp_path: Path, small_manifest: Path) -> None:
+    ws = tmp_path / "ws"
+    proc = _objects(ws, small_manifest, "--skip-invalid")
+    assert proc.returncode == 0, proc.stderr
+    assert "2 of 5 objects refused and left out" in proc.stderr and "WARNING" in proc.stderr
+    reader = ObjectsReader(Workspace(ws).resolve("objects:latest"))
+    assert reader.ids == ["bottle_messy", "can_no_cap", "jar_two_shells"]
+    refused = reader.refused.to_pylist()
+    assert [r["id"] for r in refused] == ["coaster_plane", "garbage"]
+    assert "a surface, not a solid" in refused[0]["reason"] and "cannot read mesh file" in refused[1]["reason"]
+    rows = {r["id"]: r for r in pq.read_table(reader.root / "objects.parquet").to_pylist()}
+    assert rows["can_no_cap"]["repair_method"] == "remeshed"
+    assert 0 < rows["can_no_cap"]["repair_max_deviation_m"] <= TOL.bound_m(0.115)
+    assert reader.object("jar_two_shells").repair.method == "united"
+    assert reader.artifact.counts["refused"] == 2
