@@ -46,21 +46,20 @@ from graspforge.store import UnitRecord, Workspace
 class ObjectsConfig:
     """Parameters of the objects stage."""
 
-    #: The object manifest (its content, and every mesh it names, is hashed into the artifact id).
-    manifest: Path = field(default=Path("objects_manifest.yaml"), metadata={"identity": False})
-    #: Surface samples with normals stored per object (grasp points are later drawn from them).
-    surface_samples: int = 2048
-    #: Seed of the surface sampling (procedural shapes take their seed from the manifest).
-    seed: int = 0
-    #: Where coacd decompositions of imported meshes are cached (default: <workspace>/.cache/coacd).
-    cache_dir: Optional[Path] = field(default=None, metadata={"identity": False})
-    #: Mesh repair may move an imported surface by this much (mm) or by repair_tolerance_fraction, whichever is larger.
+    manifest: Path = field(default=Path("objects_manifest.yaml"), metadata={
+        "identity": False, "short": "-m",
+        "help": "Object manifest YAML (its content, and every mesh it names, is hashed into the artifact id)."})
+    surface_samples: int = field(default=2048, metadata={
+        "help": "Surface samples with normals stored per object (grasp points are later drawn from them)."})
+    seed: int = field(default=0, metadata={
+        "help": "Seed of the surface sampling (procedural shapes take their seed from the manifest)."})
+    cache_dir: Optional[Path] = field(default=None, metadata={
+        "identity": False, "help": "Cache of coacd decompositions of imported meshes (default: <workspace>/.cache/coacd)."})
     repair_tolerance_mm: float = field(default=2.0, metadata={
-        "help": "How far repairing an imported mesh may move its surface, mm (or the fraction below, if larger)."})
-    #: ... or by this fraction of the object's longest bounding-box side.
+        "help": "How far repairing an imported mesh may move its surface, mm (or repair_tolerance_fraction of the "
+                "object's size, if larger)."})
     repair_tolerance_fraction: float = field(default=0.02, metadata={
         "help": "How far repair may move a surface, as a fraction of the object's longest bounding-box side."})
-    #: Leave out objects that cannot be built (listed with reasons in refused.parquet) instead of failing.
     skip_invalid: bool = field(default=False, metadata={
         "help": "Build every object that can be built; list the refused ones with their reasons in the artifact's "
                 "refused.parquet and exit 0 with a warning (default: stop at the first invalid object, exit 3)."})
@@ -79,6 +78,8 @@ class ObjectsConfig:
 
 
 class ObjectsStage(Stage):
+    """Build the object library: mesh, convex parts, mass and surface samples per object (one unit each)."""
+
     name = "objects"
     schema_version = ObjectsReader.schema_version
     config_type = ObjectsConfig
