@@ -103,8 +103,8 @@ def _check_not_flat(mesh: trimesh.Trimesh) -> None:
     normal = np.linalg.svd(centred, full_matrices=False)[2][-1]
     thickness = float(np.ptp(centred @ normal))
     if thickness <= FLAT_RELATIVE * float(np.max(mesh.extents)):
-        raise NotASolidError(f"all {len(mesh.vertices)} vertices lie in one plane (thickness {thickness * 1000:.3g} mm): "
-                             "a surface, not a solid")
+        raise NotASolidError(f"all {len(mesh.vertices)} vertices lie in one plane "
+                             f"(thickness {thickness * 1000:.3g} mm): a surface, not a solid")
 
 
 def _outward(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
@@ -137,8 +137,9 @@ def _manifolds(mesh: trimesh.Trimesh) -> list[manifold3d.Manifold]:
     out = []
     for shell in mesh.split(only_watertight=False):
         shell = _outward(shell)
-        out.append(manifold3d.Manifold(manifold3d.Mesh(vert_properties=np.ascontiguousarray(shell.vertices, dtype=np.float32),
-                                                       tri_verts=np.ascontiguousarray(shell.faces, dtype=np.uint32))))
+        vertices = np.ascontiguousarray(shell.vertices, dtype=np.float32)
+        faces = np.ascontiguousarray(shell.faces, dtype=np.uint32)
+        out.append(manifold3d.Manifold(manifold3d.Mesh(vert_properties=vertices, tri_verts=faces)))
     return out
 
 
@@ -164,7 +165,8 @@ def _winding(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray) -> np.
     return igl.fast_winding_number(vertices, faces, points)
 
 
-def _grid_inside(vertices: np.ndarray, faces: np.ndarray, nodes: np.ndarray, distance: np.ndarray, pitch: float) -> np.ndarray:
+def _grid_inside(vertices: np.ndarray, faces: np.ndarray, nodes: np.ndarray, distance: np.ndarray,
+                 pitch: float) -> np.ndarray:
     """Inside mask of grid ``nodes`` (nx, ny, nz, 3) m with unsigned ``distance`` (nx, ny, nz) m to the surface.
 
     Winding numbers are exact on every ``COARSE_STRIDE``-th node; halving the stride, a new node takes
@@ -278,7 +280,7 @@ def _distances(points: np.ndarray, mesh: trimesh.Trimesh) -> np.ndarray:
 
 
 def surface_deviation(source: trimesh.Trimesh, result: trimesh.Trimesh) -> float:
-    """Symmetric Hausdorff distance (m, on vertices and samples) between ``result`` and ``source`` with its holes fanned.
+    """Symmetric Hausdorff distance (m, on vertices and samples) between ``result`` and ``source``, holes fanned.
 
     ``source`` points whose winding number w.r.t. the fanned source exceeds ``INTERIOR_WINDING``
     lie inside the solid and are left out.
