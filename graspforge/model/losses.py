@@ -1,0 +1,150 @@
+"""The paper's training losses (§V-B..D), each a function over plain tensors; docs/train.md says how each
+formula is read. Units: metres, radians; quaternions (w, x, y, z), palm → world."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from graspforge.hand.layer import HandLayer, quat_to_matrix_torch
+from graspforge.hand.spec import HandSpec
+from graspforge.labeling import theta_span
+from graspforge.model.pointnet2 import knn
+
+
+@dataclass(frozen=True)
+class LossWeights:
+    """Class weights and λ's of the paper (§V-B..D, §VI-A)."""
+
+    affordance_positive: float = 5.0
+    graspness_positive: float = 10.0
+    table_fraction: float = 0.05
+    depth: float = 10.0
+    quat: float = 1.0
+    theta: float = 10.0
+    contact: float = 5.0
+    collision: float = 1.0
+    contact_threshold_m: float = 0.005
+
+
+def weighted_ce(logits: torch.Tensor, labels: torch.Tensor, positive_weight: float) -> torch.Tensor:
+    """Two-class cross-entropy, ``logits`` (M, 2), ``labels`` (M,) 1 / 0 / -1 (ignored), weights
+    (negative 1, positive ``positive_weight``); mean Σ wᵢ·ℓᵢ / Σ wᵢ over the known labels (0 when none)."""
+    labels = labels.long()
+    if not bool((labels >= 0).any()):
+        return logits.sum() * 0.0
+    weight = torch.tensor([1.0, positive_weight], dtype=logits.dtype, device=logits.device)
+    return F.cross_entropy(logits.float(), labels, weight=weight.float(), ignore_index=-1)
+
+
+def table_negatives(segmentation: torch.Tensor, fraction: float, generator: torch.Generator) -> torch.Tensor:
+    """(B, N) bool: a random ``fraction`` of the table points (segmentation label 1) of each view."""
+    draw = torch.rand(segmentation.shape, generator=generator).to(segmentation.device)
+    return (segmentation == 1) & (draw < fraction)
+
+
+def segmentation_loss(affordance_logits: torch.Tensor, graspness_logits: torch.Tensor, affordance: torch.Tensor,
+                      graspness: torch.Tensor, table_sample: torch.Tensor, segmentation: torch.Tensor,
+                      weights: LossWeights) -> tuple[torch.Tensor, torch.Tensor]:
+    """L_seg's two terms (affordance, graspness). Logits (B, N, 2) and (B, N, T, 2); labels (B, N) and
+    (B, N, T) int8; table points count only where ``table_sample`` (B, N) picked them, as negatives."""
+    table = segmentation == 1
+    aff = torch.where(table, torch.where(table_sample, 0, -1), affordance.long())
+    grs = torch.where(table[..., None], torch.where(table_sample[..., None], 0, -1), graspness.long())
+    return (weighted_ce(affordance_logits.reshape(-1, 2), aff.reshape(-1), weights.affordance_positive),
+            weighted_ce(graspness_logits.reshape(-1, 2), grs.reshape(-1), weights.graspness_positive))
+
+
+def reconstruction_loss(depth: torch.Tensor, quat: torch.Tensor, theta: torch.Tensor, depth_target: torch.Tensor,
+                        quat_target: torch.Tensor, theta_target: torch.Tensor, weights: LossWeights
+                        ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """L_rec's terms over K positive (point, type) pairs, each the mean over pairs: λ1·smooth-L1 (β = 1) of the
+    depth (both in the network's depth unit), λ2·(−(2⟨q, q̂⟩² − 1)), λ3·‖θ − θ̂‖² (normalised θ, summed
+    over joints). Inputs (K,), (K, 4) unit, (K, J)."""
+    if depth.numel() == 0:
+        zero = depth.sum() * 0.0
+        return zero, zero, zero
+    dot = (quat.float() * quat_target).sum(-1)
+    return (weights.depth * F.smooth_l1_loss(depth.float(), depth_target, beta=1.0),
+            weights.quat * (-(2 * dot**2 - 1)).mean(),
+            weights.theta * ((theta.float() - theta_target) ** 2).sum(-1).mean())
+
+
+def contact_normaliser(distance_m: torch.Tensor) -> torch.Tensor:
+    """The paper's f(D) = 1 − 2·sigmoid(2D − 0.5), D in millimetres (1 at D = −∞ … 0.245 at D = 0 … −1)."""
+    return 1 - 2 * torch.sigmoid(2 * distance_m * 1000.0 - 0.5)
+
+
+def contact_loss(contact_vertices: torch.Tensor, scene_points: torch.Tensor, threshold_m: float) -> torch.Tensor:
+    """(M,) per grasp: Σᵢ −f(Dᵢ) over the scene points i whose distance Dᵢ to the grasp's contact part,
+    ``contact_vertices`` (M, K, 3), is at most ``threshold_m``; ``scene_points`` (M, P, 3). Minimising −f
+    pulls the contact part onto the points it nearly touches."""
+    dist, _ = knn(scene_points, contact_vertices, 1)
+    dist = dist[..., 0]
+    near = dist <= threshold_m
+    return torch.where(near, -contact_normaliser(dist), torch.zeros_like(dist)).sum(-1)
+
+
+def signed_distance(vertices: torch.Tensor, scene_points: torch.Tensor, scene_normals: torch.Tensor,
+                    table_z: float | None = 0.0) -> torch.Tensor:
+    """(M, V) signed distance of ``vertices`` (M, V, 3) to the scene: to the nearest of ``scene_points``
+    (M, P, 3) along its outward normal (M, P, 3), and to the table plane z = ``table_z`` (None: no table);
+    the smaller of the two."""
+    _, idx = knn(vertices, scene_points, 1)
+    idx = idx[..., 0]
+    nearest = torch.gather(scene_points, 1, idx[..., None].expand(-1, -1, 3))
+    normal = torch.gather(scene_normals, 1, idx[..., None].expand(-1, -1, 3))
+    sd = ((vertices - nearest) * normal).sum(-1)
+    return sd if table_z is None else torch.minimum(sd, vertices[..., 2] - table_z)
+
+
+def collision_loss(vertices: torch.Tensor, scene_points: torch.Tensor, scene_normals: torch.Tensor,
+                   table_z: float | None = 0.0) -> torch.Tensor:
+    """(M,) per grasp: Σⱼ −min(D_s(Vⱼ), 0) over its hand vertices (M, V, 3), metres."""
+    return (-signed_distance(vertices, scene_points, scene_normals, table_z).clamp_max(0.0)).sum(-1)
+
+
+class GraspGeometry(torch.nn.Module):
+    """Predicted grasps → hand surface: wrist pose from (point, depth, quat), θ from its normalised value.
+
+    ``wrist_pos = p + d·a − R·g`` with R the palm → world rotation, a = R[:, 0] the approach axis and g the
+    type's palm-frame grasp centre (docs/sample.md "Depth")."""
+
+    def __init__(self, hand: HandSpec) -> None:
+        super().__init__()
+        self.hand = hand
+        self.layer = HandLayer(hand).float()
+        open_, span = theta_span(hand)
+        self.register_buffer("theta_open", torch.tensor(open_, dtype=torch.float32))
+        self.register_buffer("theta_span", torch.tensor(span, dtype=torch.float32))
+        self.register_buffer("centres", torch.tensor(
+            np.array([hand.grasp_centre_of(g.name) for g in hand.grasp_types]), dtype=torch.float32))
+        self.register_buffer("lower", torch.tensor(np.asarray(hand.lower), dtype=torch.float32))
+        self.register_buffer("upper", torch.tensor(np.asarray(hand.upper), dtype=torch.float32))
+
+    def theta_rad(self, theta_normalised: torch.Tensor, type_index: torch.Tensor) -> torch.Tensor:
+        """(M, J) normalised → radians (``denormalise_theta``)."""
+        return self.theta_open[type_index] + theta_normalised * self.theta_span[type_index]
+
+    def wrist_pos(self, point: torch.Tensor, depth_m: torch.Tensor, quat: torch.Tensor,
+                  type_index: torch.Tensor) -> torch.Tensor:
+        """(M, 3) wrist position, world frame, from grasp points (M, 3), depths (M,) m, quats (M, 4)."""
+        rot = quat_to_matrix_torch(quat)
+        return point + depth_m[:, None] * rot[:, :, 0] - (rot @ self.centres[type_index][:, :, None])[..., 0]
+
+    def losses(self, wrist_pos: torch.Tensor, quat: torch.Tensor, theta_rad: torch.Tensor, type_index: torch.Tensor,
+               scene_points: torch.Tensor, scene_normals: torch.Tensor, threshold_m: float,
+               table_z: float | None = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per grasp (M,): the contact term (``contact_loss`` on the type's contact part) and the collision
+        term (``collision_loss`` on all hand vertices) against ``scene_points``/``scene_normals`` (M, P, 3)."""
+        verts, _, _, _ = self.layer.vertices(wrist_pos, quat, theta_rad)
+        contact = torch.zeros(len(type_index), dtype=verts.dtype, device=verts.device)
+        for t, grasp_type in enumerate(self.hand.grasp_types):
+            rows = torch.nonzero(type_index == t)[:, 0]
+            if len(rows):
+                part = verts[rows][:, self.layer.contact_index(grasp_type.name)]
+                contact = contact.index_put((rows,), contact_loss(part, scene_points[rows], threshold_m))
+        return contact, collision_loss(verts, scene_points, scene_normals, table_z)

@@ -1,0 +1,170 @@
+"""One training step's losses, the epoch loop, validation AUCs and checkpoints (safetensors + JSON, no pickle)."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from safetensors.torch import load_file, save_file
+from scipy.stats import rankdata
+
+from graspforge.model.losses import (
+    GraspGeometry,
+    LossWeights,
+    reconstruction_loss,
+    segmentation_loss,
+    table_negatives,
+)
+from graspforge.model.net import GraspNet, centre_points
+
+#: Logged loss terms, in order; L_grasp is their sum.
+TERMS = ("seg_affordance", "seg_graspness", "rec_depth", "rec_quat", "rec_theta", "contact", "collision")
+
+
+@dataclass(frozen=True)
+class LossSettings:
+    """How the grasp (contact, collision) terms are sampled: ``grasps_per_view`` positive (point, type) pairs
+    per view go through the hand layer (0: those terms are off)."""
+
+    weights: LossWeights = LossWeights()
+    grasps_per_view: int = 16
+
+
+def compute_losses(net: GraspNet, geometry: GraspGeometry, batch: dict[str, torch.Tensor], settings: LossSettings,
+                   generator: torch.Generator) -> dict[str, torch.Tensor]:
+    """Every term of L_grasp (``TERMS``) for one collated batch (``graspforge.model.data.collate``)."""
+    w, device = settings.weights, batch["points"].device
+    inputs, _ = centre_points(batch["points"])
+    with torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=device.type == "cuda"):
+        out = net(inputs)
+    out = {k: v.float() for k, v in out.items()}
+    sample = table_negatives(batch["segmentation"], w.table_fraction, generator)
+    aff, grs = segmentation_loss(out["affordance"], out["graspness"], batch["affordance"], batch["graspness"],
+                                 sample, batch["segmentation"], w)
+    b, p, t = batch["target_batch"], batch["target_point"], batch["target_type"]
+    scale = net.config.depth_scale_m
+    depth, quat, theta = out["depth"][b, p, t], out["quat"][b, p, t], out["theta"][b, p, t]
+    rec = reconstruction_loss(depth, quat, theta, batch["depth_m"] / scale, batch["quat"], batch["theta"], w)
+    losses = dict(zip(TERMS, (aff, grs, *rec)))
+    chosen = _pick_grasps(b, batch["points"].shape[0], settings.grasps_per_view, generator).to(device)
+    if len(chosen):
+        bb, tt = b[chosen], t[chosen]
+        point = batch["points"][bb, p[chosen]]
+        wrist = geometry.wrist_pos(point, depth[chosen] * scale, quat[chosen], tt)
+        cont, coll = geometry.losses(wrist, quat[chosen], geometry.theta_rad(theta[chosen], tt), tt,
+                                     batch["scene_points"][bb], batch["scene_normals"][bb], w.contact_threshold_m)
+        losses["contact"], losses["collision"] = w.contact * cont.mean(), w.collision * coll.mean()
+    else:
+        losses["contact"] = losses["collision"] = out["depth"].sum() * 0.0
+    return losses
+
+
+def _pick_grasps(target_batch: torch.Tensor, n_views: int, per_view: int, generator: torch.Generator) -> torch.Tensor:
+    """Indices of up to ``per_view`` random targets of each view (sorted)."""
+    if per_view <= 0 or not len(target_batch):
+        return torch.zeros(0, dtype=torch.long)
+    keys = torch.rand(len(target_batch), generator=generator)
+    tb = target_batch.cpu()
+    chosen = [torch.nonzero(tb == v)[:, 0] for v in range(n_views)]
+    chosen = [c[keys[c].argsort()[:per_view]] for c in chosen]
+    return torch.cat(chosen).sort().values
+
+
+def roc_auc(scores: np.ndarray, labels: np.ndarray) -> float:
+    """Area under the ROC curve of ``scores`` for binary ``labels`` (Mann–Whitney U, ties averaged);
+    NaN when one class is missing."""
+    pos = labels == 1
+    n_pos, n_neg = int(pos.sum()), int((~pos).sum())
+    if n_pos == 0 or n_neg == 0:
+        return float("nan")
+    ranks = rankdata(scores)
+    return float((ranks[pos].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+@torch.no_grad()
+def validation_auc(net: GraspNet, batches: Iterable[dict[str, torch.Tensor]], n_types: int) -> dict[str, float]:
+    """ROC AUC of the affordance score and of each type's graspness score over the known labels
+    (table points excluded, as they are unlabelled for graspness)."""
+    net.eval()
+    aff_s, aff_l, gr_s, gr_l = [], [], [], []
+    for batch in batches:
+        out = net(centre_points(batch["points"])[0])
+        known = batch["segmentation"] >= 2
+        aff_s.append(out["affordance"].float().softmax(-1)[..., 1][known].cpu())
+        aff_l.append(batch["affordance"][known].cpu())
+        gr_s.append(out["graspness"].float().softmax(-1)[..., 1][known].cpu())
+        gr_l.append(batch["graspness"][known].cpu())
+    net.train()
+    result = {}
+    a_s, a_l = torch.cat(aff_s).numpy(), torch.cat(aff_l).numpy()
+    result["auc_affordance"] = roc_auc(a_s[a_l >= 0], a_l[a_l >= 0])
+    g_s, g_l = torch.cat(gr_s).numpy(), torch.cat(gr_l).numpy()
+    for c in range(n_types):
+        m = g_l[:, c] >= 0
+        result[f"auc_graspness_{c}"] = roc_auc(g_s[m, c], g_l[m, c])
+    return result
+
+
+def learning_rate(base: float, epoch: int, halve_every: int) -> float:
+    """The paper's schedule: ``base`` halved every ``halve_every`` epochs."""
+    return base * 0.5 ** (epoch // halve_every)
+
+
+def save_checkpoint(folder: Path, net: GraspNet, optimiser: torch.optim.Adam, epoch: int, extra: dict) -> None:
+    """``weights.safetensors``, ``optimiser.safetensors`` (Adam moments and steps) and ``state.json`` (epoch
+    done, learning rate, ``extra``), each written to a temporary name and renamed, state last."""
+    folder.mkdir(parents=True, exist_ok=True)
+    weights = {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}
+    opt = {}
+    for i, state in optimiser.state_dict()["state"].items():
+        for name, value in state.items():
+            opt[f"{i}.{name}"] = torch.as_tensor(value).detach().cpu().contiguous()
+    for name, tensors in (("weights", weights), ("optimiser", opt)):
+        save_file(tensors, folder / f"{name}.safetensors.tmp")
+        (folder / f"{name}.safetensors.tmp").replace(folder / f"{name}.safetensors")
+    state = {"epoch": epoch, "lr": optimiser.param_groups[0]["lr"], **extra}
+    (folder / "state.json.tmp").write_text(json.dumps(state, indent=1, sort_keys=True))
+    (folder / "state.json.tmp").replace(folder / "state.json")
+
+
+def load_checkpoint(folder: Path, net: GraspNet, optimiser: torch.optim.Adam | None = None) -> dict:
+    """Restore what ``save_checkpoint`` wrote; returns ``state.json``'s content."""
+    state = json.loads((folder / "state.json").read_text())
+    device = next(net.parameters()).device
+    net.load_state_dict(load_file(folder / "weights.safetensors", device=str(device)))
+    if optimiser is not None:
+        tensors = load_file(folder / "optimiser.safetensors", device=str(device))
+        per_param: dict[int, dict[str, torch.Tensor]] = {}
+        for key, value in tensors.items():
+            i, name = key.split(".", 1)
+            per_param.setdefault(int(i), {})[name] = value.cpu() if name == "step" else value
+        sd = optimiser.state_dict()
+        sd["state"] = per_param
+        optimiser.load_state_dict(sd)
+    return state
+
+
+def step_generator(seed: int, epoch: int) -> torch.Generator:
+    """The generator of an epoch's table sampling and grasp picks (a function of seed and epoch, for resume)."""
+    return torch.Generator().manual_seed(int(np.random.SeedSequence((seed, epoch)).generate_state(1)[0]))
+
+
+def train_epoch(net: GraspNet, geometry: GraspGeometry, batches: Iterable[dict[str, torch.Tensor]],
+                optimiser: torch.optim.Optimizer, settings: LossSettings, generator: torch.Generator,
+                device: torch.device) -> list[dict[str, float]]:
+    """One pass over ``batches``: per step, every term and ``total`` (L_grasp) as floats."""
+    net.train()
+    rows = []
+    for batch in batches:
+        batch = {k: v.to(device) for k, v in batch.items()}
+        losses = compute_losses(net, geometry, batch, settings, generator)
+        total = sum(losses.values())
+        optimiser.zero_grad(set_to_none=True)
+        total.backward()
+        optimiser.step()
+        rows.append({**{k: v.item() for k, v in losses.items()}, "total": total.item()})
+    return rows

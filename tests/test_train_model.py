@@ -1,0 +1,74 @@
+"""The network learns a tiny labelled scene; the backbone's pieces; same seed → same weights."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from train_scene import tiny_view
+
+from graspforge.hand import load_hand
+from graspforge.model.data import ViewDataset, collate
+from graspforge.model.losses import GraspGeometry
+from graspforge.model.net import GraspNet, NetConfig
+from graspforge.model.pointnet2 import ball_query, farthest_point_sample
+from graspforge.model.training import (
+    LossSettings,
+    learning_rate,
+    roc_auc,
+    step_generator,
+    train_epoch,
+    validation_auc,
+)
+
+LR = 0.01
+TINY = NetConfig(width=0.25, centres=(128, 32), radii=((0.02, 0.04), (0.05, 0.1)), neighbours=((16, 16), (16, 16)),
+                 sa_channels=((32, 32, 64), (64, 64, 128)), fp_channels=((128, 64), (64, 64)), head_channels=64)
+
+
+def test_fps_and_ball_query_on_known_points():
+    xyz = torch.tensor([[[0.0, 0, 0], [1, 0, 0], [0.1, 0, 0], [0, 2, 0], [0.05, 0, 0]]])
+    assert farthest_point_sample(xyz, 3).tolist() == [[0, 3, 1]]
+    idx = ball_query(xyz, xyz[:, :1], radius=0.07, k=3)
+    assert idx.tolist() == [[[0, 4, 0]]]  # the centre, its one neighbour within 7 cm, padding with the nearest
+
+
+def test_roc_auc_by_hand():
+    assert roc_auc(np.array([0.1, 0.4, 0.35, 0.8]), np.array([0, 0, 1, 1])) == 0.75
+
+
+def _loader(views: int = 8, seed: int = 0):
+    data = ViewDataset(list(range(views)), lambda k: tiny_view(seed=k), num_points=384, seed=seed, augment=True)
+    return data, torch.utils.data.DataLoader(data, batch_size=2, shuffle=False, collate_fn=collate)
+
+
+def _train(epochs: int, seed: int = 0, settings: LossSettings = LossSettings(grasps_per_view=2)):
+    torch.manual_seed(seed)
+    net, geo = GraspNet(TINY), GraspGeometry(load_hand("hit_dlr2"))
+    opt = torch.optim.Adam(net.parameters(), lr=LR)
+    data, loader = _loader(seed=seed)
+    rows = []
+    for epoch in range(epochs):
+        data.epoch = epoch
+        for group in opt.param_groups:
+            group["lr"] = learning_rate(LR, epoch, 30)
+        rows += train_epoch(net, geo, loader, opt, settings, step_generator(seed, epoch), torch.device("cpu"))
+    return net, rows, loader
+
+
+def test_short_training_learns_the_tiny_scene():
+    torch.set_num_threads(1)
+    net, rows, loader = _train(90, settings=LossSettings(grasps_per_view=0))
+    first = rows[0]["seg_affordance"] + rows[0]["seg_graspness"]
+    last = np.mean([r["seg_affordance"] + r["seg_graspness"] for r in rows[-4:]])
+    assert last <= 0.1 * first, (first, last)
+    auc = validation_auc(net, loader, 5)
+    assert min(auc[f"auc_graspness_{c}"] for c in range(5)) >= 0.95, auc
+
+
+def test_same_seed_same_weights_after_one_epoch():
+    torch.set_num_threads(1)
+    a, rows_a, _ = _train(1)
+    b, rows_b, _ = _train(1)
+    assert rows_a == rows_b and np.isfinite(rows_a[0]["contact"]) and rows_a[0]["collision"] >= 0
+    for (k, v), w in zip(a.state_dict().items(), b.state_dict().values()):
+        assert torch.equal(v, w), k
