@@ -27,9 +27,22 @@ import trimesh
 OUT = Path(__file__).resolve().parent / "imported"
 
 
+def _canonical(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
+    """``mesh`` with vertices in lexicographic order and faces sorted (winding kept): manifold3d's output order
+    depends on its thread scheduling, the files must not."""
+    order = np.lexsort(mesh.vertices.T[::-1])
+    rank = np.empty(len(order), dtype=np.int64)
+    rank[order] = np.arange(len(order))
+    faces = rank[mesh.faces]
+    faces = np.stack([np.roll(f, -int(np.argmin(f))) for f in faces]) if len(faces) else faces
+    faces = faces[np.lexsort(faces.T[::-1])]
+    return trimesh.Trimesh(mesh.vertices[order], faces, process=False)
+
+
 def _trimesh(m: m3.Manifold) -> trimesh.Trimesh:
     mesh = m.to_mesh()
-    return trimesh.Trimesh(np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3], np.asarray(mesh.tri_verts), process=True)
+    vertices = np.asarray(mesh.vert_properties, dtype=np.float64)[:, :3]
+    return trimesh.Trimesh(vertices, np.asarray(mesh.tri_verts), process=True)
 
 
 def _drop_faces(mesh: trimesh.Trimesh, keep: np.ndarray) -> trimesh.Trimesh:
@@ -39,8 +52,10 @@ def _drop_faces(mesh: trimesh.Trimesh, keep: np.ndarray) -> trimesh.Trimesh:
 
 def mug_rim_hole() -> trimesh.Trimesh:
     """A 9 cm mug (metres) with a C handle; the faces of the rim within 16 mm of one point are missing."""
-    wall = m3.Manifold.cylinder(0.095, 0.04, 0.04, 48) - m3.Manifold.cylinder(0.1, 0.035, 0.035, 48).translate((0, 0, 0.006))
-    handle = (m3.Manifold.cylinder(0.012, 0.03, 0.03, 32, center=True) - m3.Manifold.cylinder(0.014, 0.022, 0.022, 32, center=True))
+    cavity = m3.Manifold.cylinder(0.1, 0.035, 0.035, 48).translate((0, 0, 0.006))
+    wall = m3.Manifold.cylinder(0.095, 0.04, 0.04, 48) - cavity
+    ring = m3.Manifold.cylinder(0.012, 0.03, 0.03, 32, center=True)
+    handle = ring - m3.Manifold.cylinder(0.014, 0.022, 0.022, 32, center=True)
     handle = handle.rotate((90.0, 0.0, 0.0)).translate((0.045, 0.0, 0.05)) - m3.Manifold.cylinder(0.1, 0.037, 0.037, 48)
     mesh = _trimesh(wall + handle)
     centres = mesh.triangles_center
@@ -85,8 +100,8 @@ def jar_two_shells() -> trimesh.Trimesh:
     """A 12 cm jar (metres): body and lid are separate closed shells; the lid overlaps the body's top 4 mm."""
     body = _trimesh(m3.Manifold.cylinder(0.1, 0.04, 0.04, 40))
     lid = _trimesh(m3.Manifold.cylinder(0.022, 0.043, 0.043, 40).translate((0.0, 0.0, 0.096)))
-    return trimesh.Trimesh(np.vstack([body.vertices, lid.vertices]), np.vstack([body.faces, lid.faces + len(body.vertices)]),
-                           process=False)
+    faces = np.vstack([body.faces, lid.faces + len(body.vertices)])
+    return trimesh.Trimesh(np.vstack([body.vertices, lid.vertices]), faces, process=False)
 
 
 def blocks_shared_edge() -> trimesh.Trimesh:
@@ -110,13 +125,13 @@ def garbage() -> bytes:
 
 def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
-    mug_rim_hole().export(OUT / "mug_rim_hole.obj")
-    can_no_cap().export(OUT / "can_no_cap.stl")
-    brick_crack().export(OUT / "brick_crack.ply")
-    bottle_messy().export(OUT / "bottle_messy.obj")
-    jar_two_shells().export(OUT / "jar_two_shells.obj")
-    blocks_shared_edge().export(OUT / "blocks_shared_edge.stl")
-    coaster_plane().export(OUT / "coaster_plane.obj")
+    _canonical(mug_rim_hole()).export(OUT / "mug_rim_hole.obj")
+    _canonical(can_no_cap()).export(OUT / "can_no_cap.stl")
+    _canonical(brick_crack()).export(OUT / "brick_crack.ply")
+    _canonical(bottle_messy()).export(OUT / "bottle_messy.obj")
+    _canonical(jar_two_shells()).export(OUT / "jar_two_shells.obj")
+    _canonical(blocks_shared_edge()).export(OUT / "blocks_shared_edge.stl")
+    _canonical(coaster_plane()).export(OUT / "coaster_plane.obj")
     (OUT / "garbage.obj").write_bytes(garbage())
 
 

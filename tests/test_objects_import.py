@@ -65,7 +65,8 @@ def _refusal(object_id: str) -> str:
 
 
 def test_a_plane_is_refused_as_no_solid() -> None:
-    assert _refusal("coaster_plane").endswith("all 4 vertices lie in one plane (thickness 0 mm): a surface, not a solid")
+    message = _refusal("coaster_plane")
+    assert message.endswith("all 4 vertices lie in one plane (thickness 0 mm): a surface, not a solid")
 
 
 def test_a_garbage_file_is_refused_as_unreadable() -> None:
@@ -74,7 +75,8 @@ def test_a_garbage_file_is_refused_as_unreadable() -> None:
 
 
 def test_deviation_above_the_bound_is_refused() -> None:
-    with pytest.raises(InvalidInputError, match=r"moves the surface by up to \d+\.\d\d mm, more than the 0\.05 mm allowed"):
+    match = r"moves the surface by up to \d+\.\d\d mm, more than the 0\.05 mm allowed"
+    with pytest.raises(InvalidInputError, match=match):
         validate_entry(ENTRIES["brick_crack"], RepairTolerance(absolute_m=5e-5, fraction=0.0))
 
 
@@ -140,3 +142,13 @@ def test_skip_invalid_builds_the_rest_and_lists_the_refused(tmp_path: Path, smal
     assert 0 < rows["can_no_cap"]["repair_max_deviation_m"] <= TOL.bound_m(0.115)
     assert reader.object("jar_two_shells").repair.method == "united"
     assert reader.artifact.counts["refused"] == 2
+
+
+def test_an_open_sheet_is_refused_as_enclosing_nothing() -> None:
+    x, y = np.meshgrid(np.linspace(0, 0.1, 11), np.linspace(0, 0.1, 11))
+    vertices = np.stack([x.ravel(), y.ravel(), 1e-4 * np.sin(60 * x.ravel()) * np.cos(40 * y.ravel())], axis=1)
+    faces = [[a, a + 1, a + 12] for i in range(10) for a in [i * 11 + j for j in range(10)]]
+    faces += [[a, a + 12, a + 11] for i in range(10) for a in [i * 11 + j for j in range(10)]]
+    sheet = trimesh.Trimesh(vertices, faces, process=True)
+    with pytest.raises(ValueError, match=r"encloses no volume \(40 open edges; .*\): an open sheet, not a solid"):
+        make_solid(sheet, 0.002)
