@@ -39,13 +39,13 @@ import mujoco
 import numpy as np
 import pyarrow.parquet as pq
 
+from graspforge.artifacts.objects import ObjectsReader
 from graspforge.config import apply_overrides, config_from_dict, config_to_dict
 from graspforge.executors import LocalExecutor
 from graspforge.hand import load_hand
 from graspforge.objectlib.procedural import GENERATORS
-from graspforge.objectlib.store import ObjectLibrary
+from graspforge.runner import run_stage, unit_seed
 from graspforge.sim import GraspSimulator, SimObject
-from graspforge.stage import run_stage, unit_seed
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage
@@ -79,7 +79,7 @@ class CpuTimer:
         mujoco.mj_step = self._inner
 
 
-def object_sets(library: ObjectLibrary) -> dict[str, list[str]]:
+def object_sets(library: ObjectsReader) -> dict[str, list[str]]:
     """The tuning and report object ids (see the module docstring), in library order."""
     table = library.table.to_pydict()
     ids, splits, sources = table["id"], table["split"], table["source"]
@@ -106,7 +106,7 @@ def simulate(config: SimulateConfig, inputs: dict[str, Artifact], out: Path) -> 
     return table.to_pydict(), cpu, physics.seconds
 
 
-def recheck(hand, library: ObjectLibrary, config: SimulateConfig, table: dict, n: int,
+def recheck(hand, library: ObjectsReader, config: SimulateConfig, table: dict, n: int,
             rng: np.random.Generator) -> dict[str, tuple[int, int]]:
     """Re-run up to ``n`` successes and ``n`` simulated failures with every phase twice as long:
     flips (changed, re-run) for success -> failure, failure -> success and robust -> not robust."""
@@ -124,7 +124,7 @@ def recheck(hand, library: ObjectLibrary, config: SimulateConfig, table: dict, n
         for i in sorted(rows):
             oid = table["object_id"][i]
             if oid not in sims:
-                sims[oid] = GraspSimulator(hand, SimObject.from_record(library.get(oid)), long)
+                sims[oid] = GraspSimulator(hand, SimObject.from_record(library.object(oid)), long)
             r = sims[oid].simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
                                    np.array(table["wrist_quat"][i], dtype=float))
             key = "success -> failure" if kind == "success" else "failure -> success"
@@ -190,7 +190,7 @@ def main() -> None:
         ws = Workspace(args.workspace or tmp / "ws")
         objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=REPO / "objects_manifest.yaml"), ws,
                             executor=LocalExecutor(2)).artifact
-        library = ObjectLibrary(objects.path)
+        library = ObjectsReader(objects)
         lib = library.table.to_pydict()
         categories = dict(zip(lib["id"], lib["category"]))
         sets = object_sets(library)

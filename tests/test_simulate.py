@@ -193,3 +193,17 @@ def test_penetration_gate_is_configurable(cylinder_sim: GraspSimulator) -> None:
     assert r.success and r.penetration_m > 0
     strict = GraspSimulator(HAND, cylinder(), Protocol(gates=Gates(max_penetration_m=r.penetration_m / 2)))
     assert strict.simulate("medium_wrap", *wrap_pose(0.03)).failure_reason == "penetration"
+
+
+def test_squeeze_closing_stops_each_joint_a_margin_past_contact() -> None:
+    """phases.squeeze_rad: joints blocked by the object press by the margin, not up to the close pose."""
+    def target_gap(protocol: Protocol) -> tuple[GraspResult, float]:
+        sim = GraspSimulator(HAND, cylinder(), protocol)
+        r = sim.simulate("medium_wrap", *wrap_pose(0.03))  # ctrl ends as set at closure
+        joints = sim.gm.index.actuator_joint
+        return r, float(np.abs(sim.data.ctrl[sim.gm.index.actuator_ids] - r.theta[joints]).max())
+
+    plain, plain_gap = target_gap(Protocol())
+    squeezed, gap = target_gap(Protocol(phases=dataclasses.replace(Protocol().phases, squeeze_rad=0.1)))
+    assert plain.success and squeezed.success
+    assert plain_gap > 0.3 and gap <= 0.1 + 0.02

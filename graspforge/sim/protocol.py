@@ -85,6 +85,10 @@ class Phases:
     close_ramp_s: float = knob(0.25, "Actuator targets ramp linearly from theta_open to theta_close over this time.")
     close_settle_s: float = knob(0.15,
         "After the ramp, at most this long for the fingers to come to rest on the object.")
+    squeeze_rad: float | None = knob(None,
+        "Once a joint's link, or a link after it in the finger, touches the object, the joint's target stops "
+        "ramping and is set this far (rad) past its angle toward the close pose, so it presses with about "
+        "kp x this; null: every joint ramps to the close pose (the paper's closing).")
     settle_joint_speed: float = knob(0.1, "Fingers are at rest when every joint speed is below this (rad/s).")
     release_s: float = knob(0.05,
         "Weld released, gravity still off: an object squeezed out of the fingers here slipped.")

@@ -107,6 +107,22 @@ class GraspSimulator:
         self._state_kind = mujoco.mjtState.mjSTATE_INTEGRATION
         self._closure = np.empty(mujoco.mj_stateSize(self.model, self._state_kind))
         self._self_pairs = _self_collision_pairs(hand, self.model, idx.geom_link)
+        # contact bookkeeping: object geoms; per actuator, the links whose contact blocks its joint
+        # (the joint's own link and every link after it in the finger)
+        self._geom_obj = np.zeros(self.model.ngeom, dtype=bool)
+        self._geom_obj[self.gm.object_geoms] = True
+        joint_link = {j: li for li, link in enumerate(hand.links) for j in link.joints}
+        blocks = np.zeros((len(idx.actuator_joint), len(hand.links)), dtype=bool)
+        for a, j in enumerate(idx.actuator_joint):
+            li = joint_link[int(j)]
+            for lj in range(len(hand.links)):
+                k = lj
+                while k > 0 and k != li:
+                    k = hand.links[k].parent
+                blocks[a, lj] = k == li
+        self._blocks = blocks
+        self._act_qpos = idx.qpos_adr[idx.actuator_joint]
+        self._squeeze = ph.squeeze_rad
         self._shake = protocol.shake_trajectory()
         self._k = ph.check_steps
         self._act_joint = idx.actuator_joint
@@ -150,6 +166,18 @@ class GraspSimulator:
         t.steps += n
         mujoco.mj_step(self.model, self.data, nstep=n)
         self._check()
+
+    def _touching_links(self) -> np.ndarray:
+        """(L,) bool: which hand links are in contact (dist < 0) with the object."""
+        out = np.zeros(len(self.hand.links), dtype=bool)
+        ncon = self.data.ncon
+        if ncon:
+            c, geom_link = self.data.contact, self.gm.index.geom_link
+            g1, g2 = c.geom1[:ncon], c.geom2[:ncon]
+            o1, o2 = self._geom_obj[g1], self._geom_obj[g2]
+            link = geom_link[np.where(o1, g2, g1)]
+            out[link[(o1 ^ o2) & (link >= 0) & (c.dist[:ncon] < 0)]] = True
+        return out
 
     def _contacts(self) -> tuple[int, set[int], float]:
         """Hand–object contacts (count, touched link indices, deepest penetration m)."""
@@ -206,18 +234,29 @@ class GraspSimulator:
     def _protocol(self, t: _Trace, theta_open: np.ndarray, theta_close: np.ndarray, key_links: list[set[int]]) -> str:
         """The phases, updating ``t``; returns the failure reason ("" on success)."""
         m, d, idx, n, k, ph = self.model, self.data, self.gm.index, self._n, self._k, self.protocol.phases
-        # 1. close on the static object: ramp the targets, then let the fingers come to rest
+        # 1. close on the static object: ramp the targets (a joint whose link, or a link after it, touches
+        #    the object stops ramping and squeezes by phases.squeeze_rad), then let the fingers come to rest
         ctrl_open, ctrl_close = theta_open[self._act_joint], theta_close[self._act_joint]
-        while t.steps < n["close_ramp_s"]:
-            step = min(k, n["close_ramp_s"] - t.steps)
-            alpha = (t.steps + step) / n["close_ramp_s"]
-            d.ctrl[idx.actuator_ids] = ctrl_open + alpha * (ctrl_close - ctrl_open)
-            self._step(t, step)
-        end = t.steps + n["close_settle_s"]
+        squeeze = self._squeeze
+        sign = np.sign(ctrl_close - ctrl_open)
+        ctrl, frozen = ctrl_open.copy(), np.zeros(len(ctrl_open), dtype=bool)
+        end = n["close_ramp_s"] + n["close_settle_s"]
         while t.steps < end:
-            self._step(t, min(k, end - t.steps))
-            if np.abs(self._qvel[self._finger_dofs]).max() < ph.settle_joint_speed:
+            step = min(k, end - t.steps)
+            if t.steps < n["close_ramp_s"]:
+                step = min(step, n["close_ramp_s"] - t.steps)
+                alpha = (t.steps + step) / n["close_ramp_s"]
+                ctrl = np.where(frozen, ctrl, ctrl_open + alpha * (ctrl_close - ctrl_open))
+                d.ctrl[idx.actuator_ids] = ctrl
+            elif np.abs(self._qvel[self._finger_dofs]).max() < ph.settle_joint_speed:
                 break
+            self._step(t, step)
+            if squeeze is not None and not frozen.all():
+                new = (self._blocks & self._touching_links()).any(axis=1) & ~frozen
+                if new.any():
+                    ctrl = np.where(new, self._qpos[self._act_qpos] + squeeze * sign, ctrl)
+                    frozen |= new
+                    d.ctrl[idx.actuator_ids] = ctrl
         t.theta = idx.theta(d)
         t.n_contacts, t.touched, t.penetration = self._contacts()
         if t.n_contacts == 0:

@@ -77,19 +77,19 @@ grasp_types:
                     ring_middle, ring_distal, little_middle, little_distal]
     key_links: [[thumb_middle, thumb_distal], [index_middle, index_distal]]
   pen_pinch:
-    grasp_centre: [0.049, 0.053, 0.163]
+    grasp_centre: [0.059, 0.040, 0.173]   # thumb-index tip midpoint at the close pose
     open:  {thumb: [-57, -6, 2, 2], index: [5, 2, 2, 2], middle: [0, 2, 2, 2], ring: [0, 60, 65, 65], little: [-5, 60, 65, 65]}
     close: {thumb: [5, -6, 35, 35], index: [5, 10, 45, 45], middle: [0, 10, 50, 50], ring: [0, 60, 65, 65], little: [-5, 60, 65, 65]}
     contact_links: [index_distal, middle_middle, thumb_distal]
     key_links: [thumb_distal, index_distal]
   palmar_pinch:
-    grasp_centre: [0.062, 0.038, 0.149]
+    grasp_centre: [0.060, 0.042, 0.188]   # thumb-index tip midpoint at the close pose
     open:  {thumb: [-57, -6, 2, 2], index: [5, 2, 2, 2], middle: [5, 2, 2, 2], ring: [0, 60, 65, 65], little: [-5, 60, 65, 65]}
     close: {thumb: [3, 6, 20, 20], index: [5, 25, 15, 15], middle: [3, 32, 20, 20], ring: [0, 60, 65, 65], little: [-5, 60, 65, 65]}
     contact_links: [index_distal, thumb_distal]
     key_links: [thumb_distal, index_distal]
   precision_sphere:
-    grasp_centre: [0.039, 0.007, 0.121]
+    grasp_centre: [0.058, 0.035, 0.178]   # thumb, index, middle tip centroid at the close pose
     open:  {thumb: [-40, -6, 2, 2], index: [15, 2, 2, 2], middle: [5, 2, 2, 2], ring: [-5, 2, 2, 2], little: [-15, 2, 2, 2]}
     close: {thumb: [13, -6, 34, 34], index: [15, 27, 24, 24], middle: [15, 0, 50, 50], ring: [-9, 42, 57, 57], little: [-6, 75, 3, 3]}
     contact_links: [thumb_distal, index_distal, middle_distal, ring_distal, little_distal]
