@@ -14,8 +14,9 @@ from test_simulate import HAND, cylinder, wrap_pose
 
 from graspforge.executors import LocalExecutor
 from graspforge.artifacts import SchemaVersionError
-from graspforge.artifacts.base import write_table
+from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.candidates import CANDIDATES_TABLE
+from graspforge.artifacts.objects import ObjectsReader
 from graspforge.sim import Protocol, SimObject
 from graspforge.runner import run_stage
 from graspforge.stage import FinalizeResult, Stage
@@ -34,7 +35,7 @@ class StubObjects(Stage):
     """Stands in for the objects stage: names objects (the simulate stage below builds cylinders)."""
 
     name = "objects"
-    schema_version = 1
+    schema_version = ObjectsReader.schema_version
     config_type = StubObjectsConfig
 
     def units(self, config, inputs):
@@ -44,7 +45,8 @@ class StubObjects(Stage):
         return {"id": unit}
 
     def finalize(self, config, inputs, units, out):
-        return FinalizeResult(counts={"objects": len(units)}, tables={"objects": 1})
+        tables = {s.metadata[b"graspforge.table"].decode(): table_version(s) for s in ObjectsReader.tables}
+        return FinalizeResult(counts={"objects": len(units)}, tables=tables)
 
 
 @dataclass
@@ -178,7 +180,8 @@ def test_real_object_library_end_to_end(tmp_path: Path) -> None:
     art = run_stage(SimulateStage(), SimulateConfig(chunk_size=3), ws, executor=LocalExecutor(1)).artifact
     rows = grasps(art)
     assert rows["object_id"] == ["can_000"] * 5 and rows["candidate"] == list(range(5))
-    assert rows["failure_reason"][2:] == ["no_contact", "no_contact", "pruned"]
+    assert rows["failure_reason"] == ["", "", "no_contact", "no_contact", "pruned"]
+    assert rows["success"] == [True, True, False, False, False]  # the two wraps at its middle hold
     assert art.inputs["objects"] == objects.id and art.manifest["counts"]["simulated"] == 4
 
 
@@ -196,7 +199,10 @@ class RealObjectSample(StubSample):
         good, q = wrap_pose(radius)
         far, _ = wrap_pose(radius, out=0.10)
         rows = {k: v[:5] for k, v in rows.items()}
-        rows["wrist_pos"] = [good.tolist(), (good + [0, 0, 0.005]).tolist(), far.tolist(), far.tolist(), good.tolist()]
+        good = good - [0, 0, 0.005]  # 5 mm below the centre (level with it, the fingers overlap: self_collision)
+        back, _ = wrap_pose(radius, out=0.002)
+        rows["wrist_pos"] = [good.tolist(), (back - [0, 0, 0.005]).tolist(), far.tolist(), far.tolist(),
+                             good.tolist()]
         rows["pruned"] = [False, False, False, False, True]
         write_table(out / "candidates" / f"{oid}.parquet", rows, CANDIDATES_TABLE)
         return {}
