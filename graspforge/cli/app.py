@@ -1,56 +1,22 @@
 """The root typer app and the global options every command shares.
 
-Command modules (``graspforge/cli/*.py``) import ``app`` and ``ctx_state`` from here and
-register their commands; ``graspforge/cli/__init__.py`` imports them all. Stage commands are
-not written by hand: ``StageCommands`` makes them from the registry (``graspforge.cli.stages``).
+Command modules (``graspforge/cli/*.py``) import ``app`` from here and register their commands;
+``graspforge/cli/__init__.py`` imports them all. Stage commands are not written by hand:
+``StageCommands`` makes them from the registry (``graspforge.cli.stages``).
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Annotated
 
-import click
 import typer
-from typer.core import TyperGroup
 
 from graspforge import __version__
+from graspforge.cli.common import DEFAULT_WORKSPACE, ctx_state
+from graspforge.cli.stages import StageCommands
 from graspforge.console import configure
-
-DEFAULT_WORKSPACE = "./graspforge-data"
-
-
-@dataclass
-class GlobalState:
-    """Options given before the command name."""
-
-    workspace: Path = Path(DEFAULT_WORKSPACE)
-    verbose: int = 0
-    quiet: bool = False
-
-
-ctx_state = GlobalState()
-
-class StageCommands(TyperGroup):
-    """The root group. A stage's command is generated when it is first asked for, so a command
-    imports only its own stage module (and its heavy dependencies); ``--help`` lists them all."""
-
-    def list_commands(self, ctx: click.Context) -> list[str]:
-        from graspforge.stages import STAGES
-
-        return [*STAGES, *(name for name in super().list_commands(ctx) if name not in STAGES)]
-
-    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
-        from graspforge.stages import STAGES
-
-        if cmd_name in STAGES and cmd_name not in self.commands:
-            from graspforge.cli.stages import stage_click_command
-
-            self.add_command(stage_click_command(cmd_name), cmd_name)
-        return super().get_command(ctx, cmd_name)
-
 
 app = typer.Typer(
     name="graspforge",

@@ -21,11 +21,26 @@ from typing import Annotated, Any
 
 import click
 import typer
+from typer.core import TyperGroup
 
-from graspforge.cli.common import build_config, run_and_report
+from graspforge.cli.common import (
+    ConfigOpt,
+    ExecutorOpt,
+    ForceOpt,
+    SchedulerOpt,
+    SetOpt,
+    ShardOpt,
+    WorkersOpt,
+    workspace,
+)
+from graspforge.config import apply_overrides, config_from_dict
 from graspforge.console import console
+from graspforge.errors import InvalidInputError
+from graspforge.executors import describe, make_executor
+from graspforge.runner import RunResult, RunStatus, Shard, run_stage
 from graspforge.stage import Stage
-from graspforge.stages import get_stage
+from graspforge.stages import STAGES, get_stage
+from graspforge.yamlio import read_yaml_mapping
 
 _SCALARS = (int, float, str, bool, Path)
 
@@ -35,21 +50,12 @@ STAGE_GROUPS: dict[str, typer.Typer] = {}
 
 def _common_options(shardable: bool) -> list[inspect.Parameter]:
     """The options every stage command has (``--shard`` only for sharded stages)."""
-    specs: list[tuple[str, Any, Any]] = [
-        ("config", Path | None, typer.Option("--config", "-c", help="YAML file of stage parameters.")),
-        ("set_", list[str] | None, typer.Option("--set", help="Override a parameter: KEY=VALUE (repeatable).")),
-        ("force", bool, typer.Option("--force", help="Recompute even if an up-to-date artifact exists.")),
-        ("executor", str, typer.Option("--executor", help="Where units run: local (process pool) or dask.")),
-        ("workers", int, typer.Option("--workers", "-j", help="Local worker processes (0 = all cores).")),
-        ("scheduler", str | None, typer.Option("--scheduler", help="Dask scheduler address (with --executor dask).")),
-    ]
+    specs = [("config", ConfigOpt, None), ("set_", SetOpt, None), ("force", ForceOpt, False),
+             ("executor", ExecutorOpt, "local"), ("workers", WorkersOpt, 0), ("scheduler", SchedulerOpt, None)]
     if shardable:
-        specs.append(("shard", str | None, typer.Option(
-            "--shard", help="Run shard I/N of the units (0-based); default from SLURM_ARRAY_TASK_ID/COUNT.")))
-    defaults = {"config": None, "set_": None, "force": False, "executor": "local", "workers": 0, "scheduler": None,
-                "shard": None}
-    return [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=defaults[name],
-                              annotation=Annotated[typ, option]) for name, typ, option in specs]
+        specs.append(("shard", ShardOpt, None))
+    return [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, default=default, annotation=annotation)
+            for name, annotation, default in specs]
 
 
 def _option_type(annotation: Any) -> Any | None:
@@ -169,3 +175,48 @@ def stage_click_command(name: str) -> click.Command:
         return typer.main.get_command(single)
     group.callback()(command)
     return typer.main.get_command(group)
+
+
+def build_config(stage_name: str, config_file: Path | None, overrides: list[str] | None,
+                 explicit: dict[str, Any]) -> Any:
+    """Stage config from (file, then explicit CLI options that were given, then --set overrides)."""
+    stage = get_stage(stage_name)
+    data = read_yaml_mapping(config_file) if config_file else {}
+    data.update({k: v for k, v in explicit.items() if v is not None})
+    data = apply_overrides(data, overrides or [])
+    return config_from_dict(stage.config_type, data, f"{stage_name} config")
+
+
+def run_and_report(stage_name: str, config: Any, *, force: bool = False, executor: str = "local", workers: int = 0,
+                   scheduler: str | None = None, shard: str | None = None,
+                   input_ids: dict[str, str] | None = None) -> RunResult:
+    """Run a stage from the CLI and print one line on how it ended."""
+    stage = get_stage(stage_name)
+    parsed_shard = Shard.parse(shard) if stage.shardable else None
+    if shard and not stage.shardable:
+        raise InvalidInputError(f"{stage_name}: this stage is not sharded (--shard applies to heavy stages)")
+    ex = make_executor(executor, workers=workers, scheduler=scheduler)
+    result = run_stage(stage, config, workspace(), executor=ex, shard=parsed_shard, force=force, input_ids=input_ids)
+    ref = f"{stage_name}:{result.artifact_id}"
+    if result.status is RunStatus.UP_TO_DATE:
+        console.print(f"{ref} up to date")
+    elif result.status is RunStatus.SHARD_DONE:
+        console.print(f"{ref} shard {parsed_shard.index}/{parsed_shard.count} done ({result.units_run} units); "
+                      f"waiting for other shards (graspforge status)")
+    else:
+        counts = ", ".join(f"{k}={v}" for k, v in result.artifact.counts.items() if not isinstance(v, dict))
+        console.print(f"{ref} built: {result.units_run}/{result.units_total} units on {describe(ex)}; {counts}")
+    return result
+
+
+class StageCommands(TyperGroup):
+    """The root group. A stage's command is generated when it is first asked for, so a command
+    imports only its own stage module (and its heavy dependencies); ``--help`` lists them all."""
+
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        return [*STAGES, *(name for name in super().list_commands(ctx) if name not in STAGES)]
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        if cmd_name in STAGES and cmd_name not in self.commands:
+            self.add_command(stage_click_command(cmd_name), cmd_name)
+        return super().get_command(ctx, cmd_name)
