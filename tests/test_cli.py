@@ -148,6 +148,7 @@ def test_a_registered_stage_gets_its_command_with_no_cli_code(tmp_path: Path) ->
     for flag in ("--n-units", "--values", "--seed", "--config", "--set", "--force", "--executor", "--workers",
                  "--scheduler", "--shard"):
         assert flag in help_.output
+    assert "completion" not in help_.output  # the root app's settings, not a sub-app's defaults
     built = cli(tmp_path, "toy", "--n-units", "3", "--set", "values=7")
     assert built.exit_code == 0, built.output
     (artifact,) = Workspace(tmp_path).artifacts("toy")

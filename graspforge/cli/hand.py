@@ -9,7 +9,6 @@ import numpy as np
 import typer
 from rich.table import Table
 
-from graspforge import snapshot  # sets the headless GL backend before mujoco is imported
 from graspforge.cli.app import app
 from graspforge.console import console
 from graspforge.errors import InvalidInputError
@@ -71,6 +70,9 @@ def show(
     size: Annotated[int, typer.Option(help="Height of each view in pixels.")] = 360,
 ) -> None:
     """Render a grasp type's open and close pose side by side to a PNG."""
+    from graspforge import snapshot  # first: it sets the headless GL backend before mujoco is imported
+
+    # isort: split
     import mujoco
 
     from graspforge.hand import HandIndex, load_hand

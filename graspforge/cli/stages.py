@@ -160,7 +160,7 @@ def stage_help(stage: Stage) -> str:
 
 def stage_group(name: str, help_: str) -> typer.Typer:
     """A group for stage ``name`` whose own invocation runs the stage; add subcommands to it."""
-    group = typer.Typer(name=name, help=help_, invoke_without_command=True)
+    group = typer.Typer(name=name, help=help_, invoke_without_command=True, add_completion=False)
     STAGE_GROUPS[name] = group
     return group
 
@@ -170,7 +170,7 @@ def stage_click_command(name: str) -> click.Command:
     command = stage_command(name)
     group = STAGE_GROUPS.get(name)
     if group is None:
-        single = typer.Typer()
+        single = typer.Typer(add_completion=False)
         single.command(name)(command)
         return typer.main.get_command(single)
     group.callback()(command)
