@@ -62,8 +62,8 @@ def test_contact_term_by_hand():
     assert math.isclose(contact_normaliser(torch.tensor(0.0)).item(), 1 - 2 / (1 + math.exp(0.5)), rel_tol=1e-6)
     vertices = torch.tensor([[[0.0, 0.0, 0.0]]])
     points = torch.tensor([[[0.001, 0.0, 0.0], [0.004, 0.0, 0.0], [0.010, 0.0, 0.0]]])  # 1, 4 mm in; 10 mm out
-    f = [1 - 2 / (1 + math.exp(-(2 * d - 0.5))) for d in (1.0, 4.0)]
-    assert math.isclose(contact_loss(vertices, points, 0.005).item(), -(f[0] + f[1]), rel_tol=1e-5)
+    f = [1 - 2 / (1 + math.exp(-(2 * d - 0.5))) for d in (1.0, 4.0, 5.0)]
+    assert math.isclose(contact_loss(vertices, points, 0.005).item(), (f[2] - f[0]) + (f[2] - f[1]), rel_tol=1e-5)
 
 
 def _cube(centre: np.ndarray, half: float, step: float) -> tuple[torch.Tensor, torch.Tensor]:

@@ -79,32 +79,37 @@ def contact_normaliser(distance_m: torch.Tensor) -> torch.Tensor:
 
 
 def contact_loss(contact_vertices: torch.Tensor, scene_points: torch.Tensor, threshold_m: float) -> torch.Tensor:
-    """(M,) per grasp: Σᵢ −f(Dᵢ) over the scene points i whose distance Dᵢ to the grasp's contact part,
-    ``contact_vertices`` (M, K, 3), is at most ``threshold_m``; ``scene_points`` (M, P, 3). Minimising −f
-    pulls the contact part onto the points it nearly touches."""
+    """(M,) per grasp: Σᵢ f(T) − f(Dᵢ) over the scene points i whose distance Dᵢ to the grasp's contact part,
+    ``contact_vertices`` (M, K, 3), is at most T = ``threshold_m``; ``scene_points`` (M, P, 3). Each term is
+    0 at D = T and −1.245 at D = 0 (f in mm, T = 5 mm): it pulls the contact part onto the points it nearly
+    touches, and a point entering the band only lowers the loss."""
     dist, _ = knn(scene_points, contact_vertices, 1)
     dist = dist[..., 0]
     near = dist <= threshold_m
-    return torch.where(near, -contact_normaliser(dist), torch.zeros_like(dist)).sum(-1)
+    term = contact_normaliser(torch.tensor(threshold_m, dtype=dist.dtype)) - contact_normaliser(dist)
+    return torch.where(near, term, torch.zeros_like(dist)).sum(-1)
 
 
 def signed_distance(vertices: torch.Tensor, scene_points: torch.Tensor, scene_normals: torch.Tensor,
-                    table_z: float | None = 0.0) -> torch.Tensor:
+                    table_z: float | None = 0.0, band_m: float | None = None) -> torch.Tensor:
     """(M, V) signed distance of ``vertices`` (M, V, 3) to the scene: to the nearest of ``scene_points``
     (M, P, 3) along its outward normal (M, P, 3), and to the table plane z = ``table_z`` (None: no table);
-    the smaller of the two."""
-    _, idx = knn(vertices, scene_points, 1)
-    idx = idx[..., 0]
+    the smaller of the two. ``band_m``: a vertex farther than this from its nearest point counts as outside
+    (for partial surfaces, e.g. one observed view, whose normals say nothing about points far away)."""
+    dist, idx = knn(vertices, scene_points, 1)
+    idx, dist = idx[..., 0], dist[..., 0]
     nearest = torch.gather(scene_points, 1, idx[..., None].expand(-1, -1, 3))
     normal = torch.gather(scene_normals, 1, idx[..., None].expand(-1, -1, 3))
     sd = ((vertices - nearest) * normal).sum(-1)
+    if band_m is not None:
+        sd = torch.where(dist > band_m, dist, sd)
     return sd if table_z is None else torch.minimum(sd, vertices[..., 2] - table_z)
 
 
 def collision_loss(vertices: torch.Tensor, scene_points: torch.Tensor, scene_normals: torch.Tensor,
-                   table_z: float | None = 0.0) -> torch.Tensor:
-    """(M,) per grasp: Σⱼ −min(D_s(Vⱼ), 0) over its hand vertices (M, V, 3), metres."""
-    return (-signed_distance(vertices, scene_points, scene_normals, table_z).clamp_max(0.0)).sum(-1)
+                   table_z: float | None = 0.0, band_m: float | None = None) -> torch.Tensor:
+    """(M,) per grasp: Σⱼ −min(D_s(Vⱼ), 0) over its hand vertices (M, V, 3), metres (``signed_distance``)."""
+    return (-signed_distance(vertices, scene_points, scene_normals, table_z, band_m).clamp_max(0.0)).sum(-1)
 
 
 class GraspGeometry(torch.nn.Module):
@@ -137,7 +142,7 @@ class GraspGeometry(torch.nn.Module):
 
     def losses(self, wrist_pos: torch.Tensor, quat: torch.Tensor, theta_rad: torch.Tensor, type_index: torch.Tensor,
                scene_points: torch.Tensor, scene_normals: torch.Tensor, threshold_m: float,
-               table_z: float | None = 0.0) -> tuple[torch.Tensor, torch.Tensor]:
+               table_z: float | None = 0.0, band_m: float | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Per grasp (M,): the contact term (``contact_loss`` on the type's contact part) and the collision
         term (``collision_loss`` on all hand vertices) against ``scene_points``/``scene_normals`` (M, P, 3)."""
         verts, _, _, _ = self.layer.vertices(wrist_pos, quat, theta_rad)
@@ -147,4 +152,4 @@ class GraspGeometry(torch.nn.Module):
             if len(rows):
                 part = verts[rows][:, self.layer.contact_index(grasp_type.name)]
                 contact = contact.index_put((rows,), contact_loss(part, scene_points[rows], threshold_m))
-        return contact, collision_loss(verts, scene_points, scene_normals, table_z)
+        return contact, collision_loss(verts, scene_points, scene_normals, table_z, band_m)

@@ -38,7 +38,8 @@ def knn(query: torch.Tensor, points: torch.Tensor, k: int, chunk: int = 2048) ->
     k = min(k, points.shape[1])
     dists, idxs = [], []
     for start in range(0, query.shape[1], chunk):
-        d, i = torch.cdist(query[:, start:start + chunk], points).topk(k, dim=-1, largest=False)
+        d = torch.cdist(query[:, start:start + chunk], points)
+        d, i = d.min(-1, keepdim=True) if k == 1 else d.topk(k, dim=-1, largest=False)
         dists.append(d)
         idxs.append(i)
     return torch.cat(dists, 1), torch.cat(idxs, 1)

@@ -1,0 +1,173 @@
+"""Grasps from one observed point cloud with a trained model (paper §V-C, §V-D; docs/train.md "Prediction").
+
+``Predictor.from_artifact(artifact).predict(points_world, cam_to_world)``: the network scores every
+(point, type) by s = μ·s_f + (1 − μ)·s_g (softmax scores of affordance and the type's graspness), rebuilds
+the wrist pose of the best ones from the predicted depth and quaternion, keeps a diverse set by pose-NMS,
+returns the top K, and optionally refines them by test-time optimisation of the contact and collision
+terms against the observed points (θ clamped to the joint limits).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from safetensors.torch import load_file
+from scipy.spatial import cKDTree
+
+from graspforge.artifacts.model import ModelReader
+from graspforge.errors import InvalidInputError
+from graspforge.hand import load_hand
+from graspforge.model.losses import GraspGeometry, LossWeights
+from graspforge.model.net import GraspNet, NetConfig, centre_points
+from graspforge.model.pointnet2 import knn
+from graspforge.store import Artifact
+
+#: Pose-NMS: a grasp is dropped when a kept grasp of the same type is within both of these.
+NMS_DISTANCE_M = 0.03
+NMS_ANGLE_RAD = np.deg2rad(30.0)
+#: Test-time optimisation: hand vertices farther than this from every observed point count as collision-free.
+COLLISION_BAND_M = 0.01
+
+
+@dataclass
+class PredictedGrasp:
+    """One grasp, world frame: ``point`` (3,) m the observed point it was predicted at (row ``point_row`` of
+    the input), ``wrist_pos`` (3,) m, ``wrist_quat`` (4,) wxyz palm → world, ``theta`` (J,) rad,
+    ``type_index`` (hand spec order), ``score`` s = μ·s_f + (1 − μ)·s_g."""
+
+    point: np.ndarray
+    wrist_pos: np.ndarray
+    wrist_quat: np.ndarray
+    theta: np.ndarray
+    type_index: int
+    score: float
+    point_row: int
+
+
+def estimate_normals(points: np.ndarray, viewpoint: np.ndarray, rows: np.ndarray, k: int = 16) -> np.ndarray:
+    """(len(rows), 3) unit normals of ``points[rows]`` (points (N, 3)): the smallest principal axis of each
+    one's ``k`` nearest neighbours, turned toward ``viewpoint`` (3,) (the camera sees the outside)."""
+    tree = cKDTree(points)
+    _, nn = tree.query(points[rows], k=min(k, len(points)))
+    nbrs = points[nn] - points[nn].mean(1, keepdims=True)
+    _, vecs = np.linalg.eigh(np.einsum("mki,mkj->mij", nbrs, nbrs))
+    normals = vecs[:, :, 0]
+    flip = ((viewpoint - points[rows]) * normals).sum(-1) < 0
+    normals[flip] *= -1
+    return normals
+
+
+class Predictor:
+    """A trained network and the hand geometry, on ``device``."""
+
+    def __init__(self, net: GraspNet, geometry: GraspGeometry, device: str = "cpu") -> None:
+        self.device = torch.device(device)
+        self.net = net.to(self.device).eval()
+        self.geometry = geometry.to(self.device)
+        self.weights = LossWeights()
+
+    @classmethod
+    def from_artifact(cls, artifact: Artifact, device: str = "cpu") -> Predictor:
+        """Load a ``train`` artifact (weights from safetensors, config from JSON)."""
+        reader = ModelReader(artifact)
+        config = reader.config
+        net = GraspNet(NetConfig.from_json(config["net"]))
+        try:
+            net.load_state_dict(load_file(reader.weights_path))
+        except (OSError, RuntimeError) as exc:
+            raise InvalidInputError(f"{reader.ref}: cannot load its weights ({exc})") from None
+        return cls(net, GraspGeometry(load_hand(config["hand"])), device)
+
+    def predict(self, points_world: np.ndarray, cam_to_world: np.ndarray, *, mu: float = 0.1, top_k: int = 50,
+                optimise: bool = False, candidates: int = 1024, steps: int = 10,
+                local_points: int = 512) -> list[PredictedGrasp]:
+        """Grasps for one view: ``points_world`` (N, 3) float32 m world frame, ``cam_to_world`` (4, 4) (its
+        translation is the viewpoint for normals). ``candidates``: the best (point, type) pairs that go into
+        NMS; ``steps``: optimisation steps; ``local_points``: observed points per grasp in its optimisation. Returns at most ``top_k`` grasps, best score first."""
+        points = np.asarray(points_world, dtype=np.float32)
+        if points.ndim != 2 or points.shape[1] != 3 or len(points) < 16 or not np.isfinite(points).all():
+            raise InvalidInputError(f"point cloud: expected (N >= 16, 3) finite points, got shape {points.shape}")
+        scale = self.net.config.depth_scale_m
+        with torch.no_grad():
+            x = torch.from_numpy(points).to(self.device)[None]
+            out = self.net(centre_points(x)[0])
+            s_f = out["affordance"][0].softmax(-1)[:, 1]
+            s_g = out["graspness"][0].softmax(-1)[..., 1]
+            score = mu * s_f[:, None] + (1 - mu) * s_g  # (N, T)
+            n_types = score.shape[1]
+            best = score.flatten().topk(min(candidates, score.numel())).indices
+            rows, types = best // n_types, best % n_types
+            quat = out["quat"][0, rows, types]
+            wrist = self.geometry.wrist_pos(x[0, rows], out["depth"][0, rows, types] * scale, quat, types)
+            theta = self.geometry.theta_rad(out["theta"][0, rows, types], types)
+            theta = torch.minimum(torch.maximum(theta, self.geometry.lower), self.geometry.upper)
+        keep = pose_nms(wrist.cpu().numpy(), quat.cpu().numpy(), types.cpu().numpy(), top_k)
+        rows, types, quat, wrist, theta = rows[keep], types[keep], quat[keep], wrist[keep], theta[keep]
+        chosen_score = score[rows, types]
+        if optimise and len(keep):
+            wrist, quat, theta = self.optimise(points, np.asarray(cam_to_world, dtype=float)[:3, 3], rows, types,
+                                               wrist, quat, theta, steps, local_points)
+        return [PredictedGrasp(point=points[r], wrist_pos=w, wrist_quat=q, theta=th, type_index=int(t),
+                               score=float(s), point_row=int(r))
+                for r, w, q, th, t, s in zip(rows.cpu().numpy(), wrist.cpu().numpy().astype(np.float64),
+                                             quat.cpu().numpy().astype(np.float64),
+                                             theta.cpu().numpy().astype(np.float64), types.cpu().numpy(),
+                                             chosen_score.cpu().numpy())]
+
+    def optimisation_loss(self, wrist: torch.Tensor, quat: torch.Tensor, theta: torch.Tensor, types: torch.Tensor,
+                          scene: torch.Tensor, normals: torch.Tensor) -> torch.Tensor:
+        """(M,) λ4·contact + λ5·collision of each grasp against its local observed points (M, P, 3)."""
+        w = self.weights
+        cont, coll = self.geometry.losses(wrist, quat, theta, types, scene, normals, w.contact_threshold_m,
+                                          table_z=None, band_m=COLLISION_BAND_M)
+        return w.contact * cont + w.collision * coll
+
+    def local_scene(self, points: np.ndarray, viewpoint: np.ndarray, grasp_rows: torch.Tensor, size: int = 512
+                    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Each grasp's ``size`` observed points nearest its grasp point (M, P, 3) and their normals."""
+        x = torch.from_numpy(points)
+        _, idx = knn(x[grasp_rows.cpu()][None], x[None], size)
+        idx = idx[0].numpy()
+        used, inverse = np.unique(idx, return_inverse=True)
+        normals = estimate_normals(points.astype(np.float64), viewpoint, used).astype(np.float32)
+        scene = torch.from_numpy(points[idx]).to(self.device)
+        return scene, torch.from_numpy(normals[inverse.reshape(idx.shape)]).to(self.device)
+
+    def optimise(self, points: np.ndarray, viewpoint: np.ndarray, rows: torch.Tensor, types: torch.Tensor,
+                 wrist: torch.Tensor, quat: torch.Tensor, theta: torch.Tensor, steps: int, local_points: int = 512,
+                 lr: float = 2e-3) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Adam on (wrist, quat, θ) of every grasp for ``steps`` steps; θ clamped to the joint limits after each
+        step and the quaternion renormalised. Returns the optimised (wrist, quat, θ)."""
+        scene, normals = self.local_scene(points, viewpoint, rows, local_points)
+        params = [wrist.clone().requires_grad_(), quat.clone().requires_grad_(), theta.clone().requires_grad_()]
+        opt = torch.optim.Adam(params, lr=lr)
+        for _ in range(steps):
+            loss = self.optimisation_loss(*params, types, scene, normals).sum()
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            with torch.no_grad():
+                params[2].copy_(torch.minimum(torch.maximum(params[2], self.geometry.lower), self.geometry.upper))
+                params[1].div_(params[1].norm(dim=-1, keepdim=True))
+        return tuple(p.detach() for p in params)
+
+
+def pose_nms(wrist_pos: np.ndarray, wrist_quat: np.ndarray, type_index: np.ndarray, top_k: int) -> np.ndarray:
+    """Greedy pose-NMS over grasps sorted best first: indices of at most ``top_k`` kept grasps, in order. A
+    grasp is dropped when a kept grasp of the same type has its wrist within ``NMS_DISTANCE_M`` and its
+    rotation within ``NMS_ANGLE_RAD`` (angle = 2·acos|⟨q₁, q₂⟩|)."""
+    kept: list[int] = []
+    for i in range(len(wrist_pos)):
+        if len(kept) >= top_k:
+            break
+        if kept:
+            k = np.asarray(kept)
+            same = type_index[k] == type_index[i]
+            near = np.linalg.norm(wrist_pos[k] - wrist_pos[i], axis=1) <= NMS_DISTANCE_M
+            dot = np.clip(np.abs(wrist_quat[k] @ wrist_quat[i]), 0.0, 1.0)
+            if np.any(same & near & (2 * np.arccos(dot) <= NMS_ANGLE_RAD)):
+                continue
+        kept.append(i)
+    return np.asarray(kept, dtype=np.int64)

@@ -1,0 +1,62 @@
+"""The predictor's API, pose-NMS, and test-time optimisation (lowers contact + collision, stays in limits)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from test_train_model import TINY
+from train_scene import tiny_view
+
+from graspforge.hand import load_hand
+from graspforge.model.losses import GraspGeometry
+from graspforge.model.net import GraspNet
+from graspforge.model.predict import Predictor, pose_nms
+
+
+def _predictor() -> Predictor:
+    torch.manual_seed(0)
+    return Predictor(GraspNet(TINY), GraspGeometry(load_hand("hit_dlr2")))
+
+
+def test_pose_nms_drops_near_duplicates_of_the_same_type():
+    pos = np.array([[0, 0, 0], [0.01, 0, 0], [0.01, 0, 0], [0.1, 0, 0]], dtype=float)
+    q = np.array([[1, 0, 0, 0], [1, 0, 0, 0], [np.cos(0.4), np.sin(0.4), 0, 0], [1, 0, 0, 0]])  # 3rd: 45.8°
+    assert pose_nms(pos, q, np.array([0, 0, 0, 0]), 10).tolist() == [0, 2, 3]
+    assert pose_nms(pos, q, np.array([0, 1, 0, 0]), 10).tolist() == [0, 1, 2, 3]
+    assert pose_nms(pos, q, np.array([0, 1, 0, 0]), 2).tolist() == [0, 1]
+
+
+def test_predict_returns_grasps_in_the_agreed_shape():
+    view = tiny_view()
+    grasps = _predictor().predict(view.points, np.eye(4), top_k=5)
+    assert 0 < len(grasps) <= 5
+    scores = [g.score for g in grasps]
+    assert scores == sorted(scores, reverse=True)
+    hand = load_hand("hit_dlr2")
+    for g in grasps:
+        assert g.point.shape == (3,) and g.wrist_pos.shape == (3,) and g.theta.shape == (20,)
+        assert abs(np.linalg.norm(g.wrist_quat) - 1) < 1e-5 and 0 <= g.type_index < 5
+        np.testing.assert_array_equal(g.point, view.points[g.point_row])
+        assert np.all(g.theta >= np.asarray(hand.lower) - 1e-6) and np.all(g.theta <= np.asarray(hand.upper) + 1e-6)
+
+
+def test_optimisation_lowers_contact_and_collision_within_limits():
+    view = tiny_view(n_table=0, n_object=1000)
+    p = _predictor()
+    geo, hand = p.geometry, load_hand("hit_dlr2")
+    # a medium wrap approaching the box's +x face, its palm 1 cm into the box, fingers half closed
+    types = torch.tensor([4])
+    quat = torch.tensor([[0.6532815, 0.2705981, -0.6532815, 0.2705981]])
+    row = int(np.argmin(np.linalg.norm(view.points - [0.03, 0.0, 0.04], axis=1)))
+    rows = torch.tensor([row])
+    point = torch.from_numpy(view.points[[row]])
+    wrist = geo.wrist_pos(point, torch.tensor([-0.01]), quat, types)
+    theta = geo.theta_rad(torch.full((1, 20), 0.5), types)
+    viewpoint = np.array([0.5, 0.0, 0.3])
+    scene, normals = p.local_scene(view.points, viewpoint, rows, 256)
+    before = p.optimisation_loss(wrist, quat, theta, types, scene, normals)
+    w2, q2, t2 = p.optimise(view.points, viewpoint, rows, types, wrist, quat, theta, steps=10, local_points=256)
+    after = p.optimisation_loss(w2, q2, t2, types, scene, normals)
+    assert torch.all(after < before), (before, after)
+    lower, upper = torch.tensor(np.asarray(hand.lower)), torch.tensor(np.asarray(hand.upper))
+    assert torch.all(t2 >= lower.float() - 1e-6) and torch.all(t2 <= upper.float() + 1e-6)
