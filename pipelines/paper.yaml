@@ -25,3 +25,9 @@ steps:
       train_scenes: 5000
       test_scenes: 100
       objects_per_scene: 10
+  - stage: render                # §IV-B: 4 RGB-D views per scene, 40,000-point clouds
+    inputs: {scenes: scene-build}
+    params:
+      views: 4
+      points: 40000
+      camera: {width: 640, height: 480, fovy_deg: 45.0}

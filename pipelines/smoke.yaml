@@ -25,3 +25,9 @@ steps:
       test_scenes: 1
       objects_per_scene: 4
       block_size: 1
+  - stage: render
+    inputs: {scenes: scene-build}
+    params:
+      views: 2
+      points: 2000
+      camera: {width: 160, height: 120}

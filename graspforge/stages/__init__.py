@@ -13,6 +13,7 @@ STAGES: dict[str, str] = {
     "sample": "graspforge.stages.sample:SampleStage",
     "simulate": "graspforge.stages.simulate:SimulateStage",
     "scene-build": "graspforge.stages.scene_build:SceneBuildStage",
+    "render": "graspforge.stages.render:RenderStage",
 }
 
 

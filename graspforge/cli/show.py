@@ -1,0 +1,43 @@
+"""``graspforge show``: pictures of artifacts (``show scene``: one rendered view of a scene)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated
+
+import typer
+
+from graspforge.cli.app import app
+from graspforge.cli.common import workspace
+from graspforge.console import console
+from graspforge.errors import InvalidInputError
+
+show_app = typer.Typer(help="Pictures of artifacts.", no_args_is_help=True)
+app.add_typer(show_app, name="show")
+
+
+@show_app.command("scene")
+def scene_cmd(
+    scene_id: Annotated[str, typer.Argument(help="Scene id, e.g. train_00000.")],
+    out: Annotated[Path, typer.Option("--out", "-o", help="PNG file to write.")],
+    view: Annotated[int, typer.Option("--view", "-k", help="View index.")] = 0,
+    color: Annotated[str, typer.Option("--color", help="Colour the cloud by: object | normal.")] = "object",
+    artifact: Annotated[str, typer.Option("--artifact", help="Render artifact.")] = "render:latest",
+) -> None:
+    """One view of a rendered scene: the RGB image, the depth and the point cloud coloured by object."""
+    from graspforge.artifacts.views import ViewsReader
+    from graspforge.scene.camera import Intrinsics
+    from graspforge.scene.picture import COLOR_MODES, cloud_image, write_view_picture
+
+    if color not in COLOR_MODES:
+        raise InvalidInputError(f"--color {color!r}: expected one of {', '.join(COLOR_MODES)}")
+    reader = ViewsReader(workspace().resolve(artifact))
+    row = reader.view(scene_id, view)
+    intrinsics = Intrinsics(row["width"], row["height"], row["fx"], row["fy"], row["cx"], row["cy"])
+    cloud = reader.cloud(scene_id, view)
+    cloud_rgb = cloud_image(cloud, intrinsics, row["target_m"], row["radius_m"], row["elevation_deg"],
+                            row["azimuth_deg"], color)
+    caption = (f"{scene_id} view {view}: r {row['radius_m']:.2f} m, elevation {row['elevation_deg']:.0f} deg, "
+               f"roll {row['roll_deg']:.0f} deg | depth | {row['n_points']:,} points by {color}")
+    write_view_picture(out, reader.rgb(scene_id, view), reader.depth_m(scene_id, view), cloud_rgb, caption)
+    console.print(f"wrote {out}")
