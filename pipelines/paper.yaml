@@ -31,3 +31,6 @@ steps:
       views: 4
       points: 40000
       camera: {width: 640, height: 480, fovy_deg: 45.0}
+  - stage: collide               # §IV-B scene grasp transformation: every valid grasp into every scene, collision-filtered
+    inputs: {scenes: scene-build, grasps: simulate}
+    params: {}

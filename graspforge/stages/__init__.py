@@ -14,6 +14,7 @@ STAGES: dict[str, str] = {
     "simulate": "graspforge.stages.simulate:SimulateStage",
     "scene-build": "graspforge.stages.scene_build:SceneBuildStage",
     "render": "graspforge.stages.render:RenderStage",
+    "collide": "graspforge.stages.collide:CollideStage",
 }
 
 
