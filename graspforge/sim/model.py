@@ -60,7 +60,7 @@ class GraspModel:
         """Compile the model of ``hand`` grasping ``obj`` (InvalidInputError if MuJoCo rejects it)."""
         builder = grasp_builder(hand, obj, protocol)
         model = builder.compile()
-        _scale_actuators(hand, model, protocol)
+        scale_actuators(hand, model, protocol)
         body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT_BODY)
         joint = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, OBJECT_JOINT)
         return cls(
@@ -72,7 +72,7 @@ class GraspModel:
         )
 
 
-def _scale_actuators(hand: HandSpec, model: mujoco.MjModel, protocol: Protocol) -> None:
+def scale_actuators(hand: HandSpec, model: mujoco.MjModel, protocol: Protocol) -> None:
     """Apply the protocol's gain and force-limit scales to the hand's position actuators."""
     a = protocol.actuators
     for spec in hand.actuators:

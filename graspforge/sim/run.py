@@ -10,16 +10,17 @@ on the order candidates are simulated in.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
 from graspforge.console import log
-from graspforge.hand import HandSpec
+from graspforge.hand import HandIndex, HandSpec
 from graspforge.sim.builder import SimObject
 from graspforge.sim.model import GraspModel
-from graspforge.sim.protocol import ROBUST_DIRECTIONS, Protocol
+from graspforge.sim.protocol import ROBUST_DIRECTIONS, Phases, Protocol
 
 #: Why a candidate is not a success; the three gates (``penetration``, ``self_collision``,
 #: ``missing_key_links``) are checked at closure, in this order.
@@ -109,8 +110,6 @@ class GraspSimulator:
         self._self_pairs = _self_collision_pairs(hand, self.model, idx.geom_link)
         self._shake = protocol.shake_trajectory()
         self._k = ph.check_steps
-        self._act_joint = idx.actuator_joint
-        self._finger_dofs = idx.dof_adr
         self._oq = self.gm.object_qpos_adr
         self._ov = self.gm.object_dof_adr
         self._max_disp = protocol.success.max_displacement_m
@@ -207,17 +206,10 @@ class GraspSimulator:
         """The phases, updating ``t``; returns the failure reason ("" on success)."""
         m, d, idx, n, k, ph = self.model, self.data, self.gm.index, self._n, self._k, self.protocol.phases
         # 1. close on the static object: ramp the targets, then let the fingers come to rest
-        ctrl_open, ctrl_close = theta_open[self._act_joint], theta_close[self._act_joint]
-        while t.steps < n["close_ramp_s"]:
-            step = min(k, n["close_ramp_s"] - t.steps)
-            alpha = (t.steps + step) / n["close_ramp_s"]
-            d.ctrl[idx.actuator_ids] = ctrl_open + alpha * (ctrl_close - ctrl_open)
-            self._step(t, step)
-        end = t.steps + n["close_settle_s"]
-        while t.steps < end:
-            self._step(t, min(k, end - t.steps))
-            if np.abs(self._qvel[self._finger_dofs]).max() < ph.settle_joint_speed:
-                break
+        def step(n_steps: int) -> None:
+            self._step(t, n_steps)
+
+        close_fingers(d, idx, theta_open, theta_close, n["close_ramp_s"], n["close_settle_s"], ph, step)
         t.theta = idx.theta(d)
         t.n_contacts, t.touched, t.penetration = self._contacts()
         if t.n_contacts == 0:
@@ -300,6 +292,29 @@ class GraspSimulator:
         for a, b in pairs[gap < 0]:  # bounding spheres overlap: the exact signed distance
             deepest = max(deepest, -mujoco.mj_geomDistance(self.model, self.data, int(a), int(b), 0.0, None))
         return deepest
+
+
+def close_fingers(data: mujoco.MjData, index: HandIndex, theta_open: np.ndarray, theta_close: np.ndarray,
+                  ramp_steps: int, settle_steps: int, phases: Phases, step: Callable[[int], None]) -> None:
+    """The closing control (simulate and evaluate): the actuator targets ramp linearly from
+    ``theta_open`` to ``theta_close`` ((J,) rad) over ``ramp_steps``, then at most ``settle_steps``
+    more until every finger joint is slower than ``phases.settle_joint_speed``; ``step(n)`` runs n
+    steps (and any checks), ``phases.check_steps`` at a time."""
+    k = phases.check_steps
+    ctrl_open, ctrl_close = theta_open[index.actuator_joint], theta_close[index.actuator_joint]
+    done = 0
+    while done < ramp_steps:
+        n = min(k, ramp_steps - done)
+        done += n
+        data.ctrl[index.actuator_ids] = ctrl_open + done / ramp_steps * (ctrl_close - ctrl_open)
+        step(n)
+    done = 0
+    while done < settle_steps:
+        n = min(k, settle_steps - done)
+        done += n
+        step(n)
+        if np.abs(data.qvel[index.dof_adr]).max() < phases.settle_joint_speed:
+            break
 
 
 def _self_collision_pairs(hand: HandSpec, model: mujoco.MjModel, geom_link: np.ndarray) -> np.ndarray:

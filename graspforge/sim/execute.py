@@ -1,0 +1,258 @@
+"""Grasp execution in a whole scene (the evaluation protocol, paper §VI-B; docs/evaluate.md).
+
+``SceneExecutor`` holds one MuJoCo model of a settled scene: the table as a body of its own, every
+object free, and the hand (palm on a free joint welded to a mocap target, so it collides with the
+table and the objects). ``attempt`` runs one grasp from a fresh copy of the scene:
+
+1. the open hand (its type's open pose) at a pre-grasp pose backed off ``pregrasp_m`` along the
+   approach (palm +x), the mocap target then moves straight to the wrist pose over ``approach_s``;
+2. the fingers close with simulate's closing control (``graspforge.sim.run.close_fingers``);
+3. the mocap target rises ``lift_m`` over ``lift_s`` and holds; success = the target object's centre
+   of mass at least ``success_height_m`` above its start within ``lift_steps`` steps of the lift.
+
+At closure the hand–scene interpenetration volume (``interpenetration_cm3``) is measured on a voxel
+grid. World frame: metres, z up, table top at z = 0; quaternions (w, x, y, z).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+from scipy.spatial import ConvexHull
+
+from graspforge.hand import HandIndex, HandSpec
+from graspforge.sim.builder import ModelBuilder, SimObject
+from graspforge.sim.model import scale_actuators
+from graspforge.sim.protocol import Protocol, knob
+from graspforge.sim.run import UNSTABLE_WARNINGS, close_fingers
+from graspforge.transforms import quat_to_matrix
+
+#: Why an attempt failed ("" is a success).
+ATTEMPT_FAILURES = ("no_contact", "dropped", "unstable_physics")
+
+
+@dataclass
+class Execution:
+    """Constants of one grasp attempt in a scene (the closing control is ``Protocol.phases``')."""
+
+    pregrasp_m: float = knob(0.05, "The open hand starts this far back along the approach from the wrist pose (m).")
+    approach_s: float = knob(0.3, "Time the hand takes from the pre-grasp pose to the wrist pose (s).")
+    lift_m: float = knob(0.22, "The hand's mocap target rises this much after closing (m); 2 cm over the "
+                               "success height, as the palm follows through a soft weld and the object "
+                               "sits in soft contacts.")
+    lift_s: float = knob(0.8, "Time the target takes to rise (s); then it holds.")
+    lift_steps: int = knob(1000, "Success must come within this many simulation steps of the lift's start.")
+    success_height_m: float = knob(0.20, "Success: the object's centre of mass this far above its start (m).")
+    voxel_m: float = knob(0.005, "Pitch of the voxel grid the interpenetration volume is counted on (m).")
+
+    def __post_init__(self) -> None:
+        if min(self.approach_s, self.lift_s, self.lift_m, self.success_height_m, self.voxel_m) <= 0:
+            raise ValueError("execution: approach_s, lift_s, lift_m, success_height_m and voxel_m must be > 0")
+        if self.pregrasp_m < 0 or self.lift_steps < 1:
+            raise ValueError("execution: pregrasp_m >= 0 and lift_steps >= 1 required")
+
+
+@dataclass(frozen=True)
+class PlacedObject:
+    """A scene object: its physics, and its pose (object frame -> world: ``position`` (3,) m, ``quat`` (4,))."""
+
+    sim: SimObject
+    position: np.ndarray
+    quat: np.ndarray
+
+
+@dataclass
+class AttemptResult:
+    """The outcome of one attempt.
+
+    ``lifted_m``: the largest rise of the target's centre of mass during the lift window;
+    ``approach_error_m``: distance of the palm from the wrist pose when the approach ended (the hand
+    was stopped by the table or an object when large); ``contacts_object`` (C, 3) m: hand–target
+    contact points at closure in the target's object frame; ``interpenetration_cm3``: hand–scene
+    overlap at closure; ``steps``: mj_step calls.
+    """
+
+    success: bool
+    failure_reason: str
+    lifted_m: float
+    approach_error_m: float
+    n_contacts: int
+    contacts_object: np.ndarray
+    interpenetration_cm3: float
+    steps: int
+
+
+class _Unstable(Exception):
+    """The physics became invalid during an attempt."""
+
+
+class SceneExecutor:
+    """One scene in MuJoCo (table body, free objects, the hand); ``attempt`` restores the scene first."""
+
+    def __init__(self, hand: HandSpec, objects: Sequence[PlacedObject], table_size_m: Sequence[float],
+                 protocol: Protocol, execution: Execution) -> None:
+        self.hand, self.protocol, self.execution = hand, protocol, execution
+        builder = ModelBuilder("evaluate_scene", physics=protocol.physics, gravity=protocol.gravity,
+                               contact=protocol.contact)
+        self.table_size = np.asarray(table_size_m, dtype=float)
+        builder.add_table(size=self.table_size, top_z=0.0)
+        names = [builder.add_object(o.sim, name=f"obj{k}", pos=o.position, quat=o.quat,
+                                    friction=protocol.object_friction) for k, o in enumerate(objects)]
+        builder.add_hand(hand, self_collision=protocol.hand_self_collision)
+        self.model = m = builder.compile()
+        scale_actuators(hand, m, protocol)
+        self.data = mujoco.MjData(m)
+        self.index = HandIndex.from_model(hand, m)
+        self.object_bodies = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in names], dtype=int)
+        self.object_geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self.object_bodies]
+        self._hulls = [[ConvexHull(p).equations for p in o.sim.parts] for o in objects]  # (F, 4) object frame
+        self._hand_geoms = np.flatnonzero(self.index.geom_link >= 0)
+        self._types = {g.name: (hand.couple(g.open), hand.couple(g.close)) for g in hand.grasp_types}
+        self.steps = 0
+
+    # --- one attempt ---------------------------------------------------------------------------
+
+    def attempt(self, target: int, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray) -> AttemptResult:
+        """Execute one grasp on object ``target`` (index into the scene's objects); wrist pose in the
+        world frame (``wrist_pos`` (3,) m, ``wrist_quat`` (4,) wxyz, palm +x = approach)."""
+        m, d, ex, idx = self.model, self.data, self.execution, self.index
+        theta_open, theta_close = self._types[grasp_type]
+        wrist_pos = np.asarray(wrist_pos, dtype=float)
+        wrist_quat = np.asarray(wrist_quat, dtype=float) / np.linalg.norm(wrist_quat)
+        approach = quat_to_matrix(wrist_quat)[:, 0]
+        mujoco.mj_resetData(m, d)
+        pregrasp = wrist_pos - ex.pregrasp_m * approach
+        idx.set_hand(m, d, pregrasp, wrist_quat, theta_open)
+        mujoco.mj_forward(m, d)
+        self.steps = 0
+        body = self.object_bodies[target]
+        z0 = float(d.xpos[body, 2])
+        out = AttemptResult(False, "unstable_physics", 0.0, 0.0, 0, np.zeros((0, 3)), 0.0, 0)
+        try:
+            self._approach(pregrasp, wrist_pos)
+            out.approach_error_m = float(np.linalg.norm(d.xpos[idx.palm_body_id] - wrist_pos))
+            close_fingers(d, idx, theta_open, theta_close, self.protocol.steps(self.protocol.phases.close_ramp_s),
+                          self.protocol.steps(self.protocol.phases.close_settle_s), self.protocol.phases, self._step)
+            contacts = self._target_contacts(target)
+            out.n_contacts = len(contacts)
+            rot, pos = d.xmat[body].reshape(3, 3), d.xpos[body]
+            out.contacts_object = (contacts - pos) @ rot
+            out.interpenetration_cm3 = self.interpenetration_cm3()
+            if not len(contacts):
+                out.failure_reason = "no_contact"
+            else:
+                out.lifted_m = self._lift(body, z0)
+                out.success = out.lifted_m >= ex.success_height_m
+                out.failure_reason = "" if out.success else "dropped"
+        except _Unstable:
+            out.success, out.failure_reason = False, "unstable_physics"
+        out.steps = self.steps
+        return out
+
+    def _step(self, n: int) -> None:
+        self.steps += n
+        mujoco.mj_step(self.model, self.data, nstep=n)
+        if self.data.warning.number[UNSTABLE_WARNINGS].any() or not math.isfinite(self.data.qpos.sum()):
+            raise _Unstable
+
+    def _approach(self, start: np.ndarray, end: np.ndarray) -> None:
+        """The mocap target moves straight from ``start`` to ``end`` (world, m) over ``approach_s``."""
+        n, k = self.protocol.steps(self.execution.approach_s), self.protocol.phases.check_steps
+        mocap = self.data.mocap_pos[self.index.mocap_id]
+        done = 0
+        while done < n:
+            step = min(k, n - done)
+            done += step
+            mocap[:] = start + done / n * (end - start)
+            self._step(step)
+
+    def _lift(self, body: int, z0: float) -> float:
+        """Raise the mocap target; the largest rise of ``body`` (m) until success or ``lift_steps``."""
+        ex, k = self.execution, self.protocol.phases.check_steps
+        n_rise = self.protocol.steps(ex.lift_s)
+        mocap = self.data.mocap_pos[self.index.mocap_id]
+        z_start = float(mocap[2])
+        best, done = 0.0, 0
+        while done < ex.lift_steps:
+            step = min(k, ex.lift_steps - done)
+            done += step
+            mocap[2] = z_start + min(1.0, done / n_rise) * ex.lift_m
+            self._step(step)
+            best = max(best, float(self.data.xpos[body, 2]) - z0)
+            if best >= ex.success_height_m:
+                break
+        return best
+
+    def _target_contacts(self, target: int) -> np.ndarray:
+        """(C, 3) m world: positions of the hand–``target`` contacts (penetrating or touching)."""
+        d = self.data
+        ncon = d.ncon
+        if ncon == 0:
+            return np.zeros((0, 3))
+        g1, g2 = d.contact.geom1[:ncon], d.contact.geom2[:ncon]
+        geoms, link = self.object_geoms[target], self.index.geom_link
+        mask = ((np.isin(g1, geoms) & (link[g2] >= 0)) | (np.isin(g2, geoms) & (link[g1] >= 0)))
+        mask &= d.contact.dist[:ncon] < 0
+        return d.contact.pos[:ncon][mask].copy()
+
+    # --- interpenetration ----------------------------------------------------------------------
+
+    def interpenetration_cm3(self) -> float:
+        """Hand–scene overlap volume (cm^3) in the current state, counted on a world-aligned grid of
+        ``voxel_m`` pitch: each voxel near the hand is sampled at one point (jittered inside the
+        voxel, a fixed function of its index, so counts carry no bias from where the grid's edges
+        fall), and voxels whose point lies inside a hand geom and inside an object's convex part or
+        the table count one voxel volume."""
+        h = self.execution.voxel_m
+        points = self._hand_points(h)
+        if not len(points):
+            return 0.0
+        inside = self._in_table(points)
+        d = self.data
+        for body, hulls in zip(self.object_bodies, self._hulls):
+            local = (points - d.xpos[body]) @ d.xmat[body].reshape(3, 3)  # world -> object frame
+            for eq in hulls:
+                inside |= (local @ eq[:, :3].T + eq[:, 3] <= 0).all(axis=1)
+        return float(inside.sum()) * h ** 3 * 1e6
+
+    def _hand_points(self, h: float) -> np.ndarray:
+        """(V, 3) m world: the sample points of the voxels that lie inside a hand geom (box, capsule, sphere)."""
+        m, d = self.model, self.data
+        geoms = self._hand_geoms
+        centre, radius = d.geom_xpos[geoms], m.geom_rbound[geoms][:, None]
+        lo, hi = np.floor((centre - radius) / h).astype(int), np.floor((centre + radius) / h).astype(int)
+        blocks = [np.stack(np.meshgrid(*(np.arange(a, b + 1) for a, b in zip(first, last)), indexing="ij"), -1)
+                  .reshape(-1, 3) for first, last in zip(lo, hi)]
+        ijk = np.unique(np.concatenate(blocks), axis=0)
+        points = (ijk + _jitter(ijk)) * h
+        hit = np.zeros(len(points), dtype=bool)
+        for g, c in zip(geoms, centre):
+            local = (points - c) @ d.geom_xmat[g].reshape(3, 3)
+            size = m.geom_size[g]
+            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+                hit |= (np.abs(local) <= size).all(axis=1)
+            elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE:
+                local[:, 2] -= np.clip(local[:, 2], -size[1], size[1])
+                hit |= np.einsum("ij,ij->i", local, local) <= size[0] ** 2
+            else:
+                hit |= np.einsum("ij,ij->i", local, local) <= size[0] ** 2
+        return points[hit]
+
+    def _in_table(self, points: np.ndarray) -> np.ndarray:
+        """(P,) bool: inside the table box (centred on the z axis, top at z = 0)."""
+        sx, sy, sz = self.table_size / 2
+        return (np.abs(points[:, 0]) <= sx) & (np.abs(points[:, 1]) <= sy) & (points[:, 2] <= 0) & (
+            points[:, 2] >= -2 * sz)
+
+
+def _jitter(ijk: np.ndarray) -> np.ndarray:
+    """(V, 3) in [0, 1): a fixed, well-spread offset of each voxel's sample point from its corner
+    (fractional parts of the index's dot products with irrational steps: stratified sampling)."""
+    steps = np.array([[0.7548776662, 0.5698402910, 0.3819660113],
+                      [0.4142135624, 0.7320508076, 0.2360679775],
+                      [0.6180339887, 0.3166247904, 0.8284271247]])
+    return np.mod(ijk @ steps.T + 0.5, 1.0)

@@ -1,0 +1,82 @@
+"""Grasp execution in a scene (graspforge.sim.execute): a wrap lifts a cylinder off the table, a miss
+does not, the table stops the hand, the scene is restored, and the interpenetration volume of a known
+hand–box overlap."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import trimesh
+from test_simulate import HAND, R_WRAP, wrap_pose
+
+from graspforge.sim import Protocol, SimObject
+from graspforge.sim.execute import Execution, PlacedObject, SceneExecutor
+from graspforge.transforms import matrix_to_quat
+
+IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
+CYL_Z = 0.045  # a 9 cm cylinder standing on the table
+
+
+def cylinder() -> SimObject:
+    return SimObject.from_mesh("cyl", trimesh.creation.cylinder(radius=0.03, height=0.09, sections=32),
+                               density=500.0, friction=1.0)
+
+
+def wrap() -> tuple[np.ndarray, np.ndarray]:
+    """A medium wrap of the standing cylinder, world frame: the cylinder's axis across the palm, the
+    fingers' span 4 cm above the table and moved 2 cm toward the fingers' base, so the open thumb
+    clears the cylinder's top on the approach."""
+    pos, quat = wrap_pose(0.03)
+    return pos + [0.0, 0.0, 0.04] + R_WRAP @ [0.0, 0.0, -0.02], quat
+
+
+@pytest.fixture(scope="module")
+def executor() -> SceneExecutor:
+    box = SimObject.from_mesh("box", trimesh.creation.box(extents=(0.05, 0.05, 0.05)), density=500.0, friction=0.8)
+    objects = [PlacedObject(cylinder(), np.array([0.0, 0.0, CYL_Z]), IDENTITY),
+               PlacedObject(box, np.array([0.25, 0.25, 0.025]), IDENTITY)]
+    return SceneExecutor(HAND, objects, (0.8, 0.8, 0.04), Protocol(), Execution())
+
+
+def test_a_wrap_lifts_the_cylinder_and_the_scene_is_restored_for_the_next_attempt(executor: SceneExecutor) -> None:
+    pos, quat = wrap()
+    first = executor.attempt(0, "medium_wrap", pos, quat)
+    assert first.success and first.failure_reason == "" and first.lifted_m >= 0.20
+    assert first.n_contacts >= 2 and first.approach_error_m < 0.01
+    assert first.steps <= Protocol().steps(0.3 + 0.25 + 0.15) + 1000
+    miss = executor.attempt(0, "medium_wrap", pos + [0.15, 0.0, 0.0], quat)  # 15 cm short along the approach
+    assert not miss.success and miss.failure_reason == "no_contact"
+    again = executor.attempt(0, "medium_wrap", pos, quat)
+    assert dataclasses.replace(again, contacts_object=None) == dataclasses.replace(first, contacts_object=None)
+
+
+def test_the_table_stops_the_hand(executor: SceneExecutor) -> None:
+    """Palm +x (the approach) pointing down: a wrist pose 6 cm into the table is never reached."""
+    down = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]).T  # palm +x = world -z
+    quat = matrix_to_quat(down)
+    free = executor.attempt(1, "medium_wrap", np.array([-0.25, 0.25, 0.10]), quat)
+    blocked = executor.attempt(1, "medium_wrap", np.array([-0.25, 0.25, -0.06]), quat)
+    assert free.approach_error_m < 0.005
+    assert blocked.approach_error_m > 0.04  # the palm (its back 2 cm behind the wrist) rests on the table top
+
+
+def test_interpenetration_of_a_box_through_the_palm_matches_its_volume() -> None:
+    """The palm box spans x [-0.02, 0.01], y [-0.056, 0.05], z [0, 0.095] (hand at the origin); a box
+    object over x [-0.05, 0.0012], y [-0.0413, 0.0013], z [0.0191, 0.0712] overlaps it in
+    21.2 x 42.6 x 52.1 mm = 47.05 cm^3 (clear of the thumb base and the fingers)."""
+    lo, hi = np.array([-0.05, -0.0413, 0.0191]), np.array([0.0012, 0.0013, 0.0712])
+    box = SimObject.from_mesh("box", trimesh.creation.box(extents=hi - lo), density=500.0, friction=0.8)
+    ex = SceneExecutor(HAND, [PlacedObject(box, (lo + hi) / 2, IDENTITY)], (0.8, 0.8, 0.04), Protocol(), Execution())
+    far = np.array([0.0, 0.0, 0.3])
+    ex.index.set_hand(ex.model, ex.data, far, IDENTITY, HAND.couple(HAND.grasp_type("medium_wrap").open))
+    ex.data.qpos[:3] = (lo + hi) / 2 + far  # the box (first free joint) moved with the hand, above the table
+    import mujoco
+
+    mujoco.mj_forward(ex.model, ex.data)
+    analytic = (0.0012 + 0.02) * (0.0013 + 0.0413) * (0.0712 - 0.0191) * 1e6
+    assert ex.interpenetration_cm3() == pytest.approx(analytic, rel=0.10)
+    ex.data.qpos[:3] += [0.3, 0.0, 0.0]
+    mujoco.mj_forward(ex.model, ex.data)
+    assert ex.interpenetration_cm3() == 0.0
