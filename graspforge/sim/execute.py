@@ -6,7 +6,8 @@ table and the objects). ``attempt`` runs one grasp from a fresh copy of the scen
 
 1. the open hand (its type's open pose) at a pre-grasp pose backed off ``pregrasp_m`` along the
    approach (palm +x), the mocap target then moves straight to the wrist pose over ``approach_s``;
-2. the fingers close with simulate's closing control (``graspforge.sim.run.close_fingers``);
+2. the fingers close with simulate's closing control (``graspforge.sim.run.FingerCloser``, any
+   object's contact blocking a finger);
 3. the mocap target rises ``lift_m`` over ``lift_s`` and holds; success = the target object's centre
    of mass at least ``success_height_m`` above its start within ``lift_steps`` steps of the lift.
 
@@ -28,7 +29,7 @@ from graspforge.hand import HandIndex, HandSpec
 from graspforge.sim.builder import ModelBuilder, SimObject
 from graspforge.sim.model import scale_actuators
 from graspforge.sim.protocol import Protocol, knob
-from graspforge.sim.run import UNSTABLE_WARNINGS, close_fingers
+from graspforge.sim.run import UNSTABLE_WARNINGS, FingerCloser
 from graspforge.transforms import quat_to_matrix
 
 #: Why an attempt failed ("" is a success).
@@ -111,6 +112,7 @@ class SceneExecutor:
         self.object_geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self.object_bodies]
         self._hulls = [[ConvexHull(p).equations for p in o.sim.parts] for o in objects]  # (F, 4) object frame
         self._hand_geoms = np.flatnonzero(self.index.geom_link >= 0)
+        self.closer = FingerCloser(hand, m, self.index, protocol.phases, np.concatenate(self.object_geoms))
         self._types = {g.name: (hand.couple(g.open), hand.couple(g.close)) for g in hand.grasp_types}
         self.steps = 0
 
@@ -135,8 +137,9 @@ class SceneExecutor:
         try:
             self._approach(pregrasp, wrist_pos)
             out.approach_error_m = float(np.linalg.norm(d.xpos[idx.palm_body_id] - wrist_pos))
-            close_fingers(d, idx, theta_open, theta_close, self.protocol.steps(self.protocol.phases.close_ramp_s),
-                          self.protocol.steps(self.protocol.phases.close_settle_s), self.protocol.phases, self._step)
+            ph = self.protocol.phases
+            self.closer.close(d, theta_open, theta_close, self.protocol.steps(ph.close_ramp_s),
+                              self.protocol.steps(ph.close_settle_s), self._step)
             contacts = self._target_contacts(target)
             out.n_contacts = len(contacts)
             rot, pos = d.xmat[body].reshape(3, 3), d.xpos[body]

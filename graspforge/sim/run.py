@@ -108,6 +108,7 @@ class GraspSimulator:
         self._state_kind = mujoco.mjtState.mjSTATE_INTEGRATION
         self._closure = np.empty(mujoco.mj_stateSize(self.model, self._state_kind))
         self._self_pairs = _self_collision_pairs(hand, self.model, idx.geom_link)
+        self.closer = FingerCloser(hand, self.model, idx, ph, self.gm.object_geoms)
         self._shake = protocol.shake_trajectory()
         self._k = ph.check_steps
         self._oq = self.gm.object_qpos_adr
@@ -205,11 +206,11 @@ class GraspSimulator:
     def _protocol(self, t: _Trace, theta_open: np.ndarray, theta_close: np.ndarray, key_links: list[set[int]]) -> str:
         """The phases, updating ``t``; returns the failure reason ("" on success)."""
         m, d, idx, n, k, ph = self.model, self.data, self.gm.index, self._n, self._k, self.protocol.phases
-        # 1. close on the static object: ramp the targets, then let the fingers come to rest
+        # 1. close on the static object (FingerCloser), then let the fingers come to rest
         def step(n_steps: int) -> None:
             self._step(t, n_steps)
 
-        close_fingers(d, idx, theta_open, theta_close, n["close_ramp_s"], n["close_settle_s"], ph, step)
+        self.closer.close(d, theta_open, theta_close, n["close_ramp_s"], n["close_settle_s"], step)
         t.theta = idx.theta(d)
         t.n_contacts, t.touched, t.penetration = self._contacts()
         if t.n_contacts == 0:
@@ -294,27 +295,69 @@ class GraspSimulator:
         return deepest
 
 
-def close_fingers(data: mujoco.MjData, index: HandIndex, theta_open: np.ndarray, theta_close: np.ndarray,
-                  ramp_steps: int, settle_steps: int, phases: Phases, step: Callable[[int], None]) -> None:
-    """The closing control (simulate and evaluate): the actuator targets ramp linearly from
-    ``theta_open`` to ``theta_close`` ((J,) rad) over ``ramp_steps``, then at most ``settle_steps``
-    more until every finger joint is slower than ``phases.settle_joint_speed``; ``step(n)`` runs n
-    steps (and any checks), ``phases.check_steps`` at a time."""
-    k = phases.check_steps
-    ctrl_open, ctrl_close = theta_open[index.actuator_joint], theta_close[index.actuator_joint]
-    done = 0
-    while done < ramp_steps:
-        n = min(k, ramp_steps - done)
-        done += n
-        data.ctrl[index.actuator_ids] = ctrl_open + done / ramp_steps * (ctrl_close - ctrl_open)
-        step(n)
-    done = 0
-    while done < settle_steps:
-        n = min(k, settle_steps - done)
-        done += n
-        step(n)
-        if np.abs(data.qvel[index.dof_adr]).max() < phases.settle_joint_speed:
-            break
+class FingerCloser:
+    """The closing control, shared by simulate and evaluate: the actuator targets ramp linearly from
+    the open to the close pose; with ``phases.squeeze_rad`` set, a joint whose link (or a link after
+    it in the finger) touches one of ``contact_geoms`` stops ramping and squeezes that far past
+    where it is; after the ramp, the fingers get at most the settle time to come to rest."""
+
+    def __init__(self, hand: HandSpec, model: mujoco.MjModel, index: HandIndex, phases: Phases,
+                 contact_geoms: np.ndarray) -> None:
+        self.hand, self.index, self.phases = hand, index, phases
+        # per actuator, the links whose contact blocks its joint (its own link and every link after it)
+        self._geom_obj = np.zeros(model.ngeom, dtype=bool)
+        self._geom_obj[contact_geoms] = True
+        joint_link = {j: li for li, link in enumerate(hand.links) for j in link.joints}
+        blocks = np.zeros((len(index.actuator_joint), len(hand.links)), dtype=bool)
+        for a, j in enumerate(index.actuator_joint):
+            li = joint_link[int(j)]
+            for lj in range(len(hand.links)):
+                k = lj
+                while k > 0 and k != li:
+                    k = hand.links[k].parent
+                blocks[a, lj] = k == li
+        self._blocks = blocks
+        self._act_qpos = index.qpos_adr[index.actuator_joint]
+
+    def close(self, data: mujoco.MjData, theta_open: np.ndarray, theta_close: np.ndarray, ramp_steps: int,
+              settle_steps: int, step: Callable[[int], None]) -> None:
+        """Close from ``theta_open`` toward ``theta_close`` ((J,) rad): ``ramp_steps`` of ramp, then at most
+        ``settle_steps`` until every finger joint is slower than ``phases.settle_joint_speed``; ``step(n)``
+        runs n steps (and any checks), ``phases.check_steps`` at a time."""
+        idx, k, squeeze = self.index, self.phases.check_steps, self.phases.squeeze_rad
+        ctrl_open, ctrl_close = theta_open[idx.actuator_joint], theta_close[idx.actuator_joint]
+        sign = np.sign(ctrl_close - ctrl_open)
+        ctrl, frozen = ctrl_open.copy(), np.zeros(len(ctrl_open), dtype=bool)
+        done, end = 0, ramp_steps + settle_steps
+        while done < end:
+            n = min(k, end - done)
+            if done < ramp_steps:
+                n = min(n, ramp_steps - done)
+                alpha = (done + n) / ramp_steps
+                ctrl = np.where(frozen, ctrl, ctrl_open + alpha * (ctrl_close - ctrl_open))
+                data.ctrl[idx.actuator_ids] = ctrl
+            elif np.abs(data.qvel[idx.dof_adr]).max() < self.phases.settle_joint_speed:
+                break
+            step(n)
+            done += n
+            if squeeze is not None and not frozen.all():
+                new = (self._blocks & self.touching_links(data)).any(axis=1) & ~frozen
+                if new.any():
+                    ctrl = np.where(new, data.qpos[self._act_qpos] + squeeze * sign, ctrl)
+                    frozen |= new
+                    data.ctrl[idx.actuator_ids] = ctrl
+
+    def touching_links(self, data: mujoco.MjData) -> np.ndarray:
+        """(L,) bool: which hand links are in contact (dist < 0) with the contact geoms."""
+        out = np.zeros(len(self.hand.links), dtype=bool)
+        ncon = data.ncon
+        if ncon:
+            c, geom_link = data.contact, self.index.geom_link
+            g1, g2 = c.geom1[:ncon], c.geom2[:ncon]
+            o1, o2 = self._geom_obj[g1], self._geom_obj[g2]
+            link = geom_link[np.where(o1, g2, g1)]
+            out[link[(o1 ^ o2) & (link >= 0) & (c.dist[:ncon] < 0)]] = True
+        return out
 
 
 def _self_collision_pairs(hand: HandSpec, model: mujoco.MjModel, geom_link: np.ndarray) -> np.ndarray:
