@@ -112,7 +112,8 @@ class SceneExecutor:
         self.object_geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self.object_bodies]
         self._hulls = [[ConvexHull(p).equations for p in o.sim.parts] for o in objects]  # (F, 4) object frame
         self._hand_geoms = np.flatnonzero(self.index.geom_link >= 0)
-        self.closer = FingerCloser(hand, m, self.index, protocol.phases, np.concatenate(self.object_geoms))
+        object_geoms = np.concatenate([[], *self.object_geoms]).astype(int)
+        self.closer = FingerCloser(hand, m, self.index, protocol.phases, object_geoms)
         self._types = {g.name: (hand.couple(g.open), hand.couple(g.close)) for g in hand.grasp_types}
         self.steps = 0
 
