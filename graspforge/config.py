@@ -1,4 +1,10 @@
-"""Typed stage configs: plain dataclasses, built strictly from dicts (YAML) and saved as dicts.
+"""The one typed way to read what users write: plain dataclasses, built strictly from YAML data.
+
+``load_yaml_as(cls, path)`` reads a YAML file into dataclass ``cls`` (stage configs, pipeline
+files, hand specs); ``config_from_dict`` does the same for data already parsed. Unknown keys,
+missing required keys and wrong types are one-line ``InvalidInputError``s (exit 3) naming the
+file and the key, e.g. ``pipelines/x.yaml: steps[1].inputs: expected a mapping, got list``.
+Configs are saved back as dicts (``config_to_dict``) in artifact manifests.
 
 A config field may carry ``metadata={"identity": False}`` when it does not change the
 artifact's content (a path whose file content is hashed separately, a worker count); such
@@ -15,6 +21,7 @@ from pathlib import Path
 from typing import Any, TypeVar
 
 from graspforge.errors import InvalidInputError
+from graspforge.yamlio import read_yaml
 
 C = TypeVar("C")
 
@@ -49,6 +56,16 @@ def identity_dict(config: Any) -> dict[str, Any]:
     return out
 
 
+def _at(where: str, problem: str) -> str:
+    """``where: problem`` (``where`` may end in ":" already, as a file name does)."""
+    return f"{where} {problem}" if where.endswith(":") else f"{where}: {problem}"
+
+
+def _key(where: str, key: str) -> str:
+    """The location of ``key`` inside ``where``."""
+    return f"{where} {key}" if where.endswith(":") else f"{where}.{key}"
+
+
 def _coerce(value: Any, annotation: Any, where: str) -> Any:
     origin = typing.get_origin(annotation)
     args = typing.get_args(annotation)
@@ -65,26 +82,26 @@ def _coerce(value: Any, annotation: Any, where: str) -> Any:
                 return _coerce(value, arg, where)
             except InvalidInputError as exc:
                 errors.append(str(exc))
-        raise InvalidInputError(errors[0] if errors else f"{where}: invalid value {value!r}")
+        raise InvalidInputError(errors[0] if errors else _at(where, f"invalid value {value!r}"))
     if origin is typing.Literal:
         if value not in args:
-            raise InvalidInputError(f"{where}: {value!r} is not one of {', '.join(map(repr, args))}")
+            raise InvalidInputError(_at(where, f"{value!r} is not one of {', '.join(map(repr, args))}"))
         return value
     if origin in (list, tuple):
         if not isinstance(value, (list, tuple)):
-            raise InvalidInputError(f"{where}: expected a list, got {type(value).__name__}")
+            raise InvalidInputError(_at(where, f"expected a list, got {type(value).__name__}"))
         if origin is tuple and args and args[-1] is not Ellipsis:
             if len(value) != len(args):
-                raise InvalidInputError(f"{where}: expected {len(args)} values, got {len(value)}")
+                raise InvalidInputError(_at(where, f"expected {len(args)} values, got {len(value)}"))
             return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
         item = args[0] if args else Any
         seq = [_coerce(v, item, f"{where}[{i}]") for i, v in enumerate(value)]
         return tuple(seq) if origin is tuple else seq
     if origin is dict:
         if not isinstance(value, dict):
-            raise InvalidInputError(f"{where}: expected a mapping, got {type(value).__name__}")
+            raise InvalidInputError(_at(where, f"expected a mapping, got {type(value).__name__}"))
         vt = args[1] if len(args) == 2 else Any
-        return {str(k): _coerce(v, vt, f"{where}.{k}") for k, v in value.items()}
+        return {str(k): _coerce(v, vt, _key(where, str(k))) for k, v in value.items()}
     if dataclasses.is_dataclass(annotation):
         if isinstance(value, annotation):
             return value
@@ -94,26 +111,26 @@ def _coerce(value: Any, annotation: Any, where: str) -> Any:
             return annotation(value)
         except ValueError:
             choices = ", ".join(repr(m.value) for m in annotation)
-            raise InvalidInputError(f"{where}: {value!r} is not one of {choices}") from None
+            raise InvalidInputError(_at(where, f"{value!r} is not one of {choices}")) from None
     if annotation is bool:
         if not isinstance(value, bool):
-            raise InvalidInputError(f"{where}: expected true/false, got {value!r}")
+            raise InvalidInputError(_at(where, f"expected true/false, got {value!r}"))
         return value
     if annotation is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise InvalidInputError(f"{where}: expected an integer, got {value!r}")
+            raise InvalidInputError(_at(where, f"expected an integer, got {value!r}"))
         return value
     if annotation is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise InvalidInputError(f"{where}: expected a number, got {value!r}")
+            raise InvalidInputError(_at(where, f"expected a number, got {value!r}"))
         return float(value)
     if annotation is str:
         if not isinstance(value, str):
-            raise InvalidInputError(f"{where}: expected a string, got {value!r}")
+            raise InvalidInputError(_at(where, f"expected a string, got {value!r}"))
         return value
     if annotation is Path:
         if not isinstance(value, (str, Path)):
-            raise InvalidInputError(f"{where}: expected a path, got {value!r}")
+            raise InvalidInputError(_at(where, f"expected a path, got {value!r}"))
         return Path(value)
     return value
 
@@ -123,21 +140,31 @@ def config_from_dict(cls: type[C], data: Any, where: str = "config") -> C:
     if data is None:
         data = {}
     if not isinstance(data, dict):
-        raise InvalidInputError(f"{where}: expected a mapping, got {type(data).__name__}")
+        raise InvalidInputError(_at(where, f"expected a mapping, got {type(data).__name__}"))
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
-    unknown = sorted(set(data) - set(fields))
+    unknown = sorted(set(map(str, data)) - set(fields))
     if unknown:
-        raise InvalidInputError(f"{where}: unknown key {unknown[0]!r} (known: {', '.join(sorted(fields))})")
+        raise InvalidInputError(_at(where, f"unknown key {unknown[0]!r} (known: {', '.join(sorted(fields))})"))
+    for name, f in fields.items():
+        required = f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+        if required and f.init and name not in data:
+            raise InvalidInputError(_at(where, f"missing required key {name!r}"))
     kwargs = {}
     for name, value in data.items():
-        kwargs[name] = _coerce(value, hints[name], f"{where}.{name}")
+        kwargs[name] = _coerce(value, hints[name], _key(where, name))
     try:
         return cls(**kwargs)
-    except TypeError as exc:
-        raise InvalidInputError(f"{where}: {exc}") from None
-    except ValueError as exc:  # __post_init__ validation
-        raise InvalidInputError(f"{where}: {exc}") from None
+    except (TypeError, ValueError) as exc:  # __post_init__ validation
+        raise InvalidInputError(_at(where, str(exc))) from None
+
+
+def load_yaml_as(cls: type[C], path: Path) -> C:
+    """Read the YAML file ``path`` into dataclass ``cls`` (errors: one line naming the file and the key)."""
+    data = read_yaml(path)
+    if not isinstance(data, dict):
+        raise InvalidInputError(f"{path}: expected a mapping, got {type(data).__name__}")
+    return config_from_dict(cls, data, f"{path}:")
 
 
 def apply_overrides(data: dict[str, Any], overrides: list[str], where: str = "--set") -> dict[str, Any]:

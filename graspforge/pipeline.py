@@ -26,15 +26,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from graspforge.config import config_from_dict
+from graspforge.config import config_from_dict, load_yaml_as
 from graspforge.errors import GraspforgeError, InvalidInputError
 from graspforge.executors import Executor
 from graspforge.runner import Plan, RunResult, plan_stage, run_stage
 from graspforge.stages import STAGES, get_stage
 from graspforge.store import Workspace
-from graspforge.yamlio import read_yaml_mapping
-
-_STEP_KEYS = {"stage", "name", "params", "inputs"}
 
 
 @dataclass
@@ -63,41 +60,47 @@ class Pipeline:
         return self.steps.index(self.step(name))
 
 
+@dataclass
+class StepFile:
+    """One entry of a pipeline file's ``steps`` (as written)."""
+
+    stage: str
+    name: str | None = None
+    params: dict[str, Any] | None = None
+    inputs: dict[str, str] | None = None  # stage input name -> an earlier step's name
+
+
+@dataclass
+class PipelineFile:
+    """A pipeline file (as written)."""
+
+    steps: list[StepFile]
+    name: str | None = None
+    description: str = ""
+
+
 def load_pipeline(path: Path) -> Pipeline:
     """Parse and check a pipeline file (one-line errors naming the file and step)."""
-    data = read_yaml_mapping(path)
-    unknown = sorted(set(data) - {"name", "description", "steps"})
-    if unknown:
-        raise InvalidInputError(f"{path}: unknown key {unknown[0]!r} (known: description, name, steps)")
-    raw_steps = data.get("steps")
-    if not isinstance(raw_steps, list) or not raw_steps:
-        raise InvalidInputError(f"{path}: 'steps' must be a non-empty list")
+    data = load_yaml_as(PipelineFile, path)
+    if not data.steps:
+        raise InvalidInputError(f"{path}: steps: expected a non-empty list")
     steps: list[Step] = []
-    for i, raw in enumerate(raw_steps):
+    for i, raw in enumerate(data.steps):
         where = f"{path}: steps[{i}]"
-        if not isinstance(raw, dict):
-            raise InvalidInputError(f"{where}: expected a mapping")
-        bad = sorted(set(raw) - _STEP_KEYS)
-        if bad:
-            raise InvalidInputError(f"{where}: unknown key {bad[0]!r} (known: {', '.join(sorted(_STEP_KEYS))})")
-        stage_name = raw.get("stage")
-        if stage_name not in STAGES:
-            raise InvalidInputError(f"{where}: unknown stage {stage_name!r} (known: {', '.join(STAGES)})")
-        name = raw.get("name", stage_name)
+        if raw.stage not in STAGES:
+            raise InvalidInputError(f"{where}: unknown stage {raw.stage!r} (known: {', '.join(STAGES)})")
+        name = raw.name or raw.stage
         if any(s.name == name for s in steps):
             raise InvalidInputError(f"{where}: duplicate step name {name!r}")
-        inputs = raw.get("inputs") or {}
-        if not isinstance(inputs, dict):
-            raise InvalidInputError(f"{where}: 'inputs' must map input names to step names")
+        inputs = raw.inputs or {}
         for input_name, step_name in inputs.items():
             if not any(s.name == step_name for s in steps):
                 raise InvalidInputError(
-                    f"{where}: input {input_name!r} names {step_name!r}, which is not an earlier step"
-                )
-        stage = get_stage(stage_name)
-        config = config_from_dict(stage.config_type, raw.get("params") or {}, f"{where} ({name}).params")
-        steps.append(Step(name, stage_name, _resolve_paths(config, path.parent), dict(inputs)))
-    return Pipeline(str(data.get("name", path.stem)), path, steps)
+                    f"{where}: input {input_name!r} names {step_name!r}, which is not an earlier step")
+        stage = get_stage(raw.stage)
+        config = config_from_dict(stage.config_type, raw.params or {}, f"{where} ({name}).params")
+        steps.append(Step(name, raw.stage, _resolve_paths(config, path.parent), dict(inputs)))
+    return Pipeline(data.name or path.stem, path, steps)
 
 
 def _resolve_paths(config: Any, base: Path) -> Any:

@@ -52,12 +52,3 @@ def read_yaml(path: Path) -> Any:
         raise InvalidInputError(f"{path}: cannot read ({exc.strerror or exc})") from None
     return parse_yaml(text, path)
 
-
-def read_yaml_mapping(path: Path, what: str = "parameters") -> dict[str, Any]:
-    """A YAML file that must hold a mapping (empty file: an empty mapping; one-line errors)."""
-    data = read_yaml(path)
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise InvalidInputError(f"{path}: expected a mapping of {what}")
-    return data

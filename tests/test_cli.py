@@ -99,14 +99,31 @@ def test_run_pipeline_skips_up_to_date_steps(tmp_path: Path) -> None:
     ("steps: [{stage: toy, params: {bogus: 1}}]", "unknown key 'bogus'"),
     ("steps: [{stage: toy, inputs: {upstream: later}}]", "not an earlier step"),
     ("steps: [{stage: toy\n", "malformed YAML"),
+    ("steps: [{stage: toy, colour: red}]", "bad.yaml: steps[0]: unknown key 'colour'"),
+    ("steps: [{name: first}]", "bad.yaml: steps[0]: missing required key 'stage'"),
+    ("steps: [{stage: toy, inputs: [a]}]", "bad.yaml: steps[0].inputs: expected a mapping, got list"),
+    ("steps: []", "bad.yaml: steps: expected a non-empty list"),
+    ("- stage: toy", "bad.yaml: expected a mapping, got list"),
 ])
 def test_bad_pipeline_files(tmp_path: Path, body: str, needle: str) -> None:
     pipeline = tmp_path / "bad.yaml"
     pipeline.write_text(body)
     result = cli(tmp_path / "ws", "run", str(pipeline))
     assert result.exit_code == EXIT_INVALID_INPUT
-    assert needle in str(result.exception)
+    assert needle in str(result.exception) and "\n" not in str(result.exception)
     assert not (tmp_path / "ws").exists()
+
+
+def test_bad_stage_config_file_names_the_file_and_key(tmp_path: Path) -> None:
+    config = tmp_path / "toy.yaml"
+    config.write_text("n_units: many\n")
+    result = cli(tmp_path / "ws", "toy", "--config", str(config))
+    assert result.exit_code == EXIT_INVALID_INPUT
+    assert str(result.exception) == f"{config}: n_units: expected an integer, got 'many'"
+    config.write_text("n_units: 2\nvalues: 3\n")
+    assert cli(tmp_path / "ws", "toy", "--config", str(config), "--n-units", "1").exit_code == 0
+    (artifact,) = Workspace(tmp_path / "ws").artifacts("toy")
+    assert artifact.params["n_units"] == 1 and artifact.params["values"] == 3  # options override the file
 
 
 def test_real_subprocess_errors_are_one_line(tmp_path: Path) -> None:

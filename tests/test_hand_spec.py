@@ -58,3 +58,29 @@ def test_grasp_centre_per_type_defaults_to_the_hand_level_one(tmp_path) -> None:
     assert np.allclose(hand.grasp_centre_of("medium_wrap"), hand.grasp_centre)
     for name in TYPES:  # the shipped spec: every centre lies in front of the palm face
         assert HAND.grasp_centre_of(name)[0] > HAND.palm_face_offset
+
+
+@pytest.mark.parametrize(("edit", "expected"), [
+    (lambda d: d.update(colour="red"), ": unknown key 'colour'"),
+    (lambda d: d.pop("contact"), ": missing required key 'contact'"),
+    (lambda d: d["modules"]["dlr_finger"]["joints"]["IN"].update(range_deg=[0]),
+     ": modules.dlr_finger.joints.IN.range_deg: expected 2 values, got 1"),
+    (lambda d: d["palm"]["geoms"][0].update(type="cone"), ": palm.geoms[0]: geom type 'cone' is not one of"),
+    (lambda d: d["fingers"][1].update(module="nope"), ": fingers (index).module: unknown module 'nope'"),
+    (lambda d: d["grasp_types"]["pen_pinch"].update(contact_links="index_distal"),
+     ": grasp_types.pen_pinch.contact_links: expected a list, got str"),
+    (lambda d: d["modules"]["dlr_finger"]["couplings"][0].update(master="KNEE"),
+     ": modules.dlr_finger.couplings[0].master: unknown name 'KNEE'"),
+])
+def test_bad_hand_specs_are_one_line_naming_file_and_key(tmp_path, edit, expected: str) -> None:
+    import yaml
+
+    data = yaml.safe_load(open(HAND.source))
+    edit(data)
+    path = tmp_path / "bad_hand.yaml"
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    with pytest.raises(InvalidInputError) as err:
+        load_hand(str(path))
+    message = str(err.value)
+    assert message.startswith(f"{path}:") and expected in message and "\n" not in message
+    assert err.value.exit_code == 3

@@ -33,14 +33,13 @@ from graspforge.cli.common import (
     WorkersOpt,
     workspace,
 )
-from graspforge.config import apply_overrides, config_from_dict
+from graspforge.config import apply_overrides, config_from_dict, config_to_dict, load_yaml_as
 from graspforge.console import console
 from graspforge.errors import InvalidInputError
 from graspforge.executors import describe, make_executor
 from graspforge.runner import RunResult, RunStatus, Shard, run_stage
 from graspforge.stage import Stage
 from graspforge.stages import STAGES, get_stage
-from graspforge.yamlio import read_yaml_mapping
 
 _SCALARS = (int, float, str, bool, Path)
 
@@ -179,9 +178,11 @@ def stage_click_command(name: str) -> click.Command:
 
 def build_config(stage_name: str, config_file: Path | None, overrides: list[str] | None,
                  explicit: dict[str, Any]) -> Any:
-    """Stage config from (file, then explicit CLI options that were given, then --set overrides)."""
+    """Stage config from (file, then explicit CLI options that were given, then --set overrides).
+
+    The file is checked on its own first, so its errors name the file and the key."""
     stage = get_stage(stage_name)
-    data = read_yaml_mapping(config_file) if config_file else {}
+    data = config_to_dict(load_yaml_as(stage.config_type, config_file)) if config_file else {}
     data.update({k: v for k, v in explicit.items() if v is not None})
     data = apply_overrides(data, overrides or [])
     return config_from_dict(stage.config_type, data, f"{stage_name} config")

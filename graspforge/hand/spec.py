@@ -13,17 +13,16 @@ toward the index/thumb side, +x out of the palm's inner face (the approach direc
 
 from __future__ import annotations
 
-import copy
+import dataclasses
 import functools
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from graspforge.config import load_yaml_as
 from graspforge.errors import InvalidInputError
 from graspforge.transforms import rpy_to_quat
-from graspforge.yamlio import read_yaml
 
 SPEC_DIR = Path(__file__).parent / "specs"
 GEOM_TYPES = ("capsule", "box", "sphere")
@@ -45,6 +44,10 @@ class GeomSpec:
     pos: tuple[float, float, float] = (0.0, 0.0, 0.0)
     half_size: tuple[float, float, float] = (0.0, 0.0, 0.0)
     mass: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.type not in GEOM_TYPES:
+            raise ValueError(f"geom type {self.type!r} is not one of {', '.join(GEOM_TYPES)}")
 
     @property
     def centre(self) -> np.ndarray:
@@ -136,7 +139,7 @@ class ContactSpec:
     friction: tuple[float, float, float]
     solref: tuple[float, float]
     solimp: tuple[float, float, float, float, float]
-    margin: float
+    margin: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -259,126 +262,212 @@ def available_hands() -> list[str]:
     return sorted(p.stem for p in SPEC_DIR.glob("*.yaml"))
 
 
+Vec3 = tuple[float, float, float]
+
+
+@dataclass
+class JointFile:
+    """``modules.<m>.joints.<j>`` of a spec file (degrees)."""
+
+    axis: Vec3
+    range_deg: tuple[float, float]
+    damping: float = 0.0
+    armature: float = 0.0
+
+
+@dataclass
+class JointOverride:
+    """``fingers[i].joint_overrides.<j>``: the fields given replace the module's."""
+
+    axis: Vec3 | None = None
+    range_deg: tuple[float, float] | None = None
+    damping: float | None = None
+    armature: float | None = None
+
+
+@dataclass
+class LinkFile:
+    """``modules.<m>.links[i]``: pose in the parent link (the first link: at the finger base)."""
+
+    name: str
+    geoms: list[GeomSpec]
+    joints: list[str] = field(default_factory=list)
+    parent: str | None = None  # default: the previous link
+    pos: Vec3 = (0.0, 0.0, 0.0)
+    rpy: Vec3 = (0.0, 0.0, 0.0)
+
+
+@dataclass
+class CouplingFile:
+    joint: str
+    master: str
+    ratio: float
+
+
+@dataclass
+class ActuatorFile:
+    kp: float
+    force_limit: float
+
+
+@dataclass
+class TipFile:
+    link: str
+    pos: Vec3
+
+
+@dataclass
+class ModuleFile:
+    """``modules.<m>``: one finger's kinematic chain."""
+
+    joints: dict[str, JointFile]
+    actuators: dict[str, ActuatorFile]
+    links: list[LinkFile]
+    tip: TipFile
+    couplings: list[CouplingFile] = field(default_factory=list)
+
+
+@dataclass
+class FingerFile:
+    """``fingers[i]``: a module instantiated at a base pose in the palm frame."""
+
+    name: str
+    module: str
+    pos: Vec3
+    rpy: Vec3
+    joint_overrides: dict[str, JointOverride] = field(default_factory=dict)
+
+
+@dataclass
+class GraspTypeFile:
+    """``grasp_types.<t>``: open and close poses per finger (degrees), contact and key links."""
+
+    open: dict[str, list[float]]
+    close: dict[str, list[float]]
+    contact_links: list[str]
+    grasp_centre: Vec3 | None = None  # default: the hand-level grasp_centre
+    key_links: list[str | list[str]] = field(default_factory=list)
+
+
+@dataclass
+class PalmFile:
+    geoms: list[GeomSpec]
+    name: str = "palm"
+
+
+@dataclass
+class HandFile:
+    """A hand spec file as written (``graspforge/hand/specs/<name>.yaml``)."""
+
+    name: str
+    palm_face_offset: float
+    grasp_centre: Vec3
+    contact: ContactSpec
+    palm: PalmFile
+    modules: dict[str, ModuleFile]
+    fingers: list[FingerFile]
+    grasp_types: dict[str, GraspTypeFile]
+
+
 @functools.lru_cache(maxsize=8)
 def load_hand(name: str = "hit_dlr2") -> HandSpec:
     """Load a hand by name (a file in ``graspforge/hand/specs``) or by path to a YAML file.
 
-    Parsed once per process and name (a HandSpec is immutable).
+    Parsed once per process and name (a HandSpec is immutable). The file is read strictly
+    (``HandFile``): an unknown or missing key, or a wrong type, is one line naming the file and key.
     """
     path = Path(name) if name.endswith((".yaml", ".yml")) else SPEC_DIR / f"{name}.yaml"
     if not path.is_file():
         raise InvalidInputError(f"unknown hand {name!r}: no spec file {path} (known: {', '.join(available_hands())})")
-    data = read_yaml(path)
+    data = load_yaml_as(HandFile, path)
     try:
         return _build(data, source=str(path))
-    except (KeyError, TypeError, ValueError, IndexError) as exc:
-        raise InvalidInputError(f"{path}: invalid hand spec: {type(exc).__name__}: {exc}") from exc
+    except ValueError as exc:
+        raise InvalidInputError(f"{path}: {exc}") from None
 
 
-def _vec(v: Any, n: int) -> tuple[float, ...]:
-    out = tuple(float(x) for x in v)
-    if len(out) != n:
-        raise ValueError(f"expected {n} numbers, got {v!r}")
-    return out
+def _lookup(table: dict[str, int], name: str, what: str) -> int:
+    if name not in table:
+        raise ValueError(f"{what}: unknown name {name!r} (known: {', '.join(table)})")
+    return table[name]
 
 
-def _geom(d: dict[str, Any]) -> GeomSpec:
-    kind = d["type"]
-    if kind not in GEOM_TYPES:
-        raise ValueError(f"geom type {kind!r} not in {GEOM_TYPES}")
-    return GeomSpec(
-        type=kind,
-        radius=float(d.get("radius", 0.0)),
-        start=_vec(d.get("start", (0, 0, 0)), 3),
-        end=_vec(d.get("end", (0, 0, 0)), 3),
-        pos=_vec(d.get("pos", (0, 0, 0)), 3),
-        half_size=_vec(d.get("half_size", (0, 0, 0)), 3),
-        mass=float(d.get("mass", 0.0)),
-    )
-
-
-def _build(data: dict[str, Any], source: str) -> HandSpec:
+def _build(data: HandFile, source: str) -> HandSpec:
     links: list[LinkSpec] = [
-        LinkSpec(
-            name=data["palm"].get("name", "palm"), parent=-1, pos=(0.0, 0.0, 0.0), quat=(1.0, 0.0, 0.0, 0.0),
-            joints=(), geoms=tuple(_geom(g) for g in data["palm"]["geoms"]), finger="",
-        )
+        LinkSpec(name=data.palm.name, parent=-1, pos=(0.0, 0.0, 0.0), quat=(1.0, 0.0, 0.0, 0.0), joints=(),
+                 geoms=tuple(data.palm.geoms), finger="")
     ]
     joints: list[JointSpec] = []
     couplings: list[CouplingSpec] = []
     actuators: list[ActuatorSpec] = []
     tips: list[TipSpec] = []
     fingers: list[str] = []
-    for finger in data["fingers"]:
-        fname = finger["name"]
-        module = copy.deepcopy(data["modules"][finger["module"]])
-        for jname, override in (finger.get("joint_overrides") or {}).items():
-            module["joints"][jname].update(override)
+    for finger in data.fingers:
+        fname = finger.name
+        if finger.module not in data.modules:
+            raise ValueError(f"fingers ({fname}).module: unknown module {finger.module!r}")
+        module = data.modules[finger.module]
         fingers.append(fname)
         jindex: dict[str, int] = {}
-        for jname, j in module["joints"].items():
-            lo, hi = np.deg2rad(_vec(j["range_deg"], 2))
+        for jname, j in module.joints.items():
+            if jname in finger.joint_overrides:
+                given = dataclasses.asdict(finger.joint_overrides[jname])
+                j = dataclasses.replace(j, **{k: v for k, v in given.items() if v is not None})
+            lo, hi = np.deg2rad(j.range_deg)
             if lo >= hi:
-                raise ValueError(f"joint {fname}_{jname}: empty range {j['range_deg']}")
-            axis = np.asarray(_vec(j["axis"], 3))
+                raise ValueError(f"joint {fname}_{jname}: empty range {list(j.range_deg)}")
+            axis = np.asarray(j.axis)
             jindex[jname] = len(joints)
             joints.append(JointSpec(
                 name=f"{fname}_{jname}", axis=tuple(axis / np.linalg.norm(axis)), lower=float(lo), upper=float(hi),
-                damping=float(j.get("damping", 0.0)), armature=float(j.get("armature", 0.0)),
+                damping=j.damping, armature=j.armature,
             ))
+        unknown = set(finger.joint_overrides) - set(module.joints)
+        if unknown:
+            raise ValueError(f"fingers ({fname}).joint_overrides: unknown joint {sorted(unknown)[0]!r}")
         lindex: dict[str, int] = {}
-        for i, link in enumerate(module["links"]):
+        where = f"modules.{finger.module}"
+        for i, link in enumerate(module.links):
             if i == 0:
-                parent, pos, quat = 0, _vec(finger["pos"], 3), tuple(rpy_to_quat(_vec(finger["rpy"], 3)).tolist())
+                parent, pos, quat = 0, finger.pos, tuple(rpy_to_quat(finger.rpy).tolist())
             else:
-                parent = lindex[link.get("parent", module["links"][i - 1]["name"])]
-                pos, quat = (
-                    _vec(link.get("pos", (0, 0, 0)), 3),
-                    tuple(rpy_to_quat(_vec(link.get("rpy", (0, 0, 0)), 3)).tolist()),
-                )
-            lindex[link["name"]] = len(links)
+                parent = _lookup(lindex, link.parent or module.links[i - 1].name, f"{where}.links[{i}].parent")
+                pos, quat = link.pos, tuple(rpy_to_quat(link.rpy).tolist())
+            lindex[link.name] = len(links)
             links.append(LinkSpec(
-                name=f"{fname}_{link['name']}", parent=parent, pos=pos, quat=quat,
-                joints=tuple(jindex[j] for j in link.get("joints", ())),
-                geoms=tuple(_geom(g) for g in link["geoms"]), finger=fname,
+                name=f"{fname}_{link.name}", parent=parent, pos=pos, quat=quat,
+                joints=tuple(_lookup(jindex, j, f"{where}.links[{i}].joints") for j in link.joints),
+                geoms=tuple(link.geoms), finger=fname,
             ))
-        for c in module.get("couplings", ()):
-            couplings.append(
-                CouplingSpec(joint=jindex[c["joint"]], master=jindex[c["master"]], ratio=float(c["ratio"]))
-            )
-        for jname, a in module["actuators"].items():
-            actuators.append(ActuatorSpec(name=f"{fname}_{jname}", joint=jindex[jname], kp=float(a["kp"]),
-                                          force_limit=float(a["force_limit"])))
-        tip = module["tip"]
-        tips.append(TipSpec(finger=fname, link=lindex[tip["link"]], pos=_vec(tip["pos"], 3)))
+        for i, c in enumerate(module.couplings):
+            couplings.append(CouplingSpec(joint=_lookup(jindex, c.joint, f"{where}.couplings[{i}].joint"),
+                                          master=_lookup(jindex, c.master, f"{where}.couplings[{i}].master"),
+                                          ratio=c.ratio))
+        for jname, a in module.actuators.items():
+            actuators.append(ActuatorSpec(name=f"{fname}_{jname}", joint=_lookup(jindex, jname, f"{where}.actuators"),
+                                          kp=a.kp, force_limit=a.force_limit))
+        tips.append(TipSpec(finger=fname, link=_lookup(lindex, module.tip.link, f"{where}.tip.link"),
+                            pos=module.tip.pos))
 
     link_names = {link.name for link in links}
-    default_centre = _vec(data["grasp_centre"], 3)
     grasp_types = []
-    for gname, g in data["grasp_types"].items():
+    for gname, g in data.grasp_types.items():
         poses = []
-        for key in ("open", "close"):
-            theta = []
-            for fname in fingers:
-                theta.extend(g[key][fname])
+        for key, pose in (("open", g.open), ("close", g.close)):
+            if set(pose) != set(fingers):
+                raise ValueError(f"grasp_types.{gname}.{key}: give the fingers {', '.join(fingers)}")
+            theta = [v for fname in fingers for v in pose[fname]]
             if len(theta) != len(joints):
-                raise ValueError(f"grasp type {gname} {key}: {len(theta)} angles for {len(joints)} joints")
+                raise ValueError(f"grasp_types.{gname}.{key}: {len(theta)} angles for {len(joints)} joints")
             poses.append(np.deg2rad(np.asarray(theta, dtype=float)))
-        key_links = tuple((k,) if isinstance(k, str) else tuple(k) for k in g.get("key_links", ()))
-        for kind, names in (("contact", set(g["contact_links"])), ("key", {n for k in key_links for n in k})):
+        key_links = tuple((k,) if isinstance(k, str) else tuple(k) for k in g.key_links)
+        for kind, names in (("contact", set(g.contact_links)), ("key", {n for k in key_links for n in k})):
             if names - link_names:
-                raise ValueError(f"grasp type {gname}: unknown {kind} links {sorted(names - link_names)}")
-        grasp_types.append(GraspType(name=gname, open=poses[0], close=poses[1], contact_links=tuple(g["contact_links"]),
-                                     grasp_centre=_vec(g.get("grasp_centre", default_centre), 3), key_links=key_links))
-
-    c = data["contact"]
-    contact = ContactSpec(
-        condim=int(c["condim"]), cone=str(c["cone"]), friction=_vec(c["friction"], 3), solref=_vec(c["solref"], 2),
-        solimp=_vec(c["solimp"], 5), margin=float(c.get("margin", 0.0)),
-    )
+                raise ValueError(f"grasp_types.{gname}: unknown {kind} links {sorted(names - link_names)}")
+        grasp_types.append(GraspType(name=gname, open=poses[0], close=poses[1], contact_links=tuple(g.contact_links),
+                                     grasp_centre=g.grasp_centre or data.grasp_centre, key_links=key_links))
     return HandSpec(
-        name=str(data["name"]), links=tuple(links), joints=tuple(joints), couplings=tuple(couplings),
+        name=data.name, links=tuple(links), joints=tuple(joints), couplings=tuple(couplings),
         actuators=tuple(actuators), grasp_types=tuple(grasp_types), tips=tuple(tips), fingers=tuple(fingers),
-        contact=contact, palm_face_offset=float(data["palm_face_offset"]),
-        grasp_centre=default_centre, source=source,
+        contact=data.contact, palm_face_offset=data.palm_face_offset, grasp_centre=data.grasp_centre, source=source,
     )
