@@ -26,6 +26,12 @@ steps:
       objects_per_scene: 3
       object_ids: [can_000, hammer_000, ball_000, mug_000, can_007, box_003]  # the objects with grasps
       block_size: 1
+  - stage: render
+    inputs: {scenes: scene-build}
+    params:
+      views: 2
+      points: 2000
+      camera: {width: 160, height: 120}
   - stage: collide
     inputs: {scenes: scene-build, grasps: simulate}
     params:
