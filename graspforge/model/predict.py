@@ -85,7 +85,8 @@ class Predictor:
                 local_points: int = 512) -> list[PredictedGrasp]:
         """Grasps for one view: ``points_world`` (N, 3) float32 m world frame, ``cam_to_world`` (4, 4) (its
         translation is the viewpoint for normals). ``candidates``: the best (point, type) pairs that go into
-        NMS; ``steps``: optimisation steps; ``local_points``: observed points per grasp in its optimisation. Returns at most ``top_k`` grasps, best score first."""
+        NMS; ``steps``: optimisation steps; ``local_points``: observed points per grasp in its optimisation.
+        Returns at most ``top_k`` grasps, best score first."""
         points = np.asarray(points_world, dtype=np.float32)
         if points.ndim != 2 or points.shape[1] != 3 or len(points) < 16 or not np.isfinite(points).all():
             raise InvalidInputError(f"point cloud: expected (N >= 16, 3) finite points, got shape {points.shape}")
