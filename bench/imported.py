@@ -36,7 +36,7 @@ def main() -> None:
             continue
         start = time.process_time()
         try:
-            solid, repair = load_mesh_file(entry, tolerance)
+            solid, repair = load_mesh_file(entry, tolerance, None)
         except InvalidInputError as exc:
             print(f"{entry.id:20} {'refused':9} {'':>7} {'':>8} {'':>6} {'':>10} {time.process_time() - start:8.2f} "
                   f"{'':>7} {'':>5}  {exc}")

@@ -48,9 +48,9 @@ def test_imported_mesh_is_repaired_within_the_bound(object_id: str) -> None:
 def test_repaired_solids_keep_their_volume() -> None:
     from graspforge.objectlib.build import load_mesh_file
 
-    can, _ = load_mesh_file(ENTRIES["can_no_cap"], TOL)
+    can, _ = load_mesh_file(ENTRIES["can_no_cap"], TOL, None)
     assert can.is_watertight and can.volume == pytest.approx(np.pi * 0.033**2 * 0.115, rel=0.02)  # the cap is closed
-    jar, _ = load_mesh_file(ENTRIES["jar_two_shells"], TOL)
+    jar, _ = load_mesh_file(ENTRIES["jar_two_shells"], TOL, None)
     body, lid = np.pi * 0.04**2 * 0.1, np.pi * 0.043**2 * 0.022
     assert jar.body_count == 1
     assert jar.volume == pytest.approx(body + lid - np.pi * 0.04**2 * 0.004, rel=0.01)  # overlap counted once
@@ -152,3 +152,30 @@ def test_an_open_sheet_is_refused_as_enclosing_nothing() -> None:
     sheet = trimesh.Trimesh(vertices, faces, process=True)
     with pytest.raises(ValueError, match=r"encloses no volume \(40 open edges; .*\): an open sheet, not a solid"):
         make_solid(sheet, 0.002)
+
+
+def test_skip_invalid_with_nothing_buildable_is_an_error(tmp_path: Path, small_manifest: Path) -> None:
+    from graspforge.runner import run_stage
+    from graspforge.stages.objects import ObjectsConfig, ObjectsStage
+
+    text = small_manifest.read_text()
+    head, *blocks = text.split("\n  - id: ")
+    refused_only = [b for b in blocks if b.split()[0] in ("coaster_plane", "garbage")]
+    small_manifest.write_text("\n  - id: ".join([head, *refused_only]))
+    with pytest.raises(InvalidInputError, match=r"none of the 2 objects can be built \(first: .*coaster_plane"):
+        run_stage(ObjectsStage(), ObjectsConfig(manifest=small_manifest, skip_invalid=True), Workspace(tmp_path / "ws"))
+    assert Workspace(tmp_path / "ws").artifacts() == []
+
+
+def test_repaired_mesh_is_cached_by_content(tmp_path: Path, monkeypatch) -> None:
+    from graspforge.objectlib import build
+
+    first = build.load_mesh_file(ENTRIES["blocks_shared_edge"], TOL, tmp_path)
+    assert len(list(tmp_path.glob("repair-*.npz"))) == 1
+    monkeypatch.setattr(build, "make_solid", lambda *a: pytest.fail("repaired again despite the cache"))
+    second = build.load_mesh_file(ENTRIES["blocks_shared_edge"], TOL, tmp_path)
+    assert second[1] == first[1]
+    assert second[0].vertices.tobytes() == first[0].vertices.tobytes()
+    assert second[0].faces.tobytes() == first[0].faces.tobytes()
+    with pytest.raises(pytest.fail.Exception):  # another tolerance is another key
+        build.load_mesh_file(ENTRIES["blocks_shared_edge"], RepairTolerance(0.003, 0.02), tmp_path)

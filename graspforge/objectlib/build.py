@@ -9,7 +9,6 @@ content and parameters.
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import json
 import os
@@ -23,7 +22,7 @@ import trimesh
 
 from graspforge.errors import InvalidInputError, StageFailedError
 from graspforge.objectlib.procedural import Shape, generate
-from graspforge.objectlib.repair import MIN_VOLUME_M3, NotASolidError, make_solid
+from graspforge.objectlib.repair import MIN_VOLUME_M3, REPAIR_VERSION, NotASolidError, make_solid
 from graspforge.objectlib.types import AffordanceBox, ObjectEntry, ObjectRecord, Repair, RepairTolerance
 
 MIN_SIZE_M, MAX_SIZE_M = 0.005, 1.0  # allowed longest bounding-box side after scaling
@@ -144,33 +143,56 @@ def _read_mesh(path: Path, scale: float, where: str) -> trimesh.Trimesh:
     return mesh
 
 
-def load_mesh_file(entry: ObjectEntry, tolerance: RepairTolerance) -> tuple[trimesh.Trimesh, Repair]:
+def load_mesh_file(entry: ObjectEntry, tolerance: RepairTolerance,
+                   cache_dir: Path | None) -> tuple[trimesh.Trimesh, Repair]:
     """The entry's mesh file, scaled, checked and made a solid (see ``graspforge.objectlib.repair``).
 
-    Returns the watertight mesh (source frame, float64 m; shared, do not modify) and what
-    repair did, computed once per process and file version; a mesh that cannot be a solid
-    within ``tolerance`` raises ``InvalidInputError`` saying why.
+    Returns the watertight mesh (source frame, float64 m) and what repair did; a mesh that
+    cannot be a solid within ``tolerance`` raises ``InvalidInputError`` saying why. Repaired
+    meshes are cached in ``cache_dir`` (None: no cache) by the read mesh, the allowed deviation
+    and the repair code and library versions.
     """
     assert entry.mesh_path is not None
-    stat = entry.mesh_path.stat() if entry.mesh_path.is_file() else None
-    version = (stat.st_mtime_ns, stat.st_size) if stat else None
-    return _solid_mesh(entry.mesh_path, version, entry.scale, tolerance, _where(entry))
-
-
-@functools.lru_cache(maxsize=64)
-def _solid_mesh(path: Path, version: tuple[int, int] | None, scale: float, tolerance: RepairTolerance,
-                where: str) -> tuple[trimesh.Trimesh, Repair]:
-    """``load_mesh_file``'s work, cached by file, file ``version`` (mtime, size), scale and tolerance."""
-    mesh = _read_mesh(path, scale, where)
+    where = _where(entry)
+    mesh = _read_mesh(entry.mesh_path, entry.scale, where)
+    bound = tolerance.bound_m(float(np.max(mesh.extents)))
+    key = hashlib.sha256()
+    key.update(np.ascontiguousarray(mesh.vertices, dtype="<f8").tobytes())
+    key.update(np.ascontiguousarray(mesh.faces, dtype="<i8").tobytes())
+    versions = {name: metadata.version(name) for name in ("libigl", "manifold3d", "trimesh")}
+    key.update(json.dumps({"repair": REPAIR_VERSION, "bound_m": bound, **versions}, sort_keys=True).encode())
+    cache_file = None if cache_dir is None else cache_dir / f"repair-{key.hexdigest()}.npz"
+    if cache_file is not None and cache_file.is_file():
+        with np.load(cache_file) as data:
+            solid = trimesh.Trimesh(data["vertices"], data["faces"], process=False)
+            repair = Repair(str(data["method"]), str(data["defects"]), float(data["max_deviation_m"]))
+        return solid, repair
     try:
-        solid, repair = make_solid(mesh, tolerance.bound_m(float(np.max(mesh.extents))))
+        solid, repair = make_solid(mesh, bound)
     except NotASolidError as exc:
         raise InvalidInputError(f"{where}: {exc}") from None
     with np.errstate(invalid="ignore", divide="ignore"):  # trimesh divides by the volume for the centre of mass
         volume = float(solid.volume)
     if volume < MIN_VOLUME_M3:
         raise InvalidInputError(f"{where}: mesh encloses {volume:.3g} m^3, less than 1 mm^3 (flat or degenerate)")
+    if cache_file is not None:
+        _save_npz(cache_file, vertices=np.asarray(solid.vertices, dtype=np.float64),
+                  faces=np.asarray(solid.faces, dtype=np.int64), method=np.str_(repair.method),
+                  defects=np.str_(repair.defects), max_deviation_m=np.float64(repair.max_deviation_m))
     return solid, repair
+
+
+def _save_npz(cache_file: Path, **arrays: np.ndarray) -> None:
+    """Write ``arrays`` to ``cache_file`` atomically (a temporary file in its folder, then a rename)."""
+    cache_file.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=cache_file.parent, suffix=".npz.tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, **arrays)
+        os.replace(tmp, cache_file)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 _DONE = {
@@ -199,13 +221,13 @@ def _check_affordance(entry: ObjectEntry, mesh: trimesh.Trimesh, box: Affordance
         )
 
 
-def validate_entry(entry: ObjectEntry, tolerance: RepairTolerance) -> Repair:
-    """Check one entry (repairing its mesh) and say what repair did; raise ``InvalidInputError``
-    (one line naming file/object) on a problem."""
+def validate_entry(entry: ObjectEntry, tolerance: RepairTolerance, cache_dir: Path | None = None) -> Repair:
+    """Check one entry (repairing its mesh, cached in ``cache_dir``) and say what repair did; raise
+    ``InvalidInputError`` (one line naming file/object) on a problem."""
     if entry.mesh_path is None:
         _procedural_shape(entry)
         return Repair()
-    mesh, repair = load_mesh_file(entry, tolerance)
+    mesh, repair = load_mesh_file(entry, tolerance, cache_dir)
     if entry.affordance is not None:
         _check_affordance(entry, mesh, entry.affordance)
     return repair
@@ -230,16 +252,8 @@ def convex_decomposition(mesh: trimesh.Trimesh, cache_dir: Path | None) -> list[
     )
     parts = [_hull(np.asarray(v, dtype=np.float64)).vertices for v, _ in result]
     if cache_file is not None:
-        cache_dir.mkdir(parents=True, exist_ok=True)
         offsets = np.cumsum([0] + [len(p) for p in parts]).astype(np.int64)
-        fd, tmp = tempfile.mkstemp(dir=cache_dir, suffix=".npz.tmp")
-        try:
-            with os.fdopen(fd, "wb") as fh:
-                np.savez(fh, part_vertices=np.vstack(parts), part_offsets=offsets)
-            os.replace(tmp, cache_file)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        _save_npz(cache_file, part_vertices=np.vstack(parts), part_offsets=offsets)
     return parts
 
 
@@ -274,7 +288,8 @@ def build_object(entry: ObjectEntry, *, surface_samples: int, seed: int, cache_d
     """Build one object: mesh, convex parts, mass properties, ``surface_samples`` surface points with normals.
 
     ``seed`` seeds the surface sampling (combined with the object id); ``cache_dir`` holds
-    CoACD results of imported meshes (None: no cache); ``tolerance`` bounds mesh repair.
+    repaired meshes and CoACD results of imported meshes (None: no cache); ``tolerance`` bounds
+    mesh repair.
     """
     if entry.mesh_path is None:
         shape = _procedural_shape(entry)
@@ -283,7 +298,7 @@ def build_object(entry: ObjectEntry, *, surface_samples: int, seed: int, cache_d
         box = shape.grasp if entry.has_affordance else None
         repair = Repair()
     else:
-        source_mesh, repair = load_mesh_file(entry, tolerance)
+        source_mesh, repair = load_mesh_file(entry, tolerance, cache_dir)
         source_parts = None
         box = entry.affordance
     offset = np.asarray(source_mesh.center_mass, dtype=np.float64)

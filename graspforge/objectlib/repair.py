@@ -34,6 +34,7 @@ from scipy.sparse.csgraph import connected_components
 
 from graspforge.objectlib.types import Repair
 
+REPAIR_VERSION = 1  # bump when make_solid's output changes for the same input (keys the repair cache)
 FLAT_RELATIVE = 1e-6  # a mesh thinner than this fraction of its size is a surface, not a solid
 MIN_VOLUME_M3 = 1e-9  # 1 mm^3: below this a mesh encloses no volume
 INTERIOR_WINDING = 0.75  # input surface with a winding number above this lies inside the solid

@@ -57,7 +57,8 @@ class ObjectsConfig:
         default=None,
         metadata={
             "identity": False,
-            "help": "Cache of coacd decompositions of imported meshes (default: <workspace>/.cache/coacd).",
+            "help": "Cache of repaired imported meshes and their coacd decompositions "
+                    "(default: <workspace>/.cache/coacd).",
         },
     )
     repair_tolerance_mm: float = field(default=2.0, metadata={
@@ -99,8 +100,10 @@ class ObjectsStage(Stage):
 
     def validate(self, config: ObjectsConfig, inputs: Inputs) -> None:
         entries = _manifest(config).entries
-        refused = _refused(config)
-        repairs = _check(config)[0]
+        repairs, refused = _check(config)
+        if len(refused) == len(entries):
+            raise InvalidInputError(f"{_manifest(config).path}: none of the {len(entries)} objects can be built "
+                                    f"(first: {refused[0][1]})")
         for entry in entries:
             repaired = describe_repair(entry, repairs[entry.id]) if entry.id in repairs else ""
             if repaired:
@@ -172,7 +175,7 @@ def _check(config: ObjectsConfig) -> tuple[dict[str, Repair], list[tuple[ObjectE
         refused: list[tuple[ObjectEntry, str]] = []
         for entry in manifest.entries:
             try:
-                repairs[entry.id] = validate_entry(entry, config.tolerance)
+                repairs[entry.id] = validate_entry(entry, config.tolerance, config.cache_dir)
             except InvalidInputError as exc:
                 if not config.skip_invalid:
                     raise
