@@ -44,13 +44,13 @@ def _error(fn, *args) -> str:
         ({"density": -1.0}, "'density' must be positive"),
         ({"density": 0}, "'density' must be positive"),
         ({"friction": 0}, "'friction' must be positive"),
-        ({"friction": "high"}, "'friction' must be a number"),
+        ({"friction": "high"}, ".friction: expected a number, got 'high'"),
         ({"scale": -2}, "'scale' must be positive"),
         ({"split": "val"}, "'split' must be one of train, test"),
         ({"mass": 0.3}, "exactly one of 'density'"),
         ({"mesh": "missing.stl"}, "mesh file 'missing.stl' not found"),
         ({"mesh": "m.txt"}, "must be one of .obj"),
-        ({"affordance": "{center: [0, 0], extents: [0.01, 0.01, 0.01]}"}, "'center' must be a list of 3 numbers"),
+        ({"affordance": "{center: [0, 0], extents: [0.01, 0.01, 0.01]}"}, ".affordance.center: expected 3 values, got 2"),
         ({"affordance": "{center: [0, 0, 0], extents: [0.01, 0.01, 0.01], size: 1}"}, "unknown key 'size'"),
     ],
 )
@@ -100,7 +100,7 @@ def test_duplicate_id_between_file_and_procedural(tmp_path):
         ("procedural: {seed: 0, density: 0, friction: 0.5, test_count: 0, categories: {cup: {count: 2}}}\n", "'density' must be positive"),
         ("procedural: {seed: 0, density: 5, friction: 0.5, test_count: 9, categories: {cup: {count: 2}}}\n", "exceeds"),
         ("procedural: {seed: 0, density: 5, friction: 0.5, categories: {cup: {count: 2}}}\n", "missing required key 'test_count'"),
-        ("procedural: {seed: 0.5, density: 5, friction: 0.5, test_count: 0, categories: {cup: {count: 2}}}\n", "'seed' must be an integer"),
+        ("procedural: {seed: 0.5, density: 5, friction: 0.5, test_count: 0, categories: {cup: {count: 2}}}\n", "procedural.seed: expected an integer, got 0.5"),
     ],
 )
 def test_bad_manifest_structure(tmp_path, text, expected):
@@ -110,7 +110,7 @@ def test_bad_manifest_structure(tmp_path, text, expected):
 
 
 def test_unreadable_manifest(tmp_path):
-    assert "cannot read manifest" in _error(load_manifest, tmp_path / "nope.yaml")
+    assert "cannot read (No such file" in _error(load_manifest, tmp_path / "nope.yaml")
 
 
 def _entry(tmp_path: Path, mesh_bytes: bytes | None = None, mesh: trimesh.Trimesh | None = None, name: str = "m.stl", **change):
