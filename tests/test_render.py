@@ -164,3 +164,17 @@ def test_show_scene_writes_rgb_depth_and_cloud_panels(ws: Workspace, tmp_path: P
     assert (150, 140, 130) in cloud_colors and len(cloud_colors) >= 3  # white, the table, objects
     assert cli(ws.root, "show", "scene", "train_00000", "--view", "7", "--out", str(out)).exit_code == 6
     assert cli(ws.root, "show", "scene", "train_00000", "--color", "rainbow", "--out", str(out)).exit_code == 3
+
+
+def test_shard_then_resume_gives_the_unsharded_bytes(ws: Workspace, tmp_path: Path) -> None:
+    from graspforge.runner import Shard
+
+    reference = render(ws).artifact
+    other = Workspace(tmp_path / "other")
+    for stage in ("objects", "scene-build"):
+        shutil.copytree(ws.root / stage, other.root / stage)
+    config = RenderConfig(**SMALL)
+    assert run_stage(RenderStage(), config, other, executor=LocalExecutor(1), shard=Shard(1, 2)).artifact is None
+    resumed = run_stage(RenderStage(), config, other, executor=LocalExecutor(1))
+    assert resumed.units_run == 1  # the shard's unit was kept
+    assert resumed.artifact.manifest["content_hash"] == reference.manifest["content_hash"]
