@@ -164,24 +164,20 @@ class SceneSimulator:
     def _poses(self) -> np.ndarray:
         return np.stack([self.data.qpos[a:a + 7] for a in self.qpos_adr]).copy()
 
-    def _overlaps(self, i: int, margin: float) -> bool:
-        """Whether object ``i`` is within ``margin`` of another object at the current poses."""
+    def _overlaps(self, i: int) -> bool:
+        """Whether object ``i`` touches or overlaps another at the current poses (geoms have no
+        contact margin, so MuJoCo reports exactly the touching and penetrating pairs)."""
         mujoco.mj_fwdPosition(self.model, self.data)
         body = self.model.geom_bodyid
-        me = self.bodies[i]
-        for c in self.data.contact[:self.data.ncon]:
-            b1, b2 = body[c.geom[0]], body[c.geom[1]]
-            if me in (b1, b2) and c.dist < margin:
-                return True
-        return False
+        return any(self.bodies[i] in (body[c.geom[0]], body[c.geom[1]]) for c in self.data.contact[:self.data.ncon])
 
     def drop_poses(self, rng: np.random.Generator, drop: Drop) -> np.ndarray:
         """Collision-free random start poses (n, 7), placed one object at a time in order.
 
         Each object's centre starts uniformly in the drop square, with a uniformly random
         orientation, its bounding sphere ``clearance_m`` plus up to ``extra_height_m`` above the
-        table; a pose within ``clearance_m`` of an object already placed is redrawn ``lift_step_m``
-        higher.
+        table; a pose whose convex parts touch or overlap an object already placed is redrawn
+        ``lift_step_m`` higher.
         """
         poses = np.stack([_park(i) for i in range(self.n)])
         half = drop.area_m / 2
@@ -192,7 +188,7 @@ class SceneSimulator:
                 quat = Rotation.random(random_state=rng).as_quat(canonical=True, scalar_first=True)
                 poses[i] = [xy[0], xy[1], base + attempt * drop.lift_step_m, *quat]
                 self._set_poses(poses)
-                if not self._overlaps(i, drop.clearance_m):
+                if not self._overlaps(i):
                     break
             else:
                 raise RuntimeError(f"no collision-free start pose for object {i} in {drop.max_tries} tries")
