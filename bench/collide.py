@@ -29,23 +29,17 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
+import scene_dataset  # bench/scene_dataset.py
 
 from graspforge.artifacts.candidates import CandidatesReader
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scenes import ScenesReader
-from graspforge.executors import LocalExecutor
 from graspforge.hand import load_hand
 from graspforge.hand.scene_collision import ConvexObject, SceneCollider
-from graspforge.runner import run_stage
 from graspforge.stages.collide import CollideConfig, CollideStage
-from graspforge.stages.objects import ObjectsConfig, ObjectsStage
-from graspforge.stages.sample import SampleConfig, SampleStage
-from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
-from graspforge.stages.simulate import SimulateConfig, SimulateStage
 from graspforge.store import Workspace
 from graspforge.transforms import matrix_to_quat, quat_to_matrix
 
-REPO = Path(__file__).resolve().parent.parent
 PAPER_SCENES, PAPER_OBJECTS_PER_SCENE, PAPER_VALID_PER_OBJECT = 5000, 10, 17.6e6 / 179
 
 
@@ -59,17 +53,10 @@ def main() -> None:
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         ws = Workspace(Path(tmp) / "ws")
-        pool = LocalExecutor(2)
-        objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=REPO / "objects_manifest.yaml"), ws).artifact
-        ids = ObjectsReader(objects).split("train")[:: max(1, 161 // args.objects)][: args.objects]
-        sample = run_stage(SampleStage(), SampleConfig(objects=objects.ref, object_ids=ids, num_points=args.points,
-                                                       depths=3, depth_step_m=0.03, rotations=4), ws,
-                           executor=pool).artifact
-        simulate = run_stage(SimulateStage(), SimulateConfig(candidates=sample.ref, chunk_size=1024), ws,
-                             executor=pool).artifact
-        scenes = run_stage(SceneBuildStage(), SceneBuildConfig(
-            objects=objects.ref, train_scenes=args.scenes, test_scenes=0, block_size=4, object_ids=ids,
-            objects_per_scene=min(args.objects_per_scene, len(ids))), ws, executor=pool).artifact
+        built = scene_dataset.build(ws, objects=args.objects, points=args.points, scenes=args.scenes,
+                                    objects_per_scene=args.objects_per_scene)
+        scenes, simulate = built["scene-build"], built["simulate"]
+        n_objects = len(ScenesReader(scenes).scene(ScenesReader(scenes).scene_ids()[0]).objects)
         stage = CollideStage()
         config = stage.bind(CollideConfig(scenes=scenes.ref, grasps=simulate.ref, criterion=args.criterion,
                                           scenes_per_unit=4), ws, {})
@@ -89,8 +76,9 @@ def main() -> None:
     rate = checks / cpu
     per_grasp = checks / max(grasps_in, 1)
     paper_checks = PAPER_SCENES * PAPER_OBJECTS_PER_SCENE * PAPER_VALID_PER_OBJECT * per_grasp
-    print(f"{args.scenes} scenes x {min(args.objects_per_scene, len(ids))} of {len(ids)} objects, "
-          f"{args.criterion} grasps: {grasps_in:,} scene grasps in, {kept:,} kept ({100 * kept / max(grasps_in, 1):.1f} %)")
+    kept_pct = 100 * kept / max(grasps_in, 1)
+    print(f"{args.scenes} scenes x {n_objects} of {args.objects} objects, "
+          f"{args.criterion} grasps: {grasps_in:,} scene grasps in, {kept:,} kept ({kept_pct:.1f} %)")
     print(f"checks          : {checks:,} hand configurations ({per_grasp:.2f} per scene grasp)")
     print(f"throughput      : {rate:,.0f} checks/s/core ({cpu:.2f} s CPU, {wall:.2f} s wall; target >= 20,000)")
     print(f"paper projection: {paper_checks:.3g} checks = {paper_checks / rate / 3600:,.0f} core-hours "

@@ -9,6 +9,7 @@ runner that does all this for any stage is ``graspforge.runner``.
 
 from __future__ import annotations
 
+import dataclasses
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -16,6 +17,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from graspforge.errors import InvalidInputError
 from graspforge.store import Artifact, UnitRecord, Workspace
 
 Inputs = dict[str, Artifact]
@@ -93,3 +95,23 @@ class FinalizeResult:
     counts: dict[str, Any]
     summary: dict[str, Any] = field(default_factory=dict)
     tables: dict[str, int] = field(default_factory=dict)
+
+
+def inherit_inputs(config: Any, workspace: Workspace, input_ids: dict[str, str],
+                   links: tuple[tuple[str, str, str], ...]) -> Any:
+    """Fill empty input references of ``config`` from the manifests of its other inputs.
+
+    Each link ``(name, via, stage)``: when the config field ``name`` is empty and no pipeline chose
+    that input, it becomes ``stage:<id>``, the ``name`` input of the artifact that input ``via``
+    refers to (e.g. ``("objects", "scenes", "objects")``: the objects the scenes were built from).
+    Links apply in order, so one may go through an input an earlier link filled.
+    """
+    for name, via, stage in links:
+        if getattr(config, name) or name in input_ids:
+            continue
+        artifact = workspace.resolve(input_ids.get(via, getattr(config, via)))
+        found = artifact.inputs.get(name)
+        if not found:
+            raise InvalidInputError(f"{artifact.ref}: its manifest names no {name!r} input; pass {name}=REF")
+        config = dataclasses.replace(config, **{name: f"{stage}:{found}"})
+    return config

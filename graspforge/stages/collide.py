@@ -12,7 +12,6 @@ counts: ``graspforge.artifacts.scene_grasps`` and docs/collide.md.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections import Counter
 from dataclasses import dataclass, field
@@ -42,7 +41,7 @@ from graspforge.artifacts.scenes import Placement, Scene, ScenesReader
 from graspforge.errors import InvalidInputError
 from graspforge.hand import HandSpec, load_hand
 from graspforge.hand.scene_collision import FREE, TABLE, ConvexObject, SceneCollider
-from graspforge.stage import FinalizeResult, Inputs, Stage
+from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
 from graspforge.store import UnitRecord, Workspace, sha256_file
 from graspforge.transforms import matrix_to_quat, quat_to_matrix
 
@@ -85,16 +84,8 @@ class CollideStage(Stage):
     shardable = True
 
     def bind(self, config: CollideConfig, workspace: Workspace, input_ids: dict[str, str]) -> CollideConfig:
-        for name, via, upstream, stage in (("candidates", "grasps", "candidates", "sample"),
-                                           ("objects", "scenes", "objects", "objects")):
-            if getattr(config, name) or name in input_ids:
-                continue
-            artifact = workspace.resolve(input_ids.get(via, getattr(config, via)))
-            found = artifact.inputs.get(upstream)
-            if not found:
-                raise InvalidInputError(f"{artifact.ref}: its manifest names no {upstream!r} input; pass {name}=REF")
-            config = dataclasses.replace(config, **{name: f"{stage}:{found}"})
-        return config
+        return inherit_inputs(config, workspace, input_ids, (("candidates", "grasps", "sample"),
+                                                             ("objects", "scenes", "objects")))
 
     def input_refs(self, config: CollideConfig) -> dict[str, str]:
         return {"scenes": config.scenes, "grasps": config.grasps, "candidates": config.candidates,

@@ -37,7 +37,7 @@ from graspforge.sim import (
     SimObject,
     actuator_table,
 )
-from graspforge.stage import FinalizeResult, Inputs, Stage
+from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
 from graspforge.store import UnitRecord, Workspace, sha256_file
 
 CANDIDATE_COLUMNS = ["object_id", "candidate", "type_index", "grasp_type", "wrist_pos", "wrist_quat", "pruned"]
@@ -80,13 +80,7 @@ class SimulateStage(Stage):
     code_version = 3
 
     def bind(self, config: SimulateConfig, workspace: Workspace, input_ids: dict[str, str]) -> SimulateConfig:
-        if config.objects or "objects" in input_ids:
-            return config
-        candidates = workspace.resolve(input_ids.get("candidates", config.candidates))
-        objects_id = candidates.inputs.get("objects")
-        if not objects_id:
-            raise InvalidInputError(f"{config.candidates}: its manifest names no 'objects' input; pass objects=REF")
-        return dataclasses.replace(config, objects=f"objects:{objects_id}")
+        return inherit_inputs(config, workspace, input_ids, (("objects", "candidates", "objects"),))
 
     def input_refs(self, config: SimulateConfig) -> dict[str, str]:
         return {"candidates": config.candidates, "objects": config.objects}

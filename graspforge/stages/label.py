@@ -1,0 +1,217 @@
+"""Stage ``label``: dense per-point labels of every rendered view (paper §IV-B "Point Cloud Labelling").
+
+Inputs: a ``render`` artifact (``render``: the views' point clouds with segmentation labels) and a
+``collide`` artifact (``collide``: the scenes' surviving grasps and grasp points) of the same
+scene-build artifact; that artifact (``scenes``: object poses) and its ``objects`` artifact
+(affordance boxes) are found through the manifests. Per view, ``graspforge.labeling.SceneLabeler``
+gives graspness per type, affordance and regression targets (rules: docs/collide.md). Units are
+blocks of scenes; outputs: ``graspforge.artifacts.labels``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from graspforge.artifacts.base import table_version, write_table
+from graspforge.artifacts.labels import LABEL_ARRAYS, LABEL_VIEWS_DIR, LABEL_VIEWS_TABLE, LABELS_ZARR, view_group
+from graspforge.artifacts.objects import ObjectsReader
+from graspforge.artifacts.scene_grasps import SceneGraspsReader
+from graspforge.artifacts.scenes import Scene, ScenesReader
+from graspforge.artifacts.views import ViewsReader
+from graspforge.errors import InvalidInputError
+from graspforge.hand import load_hand
+from graspforge.labeling import NEGATIVE, POSITIVE, UNKNOWN, SceneGraspPoints, SceneGrasps, SceneLabeler
+from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
+from graspforge.store import UnitRecord, Workspace
+from graspforge.zarrio import write_arrays, write_root_group
+
+
+@dataclass
+class LabelConfig:
+    """Parameters of the label stage."""
+
+    render: str = field(default="render:latest", metadata={
+        "identity": False, "help": "The render artifact whose views are labelled."})
+    collide: str = field(default="collide:latest", metadata={
+        "identity": False, "help": "The collide artifact of the same scenes."})
+    scenes: str = field(default="", metadata={
+        "identity": False, "help": "The scene-build artifact; empty: the one the views were rendered from."})
+    objects: str = field(default="", metadata={
+        "identity": False, "help": "The objects artifact; empty: the one the scenes were built from."})
+    hand: str = field(default="hit_dlr2", metadata={"help": "The hand (spec name or YAML path)."})
+    radius_m: float = field(default=0.005, metadata={
+        "help": "KD-tree query radius r: a point takes the labels of grasp points within r, m (paper 5 mm)."})
+    scenes_per_unit: int = field(default=16, metadata={"help": "Scenes per unit of work."})
+
+    def __post_init__(self) -> None:
+        if self.radius_m <= 0:
+            raise ValueError(f"radius_m must be > 0, got {self.radius_m}")
+        if self.scenes_per_unit < 1:
+            raise ValueError(f"scenes_per_unit must be >= 1, got {self.scenes_per_unit}")
+
+
+class LabelStage(Stage):
+    name = "label"
+    schema_version = 1
+    config_type = LabelConfig
+    shardable = True
+
+    def bind(self, config: LabelConfig, workspace: Workspace, input_ids: dict[str, str]) -> LabelConfig:
+        return inherit_inputs(config, workspace, input_ids, (("scenes", "render", "scene-build"),
+                                                             ("objects", "scenes", "objects")))
+
+    def input_refs(self, config: LabelConfig) -> dict[str, str]:
+        return {"render": config.render, "collide": config.collide, "scenes": config.scenes,
+                "objects": config.objects}
+
+    def input_files(self, config: LabelConfig) -> list[Path]:
+        return [Path(load_hand(config.hand).source)]
+
+    def validate(self, config: LabelConfig, inputs: Inputs) -> None:
+        views, collide = ViewsReader(inputs["render"]), SceneGraspsReader(inputs["collide"])
+        scenes_id = inputs["scenes"].id
+        for reader, built_from in ((views, views.scenes_id), (collide, collide.scenes_id)):
+            if built_from != scenes_id:
+                raise InvalidInputError(f"{reader.ref}: made from scene-build:{built_from[:12]}, "
+                                        f"not from the given scene-build:{scenes_id[:12]}")
+        if ScenesReader(inputs["scenes"]).objects_id != inputs["objects"].id:
+            raise InvalidInputError(f"{inputs['scenes'].ref}: not built from the given {inputs['objects'].ref}")
+
+    def _scene_ids(self, inputs: Inputs) -> list[str]:
+        return list(dict.fromkeys(ViewsReader(inputs["render"]).table.column("scene_id").to_pylist()))
+
+    def units(self, config: LabelConfig, inputs: Inputs) -> list[str]:
+        return [f"{b:05d}" for b in range(math.ceil(len(self._scene_ids(inputs)) / config.scenes_per_unit))]
+
+    def work_items(self, config: LabelConfig, inputs: Inputs, units: list[str]) -> int:
+        """Points labelled in ``units``."""
+        views = ViewsReader(inputs["render"])
+        ids = set().union(*(self._unit_scenes(config, inputs, u) for u in units)) if units else set()
+        table = views.table.select(["scene_id", "n_points"]).to_pylist()
+        return sum(r["n_points"] for r in table if r["scene_id"] in ids)
+
+    def estimate_work(self, config: LabelConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int] | None:
+        if "collide" not in upstream:
+            return None
+        scenes = upstream["collide"][1]
+        return math.ceil(scenes / config.scenes_per_unit), scenes
+
+    def _unit_scenes(self, config: LabelConfig, inputs: Inputs, unit: str) -> list[str]:
+        start = int(unit) * config.scenes_per_unit
+        return self._scene_ids(inputs)[start:start + config.scenes_per_unit]
+
+    def run_unit(self, config: LabelConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,
+                 out: Path) -> dict[str, Any]:
+        hand = load_hand(config.hand)
+        views, collide = ViewsReader(inputs["render"]), SceneGraspsReader(inputs["collide"])
+        scenes, objects = ScenesReader(inputs["scenes"]), ObjectsReader(inputs["objects"])
+        rows: list[dict[str, Any]] = []
+        totals: Counter = Counter()
+        scene_views: dict[str, list[int]] = {}
+        for r in views.table.select(["scene_id", "view"]).to_pylist():
+            scene_views.setdefault(r["scene_id"], []).append(r["view"])
+        for scene_id in self._unit_scenes(config, inputs, unit):
+            scene = scenes.scene(scene_id)
+            labeler = SceneLabeler(_grasp_points(collide, scene_id), _grasps(collide, scene_id), hand,
+                                   radius=config.radius_m)
+            for view in sorted(scene_views[scene_id]):
+                cloud = views.cloud(scene_id, view)
+                points = cloud.points.astype(float)
+                labels = labeler.label(points, cloud.labels, affordance_masks(scene, objects, points))
+                write_arrays(out / view_group(scene_id, view),
+                             {name: getattr(labels, name).astype(dtype) for name, dtype in LABEL_ARRAYS.items()})
+                rows.append(_view_row(scene_id, view, labels))
+                totals["views"] += 1
+                totals["points"] += len(cloud.points)
+                totals["targets"] += len(labels.target_point)
+                totals["graspness_positive"] += int((labels.graspness == POSITIVE).any(axis=1).sum())
+                totals["affordance_positive"] += int((labels.affordance == POSITIVE).sum())
+        columns = {f.name: [r[f.name] for r in rows] for f in LABEL_VIEWS_TABLE}
+        write_table(out / LABEL_VIEWS_DIR / f"{unit}.parquet", columns, LABEL_VIEWS_TABLE)
+        per_type = np.zeros((3, len(hand.grasp_types)), dtype=np.int64)
+        for r in rows:
+            per_type += np.array([r["graspness_positive"], r["graspness_negative"], r["graspness_unknown"]])
+        return {**totals, "per_type": per_type.tolist(), "scenes": len(self._unit_scenes(config, inputs, unit))}
+
+    def finalize(self, config: LabelConfig, inputs: Inputs, units: dict[str, UnitRecord],
+                 out: Path) -> FinalizeResult:
+        write_root_group(out / LABELS_ZARR, {"graspforge.artifact": "label", "frame": "world"})
+        totals: Counter = Counter()
+        per_type = np.zeros((3, len(load_hand(config.hand).grasp_types)), dtype=np.int64)
+        for record in units.values():
+            totals.update({k: v for k, v in record.result.items() if k != "per_type"})
+            per_type += np.array(record.result["per_type"], dtype=np.int64)
+        points = totals["points"]
+        names = load_hand(config.hand).grasp_type_names
+        summary = {
+            "graspness": {name: {"positive": int(per_type[0, t]), "negative": int(per_type[1, t]),
+                                 "unknown": int(per_type[2, t])} for t, name in enumerate(names)},
+            "positive_affordance_share": totals["affordance_positive"] / points if points else 0.0,
+            "radius_m": config.radius_m,
+        }
+        counts = {k: int(totals[k]) for k in ("scenes", "views", "points", "targets")}
+        return FinalizeResult(counts=counts, summary=summary,
+                              tables={"label_views": table_version(LABEL_VIEWS_TABLE)})
+
+    def render_summary(self, manifest: dict[str, Any]) -> Any:
+        from rich.table import Table
+
+        summary = manifest.get("summary", {})
+        table = Table("grasp type", "positive", "negative", "unknown", title="graspness labels (points)",
+                      title_justify="left", box=None)
+        for name, c in summary.get("graspness", {}).items():
+            table.add_row(name.replace("_", " "), f"{c['positive']:,}", f"{c['negative']:,}", f"{c['unknown']:,}")
+        share = summary.get("positive_affordance_share", 0.0)
+        table.caption = f"positive affordance share: {100 * share:.1f} % of points"
+        return table
+
+
+def affordance_masks(scene: Scene, objects: ObjectsReader, points: np.ndarray) -> dict[int, np.ndarray | None]:
+    """Per scene object label: the (N,) mask of ``points`` (world frame) inside its affordance box,
+    or None where the object's affordance is unknown."""
+    out: dict[int, np.ndarray | None] = {}
+    for p in scene.objects:
+        box = objects.object(p.object_id).affordance
+        if box is None:
+            out[p.instance] = None
+            continue
+        local = (np.asarray(points, dtype=float) - p.matrix[:3, 3]) @ p.matrix[:3, :3]  # world -> object frame
+        out[p.instance] = box.contains(local)
+    return out
+
+
+def _column(table: Any, name: str) -> np.ndarray:
+    column = table.column(name).combine_chunks()
+    if hasattr(column.type, "list_size"):
+        return column.flatten().to_numpy(zero_copy_only=False).reshape(len(column), column.type.list_size)
+    return column.to_numpy(zero_copy_only=False)
+
+
+def _grasp_points(collide: SceneGraspsReader, scene_id: str) -> SceneGraspPoints:
+    t = collide.grasp_points(scene_id)
+    return SceneGraspPoints(**{name: _column(t, name) for name in
+                               ("instance", "type_index", "point", "kept", "candidates", "point_index")})
+
+
+def _grasps(collide: SceneGraspsReader, scene_id: str) -> SceneGrasps:
+    t = collide.grasps(scene_id)
+    return SceneGrasps(**{name: _column(t, name) for name in
+                          ("instance", "point_index", "type_index", "candidate", "robust", "depth_m", "wrist_quat",
+                           "theta")})
+
+
+def _view_row(scene_id: str, view: int, labels: Any) -> dict[str, Any]:
+    g, a = labels.graspness, labels.affordance
+    return {"scene_id": scene_id, "view": view, "n_points": len(a),
+            "graspness_positive": (g == POSITIVE).sum(axis=0).tolist(),
+            "graspness_negative": (g == NEGATIVE).sum(axis=0).tolist(),
+            "graspness_unknown": (g == UNKNOWN).sum(axis=0).tolist(),
+            "affordance_positive": int((a == POSITIVE).sum()), "affordance_negative": int((a == NEGATIVE).sum()),
+            "affordance_unknown": int((a == UNKNOWN).sum()), "targets": len(labels.target_point),
+            "labels": view_group(scene_id, view)}
