@@ -34,3 +34,6 @@ steps:
   - stage: collide               # §IV-B scene grasp transformation: every valid grasp into every scene, collision-filtered
     inputs: {scenes: scene-build, grasps: simulate}
     params: {}
+  - stage: label                 # §IV-B point cloud labelling: KD-tree, r = 5 mm
+    inputs: {render: render, collide: collide}
+    params: {}

@@ -36,3 +36,7 @@ steps:
     inputs: {scenes: scene-build, grasps: simulate}
     params:
       scenes_per_unit: 1
+  - stage: label
+    inputs: {render: render, collide: collide}
+    params:
+      scenes_per_unit: 1

@@ -1,5 +1,6 @@
-"""collide on a hand-built scene: a neighbour blocks one grasp and not its mirror; the table blocks a grasp
-from below; counts and grasp points add up."""
+"""collide on a hand-built scene (a neighbour blocks one grasp and not its mirror; the table blocks a grasp
+from below); collide and label through the runner on a tiny real pipeline (counts add up, executors agree,
+every label follows its rule and traces back to its grasp)."""
 
 from __future__ import annotations
 
@@ -12,14 +13,21 @@ import trimesh
 from test_simulate import HAND, R_WRAP, wrap_pose
 
 from graspforge.artifacts.grasps import GraspsReader
+from graspforge.artifacts.labels import LabelsReader
+from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scene_grasps import REMOVAL_REASONS, SceneGraspsReader
-from graspforge.artifacts.scenes import Placement, Scene
+from graspforge.artifacts.scenes import Placement, Scene, ScenesReader
+from graspforge.artifacts.views import ViewsReader
 from graspforge.errors import InvalidInputError
 from graspforge.executors import LocalExecutor
 from graspforge.hand.scene_collision import ConvexObject
+from graspforge.labeling import NEGATIVE, POSITIVE, UNKNOWN, denormalise_theta
 from graspforge.runner import run_stage
+from graspforge.scene.rgbd import Camera
 from graspforge.stages.collide import CollideConfig, CollideStage, collide_scene
+from graspforge.stages.label import LabelConfig, LabelStage, affordance_masks
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
+from graspforge.stages.render import RenderConfig, RenderStage
 from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage
@@ -155,10 +163,64 @@ def test_stage_output_adds_up_and_is_the_same_on_any_executor(pipeline_ws: Works
 
 def test_scenes_of_another_library_are_invalid_input(pipeline_ws: Workspace, tmp_path: Path) -> None:
     (tmp_path / "other.yaml").write_text(MANIFEST.replace("seed: 3", "seed: 4"))
-    ws = pipeline_ws
+    shutil.copytree(pipeline_ws.root, tmp_path / "copy")
+    ws = Workspace(tmp_path / "copy")  # the shared workspace's "latest" artifacts stay the tiny pipeline's
     other = run_stage(ObjectsStage(), ObjectsConfig(manifest=tmp_path / "other.yaml", surface_samples=256), ws,
                       executor=LocalExecutor(1)).artifact
     scenes = run_stage(SceneBuildStage(), SceneBuildConfig(objects=other.ref, train_scenes=1, test_scenes=0,
                                                            objects_per_scene=2), ws, executor=LocalExecutor(1))
     with pytest.raises(InvalidInputError, match="built from objects"):
         run_stage(CollideStage(), CollideConfig(scenes=scenes.artifact.ref, grasps="simulate:latest"), ws)
+
+
+@pytest.fixture(scope="module")
+def labelled(pipeline_ws: Workspace):
+    """render (2 views of 320 x 240, 20,000 points) -> collide -> label on the tiny pipeline."""
+    ws, one = pipeline_ws, LocalExecutor(1)
+    render = run_stage(RenderStage(), RenderConfig(views=2, points=20000, camera=Camera(width=320, height=240)), ws,
+                       executor=one).artifact
+    collide = run_stage(CollideStage(), CollideConfig(), ws, executor=one).artifact
+    label = run_stage(LabelStage(), LabelConfig(render=render.ref, collide=collide.ref), ws, executor=one).artifact
+    return ws, ViewsReader(render), SceneGraspsReader(collide), LabelsReader(label)
+
+
+def test_labels_follow_the_rules_on_every_view(labelled) -> None:
+    ws, views, collide, labels = labelled
+    scenes, objects = ScenesReader(ws.resolve("scene-build:latest")), ObjectsReader(ws.resolve("objects:latest"))
+    assert len(labels.views()) == 6 and labels.grasp_types == HAND.grasp_type_names
+    positives = 0
+    for scene_id, view in labels.views():
+        cloud, lab = views.cloud(scene_id, view), labels.view(scene_id, view)
+        assert lab.graspness.shape == (len(cloud.points), 5) and lab.affordance.shape == (len(cloud.points),)
+        scene = scenes.scene(scene_id)
+        boxes = affordance_masks(scene, objects, cloud.points.astype(float))
+        for instance, inside in boxes.items():
+            mine = cloud.labels == instance
+            if inside is None:  # unknown affordance: no negatives, no positives
+                assert (lab.affordance[mine] == UNKNOWN).all()
+            else:  # positives only inside the box, the rest of the object negative
+                assert (lab.affordance[mine] == np.where(inside[mine], POSITIVE, NEGATIVE)).all()
+        assert (lab.affordance[cloud.labels == 1] == NEGATIVE).all()  # the table
+        assert (lab.graspness[cloud.labels < 2] == UNKNOWN).all()
+        kept = collide.grasps(scene_id)
+        points = collide.grasp_points(scene_id).to_pydict()
+        for row, point_row, t in zip(lab.grasp_row, lab.target_point, lab.target_type):
+            grasp = kept.slice(int(row), 1).to_pylist()[0]
+            assert grasp["type_index"] == t and grasp["instance"] == cloud.labels[point_row]
+            # within r of the winning grasp's grasp point, on the same object
+            assert np.linalg.norm(np.array(grasp["point"]) - cloud.points[point_row]) <= 0.005 + 1e-6
+        for k in range(len(lab.target_point)):  # the target is the traced grasp's θ, depth and orientation
+            grasp = kept.slice(int(lab.grasp_row[k]), 1).to_pylist()[0]
+            theta = denormalise_theta(HAND, lab.theta[k].astype(float), np.array(lab.target_type[k]))
+            np.testing.assert_allclose(theta, grasp["theta"], atol=1e-4)
+            np.testing.assert_allclose(lab.quat[k], grasp["wrist_quat"], atol=1e-6)
+            assert lab.depth_m[k] == pytest.approx(grasp["depth_m"])
+        negatives = np.argwhere(lab.graspness == NEGATIVE)
+        failed = [(i, p, t) for i, p, t, k in zip(points["instance"], points["point"], points["type_index"],
+                                                  points["kept"]) if k == 0]
+        for n, t in negatives[:50]:  # each negative lies within r of a failed grasp point of its type and object
+            near = [np.linalg.norm(np.array(p) - cloud.points[n]) for i, p, tt in failed
+                    if tt == t and i == cloud.labels[n]]
+            assert near and min(near) <= 0.005 + 1e-6
+        positives += len(lab.target_point)
+    assert positives > 0 and labels.artifact.counts["targets"] == positives

@@ -71,6 +71,11 @@ class LabelsReader(ArtifactReader):
         """Id of the collide artifact the labels come from."""
         return self.artifact.inputs["collide"]
 
+    @property
+    def grasp_types(self) -> list[str]:
+        """Grasp type names, in the order of the graspness columns."""
+        return list(self.artifact.manifest.get("summary", {}).get("grasp_types", []))
+
     @cached_property
     def table(self) -> pa.Table:
         """Every view's counts (``LABEL_VIEWS_TABLE``), in the render artifact's view order."""

@@ -15,6 +15,7 @@ STAGES: dict[str, str] = {
     "scene-build": "graspforge.stages.scene_build:SceneBuildStage",
     "render": "graspforge.stages.render:RenderStage",
     "collide": "graspforge.stages.collide:CollideStage",
+    "label": "graspforge.stages.label:LabelStage",
 }
 
 

@@ -150,6 +150,7 @@ class LabelStage(Stage):
         points = totals["points"]
         names = load_hand(config.hand).grasp_type_names
         summary = {
+            "grasp_types": names,  # the order of the graspness columns (the manifest sorts dict keys)
             "graspness": {name: {"positive": int(per_type[0, t]), "negative": int(per_type[1, t]),
                                  "unknown": int(per_type[2, t])} for t, name in enumerate(names)},
             "positive_affordance_share": totals["affordance_positive"] / points if points else 0.0,
@@ -165,7 +166,8 @@ class LabelStage(Stage):
         summary = manifest.get("summary", {})
         table = Table("grasp type", "positive", "negative", "unknown", title="graspness labels (points)",
                       title_justify="left", box=None)
-        for name, c in summary.get("graspness", {}).items():
+        for name in summary.get("grasp_types", []):
+            c = summary["graspness"][name]
             table.add_row(name.replace("_", " "), f"{c['positive']:,}", f"{c['negative']:,}", f"{c['unknown']:,}")
         share = summary.get("positive_affordance_share", 0.0)
         table.caption = f"positive affordance share: {100 * share:.1f} % of points"
