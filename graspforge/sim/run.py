@@ -10,16 +10,17 @@ on the order candidates are simulated in.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import mujoco
 import numpy as np
 
 from graspforge.console import log
-from graspforge.hand import HandSpec
+from graspforge.hand import HandIndex, HandSpec
 from graspforge.sim.builder import SimObject
 from graspforge.sim.model import GraspModel
-from graspforge.sim.protocol import ROBUST_DIRECTIONS, Protocol
+from graspforge.sim.protocol import ROBUST_DIRECTIONS, Phases, Protocol
 
 #: Why a candidate is not a success; the three gates (``penetration``, ``self_collision``,
 #: ``missing_key_links``) are checked at closure, in this order.
@@ -107,10 +108,9 @@ class GraspSimulator:
         self._state_kind = mujoco.mjtState.mjSTATE_INTEGRATION
         self._closure = np.empty(mujoco.mj_stateSize(self.model, self._state_kind))
         self._self_pairs = _self_collision_pairs(hand, self.model, idx.geom_link)
+        self.closer = FingerCloser(hand, self.model, idx, ph, self.gm.object_geoms)
         self._shake = protocol.shake_trajectory()
         self._k = ph.check_steps
-        self._act_joint = idx.actuator_joint
-        self._finger_dofs = idx.dof_adr
         self._oq = self.gm.object_qpos_adr
         self._ov = self.gm.object_dof_adr
         self._max_disp = protocol.success.max_displacement_m
@@ -206,18 +206,11 @@ class GraspSimulator:
     def _protocol(self, t: _Trace, theta_open: np.ndarray, theta_close: np.ndarray, key_links: list[set[int]]) -> str:
         """The phases, updating ``t``; returns the failure reason ("" on success)."""
         m, d, idx, n, k, ph = self.model, self.data, self.gm.index, self._n, self._k, self.protocol.phases
-        # 1. close on the static object: ramp the targets, then let the fingers come to rest
-        ctrl_open, ctrl_close = theta_open[self._act_joint], theta_close[self._act_joint]
-        while t.steps < n["close_ramp_s"]:
-            step = min(k, n["close_ramp_s"] - t.steps)
-            alpha = (t.steps + step) / n["close_ramp_s"]
-            d.ctrl[idx.actuator_ids] = ctrl_open + alpha * (ctrl_close - ctrl_open)
-            self._step(t, step)
-        end = t.steps + n["close_settle_s"]
-        while t.steps < end:
-            self._step(t, min(k, end - t.steps))
-            if np.abs(self._qvel[self._finger_dofs]).max() < ph.settle_joint_speed:
-                break
+        # 1. close on the static object (FingerCloser), then let the fingers come to rest
+        def step(n_steps: int) -> None:
+            self._step(t, n_steps)
+
+        self.closer.close(d, theta_open, theta_close, n["close_ramp_s"], n["close_settle_s"], step)
         t.theta = idx.theta(d)
         t.n_contacts, t.touched, t.penetration = self._contacts()
         if t.n_contacts == 0:
@@ -300,6 +293,71 @@ class GraspSimulator:
         for a, b in pairs[gap < 0]:  # bounding spheres overlap: the exact signed distance
             deepest = max(deepest, -mujoco.mj_geomDistance(self.model, self.data, int(a), int(b), 0.0, None))
         return deepest
+
+
+class FingerCloser:
+    """The closing control, shared by simulate and evaluate: the actuator targets ramp linearly from
+    the open to the close pose; with ``phases.squeeze_rad`` set, a joint whose link (or a link after
+    it in the finger) touches one of ``contact_geoms`` stops ramping and squeezes that far past
+    where it is; after the ramp, the fingers get at most the settle time to come to rest."""
+
+    def __init__(self, hand: HandSpec, model: mujoco.MjModel, index: HandIndex, phases: Phases,
+                 contact_geoms: np.ndarray) -> None:
+        self.hand, self.index, self.phases = hand, index, phases
+        # per actuator, the links whose contact blocks its joint (its own link and every link after it)
+        self._geom_obj = np.zeros(model.ngeom, dtype=bool)
+        self._geom_obj[contact_geoms] = True
+        joint_link = {j: li for li, link in enumerate(hand.links) for j in link.joints}
+        blocks = np.zeros((len(index.actuator_joint), len(hand.links)), dtype=bool)
+        for a, j in enumerate(index.actuator_joint):
+            li = joint_link[int(j)]
+            for lj in range(len(hand.links)):
+                k = lj
+                while k > 0 and k != li:
+                    k = hand.links[k].parent
+                blocks[a, lj] = k == li
+        self._blocks = blocks
+        self._act_qpos = index.qpos_adr[index.actuator_joint]
+
+    def close(self, data: mujoco.MjData, theta_open: np.ndarray, theta_close: np.ndarray, ramp_steps: int,
+              settle_steps: int, step: Callable[[int], None]) -> None:
+        """Close from ``theta_open`` toward ``theta_close`` ((J,) rad): ``ramp_steps`` of ramp, then at most
+        ``settle_steps`` until every finger joint is slower than ``phases.settle_joint_speed``; ``step(n)``
+        runs n steps (and any checks), ``phases.check_steps`` at a time."""
+        idx, k, squeeze = self.index, self.phases.check_steps, self.phases.squeeze_rad
+        ctrl_open, ctrl_close = theta_open[idx.actuator_joint], theta_close[idx.actuator_joint]
+        sign = np.sign(ctrl_close - ctrl_open)
+        ctrl, frozen = ctrl_open.copy(), np.zeros(len(ctrl_open), dtype=bool)
+        done, end = 0, ramp_steps + settle_steps
+        while done < end:
+            n = min(k, end - done)
+            if done < ramp_steps:
+                n = min(n, ramp_steps - done)
+                alpha = (done + n) / ramp_steps
+                ctrl = np.where(frozen, ctrl, ctrl_open + alpha * (ctrl_close - ctrl_open))
+                data.ctrl[idx.actuator_ids] = ctrl
+            elif np.abs(data.qvel[idx.dof_adr]).max() < self.phases.settle_joint_speed:
+                break
+            step(n)
+            done += n
+            if squeeze is not None and not frozen.all():
+                new = (self._blocks & self.touching_links(data)).any(axis=1) & ~frozen
+                if new.any():
+                    ctrl = np.where(new, data.qpos[self._act_qpos] + squeeze * sign, ctrl)
+                    frozen |= new
+                    data.ctrl[idx.actuator_ids] = ctrl
+
+    def touching_links(self, data: mujoco.MjData) -> np.ndarray:
+        """(L,) bool: which hand links are in contact (dist < 0) with the contact geoms."""
+        out = np.zeros(len(self.hand.links), dtype=bool)
+        ncon = data.ncon
+        if ncon:
+            c, geom_link = data.contact, self.index.geom_link
+            g1, g2 = c.geom1[:ncon], c.geom2[:ncon]
+            o1, o2 = self._geom_obj[g1], self._geom_obj[g2]
+            link = geom_link[np.where(o1, g2, g1)]
+            out[link[(o1 ^ o2) & (link >= 0) & (c.dist[:ncon] < 0)]] = True
+        return out
 
 
 def _self_collision_pairs(hand: HandSpec, model: mujoco.MjModel, geom_link: np.ndarray) -> np.ndarray:
