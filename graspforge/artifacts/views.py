@@ -16,11 +16,8 @@ Per view ``k`` of scene ``S``:
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass
 from functools import cached_property
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pyarrow as pa
@@ -79,35 +76,6 @@ VIEWS_TABLE = versioned("views", 1, [
     pa.field("labels_png", pa.string(), nullable=False),
     pa.field("cloud", pa.string(), nullable=False),  # Zarr group, e.g. clouds.zarr/train_00000/view0
 ])
-
-
-def open_scene_group(clouds_dir: Path, scene_id: str, objects: dict[str, str]) -> Any:
-    """Create (replacing) the scene's group ``<clouds_dir>/<scene_id>/`` (attributes: label -> object id)."""
-    import zarr
-
-    group = zarr.open_group(store=zarr.storage.LocalStore(Path(clouds_dir) / scene_id), mode="w", zarr_format=3)
-    group.attrs.update({"scene_id": scene_id, "objects": objects})
-    return group
-
-
-def write_view_cloud(group: Any, view: int, cloud: dict[str, np.ndarray]) -> None:
-    """View ``view``'s arrays (``CLOUD_ARRAYS``) as subgroup ``view<k>``: one chunk each, zstd level 3."""
-    from zarr.codecs import ZstdCodec
-
-    sub = group.create_group(f"view{view}")
-    for name, (dtype, cols) in CLOUD_ARRAYS.items():
-        data = np.ascontiguousarray(cloud[name], dtype=dtype)
-        chunks = (max(len(data), 1), cols) if cols else (max(len(data), 1),)
-        sub.create_array(name, shape=data.shape, dtype=dtype, chunks=chunks, compressors=ZstdCodec(level=3),
-                         fill_value=0)[...] = data
-
-
-def write_clouds_root(clouds_dir: Path) -> None:
-    """The root group's ``zarr.json`` (after every scene group is written; deterministic bytes)."""
-    clouds_dir = Path(clouds_dir)
-    clouds_dir.mkdir(parents=True, exist_ok=True)
-    meta = {"attributes": ROOT_ATTRIBUTES, "zarr_format": 3, "consolidated_metadata": None, "node_type": "group"}
-    (clouds_dir / "zarr.json").write_text(json.dumps(meta, indent=2, sort_keys=True) + "\n")
 
 
 @dataclass(frozen=True)

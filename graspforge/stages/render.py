@@ -25,14 +25,13 @@ from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scenes import Placement, Scene, ScenesReader
 from graspforge.artifacts.views import (
+    CLOUD_ARRAYS,
     CLOUDS_ZARR,
     DEPTH_SCALE_M,
     IMAGES_DIR,
+    ROOT_ATTRIBUTES,
     VIEWS_DIR,
     VIEWS_TABLE,
-    open_scene_group,
-    write_clouds_root,
-    write_view_cloud,
 )
 from graspforge.errors import InvalidInputError
 from graspforge.objectlib.types import ObjectRecord
@@ -48,9 +47,10 @@ from graspforge.scene.cloud import (
     to_world,
 )
 from graspforge.scene.rgbd import Camera, SceneRenderer, scene_model
-from graspforge.stage import FinalizeResult, Inputs, Stage
+from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
 from graspforge.store import UnitRecord, Workspace
 from graspforge.transforms import quat_to_matrix
+from graspforge.zarrio import write_arrays, write_root_group
 
 SPLITS = ("train", "test")
 
@@ -95,13 +95,7 @@ class RenderStage(Stage):
     shardable = True
 
     def bind(self, config: RenderConfig, workspace: Workspace, input_ids: dict[str, str]) -> RenderConfig:
-        if config.objects or "objects" in input_ids:
-            return config
-        scenes = workspace.resolve(input_ids.get("scenes", config.scenes))
-        objects_id = scenes.inputs.get("objects")
-        if not objects_id:
-            raise InvalidInputError(f"{scenes.ref}: its manifest names no 'objects' input; pass objects=REF")
-        return dataclasses.replace(config, objects=f"objects:{objects_id}")
+        return inherit_inputs(config, workspace, input_ids, (("objects", "scenes", "objects"),))
 
     def input_refs(self, config: RenderConfig) -> dict[str, str]:
         return {"scenes": config.scenes, "objects": config.objects}
@@ -156,7 +150,7 @@ class RenderStage(Stage):
     def finalize(self, config: RenderConfig, inputs: Inputs, units: dict[str, UnitRecord],
                  out: Path) -> FinalizeResult:
         results = [units[k].result for k in sorted(units)]
-        write_clouds_root(out / CLOUDS_ZARR)
+        write_root_group(out / CLOUDS_ZARR, ROOT_ATTRIBUTES)
         views = sum(r["views"] for r in results)
         counts = {"scenes": sum(r["scenes"] for r in results), "views": views,
                   "points": sum(r["points"] for r in results)}
@@ -193,7 +187,9 @@ def render_scene(config: RenderConfig, scene: Scene, objects: ObjectsReader, out
     model = scene_model(scene, records, views, config.camera)
     intrinsics = config.camera.intrinsics
     rows = []
-    group = open_scene_group(out / CLOUDS_ZARR, scene.scene_id, {str(p.instance): p.object_id for p in scene.objects})
+    scene_group = out / CLOUDS_ZARR / scene.scene_id
+    write_root_group(scene_group, {"scene_id": scene.scene_id,
+                                   "objects": {str(p.instance): p.object_id for p in scene.objects}})
     with SceneRenderer(model, config.camera) as renderer:
         for k, (view, (_, sample_rng, noise_rng)) in enumerate(zip(views, rngs)):
             image = renderer.render(model.cameras[k])
@@ -209,7 +205,8 @@ def render_scene(config: RenderConfig, scene: Scene, objects: ObjectsReader, out
                 points = to_world(backproject(depth, intrinsics, r, c), view.cam_to_world)
             normals, distance = _normals(scene, surfaces, labels, clean)
             cloud = {"points": points, "normals": normals, "labels": labels, "pixels": np.stack([r, c], axis=1)}
-            write_view_cloud(group, k, cloud)
+            write_arrays(scene_group / f"view{k}",
+                         {name: np.asarray(cloud[name], dtype=dtype) for name, (dtype, _) in CLOUD_ARRAYS.items()})
             files = _write_images(out, scene.scene_id, k, image.rgb, depth, image.labels)
             rows.append(_row(config, scene, k, view, len(rows_px), len(inside), len(keep),
                              float(distance.max(initial=0.0)), files))
