@@ -157,6 +157,11 @@ class GraspSimulator:
         cos = (float(np.vdot(ref[1], rot)) - 1.0) / 2.0  # trace(ref^T rot) = sum(ref * rot)
         return float(np.linalg.norm(pos - ref[0])), math.acos(min(1.0, max(-1.0, cos)))
 
+    def _at_rest(self) -> bool:
+        """Whether the object's speed and angular speed are below phases.rest_speed / rest_angular_speed."""
+        v, ph = self._qvel[self._ov:self._ov + 6], self.protocol.phases
+        return bool(np.linalg.norm(v[:3]) < ph.rest_speed and np.linalg.norm(v[3:]) < ph.rest_angular_speed)
+
     def _fell(self, ref: tuple[np.ndarray, np.ndarray]) -> bool:
         disp, rot = self._moved(ref)
         return disp >= self._max_disp or rot >= self._max_rot
@@ -285,9 +290,7 @@ class GraspSimulator:
             self._step(t, min(k, end - t.steps))
             if self._fell(ref):
                 return "fell_during_hold"
-            v = self._qvel[self._ov:self._ov + 6]
-            if (t.steps - start >= n["hold_min_s"] and np.linalg.norm(v[:3]) < ph.rest_speed
-                    and np.linalg.norm(v[3:]) < ph.rest_angular_speed):
+            if t.steps - start >= n["hold_min_s"] and self._at_rest():
                 break
         # 3. shake: the mocap target follows the pulse train along the palm axes, one step at a time
         path = d.mocap_pos[idx.mocap_id] + self._shake @ d.xmat[idx.palm_body_id].reshape(3, 3).T
@@ -306,7 +309,7 @@ class GraspSimulator:
     def _robust_test(self, t: _Trace, held: list[bool | None]) -> None:
         """From the closure state, hold under gravity along each direction in turn (``protocol.robust``),
         filling ``held``; stops at the first direction the object falls (or the physics fails) in."""
-        m, d, k, n, ph = self.model, self.data, self._k, self._n, self.protocol.phases
+        m, d, k, n = self.model, self.data, self._k, self._n
         for i, gravity in self._robust:
             mujoco.mj_setState(m, d, self._closure, self._state_kind)
             d.eq_active[self.gm.fix_eq] = 0
@@ -319,9 +322,7 @@ class GraspSimulator:
                     if self._fell(t.ref):
                         held[i] = False
                         break
-                    v = self._qvel[self._ov:self._ov + 6]
-                    if (t.steps - start >= n["robust_min"] and np.linalg.norm(v[:3]) < ph.rest_speed
-                            and np.linalg.norm(v[3:]) < ph.rest_angular_speed):
+                    if t.steps - start >= n["robust_min"] and self._at_rest():
                         break
             except _Unstable:
                 held[i] = False
