@@ -159,13 +159,12 @@ def report(name: str, table: dict, categories: dict[str, str], hand) -> None:
         print(f"  {cat:<12} ({k:>2})     {fraction(c['success'], c['n'])}   {fraction(c['robust'], c['n'])}")
     types = np.array(table["grasp_type"])
     total_valid, total_robust = max(int(success.sum()), 1), max(int(robust.sum()), 1)
-    print("per type            success    robust   share of valid: success / robust / paper Table I")
+    print("per type            success    robust   share of valid grasps: success / robust / paper Table I")
     for t in hand.grasp_type_names:
         m = types == t
         print(f"  {t:<18} {fraction(success[m].sum(), m.sum())}   {fraction(robust[m].sum(), m.sum())}"
-              f"   {100 * success[m].sum() / total_valid:5.1f} / {100 * robust[m].sum() / total_valid:5.1f}"
-              f" / {PAPER_SHARE.get(t, float('nan')):4.1f} %  (robust share of robust "
-              f"{100 * robust[m].sum() / total_robust:4.1f} %)")
+              f"   {100 * success[m].sum() / total_valid:5.1f} / {100 * robust[m].sum() / total_robust:5.1f}"
+              f" / {PAPER_SHARE.get(t, float('nan')):4.1f} %")
     reasons = Counter(table["failure_reason"])
     print("failures:", ", ".join(f"{k or 'success'} {v}" for k, v in sorted(reasons.items())))
 
