@@ -217,8 +217,8 @@ def main() -> None:
                 flips = recheck(hand, library, config, table, args.recheck, rng)
                 print("label stability (every phase 2x):",
                       "; ".join(f"{k} {c}/{m} = {fraction(c, m).strip()}" for k, (c, m) in flips.items()))
-    print(f"\nmujoco {mujoco.__version__}; grid {args.points} points x {args.depths} depths ({args.depth_step * 1000:.0f} mm"
-          f" apart) x {args.rotations} rotations x {len(hand.grasp_types)} types")
+    print(f"\nmujoco {mujoco.__version__}; grid {args.points} points x {args.depths} depths "
+          f"({args.depth_step * 1000:.0f} mm apart) x {args.rotations} rotations x {len(hand.grasp_types)} types")
     print(f"throughput: {candidates / cpu:,.1f} candidates/s/core ({candidates} candidates, {cpu:,.1f} s process CPU)")
     print(f"efficiency: {physics / cpu:.3f} (CPU inside mj_step / stage CPU; raw {steps / physics:,.0f} mj_step/s, "
           f"stage {steps / cpu:,.0f} steps/s)")
