@@ -210,7 +210,7 @@ class GraspSimulator:
 
     def _protocol(self, t: _Trace, theta_open: np.ndarray, theta_close: np.ndarray, key_links: list[set[int]]) -> str:
         """The phases, updating ``t``; returns the failure reason ("" on success)."""
-        m, d, idx, n, k, ph = self.model, self.data, self.gm.index, self._n, self._k, self.protocol.phases
+        m, d, idx, n, k = self.model, self.data, self.gm.index, self._n, self._k
         # 1. close on the static object (FingerCloser), then let the fingers come to rest
         def step(n_steps: int) -> None:
             self._step(t, n_steps)
