@@ -37,3 +37,7 @@ steps:
   - stage: label                 # §IV-B point cloud labelling: KD-tree, r = 5 mm
     inputs: {render: render, collide: collide}
     params: {}
+  - stage: train                 # §V, §VI-A: Adam lr 0.01 halved every 10 epochs, batch 8, 100 epochs, 40K points
+    inputs: {labels: label}
+    params:
+      device: auto

@@ -40,3 +40,14 @@ steps:
     inputs: {render: render, collide: collide}
     params:
       scenes_per_unit: 1
+  - stage: train
+    inputs: {labels: label}
+    params:
+      epochs: 3
+      batch_size: 2
+      num_points: 2000
+      width: 0.25
+      centres: [128, 32]
+      object_points: 512
+      affordance_points: 128
+      grasps_per_view: 4

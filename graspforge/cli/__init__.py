@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from graspforge.cli import artifacts, hand, objects, run, show  # noqa: F401  (each registers its commands on import)
+from graspforge.cli import artifacts, hand, objects, predict, run, show  # noqa: F401  (each registers its commands on import)
 from graspforge.cli.app import app
 from graspforge.cli.common import ctx_state
 from graspforge.errors import EXIT_FAILURE, GraspforgeError

@@ -16,6 +16,7 @@ STAGES: dict[str, str] = {
     "render": "graspforge.stages.render:RenderStage",
     "collide": "graspforge.stages.collide:CollideStage",
     "label": "graspforge.stages.label:LabelStage",
+    "train": "graspforge.stages.train:TrainStage",
 }
 
 

@@ -1,0 +1,326 @@
+"""Stage ``train``: the grasp network trained on labelled views (paper §V, §VI-A; docs/train.md).
+
+Input: a ``label`` artifact; its ``render`` artifact (point clouds), that one's ``scene-build`` artifact
+(scene objects and splits) and the ``objects`` artifact (surface points and affordance boxes for the
+contact and collision losses) are found through the manifests. Training uses the views of train-split
+scenes only, split by scene into training and validation; test-split scenes are never read, and a
+train scene holding a test-split object is refused. One unit (``model``) trains; it saves a
+checkpoint (safetensors + JSON) after every epoch under the workspace cache, so a killed run resumes
+from its last finished epoch to the same weights. Outputs: ``graspforge.artifacts.model``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import logging
+import math
+import shutil
+import time
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import torch
+
+from graspforge.artifacts.base import table_version, write_table
+from graspforge.artifacts.labels import LabelsReader
+from graspforge.artifacts.model import (
+    CONFIG_FILE,
+    CURVE_FILE,
+    EPOCHS_FILE,
+    EPOCHS_TABLE,
+    LOSS_TERMS,
+    STEPS_FILE,
+    STEPS_TABLE,
+    WEIGHTS_FILE,
+)
+from graspforge.artifacts.objects import ObjectsReader
+from graspforge.artifacts.scenes import ScenesReader
+from graspforge.artifacts.views import ViewsReader
+from graspforge.config import identity_dict
+from graspforge.console import ProgressReporter
+from graspforge.errors import InvalidInputError
+from graspforge.hand import load_hand
+from graspforge.model.curves import loss_curve_png
+from graspforge.model.data import ViewDataset, ViewSample, collate
+from graspforge.model.losses import GraspGeometry, LossWeights
+from graspforge.model.net import GraspNet, NetConfig
+from graspforge.model.training import (
+    LossSettings,
+    learning_rate,
+    load_checkpoint,
+    save_checkpoint,
+    step_generator,
+    train_epoch,
+    validation_auc,
+)
+from graspforge.stage import FinalizeResult, Inputs, Stage
+from graspforge.store import UnitRecord, Workspace, canonical_json
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class TrainConfig:
+    """Parameters of the train stage (defaults: the paper's, §VI-A)."""
+
+    labels: str = field(default="label:latest", metadata={"identity": False, "help": "The label artifact."})
+    render: str = field(default="", metadata={
+        "identity": False, "help": "The render artifact; empty: the one the labels were made from."})
+    scenes: str = field(default="", metadata={
+        "identity": False, "help": "The scene-build artifact; empty: the one the views were rendered from."})
+    objects: str = field(default="", metadata={
+        "identity": False, "help": "The objects artifact; empty: the one the scenes were built from."})
+    hand: str = field(default="hit_dlr2", metadata={"help": "The hand (spec name or YAML path)."})
+    epochs: int = field(default=100, metadata={"help": "Training epochs."})
+    batch_size: int = field(default=8, metadata={"help": "Views per batch."})
+    lr: float = field(default=0.01, metadata={"help": "Adam's initial learning rate."})
+    lr_halve_every: int = field(default=10, metadata={"help": "Halve the learning rate every this many epochs."})
+    num_points: int = field(default=40000, metadata={"help": "Points drawn from each view per sample.",
+                                                     "short": "-n"})
+    object_points: int = field(default=8096, metadata={
+        "help": "N_o: object surface points per scene for the contact and collision losses."})
+    affordance_points: int = field(default=2048, metadata={
+        "help": "N_f: points inside affordance boxes per scene, added to the contact loss's scene points."})
+    grasps_per_view: int = field(default=16, metadata={
+        "help": "Positive (point, type) pairs per view that go through the hand layer (0: no contact/collision)."})
+    width: float = field(default=1.0, metadata={"help": "Width multiplier of every MLP of the network."})
+    centres: list[int] = field(default_factory=lambda: [1024, 256, 64, 16], metadata={
+        "help": "Centres of each set-abstraction level (1 to 4 levels)."})
+    val_fraction: float = field(default=0.1, metadata={
+        "help": "Fraction of the train-split scenes held out for validation (at least one when there are two)."})
+    augment: bool = field(default=True, metadata={"help": "Rotate views about the table normal and jitter points."})
+    jitter_m: float = field(default=0.001, metadata={"help": "Standard deviation of the point jitter, m."})
+    seed: int = field(default=0, metadata={"help": "Seed of initialisation, sampling and augmentation."})
+    device: str = field(default="auto", metadata={
+        "identity": False, "help": "auto | cpu | cuda (auto: cuda when available); CUDA runs in bfloat16 autocast."})
+    loader_workers: int = field(default=0, metadata={
+        "identity": False, "help": "DataLoader worker processes (0: load in the training process)."})
+    checkpoint_dir: Path | None = field(default=None, metadata={
+        "identity": False, "help": "Where epoch checkpoints live until the run ends (default: workspace cache)."})
+
+    def __post_init__(self) -> None:
+        if self.epochs < 1 or self.batch_size < 1 or self.num_points < 16 or self.lr_halve_every < 1:
+            raise ValueError("epochs, batch_size, lr_halve_every must be >= 1 and num_points >= 16")
+        if not 1 <= len(self.centres) <= 4 or any(c < 1 for c in self.centres):
+            raise ValueError(f"centres must be 1 to 4 positive counts, got {self.centres}")
+        if self.device not in ("auto", "cpu", "cuda"):
+            raise ValueError(f"device must be auto, cpu or cuda, got {self.device!r}")
+        if not 0.0 <= self.val_fraction < 1.0 or self.width <= 0 or self.object_points < 1:
+            raise ValueError("val_fraction must be in [0, 1), width > 0 and object_points >= 1")
+
+    def net_config(self, n_types: int, n_joints: int) -> NetConfig:
+        d = NetConfig()
+        n = len(self.centres)
+        return NetConfig(width=self.width, centres=tuple(self.centres), radii=d.radii[:n],
+                         neighbours=d.neighbours[:n], sa_channels=d.sa_channels[:n], fp_channels=d.fp_channels[-n:],
+                         n_types=n_types, n_joints=n_joints)
+
+
+class TrainStage(Stage):
+    name = "train"
+    schema_version = 1
+    config_type = TrainConfig
+
+    def bind(self, config: TrainConfig, workspace: Workspace, input_ids: dict[str, str]) -> TrainConfig:
+        for name, via, upstream, stage in (("render", "labels", "render", "render"),
+                                           ("scenes", "render", "scenes", "scene-build"),
+                                           ("objects", "scenes", "objects", "objects")):
+            if getattr(config, name) or name in input_ids:
+                continue
+            artifact = workspace.resolve(input_ids.get(via, getattr(config, via)))
+            found = artifact.inputs.get(upstream)
+            if not found:
+                raise InvalidInputError(f"{artifact.ref}: its manifest names no {upstream!r} input; pass {name}=REF")
+            config = dataclasses.replace(config, **{name: f"{stage}:{found}"})
+        if config.checkpoint_dir is None:
+            config = dataclasses.replace(config, checkpoint_dir=workspace.cache_dir / "train")
+        return config
+
+    def input_refs(self, config: TrainConfig) -> dict[str, str]:
+        return {"labels": config.labels, "render": config.render, "scenes": config.scenes, "objects": config.objects}
+
+    def input_files(self, config: TrainConfig) -> list[Path]:
+        return [Path(load_hand(config.hand).source)]
+
+    def validate(self, config: TrainConfig, inputs: Inputs) -> None:
+        labels, views = LabelsReader(inputs["labels"]), ViewsReader(inputs["render"])
+        scenes, objects = ScenesReader(inputs["scenes"]), ObjectsReader(inputs["objects"])
+        if labels.render_id != views.artifact.id:
+            raise InvalidInputError(f"{labels.ref}: labelled render:{labels.render_id[:12]}, not {views.ref}")
+        if views.scenes_id != scenes.artifact.id:
+            raise InvalidInputError(f"{views.ref}: rendered scene-build:{views.scenes_id[:12]}, not {scenes.ref}")
+        if scenes.objects_id != objects.artifact.id:
+            raise InvalidInputError(f"{scenes.ref}: built from objects:{scenes.objects_id[:12]}, not {objects.ref}")
+        train, val = split_views(labels, scenes, config)
+        if not train:
+            raise InvalidInputError(f"{labels.ref}: no labelled views of train-split scenes to train on")
+        test_objects = {p.object_id for s in scenes.scene_ids("test") for p in scenes.scene(s).objects}
+        for scene_id in sorted({s for s, _ in train + val}):
+            leaked = sorted(test_objects & {p.object_id for p in scenes.scene(scene_id).objects})
+            if leaked:
+                raise InvalidInputError(f"{scenes.ref}: train scene {scene_id} holds test-split object {leaked[0]}")
+
+    def units(self, config: TrainConfig, inputs: Inputs) -> list[str]:
+        return ["model"]
+
+    def run_unit(self, config: TrainConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,
+                 out: Path) -> dict[str, Any]:
+        hand = load_hand(config.hand)
+        device = torch.device("cuda" if config.device == "auto" and torch.cuda.is_available()
+                              else "cpu" if config.device == "auto" else config.device)
+        if device.type == "cuda" and not torch.cuda.is_available():
+            raise InvalidInputError("train: --device cuda, but torch sees no CUDA device")
+        labels, scenes = LabelsReader(inputs["labels"]), ScenesReader(inputs["scenes"])
+        train_keys, val_keys = split_views(labels, scenes, config)
+        source = LabelledViews(inputs, config, len(hand.grasp_types))
+        train_data = ViewDataset(train_keys, source.load, config.num_points, seed=config.seed, augment=config.augment,
+                                 jitter_m=config.jitter_m)
+        val_data = ViewDataset(val_keys, source.load, config.num_points, seed=config.seed + 1, augment=False)
+        loader_gen = torch.Generator()
+        loader = torch.utils.data.DataLoader(train_data, batch_size=config.batch_size, shuffle=True, collate_fn=collate,
+                                             num_workers=config.loader_workers, generator=loader_gen)
+        val_loader = torch.utils.data.DataLoader(val_data, batch_size=config.batch_size, collate_fn=collate,
+                                                 num_workers=config.loader_workers)
+        torch.manual_seed(config.seed)
+        net_config = config.net_config(len(hand.grasp_types), hand.n_joints)
+        net = GraspNet(net_config).to(device)
+        geometry = GraspGeometry(hand).to(device)
+        optimiser = torch.optim.Adam(net.parameters(), lr=config.lr)
+        settings = LossSettings(weights=LossWeights(), grasps_per_view=config.grasps_per_view)
+        ckpt = checkpoint_folder(config, inputs)
+        steps: list[dict[str, Any]] = []
+        epochs: list[dict[str, Any]] = []
+        start = 0
+        if (ckpt / "state.json").exists():
+            state = load_checkpoint(ckpt, net, optimiser)
+            start, steps, epochs = state["epoch"] + 1, state["steps"], state["epochs"]
+        with ProgressReporter("train: epochs", config.epochs - start) as bar:
+            for epoch in range(start, config.epochs):
+                began = time.perf_counter()
+                lr = learning_rate(config.lr, epoch, config.lr_halve_every)
+                for group in optimiser.param_groups:
+                    group["lr"] = lr
+                train_data.epoch = epoch
+                loader_gen.manual_seed(int(np.random.SeedSequence((config.seed, epoch, 7)).generate_state(1)[0]))
+                rows = train_epoch(net, geometry, loader, optimiser, settings, step_generator(config.seed, epoch),
+                                   device)
+                for row in rows:
+                    steps.append({"epoch": epoch, "step": len(steps), "lr": lr, **row})
+                auc = validation_auc(net, ({k: v.to(device) for k, v in b.items()} for b in val_loader),
+                                     len(hand.grasp_types)) if val_keys else {}
+                mean = {t: float(np.mean([r[t] for r in rows])) for t in LOSS_TERMS}
+                epochs.append({"epoch": epoch, "lr": lr, **mean,
+                               "val_auc_affordance": auc.get("auc_affordance", math.nan),
+                               **{f"val_auc_graspness_{c}": auc.get(f"auc_graspness_{c}", math.nan) for c in range(5)},
+                               "seconds": time.perf_counter() - began})
+                save_checkpoint(ckpt, net, optimiser, epoch, {"steps": steps, "epochs": epochs})
+                log.info("train: epoch %d L_grasp %.4f (L_seg %.4f)", epoch, mean["total"],
+                         mean["seg_affordance"] + mean["seg_graspness"])
+                bar.advance()
+        write_model(out, net, net_config, config, config.hand, steps, epochs)
+        shutil.rmtree(ckpt, ignore_errors=True)
+        last = epochs[-1]
+        return {"epochs": config.epochs, "steps": len(steps), "train_views": len(train_keys),
+                "val_views": len(val_keys), "device": device.type,
+                "final": {k: last[k] if math.isfinite(last[k]) else None  # JSON: an undefined AUC is null
+                          for k in ("total", "seg_affordance", "seg_graspness", "val_auc_affordance")}}
+
+    def finalize(self, config: TrainConfig, inputs: Inputs, units: dict[str, UnitRecord], out: Path) -> FinalizeResult:
+        result = units["model"].result
+        return FinalizeResult(counts={k: result[k] for k in ("epochs", "steps", "train_views", "val_views")},
+                              summary={"device": result["device"], "final": result["final"]},
+                              tables={"train_steps": table_version(STEPS_TABLE),
+                                      "train_epochs": table_version(EPOCHS_TABLE)})
+
+
+def split_views(labels: LabelsReader, scenes: ScenesReader, config: TrainConfig
+                ) -> tuple[list[tuple[str, int]], list[tuple[str, int]]]:
+    """(train views, validation views) of the train-split scenes: the scenes (sorted) are permuted with the
+    seed and the first ``val_fraction`` of them (at least one of two or more) validate."""
+    train_scenes = set(scenes.scene_ids("train"))
+    views = [v for v in labels.views() if v[0] in train_scenes]
+    ids = sorted({s for s, _ in views})
+    n_val = min(len(ids) - 1, max(1, round(config.val_fraction * len(ids)))) if config.val_fraction > 0 else 0
+    order = np.random.default_rng(config.seed).permutation(len(ids))
+    val = {ids[i] for i in order[:max(n_val, 0)]}
+    return [v for v in views if v[0] not in val], [v for v in views if v[0] in val]
+
+
+class LabelledViews:
+    """Loads one labelled view as a ``ViewSample`` (scene surface points drawn once per scene, seeded)."""
+
+    def __init__(self, inputs: Inputs, config: TrainConfig, n_types: int) -> None:
+        self.labels, self.views = LabelsReader(inputs["labels"]), ViewsReader(inputs["render"])
+        self.scenes, self.objects = ScenesReader(inputs["scenes"]), ObjectsReader(inputs["objects"])
+        self.config, self.n_types = config, n_types
+        self.scene_surface = lru_cache(maxsize=64)(self._scene_surface)
+
+    def load(self, key: tuple[str, int]) -> ViewSample:
+        scene_id, view = key
+        cloud, lab = self.views.cloud(scene_id, view), self.labels.view(scene_id, view)
+        if len(lab.affordance) != len(cloud.points):
+            raise InvalidInputError(f"{self.labels.ref}: view {view} of {scene_id} has {len(lab.affordance)} labels "
+                                    f"for {len(cloud.points)} points")
+        points, normals = self.scene_surface(scene_id)
+        return ViewSample(points=cloud.points.astype(np.float32), segmentation=cloud.labels,
+                          affordance=lab.affordance, graspness=lab.graspness, target_point=lab.target_point,
+                          target_type=lab.target_type, depth_m=lab.depth_m, quat=lab.quat, theta=lab.theta,
+                          scene_points=points, scene_normals=normals)
+
+    def _scene_surface(self, scene_id: str) -> tuple[np.ndarray, np.ndarray]:
+        """N_o surface points of the scene's objects and N_f of them inside affordance boxes (fewer when the
+        scene has none: then N_o + N_f surface points), world frame, with normals; (N_o + N_f, 3) each."""
+        c = self.config
+        rng = np.random.default_rng((c.seed, int(hashlib.sha256(scene_id.encode()).hexdigest()[:8], 16)))
+        pts, nrm, inside = [], [], []
+        for placement in self.scenes.scene(scene_id).objects:
+            record = self.objects.object(placement.object_id)
+            rot, pos = placement.matrix[:3, :3], placement.matrix[:3, 3]
+            pts.append(record.surface_points @ rot.T + pos)
+            nrm.append(record.surface_normals @ rot.T)
+            inside.append(record.affordance.contains(record.surface_points) if record.affordance is not None
+                          else np.zeros(len(record.surface_points), dtype=bool))
+        if not pts:
+            raise InvalidInputError(f"{self.scenes.ref}: scene {scene_id} has no objects")
+        p, n, a = np.concatenate(pts), np.concatenate(nrm), np.concatenate(inside)
+        rows = rng.choice(len(p), c.object_points, replace=len(p) < c.object_points)
+        pool = np.flatnonzero(a)
+        extra = (rng.choice(pool, c.affordance_points, replace=len(pool) < c.affordance_points) if len(pool)
+                 else rng.choice(len(p), c.affordance_points, replace=len(p) < c.affordance_points))
+        rows = np.concatenate([rows, extra])
+        return p[rows].astype(np.float32), n[rows].astype(np.float32)
+
+
+def checkpoint_folder(config: TrainConfig, inputs: Inputs) -> Path:
+    """The run's checkpoint folder: named by the hash of its identity parameters and input ids."""
+    key = canonical_json({"params": identity_dict(config), "inputs": {k: a.id for k, a in sorted(inputs.items())}})
+    return Path(config.checkpoint_dir) / hashlib.sha256(key.encode()).hexdigest()[:24]
+
+
+def write_model(out: Path, net: GraspNet, net_config: NetConfig, config: TrainConfig, hand: str,
+                steps: list[dict[str, Any]], epochs: list[dict[str, Any]]) -> None:
+    """The artifact's files (``graspforge.artifacts.model``)."""
+    from safetensors.torch import save_file
+
+    (out / WEIGHTS_FILE).parent.mkdir(parents=True, exist_ok=True)
+    save_file({k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}, out / WEIGHTS_FILE)
+    meta = {"net": net_config.to_json(), "hand": hand,
+            "normalisation": {"points": "minus the cloud's mean", "depth_scale_m": net_config.depth_scale_m,
+                              "theta": "graspforge.labeling.normalise_theta"},
+            "training": {k: v for k, v in dataclasses.asdict(config).items()
+                         if k not in ("checkpoint_dir", "labels", "render", "scenes", "objects")}}
+    (out / CONFIG_FILE).write_text(canonical_json(meta) + "\n")
+    write_table(out / STEPS_FILE, _columns(steps, STEPS_TABLE), STEPS_TABLE)
+    write_table(out / EPOCHS_FILE, _columns(epochs, EPOCHS_TABLE), EPOCHS_TABLE)
+    x = np.array([e["epoch"] for e in epochs], dtype=float)
+    loss_curve_png(out / CURVE_FILE, x, {t: np.array([e[t] for e in epochs]) for t in LOSS_TERMS},
+                   {k: np.array([e[k] for e in epochs]) for k in EPOCHS_TABLE.names if k.startswith("val_auc")})
+
+
+def _columns(rows: list[dict[str, Any]], schema: pa.Schema) -> dict[str, Any]:
+    return {f.name: [r[f.name] for r in rows] for f in schema}

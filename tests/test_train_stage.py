@@ -1,0 +1,107 @@
+"""Stage ``train`` on a tiny real pipeline (objects → … → render → collide → label): the artifact, its
+reader and the predictor that loads it; a killed training resumes to the same weights."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import subprocess_env
+from safetensors.numpy import load_file
+
+from graspforge.artifacts.model import ModelReader
+from graspforge.artifacts.views import ViewsReader
+from graspforge.executors import LocalExecutor
+from graspforge.model.predict import Predictor
+from graspforge.runner import run_stage
+from graspforge.scene.rgbd import Camera
+from graspforge.stages.collide import CollideConfig, CollideStage
+from graspforge.stages.label import LabelConfig, LabelStage
+from graspforge.stages.objects import ObjectsConfig, ObjectsStage
+from graspforge.stages.render import RenderConfig, RenderStage
+from graspforge.stages.sample import SampleConfig, SampleStage
+from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
+from graspforge.stages.simulate import SimulateConfig, SimulateStage
+from graspforge.stages.train import TrainConfig, TrainStage
+from graspforge.store import Workspace
+
+MANIFEST = """
+version: 1
+procedural:
+  seed: 3
+  density: 500.0
+  friction: 0.8
+  test_count: 0
+  categories:
+    can: {count: 1, affordance: false}
+    box: {count: 1, affordance: false}
+    mug: {count: 1, affordance: true}
+"""
+TINY = {"epochs": 2, "batch_size": 2, "num_points": 512, "object_points": 256, "affordance_points": 64,
+        "grasps_per_view": 2, "width": 0.25, "centres": [64, 16]}
+
+
+@pytest.fixture(scope="module")
+def labelled(tmp_path_factory) -> Workspace:
+    root = tmp_path_factory.mktemp("train")
+    (root / "objects.yaml").write_text(MANIFEST)
+    ws, one = Workspace(root / "ws"), LocalExecutor(1)
+    objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=root / "objects.yaml", surface_samples=256), ws,
+                        executor=one).artifact
+    sample = run_stage(SampleStage(), SampleConfig(objects=objects.ref, num_points=8, depths=2, depth_step_m=0.03,
+                                                   rotations=4), ws, executor=one).artifact
+    run_stage(SimulateStage(), SimulateConfig(candidates=sample.ref, valid_criterion="success"), ws,
+              executor=LocalExecutor(2))
+    run_stage(SceneBuildStage(), SceneBuildConfig(objects=objects.ref, train_scenes=3, test_scenes=0,
+                                                  objects_per_scene=3, block_size=3), ws, executor=one)
+    render = run_stage(RenderStage(), RenderConfig(views=1, points=4000, camera=Camera(width=160, height=120)), ws,
+                       executor=one).artifact
+    collide = run_stage(CollideStage(), CollideConfig(), ws, executor=one).artifact
+    run_stage(LabelStage(), LabelConfig(render=render.ref, collide=collide.ref), ws, executor=one)
+    return ws
+
+
+def test_train_writes_a_model_the_predictor_loads(labelled: Workspace) -> None:
+    model = run_stage(TrainStage(), TrainConfig(**TINY), labelled, executor=LocalExecutor(1)).artifact
+    reader = ModelReader(model)
+    assert model.counts["train_views"] == 2 and model.counts["val_views"] == 1  # 3 scenes, split by scene
+    steps, epochs = reader.steps(), reader.epochs()
+    assert steps.num_rows == 2 and epochs.num_rows == 2  # one batch of the 2 training views per epoch
+    assert np.all(np.isfinite(steps.column("total").to_numpy()))
+    assert (model.path / "metrics/loss_curve.png").read_bytes()[:4] == b"\x89PNG"
+    views = ViewsReader(labelled.resolve("render:latest"))
+    scene_id, view = views.table.column("scene_id")[0].as_py(), 0
+    grasps = Predictor.from_artifact(model).predict(views.cloud(scene_id, view).points,
+                                                    views.cam_to_world(scene_id, view), top_k=5)
+    assert 0 < len(grasps) <= 5
+    weights = load_file(reader.weights_path)
+    assert weights and all(np.isfinite(w).all() for w in weights.values())
+
+
+def test_a_killed_training_resumes_to_the_same_weights(labelled: Workspace, tmp_path: Path) -> None:
+    params = {**TINY, "epochs": 4}
+    for copy in ("a", "b"):
+        shutil.copytree(labelled.root, tmp_path / copy, ignore=shutil.ignore_patterns("train", ".cache"))
+    (tmp_path / "train.yaml").write_text("\n".join(f"{k}: {v}" for k, v in params.items()) + "\n")
+    cmd = [sys.executable, "-m", "graspforge", "-q", "-w", str(tmp_path / "b"), "train", "-c",
+           str(tmp_path / "train.yaml"), "-j", "1"]
+    proc = subprocess.Popen(cmd, env=subprocess_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 300
+    while time.time() < deadline and not list((tmp_path / "b" / ".cache" / "train").glob("*/state.json")):
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait()
+    assert not list((tmp_path / "b").glob("train/*/manifest.json")), "killed too late: the run had finished"
+    resumed = subprocess.run(cmd, env=subprocess_env(), capture_output=True, text=True)
+    assert resumed.returncode == 0, resumed.stderr
+    interrupted = ModelReader(Workspace(tmp_path / "b").resolve("train:latest"))
+    straight = ModelReader(run_stage(TrainStage(), TrainConfig(**params), Workspace(tmp_path / "a"),
+                                     executor=LocalExecutor(1)).artifact)
+    assert interrupted.artifact.id == straight.artifact.id
+    a, b = load_file(straight.weights_path), load_file(interrupted.weights_path)
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
