@@ -88,20 +88,22 @@ def test_a_killed_training_resumes_to_the_same_weights(labelled: Workspace, tmp_
     for copy in ("a", "b"):
         shutil.copytree(labelled.root, tmp_path / copy, ignore=shutil.ignore_patterns("train", ".cache"))
     (tmp_path / "train.yaml").write_text("\n".join(f"{k}: {v}" for k, v in params.items()) + "\n")
-    cmd = [sys.executable, "-m", "graspforge", "-q", "-w", str(tmp_path / "b"), "train", "-c",
-           str(tmp_path / "train.yaml"), "-j", "1"]
-    proc = subprocess.Popen(cmd, env=subprocess_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    def cmd(copy: str) -> list[str]:
+        return [sys.executable, "-m", "graspforge", "-q", "-w", str(tmp_path / copy), "train", "-c",
+                str(tmp_path / "train.yaml"), "-j", "1"]
+
+    proc = subprocess.Popen(cmd("b"), env=subprocess_env(), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.time() + 300
     while time.time() < deadline and not list((tmp_path / "b" / ".cache" / "train").glob("*/state.json")):
         time.sleep(0.05)
     proc.kill()
     proc.wait()
     assert not list((tmp_path / "b").glob("train/*/manifest.json")), "killed too late: the run had finished"
-    resumed = subprocess.run(cmd, env=subprocess_env(), capture_output=True, text=True)
-    assert resumed.returncode == 0, resumed.stderr
+    for copy in ("b", "a"):  # resumed; uninterrupted (both in a fresh process: same torch thread count)
+        done = subprocess.run(cmd(copy), env=subprocess_env(), capture_output=True, text=True)
+        assert done.returncode == 0, done.stderr
     interrupted = ModelReader(Workspace(tmp_path / "b").resolve("train:latest"))
-    straight = ModelReader(run_stage(TrainStage(), TrainConfig(**params), Workspace(tmp_path / "a"),
-                                     executor=LocalExecutor(1)).artifact)
+    straight = ModelReader(Workspace(tmp_path / "a").resolve("train:latest"))
     assert interrupted.artifact.id == straight.artifact.id
     a, b = load_file(straight.weights_path), load_file(interrupted.weights_path)
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
