@@ -24,13 +24,26 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("EGL_PLATFORM", "surfaceless")
 
+import pyarrow.compute as pc
 import scene_dataset  # noqa: E402  (bench/scene_dataset.py)
-from graspforge.stages.render import RenderConfig, RenderStage  # noqa: E402
 
-from graspforge.executors import LocalExecutor  # noqa: E402
+from graspforge.artifacts.objects import ObjectsReader
+from graspforge.artifacts.scene_grasps import SceneGraspsReader
+from graspforge.artifacts.scenes import ScenesReader
+from graspforge.artifacts.views import ViewsReader
+from graspforge.executors import LocalExecutor
+from graspforge.hand import load_hand
+from graspforge.labeling import SceneLabeler  # noqa: E402
 from graspforge.runner import run_stage  # noqa: E402
 from graspforge.stages.collide import CollideConfig, CollideStage  # noqa: E402
-from graspforge.stages.label import LabelConfig, LabelStage  # noqa: E402
+from graspforge.stages.label import (
+    LabelConfig,
+    LabelStage,
+    affordance_masks,
+    scene_grasp_points,
+    scene_grasps,
+)  # noqa: E402
+from graspforge.stages.render import RenderConfig, RenderStage  # noqa: E402
 from graspforge.store import Workspace  # noqa: E402
 
 PAPER_POINTS = 20000 * 40000
@@ -63,6 +76,7 @@ def main() -> None:
             results.append(stage.run_unit(config, inputs, unit, None, Path(tmp) / "out" / unit))
             cpu += time.process_time() - c
             wall += time.perf_counter() - w
+        rules_points, rules_cpu = labelling_alone(config, inputs)
     points = sum(r["points"] for r in results)
     views = sum(r["views"] for r in results)
     positive = sum(r["graspness_positive"] for r in results)
@@ -72,6 +86,28 @@ def main() -> None:
           f"({100 * positive / max(points, 1):.1f} % positive for some type), {targets:,} targets")
     print(f"throughput      : {rate:,.0f} points/s/core ({cpu:.2f} s CPU, {wall:.2f} s wall; target >= 1,000,000)")
     print(f"paper projection: 20,000 views x 40,000 points in {PAPER_POINTS / rate / 3600:.2f} core-hours")
+    print(f"labelling alone : {rules_points / rules_cpu:,.0f} points/s/core (KD-tree pairs, rules and targets; "
+          f"no Zarr reads or writes; {rules_cpu:.2f} s CPU)")
+
+
+def labelling_alone(config: LabelConfig, inputs: dict) -> tuple[int, float]:
+    """Points and CPU seconds of ``SceneLabeler`` alone over every view (clouds read before the clock starts)."""
+    views, collide = ViewsReader(inputs["render"]), SceneGraspsReader(inputs["collide"])
+    scenes, objects, hand = ScenesReader(inputs["scenes"]), ObjectsReader(inputs["objects"]), load_hand(config.hand)
+    points, cpu = 0, 0.0
+    for scene_id in dict.fromkeys(views.table.column("scene_id").to_pylist()):
+        scene = scenes.scene(scene_id)
+        grasp_points, grasps = scene_grasp_points(collide, scene_id), scene_grasps(collide, scene_id)
+        clouds = [views.cloud(scene_id, k) for k in range(len(views.table.filter(
+            pc.equal(views.table.column("scene_id"), scene_id))))]
+        c = time.process_time()
+        labeler = SceneLabeler(grasp_points, grasps, hand, radius=config.radius_m)
+        for cloud in clouds:
+            xyz = cloud.points.astype(float)
+            labeler.label(xyz, cloud.labels, affordance_masks(scene, objects, xyz))
+            points += len(xyz)
+        cpu += time.process_time() - c
+    return points, cpu
 
 
 if __name__ == "__main__":

@@ -118,18 +118,20 @@ class ObjectsReader(ArtifactReader):
 
         return zarr.open_group(store=zarr.storage.LocalStore(self.root / ZARR_NAME, read_only=True), mode="r")
 
+    def affordance(self, object_id: str) -> AffordanceBox | None:
+        """The object's affordance box (object frame), None when its affordance is unknown; no Zarr read."""
+        r = self.row(object_id)
+        if not r["has_affordance"]:
+            return None
+        return AffordanceBox(center=np.array(r["affordance_center_m"]), extents=np.array(r["affordance_extents_m"]),
+                             rotation=np.array(r["affordance_rotation_wxyz"]))
+
     def object(self, object_id: str) -> ObjectRecord:
         """The object ``object_id``, its arrays read from Zarr now."""
         r = self.row(object_id)
         group = self._zarr[object_id]
         arrays = {name: group[name][...] for name in ARRAYS}
-        box = None
-        if r["has_affordance"]:
-            box = AffordanceBox(
-                center=np.array(r["affordance_center_m"]),
-                extents=np.array(r["affordance_extents_m"]),
-                rotation=np.array(r["affordance_rotation_wxyz"]),
-            )
+        box = self.affordance(object_id)
         return ObjectRecord(
             id=object_id,
             category=r["category"],

@@ -118,7 +118,7 @@ class LabelStage(Stage):
             scene_views.setdefault(r["scene_id"], []).append(r["view"])
         for scene_id in self._unit_scenes(config, inputs, unit):
             scene = scenes.scene(scene_id)
-            labeler = SceneLabeler(_grasp_points(collide, scene_id), _grasps(collide, scene_id), hand,
+            labeler = SceneLabeler(scene_grasp_points(collide, scene_id), scene_grasps(collide, scene_id), hand,
                                    radius=config.radius_m)
             for view in sorted(scene_views[scene_id]):
                 cloud = views.cloud(scene_id, view)
@@ -179,7 +179,7 @@ def affordance_masks(scene: Scene, objects: ObjectsReader, points: np.ndarray) -
     or None where the object's affordance is unknown."""
     out: dict[int, np.ndarray | None] = {}
     for p in scene.objects:
-        box = objects.object(p.object_id).affordance
+        box = objects.affordance(p.object_id)
         if box is None:
             out[p.instance] = None
             continue
@@ -195,13 +195,15 @@ def _column(table: Any, name: str) -> np.ndarray:
     return column.to_numpy(zero_copy_only=False)
 
 
-def _grasp_points(collide: SceneGraspsReader, scene_id: str) -> SceneGraspPoints:
+def scene_grasp_points(collide: SceneGraspsReader, scene_id: str) -> SceneGraspPoints:
+    """The scene's grasp points as ``SceneLabeler`` takes them."""
     t = collide.grasp_points(scene_id)
     return SceneGraspPoints(**{name: _column(t, name) for name in
                                ("instance", "type_index", "point", "kept", "candidates", "point_index")})
 
 
-def _grasps(collide: SceneGraspsReader, scene_id: str) -> SceneGrasps:
+def scene_grasps(collide: SceneGraspsReader, scene_id: str) -> SceneGrasps:
+    """The scene's surviving grasps as ``SceneLabeler`` takes them."""
     t = collide.grasps(scene_id)
     return SceneGrasps(**{name: _column(t, name) for name in
                           ("instance", "point_index", "type_index", "candidate", "robust", "depth_m", "wrist_quat",
