@@ -90,17 +90,16 @@ class LabelStage(Stage):
         return [f"{b:05d}" for b in range(math.ceil(len(self._scene_ids(inputs)) / config.scenes_per_unit))]
 
     def work_items(self, config: LabelConfig, inputs: Inputs, units: list[str]) -> int:
-        """Points labelled in ``units``."""
-        views = ViewsReader(inputs["render"])
-        ids = set().union(*(self._unit_scenes(config, inputs, u) for u in units)) if units else set()
-        table = views.table.select(["scene_id", "n_points"]).to_pylist()
-        return sum(r["n_points"] for r in table if r["scene_id"] in ids)
+        """Views labelled in ``units``."""
+        scene_ids = ViewsReader(inputs["render"]).table.column("scene_id").to_pylist()
+        wanted = {s for u in units for s in self._unit_scenes(config, inputs, u)}
+        return sum(s in wanted for s in scene_ids)
 
     def estimate_work(self, config: LabelConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int] | None:
-        if "collide" not in upstream:
+        if "render" not in upstream or "collide" not in upstream:
             return None
-        scenes = upstream["collide"][1]
-        return math.ceil(scenes / config.scenes_per_unit), scenes
+        scenes, views = upstream["collide"][1], upstream["render"][1]  # collide's work items are scenes
+        return math.ceil(scenes / config.scenes_per_unit), views
 
     def _unit_scenes(self, config: LabelConfig, inputs: Inputs, unit: str) -> list[str]:
         start = int(unit) * config.scenes_per_unit
