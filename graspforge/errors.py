@@ -13,6 +13,7 @@ EXIT_INVALID_INPUT = 3  # the inputs (manifest, mesh, pipeline file, config) are
 EXIT_STAGE_FAILED = 4  # a stage could not complete (a unit of work failed)
 EXIT_INTEGRITY = 5  # an artifact failed its audit (hash, schema or lineage mismatch)
 EXIT_NOT_FOUND = 6  # an artifact reference does not resolve
+EXIT_REGRESSION = 7  # a gate failed: the evaluation regressed against its reference (published anyway)
 
 
 class GraspforgeError(Exception):
@@ -43,3 +44,9 @@ class ArtifactNotFoundError(GraspforgeError):
     """An artifact reference (id, prefix or STAGE:latest) does not resolve."""
 
     exit_code = EXIT_NOT_FOUND
+
+
+class RegressionError(GraspforgeError):
+    """A nightly gate failed: a metric regressed against the reference evaluation."""
+
+    exit_code = EXIT_REGRESSION

@@ -165,6 +165,8 @@ def run_pipeline(pipeline: Pipeline, workspace: Workspace, executor: Executor, *
         done.append((step, result))
         if on_step is not None:
             on_step(step, result)
+        if result.artifact is not None:
+            plan.stage.verdict(plan.config, result.artifact.manifest, workspace)
     return done
 
 

@@ -81,6 +81,10 @@ class Stage(ABC):
         (units, work items) by input name; None when it cannot be told (used by ``run --dry-run``)."""
         return None
 
+    def verdict(self, config: Any, manifest: dict[str, Any], workspace: Workspace) -> None:
+        """After a published run, raise a ``GraspforgeError`` to make the command exit non-zero (a gate,
+        e.g. evaluate's ``--compare``); the artifact stays published. Default: nothing to check."""
+
     def render_summary(self, manifest: dict[str, Any]) -> Any:
         """A rich renderable of the manifest's ``summary`` for ``artifacts show`` (None: nothing extra)."""
         return None

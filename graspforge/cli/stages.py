@@ -140,6 +140,7 @@ def stage_command(name: str) -> typer.models.CommandFunctionType:
             summary = stage.render_summary(result.artifact.manifest)
             if summary is not None:
                 console.print(summary)
+            stage.verdict(config, result.artifact.manifest, workspace())
 
     ctx_param = inspect.Parameter("ctx", inspect.Parameter.POSITIONAL_OR_KEYWORD, annotation=typer.Context)
     command.__signature__ = inspect.Signature([ctx_param, *fields, *_common_options(stage.shardable)])

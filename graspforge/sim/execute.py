@@ -119,9 +119,11 @@ class SceneExecutor:
 
     # --- one attempt ---------------------------------------------------------------------------
 
-    def attempt(self, target: int, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray) -> AttemptResult:
+    def attempt(self, target: int, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray, *,
+                until_closure: bool = False) -> AttemptResult:
         """Execute one grasp on object ``target`` (index into the scene's objects); wrist pose in the
-        world frame (``wrist_pos`` (3,) m, ``wrist_quat`` (4,) wxyz, palm +x = approach)."""
+        world frame (``wrist_pos`` (3,) m, ``wrist_quat`` (4,) wxyz, palm +x = approach);
+        ``until_closure``: stop once the fingers have closed (the state ``picture`` shows)."""
         m, d, ex, idx = self.model, self.data, self.execution, self.index
         theta_open, theta_close = self._types[grasp_type]
         wrist_pos = np.asarray(wrist_pos, dtype=float)
@@ -146,7 +148,9 @@ class SceneExecutor:
             rot, pos = d.xmat[body].reshape(3, 3), d.xpos[body]
             out.contacts_object = (contacts - pos) @ rot
             out.interpenetration_cm3 = self.interpenetration_cm3()
-            if not len(contacts):
+            if until_closure:
+                out.failure_reason = "not_lifted"
+            elif not len(contacts):
                 out.failure_reason = "no_contact"
             else:
                 out.lifted_m = self._lift(body, z0)
@@ -156,6 +160,21 @@ class SceneExecutor:
             out.success, out.failure_reason = False, "unstable_physics"
         out.steps = self.steps
         return out
+
+    def picture(self, target: int, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray, *,
+                size: tuple[int, int] = (480, 360)) -> np.ndarray:
+        """(H, W, 3) uint8: the scene rendered at the grasp's closure, looking at the target object
+        (``size`` (width, height) px; MuJoCo's offscreen renderer)."""
+        self.attempt(target, grasp_type, wrist_pos, wrist_quat, until_closure=True)
+        camera = mujoco.MjvCamera()
+        camera.lookat[:] = self.data.xpos[self.object_bodies[target]]
+        camera.distance, camera.azimuth, camera.elevation = 0.55, 135.0, -35.0
+        renderer = mujoco.Renderer(self.model, height=size[1], width=size[0])
+        try:
+            renderer.update_scene(self.data, camera)
+            return renderer.render().copy()
+        finally:
+            renderer.close()
 
     def _step(self, n: int) -> None:
         self.steps += n

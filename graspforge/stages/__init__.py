@@ -14,6 +14,7 @@ STAGES: dict[str, str] = {
     "simulate": "graspforge.stages.simulate:SimulateStage",
     "scene-build": "graspforge.stages.scene_build:SceneBuildStage",
     "collide": "graspforge.stages.collide:CollideStage",
+    "evaluate": "graspforge.stages.evaluate:EvaluateStage",
 }
 
 

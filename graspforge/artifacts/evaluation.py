@@ -1,0 +1,99 @@
+"""The ``evaluate`` artifact: every grasp attempt of the simulated clutter benchmark (docs/evaluate.md).
+
+One unit of work is a scene; it writes ``attempts/<scene_id>.parquet`` (``ATTEMPTS_TABLE``, one row
+per executed grasp of every method) and ``timings/<scene_id>.parquet`` (``TIMINGS_TABLE``, one row
+per method: the inference time of the scene). The artifact level holds ``summary.json`` (every
+metric with its interval, per method), ``report.md`` and its PNG plots and pictures under ``report/``.
+World frame of the scene: metres, table top at z = 0; quaternions (w, x, y, z).
+"""
+
+from __future__ import annotations
+
+import json
+from functools import cached_property
+from typing import Any
+
+import pyarrow as pa
+
+from graspforge.artifacts.base import ArtifactReader, read_table, versioned
+from graspforge.errors import InvalidInputError
+
+ATTEMPTS_DIR = "attempts"
+TIMINGS_DIR = "timings"
+SUMMARY_FILE = "summary.json"
+REPORT_FILE = "report.md"
+REPORT_DIR = "report"
+
+
+def _vec(n: int) -> pa.DataType:
+    return pa.list_(pa.float32(), n)
+
+
+#: One row per executed grasp.
+ATTEMPTS_TABLE = versioned("attempts", 1, [
+    pa.field("method", pa.string(), nullable=False),  # random | oracle | model | model+go (grasp optimisation)
+    pa.field("mu", pa.float32(), nullable=True),  # the model's affordance weight; null for the baselines
+    pa.field("variant", pa.string(), nullable=False),  # method and mu as one label, e.g. "model+go mu=0.1"
+    pa.field("scene_id", pa.string(), nullable=False),
+    pa.field("object_index", pa.int16(), nullable=False),  # rank of the object in the scene's placements
+    pa.field("instance", pa.uint8(), nullable=False),  # its segmentation label
+    pa.field("object_id", pa.string(), nullable=False),
+    pa.field("rank", pa.int8(), nullable=False),  # 0: the object's best-scored grasp, 1: the second
+    pa.field("type_index", pa.int8(), nullable=False),
+    pa.field("grasp_type", pa.string(), nullable=False),
+    pa.field("score", pa.float32(), nullable=False),  # the method's score (random: a uniform draw)
+    pa.field("point", _vec(3), nullable=False),  # grasp point, m, world
+    pa.field("wrist_pos", _vec(3), nullable=False),  # m, world
+    pa.field("wrist_quat", _vec(4), nullable=False),  # wxyz, world (palm +x = approach)
+    pa.field("success", pa.bool_(), nullable=False),
+    pa.field("failure_reason", pa.string(), nullable=False),  # "" | no_contact | dropped | unstable_physics
+    pa.field("lifted_m", pa.float32(), nullable=False),  # largest rise of the object during the lift
+    pa.field("approach_error_m", pa.float32(), nullable=False),  # palm short of the wrist pose after the approach
+    pa.field("n_contacts", pa.int16(), nullable=False),  # hand–object contacts at closure
+    pa.field("interpenetration_cm3", pa.float32(), nullable=False),  # hand–scene overlap at closure
+    pa.field("has_affordance", pa.bool_(), nullable=False),  # the object has an affordance box
+    pa.field("in_affordance", pa.bool_(), nullable=False),  # centroid of the contacts inside it
+    pa.field("steps", pa.int32(), nullable=False),  # mj_step calls
+    pa.field("sim_cpu_s", pa.float32(), nullable=False),  # process CPU time of the attempt's simulation
+])
+
+#: One row per (scene, method variant).
+TIMINGS_TABLE = versioned("timings", 1, [
+    pa.field("variant", pa.string(), nullable=False),
+    pa.field("scene_id", pa.string(), nullable=False),
+    pa.field("n_objects", pa.int16(), nullable=False),
+    pa.field("n_affordance_objects", pa.int16(), nullable=False),
+    pa.field("inference_s", pa.float32(), nullable=False),  # wall time choosing the scene's grasps
+    pa.field("device", pa.string(), nullable=False),  # where inference ran (cpu, cuda:0 ...)
+])
+
+
+class EvaluationReader(ArtifactReader):
+    """An evaluate artifact: its attempts, timings and summary."""
+
+    stage = "evaluate"
+    schema_version = 1
+    tables = (ATTEMPTS_TABLE, TIMINGS_TABLE)
+
+    @cached_property
+    def attempts(self) -> pa.Table:
+        """Every attempt (``ATTEMPTS_TABLE``), scene by scene."""
+        return self._concat(ATTEMPTS_DIR, ATTEMPTS_TABLE)
+
+    @cached_property
+    def timings(self) -> pa.Table:
+        """Every (scene, variant) inference time and object counts (``TIMINGS_TABLE``)."""
+        return self._concat(TIMINGS_DIR, TIMINGS_TABLE)
+
+    @cached_property
+    def summary(self) -> dict[str, Any]:
+        """``summary.json``: per variant every metric with its 95 % interval."""
+        path = self.root / SUMMARY_FILE
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError) as exc:
+            raise InvalidInputError(f"{self.ref}: cannot read {SUMMARY_FILE} ({exc})") from None
+
+    def _concat(self, folder: str, schema: pa.Schema) -> pa.Table:
+        parts = [read_table(self.root / rel, schema, ref=self.ref) for rel in self.files(f"{folder}/", ".parquet")]
+        return pa.concat_tables(parts) if parts else schema.empty_table()

@@ -1,0 +1,139 @@
+"""The evaluate stage's Markdown report and its PNG plots (drawn with Pillow; docs/evaluate.md)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
+
+#: Bar colours of the variants, in order (RGB).
+COLOURS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75)]
+
+
+def _pct(m: dict[str, Any]) -> str:
+    if m["value"] is None:
+        return "–"
+    ci = m["ci95"]
+    return f"{100 * m['value']:.1f} [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]" if ci else f"{100 * m['value']:.1f}"
+
+
+def _v(x: float | None, scale: float = 1.0, digits: int = 2) -> str:
+    return "–" if x is None else f"{scale * x:.{digits}f}"
+
+
+def write_report(path: Path, folder: Path, summary: dict[str, Any], attempts: pa.Table, type_names: Sequence[str],
+                 paper: dict[str, tuple[float, float, float, float]]) -> None:
+    """Write ``path`` (Markdown) and its plots under ``folder`` (next to the grasp pictures already there)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    sr_per_type(folder / "sr_per_type.png", summary, type_names)
+    score_vs_success(folder / "score_vs_success.png", attempts, list(summary))
+    rel = folder.name
+    lines = ["# Evaluation report", "",
+             "Simulated clutter benchmark (paper §VI-B/C). Rates in %, with the 95 % bootstrap interval over scenes.",
+             "", "## Table II layout", "",
+             "| method | Int (cm³) | SR % | CR % | SR(FG) % | CR(FG) % | TC (s) | attempts | scenes |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for label, m in summary.items():
+        lines.append(f"| {label} | {_v(m['int_cm3'])} | {_pct(m['sr'])} | {_pct(m['cr'])} | {_pct(m['sr_fg'])} | "
+                     f"{_pct(m['cr_fg'])} | {m['tc_s']:.3f} ({m['device']}) | {m['attempts']} | {m['scenes']} |")
+    for label, (sr, cr, int_cm3, tc) in paper.items():
+        lines.append(f"| {label} (published) | {int_cm3:.2f} | {sr:.1f} | {cr:.1f} | | | {tc:g} | | |")
+    lines += ["", "## Table III layout (per grasp type)", "",
+              "| variant | metric | " + " | ".join(type_names) + " |", "|---|---|" + "---|" * len(type_names)]
+    for label, m in summary.items():
+        per = m["per_type"]
+        lines.append(f"| {label} | Int (cm³) | " + " | ".join(_v(per[n]["int_cm3"]) for n in type_names) + " |")
+        lines.append("| | SR % | " + " | ".join(_v(per[n]["sr"], 100, 1) for n in type_names) + " |")
+        lines.append("| | CR % | " + " | ".join(_v(per[n]["cr"], 100, 1) for n in type_names) + " |")
+        lines.append("| | attempts | " + " | ".join(str(per[n]["attempts"]) for n in type_names) + " |")
+    lines += ["", "## Failures per reason", "", "| variant | " + " | ".join(("no_contact", "dropped",
+                                                                                 "unstable_physics")) + " |",
+              "|---|---|---|---|"]
+    for label, m in summary.items():
+        f = m["failures"]
+        lines.append(f"| {label} | {f.get('no_contact', 0)} | {f.get('dropped', 0)} | {f.get('unstable_physics', 0)} |")
+    lines += ["", "## Plots", "", f"![SR per grasp type]({rel}/sr_per_type.png)", "",
+              f"![Score vs success]({rel}/score_vs_success.png)", "", "## Grasps at closure", ""]
+    for kind in ("good", "failed"):
+        pictures = sorted(p.name for p in folder.glob(f"*_{kind}*.png"))
+        lines.append(f"{kind}: " + (" ".join(f"![{p}]({rel}/{p})" for p in pictures) if pictures else "none"))
+        lines.append("")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def _canvas(width: int, height: int) -> tuple[Any, Any]:
+    from PIL import Image, ImageDraw
+
+    image = Image.new("RGB", (width, height), "white")
+    return image, ImageDraw.Draw(image)
+
+
+def _axes(draw: Any, box: tuple[int, int, int, int], y_label: str) -> None:
+    x0, y0, x1, y1 = box
+    draw.line([(x0, y0), (x0, y1), (x1, y1)], fill="black")
+    for frac in (0.0, 0.25, 0.5, 0.75, 1.0):
+        y = y1 - frac * (y1 - y0)
+        draw.line([(x0 - 4, y), (x0, y)], fill="black")
+        draw.text((x0 - 34, y - 6), f"{100 * frac:.0f}", fill="black")
+    draw.text((4, y0 - 18), y_label, fill="black")
+
+
+def _legend(draw: Any, labels: Sequence[str], x: int, y: int) -> None:
+    for i, label in enumerate(labels):
+        c = COLOURS[i % len(COLOURS)]
+        draw.rectangle([x, y + 14 * i, x + 10, y + 14 * i + 10], fill=c)
+        draw.text((x + 14, y + 14 * i - 1), label, fill="black")
+
+
+def sr_per_type(path: Path, summary: dict[str, Any], type_names: Sequence[str]) -> None:
+    """Grouped bars: SR per grasp type, one bar per variant (no bar: no attempt of that type)."""
+    width, height = 160 + 130 * len(type_names), 360
+    image, draw = _canvas(width, height)
+    box = (50, 30, width - 150, height - 50)
+    _axes(draw, box, "SR %")
+    labels = list(summary)
+    group = (box[2] - box[0]) / max(len(type_names), 1)
+    bar = group * 0.8 / max(len(labels), 1)
+    for t, name in enumerate(type_names):
+        gx = box[0] + t * group + group * 0.1
+        for i, label in enumerate(labels):
+            sr = summary[label]["per_type"][name]["sr"]
+            if sr is None:
+                continue
+            top = box[3] - sr * (box[3] - box[1])
+            draw.rectangle([gx + i * bar, top, gx + (i + 1) * bar - 2, box[3]], fill=COLOURS[i % len(COLOURS)])
+        draw.text((gx, box[3] + 8), name.replace("_", " "), fill="black")
+    _legend(draw, labels, box[2] + 10, box[1])
+    image.save(path)
+
+
+def score_vs_success(path: Path, attempts: pa.Table, labels: Sequence[str], bins: int = 5) -> None:
+    """Per variant, the success rate of its attempts in ``bins`` equal-count score bins (x: bin's mean
+    score rank from low to high), drawn as connected points; a variant with one score is one point."""
+    width, height = 520, 360
+    image, draw = _canvas(width, height)
+    box = (50, 30, width - 150, height - 50)
+    _axes(draw, box, "success %")
+    draw.text((box[0], box[3] + 8), "score quantile: low -> high", fill="black")
+    for i, label in enumerate(labels):
+        a = attempts.filter(pc.equal(attempts.column("variant"), label))
+        if a.num_rows == 0:
+            continue
+        score = a.column("score").to_numpy()
+        success = a.column("success").to_numpy(zero_copy_only=False).astype(float)
+        order = np.argsort(score, kind="stable")
+        parts = [p for p in np.array_split(order, min(bins, len(order))) if len(p)]
+        xs = np.linspace(0.1, 0.9, len(parts)) if len(parts) > 1 else np.array([0.5])
+        points = [(box[0] + x * (box[2] - box[0]), box[3] - success[p].mean() * (box[3] - box[1]))
+                  for x, p in zip(xs, parts)]
+        c = COLOURS[i % len(COLOURS)]
+        if len(points) > 1:
+            draw.line(points, fill=c, width=2)
+        for x, y in points:
+            draw.ellipse([x - 4, y - 4, x + 4, y + 4], fill=c)
+    _legend(draw, labels, box[2] + 10, box[1])
+    image.save(path)

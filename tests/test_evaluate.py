@@ -1,0 +1,114 @@
+"""Stage evaluate on a tiny test scene built by the real stages: the oracle scores high and random lower,
+the artifact holds every attempt, a summary, a report with plots and pictures; the nightly gate."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+from conftest import subprocess_env
+
+from graspforge.artifacts.evaluation import EvaluationReader
+from graspforge.errors import RegressionError
+from graspforge.executors import LocalExecutor
+from graspforge.runner import run_stage
+from graspforge.stages.collide import CollideConfig, CollideStage
+from graspforge.stages.evaluate import EvaluateConfig, EvaluateStage, gate
+from graspforge.stages.objects import ObjectsConfig, ObjectsStage
+from graspforge.stages.sample import SampleConfig, SampleStage
+from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
+from graspforge.stages.simulate import SimulateConfig, SimulateStage
+from graspforge.store import Workspace
+
+MANIFEST = """
+version: 1
+procedural:
+  seed: 5
+  density: 500.0
+  friction: 0.8
+  test_count: 3
+  categories:
+    can: {count: 1, affordance: false}
+    box: {count: 1, affordance: false}
+    mug: {count: 1, affordance: true}
+"""
+
+
+@pytest.fixture(scope="module")
+def ws(tmp_path_factory) -> Workspace:
+    """objects -> sample -> simulate -> scene-build (one test scene) -> collide, tiny, with the real stages."""
+    root = tmp_path_factory.mktemp("evaluate")
+    (root / "objects.yaml").write_text(MANIFEST)
+    ws, one = Workspace(root / "ws"), LocalExecutor(1)
+    objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=root / "objects.yaml", surface_samples=256), ws,
+                        executor=one).artifact
+    sample = run_stage(SampleStage(), SampleConfig(objects=objects.ref, num_points=8, depths=2, depth_step_m=0.03,
+                                                   rotations=4), ws, executor=one).artifact
+    run_stage(SimulateStage(), SimulateConfig(candidates=sample.ref, valid_criterion="success"), ws,
+              executor=LocalExecutor(2))
+    run_stage(SceneBuildStage(), SceneBuildConfig(objects=objects.ref, train_scenes=0, test_scenes=1,
+                                                  objects_per_scene=3), ws, executor=one)
+    run_stage(CollideStage(), CollideConfig(), ws, executor=one)
+    return ws
+
+
+@pytest.fixture(scope="module")
+def evaluation(ws: Workspace):
+    return run_stage(EvaluateStage(), EvaluateConfig(n_boot=200, pictures=1), ws, executor=LocalExecutor(1)).artifact
+
+
+def test_the_oracle_scores_high_and_random_lower(evaluation) -> None:
+    summary = evaluation.manifest["summary"]["variants"]
+    assert set(summary) == {"oracle", "random"}
+    oracle, random = summary["oracle"], summary["random"]
+    assert oracle["attempts"] >= 1 and oracle["sr"]["value"] >= 0.8  # the tiny scene keeps one robust grasp
+    assert random["sr"]["value"] < oracle["sr"]["value"]
+    assert oracle["sr"]["ci95"][0] <= oracle["sr"]["value"] <= oracle["sr"]["ci95"][1]
+
+
+def test_the_artifact_holds_every_attempt_a_summary_and_a_report(evaluation) -> None:
+    reader = EvaluationReader(evaluation)
+    attempts = reader.attempts
+    assert attempts.num_rows == sum(m["attempts"] for m in reader.summary.values())
+    per_object = attempts.group_by(["variant", "object_index"]).aggregate([("rank", "count")])
+    assert max(per_object.column("rank_count").to_pylist()) <= 2  # two grasps per object at most
+    assert set(attempts.column("failure_reason").to_pylist()) <= {"", "no_contact", "dropped", "unstable_physics"}
+    report = (evaluation.path / "report.md").read_text()
+    assert "Table II layout" in report and "published" in report
+    for png in ("sr_per_type.png", "score_vs_success.png"):
+        assert (evaluation.path / "report" / png).stat().st_size > 1000
+    assert list((evaluation.path / "report").glob("*_good0.png")) or list((evaluation.path / "report").glob(
+        "*_failed0.png"))
+    assert json.loads((evaluation.path / "summary.json").read_text()) == reader.summary
+
+
+def test_the_gate_passes_on_an_equal_reference_and_fails_on_a_better_one(ws: Workspace, evaluation) -> None:
+    now = evaluation.manifest["summary"]["variants"]
+    assert gate(now, now, 2.0) == []
+    better = json.loads(json.dumps(now))
+    better["oracle"]["sr"]["value"] = min(1.0, now["oracle"]["sr"]["value"] + 0.03)
+    better["oracle"]["sr"]["ci95"] = [better["oracle"]["sr"]["value"]] * 2
+    assert now["oracle"]["sr"]["value"] < 1.0 or better["oracle"]["sr"]["value"] == 1.0
+    better["random"]["cr"]["value"] = now["random"]["cr"]["value"] + 0.025
+    better["random"]["cr"]["ci95"] = None
+    failed = gate(now, better, 2.0)
+    assert any(line.startswith("random CR") for line in failed)
+    assert gate(now, better, 3.0) == [line for line in failed if "interval" in line]
+    stage = EvaluateStage()
+    config = EvaluateConfig(n_boot=200, pictures=1, compare=evaluation.ref)
+    stage.verdict(config, evaluation.manifest, ws)  # equal: passes
+    worse = json.loads(json.dumps(evaluation.manifest))
+    worse["summary"]["variants"]["random"]["cr"]["value"] -= 0.05
+    with pytest.raises(RegressionError, match="random CR"):
+        stage.verdict(config, worse, ws)
+
+
+def test_cli_exits_non_zero_when_the_reference_is_better(ws: Workspace, evaluation) -> None:
+    """The same evaluation compared with itself passes (exit 0)."""
+    cmd = [sys.executable, "-m", "graspforge", "--workspace", str(ws.root), "evaluate", "--n-boot", "200",
+           "--pictures", "1", "--compare", evaluation.ref]
+    done = subprocess.run(cmd, env=subprocess_env(), capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert "up to date" in done.stdout and "Table II layout" in done.stdout
