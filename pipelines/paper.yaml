@@ -28,3 +28,6 @@ steps:
   - stage: collide               # §IV-B scene grasp transformation: every valid grasp into every scene, collision-filtered
     inputs: {scenes: scene-build, grasps: simulate}
     params: {}
+  - stage: evaluate              # §VI-B/C: test scenes, two best grasps per object, lift 20 cm within 1,000 steps
+    inputs: {grasps: collide}
+    params: {}

@@ -30,3 +30,8 @@ steps:
     inputs: {scenes: scene-build, grasps: simulate}
     params:
       scenes_per_unit: 1
+  - stage: evaluate
+    inputs: {grasps: collide}
+    params:
+      n_boot: 200
+      pictures: 2
