@@ -7,6 +7,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from conftest import subprocess_env
 
@@ -112,3 +113,18 @@ def test_cli_exits_non_zero_when_the_reference_is_better(ws: Workspace, evaluati
     done = subprocess.run(cmd, env=subprocess_env(), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "up to date" in done.stdout and "Table II layout" in done.stdout
+
+
+def test_each_object_gets_its_two_best_grasps_by_the_object_its_point_lies_on() -> None:
+    from types import SimpleNamespace
+
+    from graspforge.stages.evaluate import best_per_object
+
+    def g(score: float) -> SimpleNamespace:
+        return SimpleNamespace(score=score, type_index=1, point=np.zeros(3), wrist_pos=np.zeros(3),
+                               wrist_quat=np.array([1.0, 0.0, 0.0, 0.0]))
+
+    grasps = [g(0.9), g(0.8), g(0.7), g(0.95), g(0.6), g(0.99)]
+    owner = np.array([0, 0, 0, 1, 1, -1])  # the last lies on the table
+    chosen = best_per_object(grasps, owner, 2)
+    assert [(c.object_index, c.score) for c in chosen] == [(0, 0.9), (0, 0.8), (1, 0.95), (1, 0.6)]

@@ -13,7 +13,7 @@ to the object its point lies on); every grasp is executed in the whole scene
   labelled with the object; without ``views`` its surface samples): a random grasp type, in-plane
   rotation and depth, approach along the inward normal; the score is a uniform draw;
 - ``model`` / ``model+go``: ``graspforge.model.predict.Predictor`` without / with its grasp
-  optimisation, for each ``mu``.
+  optimisation, for each ``mu`` (``model mu=0``: no affordance, no optimisation, HGC-Net-like).
 
 Outputs: ``graspforge.artifacts.evaluation`` (attempts, timings, summary.json, report.md + PNGs).
 """
@@ -83,8 +83,9 @@ class EvaluateConfig:
     view: int = field(default=0, metadata={"help": "The view of each scene the methods see."})
     methods: list[str] = field(default_factory=lambda: ["oracle", "random", "model"], metadata={
         "help": "Methods run on the same scenes: oracle, random, model (model only with --model)."})
-    mu: list[float] = field(default_factory=lambda: [0.1, 0.5], metadata={
-        "help": "The model's affordance weights mu evaluated."})
+    mu: list[float] = field(default_factory=lambda: [0.0, 0.1, 0.5], metadata={
+        "help": "The model's affordance weights mu (score = mu s_affordance + (1 - mu) s_graspness); "
+                "0 without optimisation is the HGC-Net-like baseline."})
     optimise: list[bool] = field(default_factory=lambda: [False, True], metadata={
         "help": "The model without (false) and/or with (true) grasp optimisation."})
     per_object: int = field(default=2, metadata={"help": "Grasps executed per object (its highest-scored)."})
@@ -384,13 +385,19 @@ def _predictor(config: EvaluateConfig, inputs: Inputs) -> Any:
 
 
 def _model(predictor: Any, seen: _Observation, config: EvaluateConfig, mu: float, optimise: bool) -> list[Choice]:
-    """The model's ``per_object`` best-scored grasps of each object (by the object its point lies on)."""
+    """The model's ``per_object`` best-scored grasps of each object."""
     grasps = predictor.predict(seen.points.astype(np.float32), seen.cam_to_world, mu=mu, top_k=config.top_k,
                                optimise=optimise)
     owner = seen.object_of(np.array([g.point_row for g in grasps], dtype=int)) if grasps else np.zeros(0, int)
+    return best_per_object(grasps, owner, config.per_object)
+
+
+def best_per_object(grasps: list[Any], owner: np.ndarray, per_object: int) -> list[Choice]:
+    """Each object's ``per_object`` highest-scored grasps, by object then score (a grasp belongs to the
+    object its point lies on: ``owner`` (G,) object index per grasp, -1 for table/background, dropped)."""
     out, taken = [], {}
     for g, k in sorted(zip(grasps, owner), key=lambda x: -float(x[0].score)):
-        if k < 0 or taken.get(k, 0) >= config.per_object:
+        if k < 0 or taken.get(k, 0) >= per_object:
             continue
         taken[k] = taken.get(k, 0) + 1
         out.append(Choice(int(k), int(g.type_index), float(g.score), np.asarray(g.point, dtype=float),
