@@ -4,7 +4,7 @@
 # dataset, model or protocol changes the numbers.
 # Run, then gate (exit 7 on a regression; docs/evaluate.md):
 #   graspforge run pipelines/nightly-eval.yaml
-#   graspforge evaluate --seed 20261213 --compare evaluate:<reference id> --max-drop 2.0
+#   graspforge evaluate --views render:latest --seed 20261213 --compare evaluate:<reference id> --max-drop 2.0
 name: nightly-eval
 steps:
   - stage: objects
@@ -29,11 +29,15 @@ steps:
       test_scenes: 20
       objects_per_scene: 5
       seed: 20261213
+  - stage: render
+    inputs: {scenes: scene-build}
+    params:
+      views: 1
   - stage: collide
     inputs: {scenes: scene-build, grasps: simulate}
     params: {}
   - stage: evaluate
-    inputs: {grasps: collide}
+    inputs: {grasps: collide, views: render}
     params:
       seed: 20261213
       max_drop: 2.0

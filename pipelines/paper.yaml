@@ -35,5 +35,5 @@ steps:
     inputs: {scenes: scene-build, grasps: simulate}
     params: {}
   - stage: evaluate              # §VI-B/C: test scenes, two best grasps per object, lift 20 cm within 1,000 steps
-    inputs: {grasps: collide}
+    inputs: {grasps: collide, views: render}
     params: {}

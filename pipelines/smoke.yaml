@@ -37,7 +37,7 @@ steps:
     params:
       scenes_per_unit: 1
   - stage: evaluate
-    inputs: {grasps: collide}
+    inputs: {grasps: collide, views: render}
     params:
       n_boot: 200
       pictures: 2

@@ -12,12 +12,14 @@ import pytest
 from conftest import subprocess_env
 
 from graspforge.artifacts.evaluation import EvaluationReader
+from graspforge.artifacts.views import ViewsReader
 from graspforge.errors import RegressionError
 from graspforge.executors import LocalExecutor
 from graspforge.runner import run_stage
 from graspforge.stages.collide import CollideConfig, CollideStage
 from graspforge.stages.evaluate import EvaluateConfig, EvaluateStage, gate
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
+from graspforge.stages.render import Camera, RenderConfig, RenderStage
 from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage
@@ -52,12 +54,15 @@ def ws(tmp_path_factory) -> Workspace:
     run_stage(SceneBuildStage(), SceneBuildConfig(objects=objects.ref, train_scenes=0, test_scenes=1,
                                                   objects_per_scene=3), ws, executor=one)
     run_stage(CollideStage(), CollideConfig(), ws, executor=one)
+    run_stage(RenderStage(), RenderConfig(views=1, points=2000, camera=Camera(width=160, height=120)), ws,
+              executor=one)
     return ws
 
 
 @pytest.fixture(scope="module")
 def evaluation(ws: Workspace):
-    return run_stage(EvaluateStage(), EvaluateConfig(n_boot=200, pictures=1), ws, executor=LocalExecutor(1)).artifact
+    return run_stage(EvaluateStage(), EvaluateConfig(views="render:latest", n_boot=200, pictures=1), ws,
+                     executor=LocalExecutor(1)).artifact
 
 
 def test_the_oracle_scores_high_and_random_lower(evaluation) -> None:
@@ -85,6 +90,16 @@ def test_the_artifact_holds_every_attempt_a_summary_and_a_report(evaluation) -> 
     assert json.loads((evaluation.path / "summary.json").read_text()) == reader.summary
 
 
+def test_random_grasps_lie_on_the_observed_points_of_their_object(ws: Workspace, evaluation) -> None:
+    cloud = ViewsReader(ws.resolve("render:latest")).cloud("test_00000", 0)
+    attempts = EvaluationReader(evaluation).attempts.to_pylist()
+    random = [a for a in attempts if a["method"] == "random"]
+    assert random
+    for a in random:
+        row = np.argmin(np.linalg.norm(cloud.points - np.array(a["point"]), axis=1))
+        assert np.allclose(cloud.points[row], a["point"], atol=1e-6) and cloud.labels[row] == a["instance"]
+
+
 def test_the_gate_passes_on_an_equal_reference_and_fails_on_a_better_one(ws: Workspace, evaluation) -> None:
     now = evaluation.manifest["summary"]["variants"]
     assert gate(now, now, 2.0) == []
@@ -98,7 +113,7 @@ def test_the_gate_passes_on_an_equal_reference_and_fails_on_a_better_one(ws: Wor
     assert any(line.startswith("random CR") for line in failed)
     assert gate(now, better, 3.0) == [line for line in failed if "interval" in line]
     stage = EvaluateStage()
-    config = EvaluateConfig(n_boot=200, pictures=1, compare=evaluation.ref)
+    config = EvaluateConfig(views="render:latest", n_boot=200, pictures=1, compare=evaluation.ref)
     stage.verdict(config, evaluation.manifest, ws)  # equal: passes
     worse = json.loads(json.dumps(evaluation.manifest))
     worse["summary"]["variants"]["random"]["cr"]["value"] -= 0.05
@@ -108,8 +123,8 @@ def test_the_gate_passes_on_an_equal_reference_and_fails_on_a_better_one(ws: Wor
 
 def test_cli_exits_non_zero_when_the_reference_is_better(ws: Workspace, evaluation) -> None:
     """The same evaluation compared with itself passes (exit 0)."""
-    cmd = [sys.executable, "-m", "graspforge", "--workspace", str(ws.root), "evaluate", "--n-boot", "200",
-           "--pictures", "1", "--compare", evaluation.ref]
+    cmd = [sys.executable, "-m", "graspforge", "--workspace", str(ws.root), "evaluate", "--views", "render:latest",
+           "--n-boot", "200", "--pictures", "1", "--compare", evaluation.ref]
     done = subprocess.run(cmd, env=subprocess_env(), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "up to date" in done.stdout and "Table II layout" in done.stdout

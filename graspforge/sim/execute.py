@@ -45,7 +45,8 @@ class Execution:
     lift_m: float = knob(0.22, "The hand's mocap target rises this much after closing (m); 2 cm over the "
                                "success height, as the palm follows through a soft weld and the object "
                                "sits in soft contacts.")
-    lift_s: float = knob(0.8, "Time the target takes to rise (s); then it holds.")
+    lift_s: float = knob(1.5, "Time the target takes to rise (s), then it holds; a faster lift jerks held objects "
+                              "out (smoke scene: oracle SR 25 % at 0.8 s, 75 % at 1.5 s).")
     lift_steps: int = knob(1000, "Success must come within this many simulation steps of the lift's start.")
     success_height_m: float = knob(0.20, "Success: the object's centre of mass this far above its start (m).")
     voxel_m: float = knob(0.005, "Pitch of the voxel grid the interpenetration volume is counted on (m).")
