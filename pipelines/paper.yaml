@@ -34,6 +34,9 @@ steps:
   - stage: collide               # §IV-B scene grasp transformation: every valid grasp into every scene, collision-filtered
     inputs: {scenes: scene-build, grasps: simulate}
     params: {}
+  - stage: label                 # §IV-B point cloud labelling: KD-tree, r = 5 mm
+    inputs: {render: render, collide: collide}
+    params: {}
   - stage: evaluate              # §VI-B/C: test scenes, two best grasps per object, lift 20 cm within 1,000 steps
     inputs: {grasps: collide, views: render}
     params: {}

@@ -36,6 +36,10 @@ steps:
     inputs: {scenes: scene-build, grasps: simulate}
     params:
       scenes_per_unit: 1
+  - stage: label
+    inputs: {render: render, collide: collide}
+    params:
+      scenes_per_unit: 1
   - stage: evaluate
     inputs: {grasps: collide, views: render}
     params:

@@ -257,7 +257,8 @@ class EvaluateStage(Stage):
         (out / SUMMARY_FILE).write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
         write_report(out / REPORT_FILE, out / REPORT_DIR, summary, attempts, hand.grasp_type_names, PAPER_TABLE_II)
         return FinalizeResult(counts={"scenes": len(units), "attempts": attempts.num_rows},
-                              summary={"split": config.split, "variants": summary},
+                              summary={"split": config.split, "types": hand.grasp_type_names,
+                                       "order": list(summary), "variants": summary},
                               tables={"attempts": table_version(ATTEMPTS_TABLE),
                                       "timings": table_version(TIMINGS_TABLE)})
 
@@ -265,7 +266,8 @@ class EvaluateStage(Stage):
         from rich.console import Group
         from rich.table import Table
 
-        variants = manifest.get("summary", {}).get("variants", {})
+        stored = manifest.get("summary", {})
+        variants = {label: stored["variants"][label] for label in stored.get("order", [])}
         t2 = Table("method", "Int (cm³)", "SR %", "CR %", "SR(FG) %", "CR(FG) %", "TC (s)",
                    title="Table II layout (95 % bootstrap interval over scenes)", title_justify="left", box=None)
         for label, m in variants.items():
@@ -273,7 +275,7 @@ class EvaluateStage(Stage):
                        f"{m['tc_s']:.3f} ({m['device']})")
         for label, (sr, cr, int_cm3, tc) in PAPER_TABLE_II.items():
             t2.add_row(f"[dim]{label} (published)[/dim]", f"{int_cm3:.2f}", f"{sr:.1f}", f"{cr:.1f}", "", "", f"{tc:g}")
-        names = list(next(iter(variants.values()))["per_type"]) if variants else []
+        names = stored.get("types", [])
         t3 = Table("variant", "", *names, title="Table III layout (per grasp type)", title_justify="left", box=None)
         for label, m in variants.items():
             per = m["per_type"]
