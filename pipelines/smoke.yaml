@@ -40,3 +40,8 @@ steps:
     inputs: {render: render, collide: collide}
     params:
       scenes_per_unit: 1
+  - stage: evaluate
+    inputs: {grasps: collide, views: render}
+    params:
+      n_boot: 200
+      pictures: 2

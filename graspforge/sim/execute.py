@@ -45,7 +45,8 @@ class Execution:
     lift_m: float = knob(0.22, "The hand's mocap target rises this much after closing (m); 2 cm over the "
                                "success height, as the palm follows through a soft weld and the object "
                                "sits in soft contacts.")
-    lift_s: float = knob(0.8, "Time the target takes to rise (s); then it holds.")
+    lift_s: float = knob(1.5, "Time the target takes to rise (s), then it holds; a faster lift jerks held objects "
+                              "out (smoke scene: oracle SR 25 % at 0.8 s, 75 % at 1.5 s).")
     lift_steps: int = knob(1000, "Success must come within this many simulation steps of the lift's start.")
     success_height_m: float = knob(0.20, "Success: the object's centre of mass this far above its start (m).")
     voxel_m: float = knob(0.005, "Pitch of the voxel grid the interpenetration volume is counted on (m).")
@@ -119,9 +120,11 @@ class SceneExecutor:
 
     # --- one attempt ---------------------------------------------------------------------------
 
-    def attempt(self, target: int, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray) -> AttemptResult:
+    def attempt(self, target: int, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray, *,
+                until_closure: bool = False) -> AttemptResult:
         """Execute one grasp on object ``target`` (index into the scene's objects); wrist pose in the
-        world frame (``wrist_pos`` (3,) m, ``wrist_quat`` (4,) wxyz, palm +x = approach)."""
+        world frame (``wrist_pos`` (3,) m, ``wrist_quat`` (4,) wxyz, palm +x = approach);
+        ``until_closure``: stop once the fingers have closed (the state ``picture`` shows)."""
         m, d, ex, idx = self.model, self.data, self.execution, self.index
         theta_open, theta_close = self._types[grasp_type]
         wrist_pos = np.asarray(wrist_pos, dtype=float)
@@ -146,7 +149,9 @@ class SceneExecutor:
             rot, pos = d.xmat[body].reshape(3, 3), d.xpos[body]
             out.contacts_object = (contacts - pos) @ rot
             out.interpenetration_cm3 = self.interpenetration_cm3()
-            if not len(contacts):
+            if until_closure:
+                out.failure_reason = "not_lifted"
+            elif not len(contacts):
                 out.failure_reason = "no_contact"
             else:
                 out.lifted_m = self._lift(body, z0)
@@ -156,6 +161,21 @@ class SceneExecutor:
             out.success, out.failure_reason = False, "unstable_physics"
         out.steps = self.steps
         return out
+
+    def picture(self, target: int, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray, *,
+                size: tuple[int, int] = (480, 360)) -> np.ndarray:
+        """(H, W, 3) uint8: the scene rendered at the grasp's closure, looking at the target object
+        (``size`` (width, height) px; MuJoCo's offscreen renderer)."""
+        self.attempt(target, grasp_type, wrist_pos, wrist_quat, until_closure=True)
+        camera = mujoco.MjvCamera()
+        camera.lookat[:] = self.data.xpos[self.object_bodies[target]]
+        camera.distance, camera.azimuth, camera.elevation = 0.55, 135.0, -35.0
+        renderer = mujoco.Renderer(self.model, height=size[1], width=size[0])
+        try:
+            renderer.update_scene(self.data, camera)
+            return renderer.render().copy()
+        finally:
+            renderer.close()
 
     def _step(self, n: int) -> None:
         self.steps += n
