@@ -51,3 +51,8 @@ steps:
       object_points: 512
       affordance_points: 128
       grasps_per_view: 4
+  - stage: evaluate
+    inputs: {grasps: collide, views: render}
+    params:
+      n_boot: 200
+      pictures: 2

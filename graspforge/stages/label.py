@@ -90,17 +90,16 @@ class LabelStage(Stage):
         return [f"{b:05d}" for b in range(math.ceil(len(self._scene_ids(inputs)) / config.scenes_per_unit))]
 
     def work_items(self, config: LabelConfig, inputs: Inputs, units: list[str]) -> int:
-        """Points labelled in ``units``."""
-        views = ViewsReader(inputs["render"])
-        ids = set().union(*(self._unit_scenes(config, inputs, u) for u in units)) if units else set()
-        table = views.table.select(["scene_id", "n_points"]).to_pylist()
-        return sum(r["n_points"] for r in table if r["scene_id"] in ids)
+        """Views labelled in ``units``."""
+        scene_ids = ViewsReader(inputs["render"]).table.column("scene_id").to_pylist()
+        wanted = {s for u in units for s in self._unit_scenes(config, inputs, u)}
+        return sum(s in wanted for s in scene_ids)
 
     def estimate_work(self, config: LabelConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int] | None:
-        if "collide" not in upstream:
+        if "render" not in upstream or "collide" not in upstream:
             return None
-        scenes = upstream["collide"][1]
-        return math.ceil(scenes / config.scenes_per_unit), scenes
+        scenes, views = upstream["collide"][1], upstream["render"][1]  # collide's work items are scenes
+        return math.ceil(scenes / config.scenes_per_unit), views
 
     def _unit_scenes(self, config: LabelConfig, inputs: Inputs, unit: str) -> list[str]:
         start = int(unit) * config.scenes_per_unit
@@ -118,7 +117,7 @@ class LabelStage(Stage):
             scene_views.setdefault(r["scene_id"], []).append(r["view"])
         for scene_id in self._unit_scenes(config, inputs, unit):
             scene = scenes.scene(scene_id)
-            labeler = SceneLabeler(_grasp_points(collide, scene_id), _grasps(collide, scene_id), hand,
+            labeler = SceneLabeler(scene_grasp_points(collide, scene_id), scene_grasps(collide, scene_id), hand,
                                    radius=config.radius_m)
             for view in sorted(scene_views[scene_id]):
                 cloud = views.cloud(scene_id, view)
@@ -179,7 +178,7 @@ def affordance_masks(scene: Scene, objects: ObjectsReader, points: np.ndarray) -
     or None where the object's affordance is unknown."""
     out: dict[int, np.ndarray | None] = {}
     for p in scene.objects:
-        box = objects.object(p.object_id).affordance
+        box = objects.affordance(p.object_id)
         if box is None:
             out[p.instance] = None
             continue
@@ -195,13 +194,15 @@ def _column(table: Any, name: str) -> np.ndarray:
     return column.to_numpy(zero_copy_only=False)
 
 
-def _grasp_points(collide: SceneGraspsReader, scene_id: str) -> SceneGraspPoints:
+def scene_grasp_points(collide: SceneGraspsReader, scene_id: str) -> SceneGraspPoints:
+    """The scene's grasp points as ``SceneLabeler`` takes them."""
     t = collide.grasp_points(scene_id)
     return SceneGraspPoints(**{name: _column(t, name) for name in
                                ("instance", "type_index", "point", "kept", "candidates", "point_index")})
 
 
-def _grasps(collide: SceneGraspsReader, scene_id: str) -> SceneGrasps:
+def scene_grasps(collide: SceneGraspsReader, scene_id: str) -> SceneGrasps:
+    """The scene's surviving grasps as ``SceneLabeler`` takes them."""
     t = collide.grasps(scene_id)
     return SceneGrasps(**{name: _column(t, name) for name in
                           ("instance", "point_index", "type_index", "candidate", "robust", "depth_m", "wrist_quat",
