@@ -16,11 +16,8 @@ STAGES: dict[str, str] = {
     "render": "graspforge.stages.render:RenderStage",
     "collide": "graspforge.stages.collide:CollideStage",
     "label": "graspforge.stages.label:LabelStage",
-<<<<<<< HEAD
     "train": "graspforge.stages.train:TrainStage",
-=======
     "evaluate": "graspforge.stages.evaluate:EvaluateStage",
->>>>>>> main
 }
 
 
