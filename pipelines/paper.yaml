@@ -37,13 +37,10 @@ steps:
   - stage: label                 # §IV-B point cloud labelling: KD-tree, r = 5 mm
     inputs: {render: render, collide: collide}
     params: {}
-<<<<<<< HEAD
   - stage: train                 # §V, §VI-A: Adam lr 0.01 halved every 10 epochs, batch 8, 100 epochs, 40K points
     inputs: {labels: label}
     params:
       device: auto
-=======
   - stage: evaluate              # §VI-B/C: test scenes, two best grasps per object, lift 20 cm within 1,000 steps
     inputs: {grasps: collide, views: render}
     params: {}
->>>>>>> main
