@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import trimesh
+from conftest import tiny_scene_pipeline
 from test_simulate import HAND, R_WRAP, wrap_pose
 
 from graspforge.artifacts.grasps import GraspsReader
@@ -28,9 +29,7 @@ from graspforge.stages.collide import CollideConfig, CollideStage, collide_scene
 from graspforge.stages.label import LabelConfig, LabelStage, affordance_masks
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.render import RenderConfig, RenderStage
-from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
-from graspforge.stages.simulate import SimulateConfig, SimulateStage
 from graspforge.store import Workspace
 from graspforge.transforms import matrix_to_quat
 
@@ -123,19 +122,9 @@ procedural:
 
 @pytest.fixture(scope="module")
 def pipeline_ws(tmp_path_factory) -> Workspace:
-    """objects -> sample -> simulate -> scene-build, tiny, with the real stages."""
-    root = tmp_path_factory.mktemp("collide")
-    (root / "objects.yaml").write_text(MANIFEST)
-    ws, one = Workspace(root / "ws"), LocalExecutor(1)
-    objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=root / "objects.yaml", surface_samples=256), ws,
-                        executor=one).artifact
-    sample = run_stage(SampleStage(), SampleConfig(objects=objects.ref, num_points=8, depths=2, depth_step_m=0.03,
-                                                   rotations=4), ws, executor=one).artifact
-    run_stage(SimulateStage(), SimulateConfig(candidates=sample.ref, valid_criterion="success"), ws,
-              executor=LocalExecutor(2))
-    run_stage(SceneBuildStage(), SceneBuildConfig(objects=objects.ref, train_scenes=3, test_scenes=0,
-                                                  objects_per_scene=3, block_size=3), ws, executor=one)
-    return ws
+    """objects -> sample -> simulate -> scene-build (three train scenes), tiny, with the real stages."""
+    return tiny_scene_pipeline(tmp_path_factory.mktemp("collide"), MANIFEST, train_scenes=3, test_scenes=0,
+                               objects_per_scene=3)
 
 
 def test_stage_output_adds_up_and_is_the_same_on_any_executor(pipeline_ws: Workspace, tmp_path: Path) -> None:

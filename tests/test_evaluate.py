@@ -9,7 +9,7 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import subprocess_env
+from conftest import subprocess_env, tiny_scene_pipeline
 
 from graspforge.artifacts.evaluation import EvaluationReader
 from graspforge.artifacts.views import ViewsReader
@@ -18,11 +18,7 @@ from graspforge.executors import LocalExecutor
 from graspforge.runner import run_stage
 from graspforge.stages.collide import CollideConfig, CollideStage
 from graspforge.stages.evaluate import EvaluateConfig, EvaluateStage, gate
-from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.render import Camera, RenderConfig, RenderStage
-from graspforge.stages.sample import SampleConfig, SampleStage
-from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
-from graspforge.stages.simulate import SimulateConfig, SimulateStage
 from graspforge.store import Workspace
 
 MANIFEST = """
@@ -42,17 +38,9 @@ procedural:
 @pytest.fixture(scope="module")
 def ws(tmp_path_factory) -> Workspace:
     """objects -> sample -> simulate -> scene-build (one test scene) -> collide, tiny, with the real stages."""
-    root = tmp_path_factory.mktemp("evaluate")
-    (root / "objects.yaml").write_text(MANIFEST)
-    ws, one = Workspace(root / "ws"), LocalExecutor(1)
-    objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=root / "objects.yaml", surface_samples=256), ws,
-                        executor=one).artifact
-    sample = run_stage(SampleStage(), SampleConfig(objects=objects.ref, num_points=8, depths=2, depth_step_m=0.03,
-                                                   rotations=4), ws, executor=one).artifact
-    run_stage(SimulateStage(), SimulateConfig(candidates=sample.ref, valid_criterion="success"), ws,
-              executor=LocalExecutor(2))
-    run_stage(SceneBuildStage(), SceneBuildConfig(objects=objects.ref, train_scenes=0, test_scenes=1,
-                                                  objects_per_scene=3), ws, executor=one)
+    ws = tiny_scene_pipeline(tmp_path_factory.mktemp("evaluate"), MANIFEST, train_scenes=0, test_scenes=1,
+                             objects_per_scene=3)
+    one = LocalExecutor(1)
     run_stage(CollideStage(), CollideConfig(), ws, executor=one)
     run_stage(RenderStage(), RenderConfig(views=1, points=2000, camera=Camera(width=160, height=120)), ws,
               executor=one)

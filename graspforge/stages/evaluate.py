@@ -20,7 +20,6 @@ Outputs: ``graspforge.artifacts.evaluation`` (attempts, timings, summary.json, r
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import time
@@ -52,7 +51,7 @@ from graspforge.hand import HandSpec, load_hand
 from graspforge.sampling import approach_frames, wrist_positions
 from graspforge.sim import Protocol, SimObject
 from graspforge.sim.execute import Execution, PlacedObject, SceneExecutor
-from graspforge.stage import FinalizeResult, Inputs, Stage
+from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
 from graspforge.store import UnitRecord, Workspace
 from graspforge.transforms import matrix_to_quat
 
@@ -140,16 +139,8 @@ class EvaluateStage(Stage):
     shardable = True
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
-        for name, via, upstream, stage in (("scenes", "grasps", "scenes", "scene-build"),
-                                           ("objects", "scenes", "objects", "objects")):
-            if getattr(config, name) or name in input_ids:
-                continue
-            artifact = workspace.resolve(input_ids.get(via, getattr(config, via)))
-            found = artifact.inputs.get(upstream)
-            if not found:
-                raise InvalidInputError(f"{artifact.ref}: its manifest names no {upstream!r} input; pass {name}=REF")
-            config = dataclasses.replace(config, **{name: f"{stage}:{found}"})
-        return config
+        return inherit_inputs(config, workspace, input_ids, (("scenes", "grasps", "scene-build"),
+                                                             ("objects", "scenes", "objects")))
 
     def input_refs(self, config: EvaluateConfig) -> dict[str, str]:
         refs = {"grasps": config.grasps, "scenes": config.scenes, "objects": config.objects}
