@@ -3,6 +3,7 @@ reader and the predictor that loads it; a killed training resumes to the same we
 
 from __future__ import annotations
 
+import json
 import shutil
 import subprocess
 import sys
@@ -81,6 +82,23 @@ def test_train_writes_a_model_the_predictor_loads(labelled: Workspace) -> None:
     assert 0 < len(grasps) <= 5
     weights = load_file(reader.weights_path)
     assert weights and all(np.isfinite(w).all() for w in weights.values())
+
+
+def test_predict_command_reads_a_cloud_file(labelled: Workspace, tmp_path: Path) -> None:
+    views = ViewsReader(labelled.resolve("render:latest"))
+    scene_id = views.table.column("scene_id")[0].as_py()
+    np.save(tmp_path / "cloud.npy", views.cloud(scene_id, 0).points)
+    if not list(labelled.root.glob("train/*/manifest.json")):
+        run_stage(TrainStage(), TrainConfig(**TINY), labelled, executor=LocalExecutor(1))
+    base = [sys.executable, "-m", "graspforge", "-w", str(labelled.root), "predict", "train:latest"]
+    done = subprocess.run([*base, str(tmp_path / "cloud.npy"), "--top-k", "3", "--out", str(tmp_path / "g.json")],
+                          env=subprocess_env(), capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    grasps = json.loads((tmp_path / "g.json").read_text())
+    assert 0 < len(grasps) <= 3 and len(grasps[0]["theta"]) == 20
+    (tmp_path / "bad.npy").write_bytes(b"not an array")
+    bad = subprocess.run([*base, str(tmp_path / "bad.npy")], env=subprocess_env(), capture_output=True, text=True)
+    assert bad.returncode == 3 and "bad.npy" in bad.stderr and "Traceback" not in bad.stderr
 
 
 def test_a_killed_training_resumes_to_the_same_weights(labelled: Workspace, tmp_path: Path) -> None:
