@@ -51,8 +51,8 @@ steps:
       object_points: 512
       affordance_points: 128
       grasps_per_view: 4
-  - stage: evaluate
-    inputs: {grasps: collide, views: render}
+  - stage: evaluate             # oracle, random and the smoke model (barely trained: SR near 0 is expected)
+    inputs: {grasps: collide, views: render, model: train}
     params:
       n_boot: 200
       pictures: 2
