@@ -20,6 +20,7 @@ Outputs: ``graspforge.artifacts.evaluation`` (attempts, timings, summary.json, r
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -137,8 +138,14 @@ class EvaluateStage(Stage):
     schema_version = 1
     config_type = EvaluateConfig
     shardable = True
+    #: 2: a pipeline's model input turns the model methods on (1 ran the baselines only)
+    code_version = 2
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
+        # a pipeline's optional inputs (views, model) name the config's references too: they switch methods on
+        chosen = {name: f"{stage}:{input_ids[name]}" for name, stage in (("views", "render"), ("model", "train"))
+                  if name in input_ids and not getattr(config, name)}
+        config = dataclasses.replace(config, **chosen) if chosen else config
         return inherit_inputs(config, workspace, input_ids, (("scenes", "grasps", "scene-build"),
                                                              ("objects", "scenes", "objects")))
 
