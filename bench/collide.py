@@ -57,18 +57,8 @@ def main() -> None:
                                     objects_per_scene=args.objects_per_scene)
         scenes, simulate = built["scene-build"], built["simulate"]
         n_objects = len(ScenesReader(scenes).scene(ScenesReader(scenes).scene_ids()[0]).objects)
-        stage = CollideStage()
-        config = stage.bind(CollideConfig(scenes=scenes.ref, grasps=simulate.ref, criterion=args.criterion,
-                                          scenes_per_unit=4), ws, {})
-        inputs = {name: ws.resolve(ref) for name, ref in stage.input_refs(config).items()}
-        stage.validate(config, inputs)
-        cpu = wall = 0.0
-        results = []
-        for unit in stage.units(config, inputs):
-            c, w = time.process_time(), time.perf_counter()
-            results.append(stage.run_unit(config, inputs, unit, None, Path(tmp) / "out" / unit))
-            cpu += time.process_time() - c
-            wall += time.perf_counter() - w
+        collide = CollideConfig(scenes=scenes.ref, grasps=simulate.ref, criterion=args.criterion, scenes_per_unit=4)
+        config, inputs, results, cpu, wall = scene_dataset.time_units(CollideStage(), collide, ws, Path(tmp) / "out")
         dense_checks, dense_cpu = dense_check_rate(inputs, load_hand(config.hand), config.margin_m)
     checks = sum(r["checks"] for r in results)
     grasps_in = sum(r["grasps_in"] for r in results)

@@ -65,17 +65,8 @@ def main() -> None:
                            executor=pool).artifact
         collide = run_stage(CollideStage(), CollideConfig(scenes=scenes.ref, grasps=simulate.ref,
                                                           criterion="success"), ws, executor=pool).artifact
-        stage = LabelStage()
-        config = stage.bind(LabelConfig(render=render.ref, collide=collide.ref, scenes_per_unit=1), ws, {})
-        inputs = {name: ws.resolve(ref) for name, ref in stage.input_refs(config).items()}
-        stage.validate(config, inputs)
-        cpu = wall = 0.0
-        results = []
-        for unit in stage.units(config, inputs):
-            c, w = time.process_time(), time.perf_counter()
-            results.append(stage.run_unit(config, inputs, unit, None, Path(tmp) / "out" / unit))
-            cpu += time.process_time() - c
-            wall += time.perf_counter() - w
+        label = LabelConfig(render=render.ref, collide=collide.ref, scenes_per_unit=1)
+        config, inputs, results, cpu, wall = scene_dataset.time_units(LabelStage(), label, ws, Path(tmp) / "out")
         rules_points, rules_cpu = labelling_alone(config, inputs)
     points = sum(r["points"] for r in results)
     views = sum(r["views"] for r in results)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
+from typing import Any
 
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.executors import LocalExecutor
@@ -30,3 +32,22 @@ def build(ws: Workspace, *, objects: int, points: int, scenes: int, objects_per_
         objects=library.ref, train_scenes=scenes, test_scenes=0, block_size=4, object_ids=ids,
         objects_per_scene=min(objects_per_scene, len(ids))), ws, executor=pool).artifact
     return {"objects": library, "sample": sample, "simulate": simulate, "scene-build": built}
+
+
+def time_units(stage: Any, config: Any, ws: Workspace,
+               out: Path) -> tuple[Any, dict[str, Artifact], list, float, float]:
+    """Bind ``config``, then run every unit of ``stage`` in this process into ``out``: the bound config, the
+    inputs, the units' results, and the process CPU and wall seconds they took (one core: units are
+    single-threaded)."""
+    config = stage.bind(config, ws, {})
+    inputs = {name: ws.resolve(ref) for name, ref in stage.input_refs(config).items()}
+    stage.validate(config, inputs)
+    cpu = wall = 0.0
+    results = []
+    for unit in stage.units(config, inputs):
+        c, w = time.process_time(), time.perf_counter()
+        results.append(stage.run_unit(config, inputs, unit, None, out / unit))
+        cpu += time.process_time() - c
+        wall += time.perf_counter() - w
+    return config, inputs, results, cpu, wall
+

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import subprocess_env
+from conftest import subprocess_env, tiny_scene_pipeline
 from safetensors.numpy import load_file
 
 from graspforge.artifacts.model import ModelReader
@@ -23,11 +23,7 @@ from graspforge.runner import run_stage
 from graspforge.scene.rgbd import Camera
 from graspforge.stages.collide import CollideConfig, CollideStage
 from graspforge.stages.label import LabelConfig, LabelStage
-from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.render import RenderConfig, RenderStage
-from graspforge.stages.sample import SampleConfig, SampleStage
-from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
-from graspforge.stages.simulate import SimulateConfig, SimulateStage
 from graspforge.stages.train import TrainConfig, TrainStage
 from graspforge.store import Workspace
 
@@ -49,17 +45,9 @@ TINY = {"epochs": 2, "batch_size": 2, "num_points": 512, "object_points": 256, "
 
 @pytest.fixture(scope="module")
 def labelled(tmp_path_factory) -> Workspace:
-    root = tmp_path_factory.mktemp("train")
-    (root / "objects.yaml").write_text(MANIFEST)
-    ws, one = Workspace(root / "ws"), LocalExecutor(1)
-    objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=root / "objects.yaml", surface_samples=256), ws,
-                        executor=one).artifact
-    sample = run_stage(SampleStage(), SampleConfig(objects=objects.ref, num_points=8, depths=2, depth_step_m=0.03,
-                                                   rotations=4), ws, executor=one).artifact
-    run_stage(SimulateStage(), SimulateConfig(candidates=sample.ref, valid_criterion="success"), ws,
-              executor=LocalExecutor(2))
-    run_stage(SceneBuildStage(), SceneBuildConfig(objects=objects.ref, train_scenes=3, test_scenes=0,
-                                                  objects_per_scene=3, block_size=3), ws, executor=one)
+    ws = tiny_scene_pipeline(tmp_path_factory.mktemp("train"), MANIFEST, train_scenes=3, test_scenes=0,
+                             objects_per_scene=3)
+    one = LocalExecutor(1)
     render = run_stage(RenderStage(), RenderConfig(views=1, points=4000, camera=Camera(width=160, height=120)), ws,
                        executor=one).artifact
     collide = run_stage(CollideStage(), CollideConfig(), ws, executor=one).artifact

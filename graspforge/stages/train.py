@@ -58,7 +58,7 @@ from graspforge.model.training import (
     train_epoch,
     validation_auc,
 )
-from graspforge.stage import FinalizeResult, Inputs, Stage
+from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
 from graspforge.store import UnitRecord, Workspace, canonical_json
 
 log = logging.getLogger(__name__)
@@ -127,16 +127,9 @@ class TrainStage(Stage):
     config_type = TrainConfig
 
     def bind(self, config: TrainConfig, workspace: Workspace, input_ids: dict[str, str]) -> TrainConfig:
-        for name, via, upstream, stage in (("render", "labels", "render", "render"),
-                                           ("scenes", "render", "scenes", "scene-build"),
-                                           ("objects", "scenes", "objects", "objects")):
-            if getattr(config, name) or name in input_ids:
-                continue
-            artifact = workspace.resolve(input_ids.get(via, getattr(config, via)))
-            found = artifact.inputs.get(upstream)
-            if not found:
-                raise InvalidInputError(f"{artifact.ref}: its manifest names no {upstream!r} input; pass {name}=REF")
-            config = dataclasses.replace(config, **{name: f"{stage}:{found}"})
+        config = inherit_inputs(config, workspace, input_ids, (("render", "labels", "render"),
+                                                               ("scenes", "render", "scene-build"),
+                                                               ("objects", "scenes", "objects")))
         if config.checkpoint_dir is None:
             config = dataclasses.replace(config, checkpoint_dir=workspace.cache_dir / "train")
         return config
