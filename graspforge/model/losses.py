@@ -12,7 +12,7 @@ import torch.nn.functional as F
 from graspforge.hand.layer import HandLayer, quat_to_matrix_torch
 from graspforge.hand.spec import HandSpec
 from graspforge.labeling import theta_span
-from graspforge.model.pointnet2 import knn
+from graspforge.model.pointnet2 import nearest
 
 
 @dataclass(frozen=True)
@@ -83,8 +83,7 @@ def contact_loss(contact_vertices: torch.Tensor, scene_points: torch.Tensor, thr
     ``contact_vertices`` (M, K, 3), is at most T = ``threshold_m``; ``scene_points`` (M, P, 3). Each term is
     0 at D = T and −1.245 at D = 0 (f in mm, T = 5 mm): it pulls the contact part onto the points it nearly
     touches, and a point entering the band only lowers the loss."""
-    dist, _ = knn(scene_points, contact_vertices, 1)
-    dist = dist[..., 0]
+    dist, _ = nearest(scene_points, contact_vertices)
     near = dist <= threshold_m
     term = contact_normaliser(torch.tensor(threshold_m, dtype=dist.dtype)) - contact_normaliser(dist)
     return torch.where(near, term, torch.zeros_like(dist)).sum(-1)
@@ -96,11 +95,10 @@ def signed_distance(vertices: torch.Tensor, scene_points: torch.Tensor, scene_no
     (M, P, 3) along its outward normal (M, P, 3), and to the table plane z = ``table_z`` (None: no table);
     the smaller of the two. ``band_m``: a vertex farther than this from its nearest point counts as outside
     (for partial surfaces, e.g. one observed view, whose normals say nothing about points far away)."""
-    dist, idx = knn(vertices, scene_points, 1)
-    idx, dist = idx[..., 0], dist[..., 0]
-    nearest = torch.gather(scene_points, 1, idx[..., None].expand(-1, -1, 3))
+    dist, idx = nearest(vertices, scene_points)
+    closest = torch.gather(scene_points, 1, idx[..., None].expand(-1, -1, 3))
     normal = torch.gather(scene_normals, 1, idx[..., None].expand(-1, -1, 3))
-    sd = ((vertices - nearest) * normal).sum(-1)
+    sd = ((vertices - closest) * normal).sum(-1)
     if band_m is not None:
         sd = torch.where(dist > band_m, dist, sd)
     return sd if table_z is None else torch.minimum(sd, vertices[..., 2] - table_z)

@@ -45,6 +45,17 @@ def knn(query: torch.Tensor, points: torch.Tensor, k: int, chunk: int = 2048) ->
     return torch.cat(dists, 1), torch.cat(idxs, 1)
 
 
+def nearest(query: torch.Tensor, points: torch.Tensor, chunk: int = 2048) -> tuple[torch.Tensor, torch.Tensor]:
+    """The nearest of ``points`` (B, N, 3) to each of ``query`` (B, S, 3): distances (B, S), differentiable in
+    both, and int64 indices (B, S). The search runs without autograd (``knn``); the distance is then recomputed
+    on the gathered nearest points, so backward costs O(S) instead of the O(S × N) of the full distance matrix
+    (same value and gradient: a minimum's gradient flows only to its argmin)."""
+    with torch.no_grad():
+        idx = knn(query.detach(), points.detach(), 1, chunk)[1][..., 0]
+    nearest_points = torch.gather(points, 1, idx[..., None].expand(-1, -1, 3))
+    return torch.linalg.vector_norm(query - nearest_points, dim=-1), idx
+
+
 def ball_query(xyz: torch.Tensor, centres: torch.Tensor, radius: float, k: int) -> torch.Tensor:
     """(B, S, k) int64 indices into ``xyz`` (B, N, 3): each centre's (B, S, 3) ``k`` nearest points within
     ``radius`` (a masked top-k); missing neighbours repeat the nearest one (the centre itself when it is one
