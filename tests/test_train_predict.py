@@ -10,7 +10,7 @@ from train_scene import tiny_view
 from graspforge.hand import load_hand
 from graspforge.model.losses import GraspGeometry
 from graspforge.model.net import GraspNet
-from graspforge.model.predict import Predictor, pose_nms
+from graspforge.model.predict import Predictor, pose_nms, tree_search
 
 
 def _predictor() -> Predictor:
@@ -60,3 +60,21 @@ def test_optimisation_lowers_contact_and_collision_within_limits():
     assert torch.all(after < before), (before, after)
     lower, upper = torch.tensor(np.asarray(hand.lower)), torch.tensor(np.asarray(hand.upper))
     assert torch.all(t2 >= lower.float() - 1e-6) and torch.all(t2 <= upper.float() + 1e-6)
+
+
+def test_tree_search_finds_the_exhaustive_nearest_points():
+    view = tiny_view(n_table=0, n_object=1000)
+    p = _predictor()
+    geo = p.geometry
+    rows = torch.tensor([10, 200, 700])
+    types = torch.tensor([0, 3, 4])
+    quat = torch.tensor([[1.0, 0.2, 0.0, 0.1], [0.3, 1.0, 0.0, 0.0], [0.6, 0.3, -0.6, 0.3]])
+    quat = quat / quat.norm(dim=-1, keepdim=True)
+    wrist = geo.wrist_pos(torch.from_numpy(view.points[rows.numpy()]), torch.full((3,), -0.01), quat, types)
+    theta = geo.theta_rad(torch.full((3, 20), 0.5), types)
+    scene, normals = p.local_scene(view.points, np.array([0.5, 0.0, 0.3]), rows, 256)
+    verts = geo.layer.vertices(wrist, quat, theta)[0]
+    exhaustive = torch.cdist(verts, scene).argmin(-1)
+    np.testing.assert_array_equal(tree_search(scene)(verts).numpy(), exhaustive.numpy())
+    np.testing.assert_allclose(p.optimisation_loss(wrist, quat, theta, types, scene, normals, tree_search(scene)),
+                               p.optimisation_loss(wrist, quat, theta, types, scene, normals), rtol=1e-6)

@@ -3,6 +3,7 @@ formula is read. Units: metres, radians; quaternions (w, x, y, z), palm → worl
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -13,6 +14,10 @@ from graspforge.hand.layer import HandLayer, quat_to_matrix_torch
 from graspforge.hand.spec import HandSpec
 from graspforge.labeling import theta_span
 from graspforge.model.pointnet2 import nearest
+
+#: Finds the nearest scene point of every vertex: detached vertices (M, V, 3) -> int64 rows (M, V) of the
+#: grasp's scene points.
+NearestSearch = Callable[[torch.Tensor], torch.Tensor]
 
 
 @dataclass(frozen=True)
@@ -90,24 +95,27 @@ def contact_loss(contact_vertices: torch.Tensor, scene_points: torch.Tensor, thr
 
 
 def signed_distance(vertices: torch.Tensor, scene_points: torch.Tensor, scene_normals: torch.Tensor,
-                    table_z: float | None = 0.0, band_m: float | None = None) -> torch.Tensor:
+                    table_z: float | None = 0.0, band_m: float | None = None,
+                    search: NearestSearch | None = None) -> torch.Tensor:
     """(M, V) signed distance of ``vertices`` (M, V, 3) to the scene: to the nearest of ``scene_points``
     (M, P, 3) along its outward normal (M, P, 3), and to the table plane z = ``table_z`` (None: no table);
     the smaller of the two. ``band_m``: a vertex farther than this from its nearest point counts as outside
-    (for partial surfaces, e.g. one observed view, whose normals say nothing about points far away)."""
-    dist, idx = nearest(vertices, scene_points)
-    closest = torch.gather(scene_points, 1, idx[..., None].expand(-1, -1, 3))
-    normal = torch.gather(scene_normals, 1, idx[..., None].expand(-1, -1, 3))
-    sd = ((vertices - closest) * normal).sum(-1)
+    (for partial surfaces, e.g. one observed view, whose normals say nothing about points far away).
+    ``search``: finds the nearest scene point of each vertex (default: ``nearest``'s exhaustive search)."""
+    idx = nearest(vertices, scene_points)[1] if search is None else search(vertices.detach())
+    offset = vertices - torch.gather(scene_points, 1, idx[..., None].expand(-1, -1, 3))
+    sd = (offset * torch.gather(scene_normals, 1, idx[..., None].expand(-1, -1, 3))).sum(-1)
     if band_m is not None:
+        dist = torch.linalg.vector_norm(offset, dim=-1)
         sd = torch.where(dist > band_m, dist, sd)
     return sd if table_z is None else torch.minimum(sd, vertices[..., 2] - table_z)
 
 
 def collision_loss(vertices: torch.Tensor, scene_points: torch.Tensor, scene_normals: torch.Tensor,
-                   table_z: float | None = 0.0, band_m: float | None = None) -> torch.Tensor:
+                   table_z: float | None = 0.0, band_m: float | None = None,
+                   search: NearestSearch | None = None) -> torch.Tensor:
     """(M,) per grasp: Σⱼ −min(D_s(Vⱼ), 0) over its hand vertices (M, V, 3), metres (``signed_distance``)."""
-    return (-signed_distance(vertices, scene_points, scene_normals, table_z, band_m).clamp_max(0.0)).sum(-1)
+    return (-signed_distance(vertices, scene_points, scene_normals, table_z, band_m, search).clamp_max(0.0)).sum(-1)
 
 
 class GraspGeometry(torch.nn.Module):
@@ -140,9 +148,11 @@ class GraspGeometry(torch.nn.Module):
 
     def losses(self, wrist_pos: torch.Tensor, quat: torch.Tensor, theta_rad: torch.Tensor, type_index: torch.Tensor,
                scene_points: torch.Tensor, scene_normals: torch.Tensor, threshold_m: float,
-               table_z: float | None = 0.0, band_m: float | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+               table_z: float | None = 0.0, band_m: float | None = None, search: NearestSearch | None = None
+               ) -> tuple[torch.Tensor, torch.Tensor]:
         """Per grasp (M,): the contact term (``contact_loss`` on the type's contact part) and the collision
-        term (``collision_loss`` on all hand vertices) against ``scene_points``/``scene_normals`` (M, P, 3)."""
+        term (``collision_loss`` on all hand vertices, nearest scene points found by ``search``, default
+        exhaustive) against ``scene_points``/``scene_normals`` (M, P, 3)."""
         verts, _, _, _ = self.layer.vertices(wrist_pos, quat, theta_rad)
         contact = torch.zeros(len(type_index), dtype=verts.dtype, device=verts.device)
         for t, grasp_type in enumerate(self.hand.grasp_types):
@@ -150,4 +160,4 @@ class GraspGeometry(torch.nn.Module):
             if len(rows):
                 part = verts[rows][:, self.layer.contact_index(grasp_type.name)]
                 contact = contact.index_put((rows,), contact_loss(part, scene_points[rows], threshold_m))
-        return contact, collision_loss(verts, scene_points, scene_normals, table_z, band_m)
+        return contact, collision_loss(verts, scene_points, scene_normals, table_z, band_m, search)

@@ -19,7 +19,7 @@ from scipy.spatial import cKDTree
 from graspforge.artifacts.model import ModelReader
 from graspforge.errors import InvalidInputError
 from graspforge.hand import load_hand
-from graspforge.model.losses import GraspGeometry, LossWeights
+from graspforge.model.losses import GraspGeometry, LossWeights, NearestSearch
 from graspforge.model.net import GraspNet, NetConfig, centre_points
 from graspforge.model.pointnet2 import knn
 from graspforge.store import Artifact
@@ -118,11 +118,13 @@ class Predictor:
                                              chosen_score.cpu().numpy())]
 
     def optimisation_loss(self, wrist: torch.Tensor, quat: torch.Tensor, theta: torch.Tensor, types: torch.Tensor,
-                          scene: torch.Tensor, normals: torch.Tensor) -> torch.Tensor:
-        """(M,) λ4·contact + λ5·collision of each grasp against its local observed points (M, P, 3)."""
+                          scene: torch.Tensor, normals: torch.Tensor, search: NearestSearch | None = None
+                          ) -> torch.Tensor:
+        """(M,) λ4·contact + λ5·collision of each grasp against its local observed points (M, P, 3);
+        ``search``: how hand vertices find their nearest local point (default exhaustive; ``tree_search``)."""
         w = self.weights
         cont, coll = self.geometry.losses(wrist, quat, theta, types, scene, normals, w.contact_threshold_m,
-                                          table_z=None, band_m=COLLISION_BAND_M)
+                                          table_z=None, band_m=COLLISION_BAND_M, search=search)
         return w.contact * cont + w.collision * coll
 
     def local_scene(self, points: np.ndarray, viewpoint: np.ndarray, grasp_rows: torch.Tensor, size: int = 512
@@ -142,10 +144,11 @@ class Predictor:
         """Adam on (wrist, quat, θ) of every grasp for ``steps`` steps; θ clamped to the joint limits after each
         step and the quaternion renormalised. Returns the optimised (wrist, quat, θ)."""
         scene, normals = self.local_scene(points, viewpoint, rows, local_points)
+        search = tree_search(scene)
         params = [wrist.clone().requires_grad_(), quat.clone().requires_grad_(), theta.clone().requires_grad_()]
         opt = torch.optim.Adam(params, lr=lr)
         for _ in range(steps):
-            loss = self.optimisation_loss(*params, types, scene, normals).sum()
+            loss = self.optimisation_loss(*params, types, scene, normals, search).sum()
             opt.zero_grad()
             loss.backward()
             opt.step()
@@ -153,6 +156,19 @@ class Predictor:
                 params[2].copy_(torch.minimum(torch.maximum(params[2], self.geometry.lower), self.geometry.upper))
                 params[1].div_(params[1].norm(dim=-1, keepdim=True))
         return tuple(p.detach() for p in params)
+
+
+def tree_search(scene: torch.Tensor) -> NearestSearch:
+    """The exact nearest-point search of ``signed_distance`` through one KD-tree per grasp, built once over its
+    local points ``scene`` (M, P, 3): each query costs O(V log P) instead of the exhaustive O(V · P)."""
+    trees = [cKDTree(s) for s in scene.detach().cpu().numpy().astype(np.float64)]
+
+    def search(vertices: torch.Tensor) -> torch.Tensor:
+        v = vertices.cpu().numpy().astype(np.float64)
+        rows = np.stack([tree.query(v[i])[1] for i, tree in enumerate(trees)])
+        return torch.from_numpy(rows.astype(np.int64)).to(vertices.device)
+
+    return search
 
 
 def pose_nms(wrist_pos: np.ndarray, wrist_quat: np.ndarray, type_index: np.ndarray, top_k: int) -> np.ndarray:
