@@ -63,6 +63,8 @@ def test_train_writes_a_model_the_predictor_loads(labelled: Workspace) -> None:
     assert steps.num_rows == 2 and epochs.num_rows == 2  # one batch of the 2 training views per epoch
     assert np.all(np.isfinite(steps.column("total").to_numpy()))
     assert (model.path / "metrics/loss_curve.png").read_bytes()[:4] == b"\x89PNG"
+    timing = json.loads((model.path / "manifest.json").read_text())["summary"]["timing"]
+    assert timing["epochs_timed"] == 2 and timing["wall_s"] > 0 and timing["cpu_s"] > 0
     views = ViewsReader(labelled.resolve("render:latest"))
     scene_id, view = views.table.column("scene_id")[0].as_py(), 0
     grasps = Predictor.from_artifact(model).predict(views.cloud(scene_id, view).points,

@@ -192,6 +192,7 @@ class TrainStage(Stage):
         if (ckpt / "state.json").exists():
             state = load_checkpoint(ckpt, net, optimiser)
             start, steps, epochs = state["epoch"] + 1, state["steps"], state["epochs"]
+        wall0, cpu0 = time.perf_counter(), time.process_time()
         with ProgressReporter("train: epochs", config.epochs - start) as bar:
             for epoch in range(start, config.epochs):
                 began = time.perf_counter()
@@ -215,18 +216,21 @@ class TrainStage(Stage):
                 log.info("train: epoch %d L_grasp %.4f (L_seg %.4f)", epoch, mean["total"],
                          mean["seg_affordance"] + mean["seg_graspness"])
                 bar.advance()
+        timing = {"wall_s": time.perf_counter() - wall0, "cpu_s": time.process_time() - cpu0,
+                  "epochs_timed": config.epochs - start, "torch_threads": torch.get_num_threads()}
         write_model(out, net, net_config, config, config.hand, steps, epochs)
         shutil.rmtree(ckpt, ignore_errors=True)
         last = epochs[-1]
         return {"epochs": config.epochs, "steps": len(steps), "train_views": len(train_keys),
-                "val_views": len(val_keys), "device": device.type,
+                "val_views": len(val_keys), "device": device.type, "timing": timing,
                 "final": {k: last[k] if math.isfinite(last[k]) else None  # JSON: an undefined AUC is null
                           for k in ("total", "seg_affordance", "seg_graspness", "val_auc_affordance")}}
 
     def finalize(self, config: TrainConfig, inputs: Inputs, units: dict[str, UnitRecord], out: Path) -> FinalizeResult:
         result = units["model"].result
         return FinalizeResult(counts={k: result[k] for k in ("epochs", "steps", "train_views", "val_views")},
-                              summary={"device": result["device"], "final": result["final"]},
+                              summary={"device": result["device"], "final": result["final"],
+                                       "timing": result["timing"]},
                               tables={"train_steps": table_version(STEPS_TABLE),
                                       "train_epochs": table_version(EPOCHS_TABLE)})
 
