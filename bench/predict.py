@@ -7,7 +7,12 @@ noise) with five boxes on it, world frame. Reports wall time and process CPU tim
 median of ``--repeat`` runs after one warm-up, with and without the optimisation. Target: ≤ 1.5 s on 2 cores
 (paper: 0.27 s on a GPU).
 
-Run: ``python bench/predict.py [--points 40000] [--threads 2] [--device cpu] [--model REF --workspace DIR]``
+``--grasps M`` also times the optimisation alone on M fixed grasps (seeded points on the boxes, random
+orientations, half-closed θ), with the per-grasp KD-tree search and with the exhaustive search it equals,
+alternating, ``--repeat`` times each.
+
+Run: ``python bench/predict.py [--points 40000] [--threads 2] [--device cpu] [--model REF --workspace DIR]
+[--grasps 50]``
 """
 
 from __future__ import annotations
@@ -53,6 +58,7 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--model", default=None, help="A train artifact ref (with --workspace).")
     parser.add_argument("--workspace", default="graspforge-data")
+    parser.add_argument("--grasps", type=int, default=0, help="Also time the optimisation alone on this many grasps.")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     if args.model:
@@ -82,6 +88,29 @@ def main() -> None:
             cpus.append(time.process_time() - c0)
         print(f"optimise={optimise}: {len(grasps)} grasps, median wall {np.median(walls):.3f} s, "
               f"median process CPU {np.median(cpus):.3f} s (runs: {', '.join(f'{w:.3f}' for w in walls)})")
+    if args.grasps:
+        time_search(predictor, points, cam, args.grasps, args.repeat)
+
+
+def time_search(predictor: Predictor, points: np.ndarray, cam: np.ndarray, m: int, repeat: int) -> None:
+    """The optimisation alone on ``m`` fixed grasps, KD-tree and exhaustive nearest-point search alternating."""
+    rng = np.random.default_rng(1)
+    geo = predictor.geometry
+    rows = torch.from_numpy(rng.choice(np.flatnonzero(points[:, 2] > 0.01), m, replace=False))
+    types = torch.from_numpy(rng.integers(0, len(geo.hand.grasp_types), m))
+    quat = torch.nn.functional.normalize(torch.from_numpy(rng.normal(size=(m, 4))).float(), dim=-1)
+    wrist = geo.wrist_pos(torch.from_numpy(points[rows.numpy()]), torch.zeros(m), quat, types)
+    theta = geo.theta_rad(torch.full((m, geo.hand.n_joints), 0.5), types)
+    times: dict[str, list[tuple[float, float]]] = {"tree": [], "exhaustive": []}
+    for _ in range(repeat):
+        for search in times:
+            w0, c0 = time.perf_counter(), time.process_time()
+            predictor.optimise(points, cam[:3, 3], rows, types, wrist, quat, theta, 10, search=search)
+            times[search].append((time.perf_counter() - w0, time.process_time() - c0))
+    for search, runs in times.items():
+        walls, cpus = zip(*runs)
+        print(f"optimisation alone, {m} grasps, {search} search: median wall {np.median(walls):.3f} s, "
+              f"median process CPU {np.median(cpus):.3f} s")
 
 
 if __name__ == "__main__":

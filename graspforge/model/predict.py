@@ -140,15 +140,18 @@ class Predictor:
 
     def optimise(self, points: np.ndarray, viewpoint: np.ndarray, rows: torch.Tensor, types: torch.Tensor,
                  wrist: torch.Tensor, quat: torch.Tensor, theta: torch.Tensor, steps: int, local_points: int = 512,
-                 lr: float = 2e-3) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+                 lr: float = 2e-3, search: str = "tree") -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Adam on (wrist, quat, θ) of every grasp for ``steps`` steps; θ clamped to the joint limits after each
-        step and the quaternion renormalised. Returns the optimised (wrist, quat, θ)."""
+        step and the quaternion renormalised. ``search``: "tree" (``tree_search``) or "exhaustive" (the
+        reference it equals, for benchmarks). Returns the optimised (wrist, quat, θ)."""
+        if search not in ("tree", "exhaustive"):
+            raise ValueError(f"search must be tree or exhaustive, got {search!r}")
         scene, normals = self.local_scene(points, viewpoint, rows, local_points)
-        search = tree_search(scene)
+        nearest_search = tree_search(scene) if search == "tree" else None
         params = [wrist.clone().requires_grad_(), quat.clone().requires_grad_(), theta.clone().requires_grad_()]
         opt = torch.optim.Adam(params, lr=lr)
         for _ in range(steps):
-            loss = self.optimisation_loss(*params, types, scene, normals, search).sum()
+            loss = self.optimisation_loss(*params, types, scene, normals, nearest_search).sum()
             opt.zero_grad()
             loss.backward()
             opt.step()
