@@ -10,6 +10,8 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
 
+from graspforge.sim.execute import ATTEMPT_FAILURES as FAILURES
+
 #: Bar colours of the variants, in order (RGB).
 COLOURS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75)]
 
@@ -26,36 +28,59 @@ def _v(x: float | None, scale: float = 1.0, digits: int = 2) -> str:
 
 
 def write_report(path: Path, folder: Path, summary: dict[str, Any], attempts: pa.Table, type_names: Sequence[str],
-                 paper: dict[str, tuple[float, float, float, float]]) -> None:
-    """Write ``path`` (Markdown) and its plots under ``folder`` (next to the grasp pictures already there)."""
+                 paper: dict[str, dict[str, tuple]]) -> None:
+    """Write ``path`` (Markdown) and its plots under ``folder`` (next to the grasp pictures already there);
+    ``paper``: the published tables ``II`` (SR, CR, Int, TC), ``III`` (Int, SR, CR per type), ``IV`` (SR, CR,
+    SR(FG), CR(FG)) by row label."""
     folder.mkdir(parents=True, exist_ok=True)
     sr_per_type(folder / "sr_per_type.png", summary, type_names)
     score_vs_success(folder / "score_vs_success.png", attempts, list(summary))
     rel = folder.name
+    parallel = {k: m for k, m in summary.items() if m["protocol"] == "parallel"}
+    sequential = {k: m for k, m in summary.items() if m["protocol"] == "sequential"}
     lines = ["# Evaluation report", "",
              "Simulated clutter benchmark (paper §VI-B/C). Rates in %, with the 95 % bootstrap interval over scenes.",
-             "", "## Table II layout", "",
-             "| method | Int (cm³) | SR % | CR % | SR(FG) % | CR(FG) % | TC (s) | attempts | scenes |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             ""]
+    if parallel:
+        lines += ["## Table II layout (parallel protocol)", "",
+                  "| method | Int (cm³) | SR % | CR % | SR(FG) % | CR(FG) % | TC (s) | attempts | scenes |",
+                  "|---|---|---|---|---|---|---|---|---|"]
+        for label, m in parallel.items():
+            lines.append(f"| {label} | {_v(m['int_cm3'])} | {_pct(m['sr'])} | {_pct(m['cr'])} | {_pct(m['sr_fg'])} | "
+                         f"{_pct(m['cr_fg'])} | {m['tc_s']:.3f} ({m['device']}) | {m['attempts']} | {m['scenes']} |")
+        for label, (sr, cr, int_cm3, tc) in paper["II"].items():
+            lines.append(f"| {label} (published) | {int_cm3:.2f} | {sr:.1f} | {cr:.1f} | | | {tc:g} | | |")
+        lines += ["", "## Table III layout (per grasp type, parallel protocol)", "",
+                  "| variant | metric | " + " | ".join(type_names) + " |", "|---|---|" + "---|" * len(type_names)]
+        for label, m in parallel.items():
+            per = m["per_type"]
+            lines.append(f"| {label} | Int (cm³) | " + " | ".join(_v(per[n]["int_cm3"]) for n in type_names) + " |")
+            lines.append("| | SR % | " + " | ".join(_v(per[n]["sr"], 100, 1) for n in type_names) + " |")
+            lines.append("| | CR % | " + " | ".join(_v(per[n]["cr"], 100, 1) for n in type_names) + " |")
+            lines.append("| | attempts | " + " | ".join(str(per[n]["attempts"]) for n in type_names) + " |")
+        for label, rows in paper["III"].items():
+            if all(len(r) == len(type_names) for r in rows):
+                for metric, values in zip(("Int (cm³)", "SR %", "CR %"), rows):
+                    first = f"{label} (published)" if metric.startswith("Int") else ""
+                    lines.append(f"| {first} | {metric} | " + " | ".join(f"{x:g}" for x in values) + " |")
+    if sequential:
+        lines += ["", "## Table IV layout (sequential protocol)", "",
+                  "Per scene: the best grasp, the lifted object removed, the view re-rendered, predict again, until "
+                  "the scene is clear or the consecutive failures stop it (docs/evaluate.md).", "",
+                  "| method | SR % | CR % | SR(FG) % | CR(FG) % | attempts | scenes clear / failures / no grasp | "
+                  "TC (s) |", "|---|---|---|---|---|---|---|---|"]
+        for label, m in sequential.items():
+            st = m["stops"]
+            lines.append(f"| {label} | {_pct(m['sr'])} | {_pct(m['cr'])} | {_pct(m['sr_fg'])} | {_pct(m['cr_fg'])} | "
+                         f"{m['attempts']} | {st['clear']} / {st['failures']} / {st['no_grasp']} | "
+                         f"{m['tc_s']:.3f} ({m['device']}) |")
+        for label, (sr, cr, sr_fg, cr_fg) in paper["IV"].items():
+            lines.append(f"| {label} (published, real robot) | {sr:.1f} | {cr:.1f} | {sr_fg:.1f} | {cr_fg:.1f} | | | |")
+    lines += ["", "## Failures per reason", "", "| variant | " + " | ".join(FAILURES) + " |",
+              "|---|" + "---|" * len(FAILURES)]
     for label, m in summary.items():
-        lines.append(f"| {label} | {_v(m['int_cm3'])} | {_pct(m['sr'])} | {_pct(m['cr'])} | {_pct(m['sr_fg'])} | "
-                     f"{_pct(m['cr_fg'])} | {m['tc_s']:.3f} ({m['device']}) | {m['attempts']} | {m['scenes']} |")
-    for label, (sr, cr, int_cm3, tc) in paper.items():
-        lines.append(f"| {label} (published) | {int_cm3:.2f} | {sr:.1f} | {cr:.1f} | | | {tc:g} | | |")
-    lines += ["", "## Table III layout (per grasp type)", "",
-              "| variant | metric | " + " | ".join(type_names) + " |", "|---|---|" + "---|" * len(type_names)]
-    for label, m in summary.items():
-        per = m["per_type"]
-        lines.append(f"| {label} | Int (cm³) | " + " | ".join(_v(per[n]["int_cm3"]) for n in type_names) + " |")
-        lines.append("| | SR % | " + " | ".join(_v(per[n]["sr"], 100, 1) for n in type_names) + " |")
-        lines.append("| | CR % | " + " | ".join(_v(per[n]["cr"], 100, 1) for n in type_names) + " |")
-        lines.append("| | attempts | " + " | ".join(str(per[n]["attempts"]) for n in type_names) + " |")
-    lines += ["", "## Failures per reason", "", "| variant | " + " | ".join(("no_contact", "dropped",
-                                                                                 "unstable_physics")) + " |",
-              "|---|---|---|---|"]
-    for label, m in summary.items():
-        f = m["failures"]
-        lines.append(f"| {label} | {f.get('no_contact', 0)} | {f.get('dropped', 0)} | {f.get('unstable_physics', 0)} |")
+        lines.append(f"| {label} | " + " | ".join(str(m["failures"].get(f, 0)) for f in FAILURES) + " |")
+    lines += oracle_failures(attempts)
     lines += ["", "## Plots", "", f"![SR per grasp type]({rel}/sr_per_type.png)", "",
               f"![Score vs success]({rel}/score_vs_success.png)", "", "## Grasps at closure", ""]
     for kind in ("good", "failed"):
@@ -63,6 +88,24 @@ def write_report(path: Path, folder: Path, summary: dict[str, Any], attempts: pa
         lines.append(f"{kind}: " + (" ".join(f"![{p}]({rel}/{p})" for p in pictures) if pictures else "none"))
         lines.append("")
     path.write_text("\n".join(lines) + "\n")
+
+
+def oracle_failures(attempts: pa.Table) -> list[str]:
+    """Markdown lines: every failed attempt of the parallel oracle (the labels and the evaluation disagree there)."""
+    a = attempts.filter(pc.and_(pc.equal(attempts.column("variant"), "oracle"),
+                                pc.invert(attempts.column("success"))))
+    if a.num_rows == 0:
+        return []
+    lines = ["", "### The oracle's failures", "",
+             "The oracle executes the dataset's own robust grasps, so each of its failures is a disagreement "
+             "between the labels (simulate, the object alone) and the evaluation (the whole scene): "
+             "docs/evaluate.md lists the known causes.", "",
+             "| scene | object | type | reason | approach error (mm) | contacts | lifted (cm) |",
+             "|---|---|---|---|---|---|---|"]
+    for r in a.to_pylist():
+        lines.append(f"| {r['scene_id']} | {r['object_id']} | {r['grasp_type']} | {r['failure_reason']} | "
+                     f"{1000 * r['approach_error_m']:.1f} | {r['n_contacts']} | {100 * r['lifted_m']:.1f} |")
+    return lines
 
 
 def _canvas(width: int, height: int) -> tuple[Any, Any]:

@@ -4,7 +4,8 @@
 # dataset, model or protocol changes the numbers.
 # Run, then gate (exit 7 on a regression; docs/evaluate.md):
 #   graspforge run pipelines/nightly-eval.yaml
-#   graspforge evaluate --views render:latest --seed 20261213 --compare evaluate:<reference id> --max-drop 2.0
+#   graspforge evaluate --views render:latest --seed 20261213 --protocols parallel --protocols sequential \
+#     --compare evaluate:<reference id> --max-drop 2.0
 name: nightly-eval
 steps:
   - stage: objects
@@ -40,4 +41,5 @@ steps:
     inputs: {grasps: collide, views: render}
     params:
       seed: 20261213
+      protocols: [parallel, sequential]
       max_drop: 2.0

@@ -56,3 +56,4 @@ steps:
     params:
       n_boot: 200
       pictures: 2
+      protocols: [parallel, sequential]

@@ -49,13 +49,14 @@ def ws(tmp_path_factory) -> Workspace:
 
 @pytest.fixture(scope="module")
 def evaluation(ws: Workspace):
-    return run_stage(EvaluateStage(), EvaluateConfig(views="render:latest", n_boot=200, pictures=1), ws,
+    return run_stage(EvaluateStage(), EvaluateConfig(views="render:latest", n_boot=200, pictures=1,
+                                                     protocols=["parallel", "sequential"]), ws,
                      executor=LocalExecutor(1)).artifact
 
 
 def test_the_oracle_scores_high_and_random_lower(evaluation) -> None:
     summary = evaluation.manifest["summary"]["variants"]
-    assert set(summary) == {"oracle", "random"}
+    assert set(summary) == {"oracle", "random", "seq oracle", "seq random"}
     oracle, random = summary["oracle"], summary["random"]
     assert oracle["attempts"] >= 1 and oracle["sr"]["value"] >= 0.8  # the tiny scene keeps one robust grasp
     assert random["sr"]["value"] < oracle["sr"]["value"]
@@ -112,10 +113,11 @@ def test_the_gate_passes_on_an_equal_reference_and_fails_on_a_better_one(ws: Wor
 def test_cli_exits_non_zero_when_the_reference_is_better(ws: Workspace, evaluation) -> None:
     """The same evaluation compared with itself passes (exit 0)."""
     cmd = [sys.executable, "-m", "graspforge", "--workspace", str(ws.root), "evaluate", "--views", "render:latest",
-           "--n-boot", "200", "--pictures", "1", "--compare", evaluation.ref]
+           "--n-boot", "200", "--pictures", "1", "--protocols", "parallel", "--protocols", "sequential",
+           "--compare", evaluation.ref]
     done = subprocess.run(cmd, env=subprocess_env(), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    assert "up to date" in done.stdout and "Table II layout" in done.stdout
+    assert "up to date" in done.stdout and "Table II layout" in done.stdout and "Table IV layout" in done.stdout
 
 
 def test_each_object_gets_its_two_best_grasps_by_the_object_its_point_lies_on() -> None:
@@ -131,3 +133,52 @@ def test_each_object_gets_its_two_best_grasps_by_the_object_its_point_lies_on() 
     owner = np.array([0, 0, 0, 1, 1, -1])  # the last lies on the table
     chosen = best_per_object(grasps, owner, 2)
     assert [(c.object_index, c.score) for c in chosen] == [(0, 0.9), (0, 0.8), (1, 0.95), (1, 0.6)]
+
+
+def test_the_sequential_oracle_clears_what_it_can_and_random_does_worse(evaluation) -> None:
+    """Sequential protocol: the oracle lifts every object it has a grasp for, one per round, each round
+    seeing the scene without the objects already lifted; random clears less."""
+    summary = evaluation.manifest["summary"]["variants"]
+    oracle, random = summary["seq oracle"], summary["seq random"]
+    attempts = EvaluationReader(evaluation).attempts.to_pylist()
+    seq = [a for a in attempts if a["variant"] == "seq oracle"]
+    assert seq and oracle["protocol"] == "sequential"
+    assert oracle["sr"]["value"] >= 0.8 and oracle["cr"]["value"] > random["cr"]["value"]
+    assert oracle["cr"]["ci95"][0] <= oracle["cr"]["value"] <= oracle["cr"]["ci95"][1]
+    lifted = [a["object_index"] for a in seq if a["success"]]
+    assert len(lifted) == len(set(lifted))  # a lifted object is gone from later rounds
+    assert [a["round"] for a in seq if a["success"]] == list(range(len(lifted)))
+    assert sum(oracle["stops"].values()) == 1 and "seq oracle" in (evaluation.path / "report.md").read_text()
+
+
+def test_three_consecutive_failures_stop_a_sequential_scene(evaluation) -> None:
+    for label, m in evaluation.manifest["summary"]["variants"].items():
+        if m["protocol"] != "sequential":
+            continue
+        runs = [a["success"] for a in EvaluationReader(evaluation).attempts.to_pylist() if a["variant"] == label]
+        failed_run = 0
+        for i, success in enumerate(runs):
+            failed_run = 0 if success else failed_run + 1
+            assert failed_run < 3 or i == len(runs) - 1  # nothing is tried after the third failure in a row
+        assert (m["stops"]["failures"] == 1) == (failed_run == 3)
+    assert evaluation.manifest["summary"]["variants"]["seq random"]["stops"]["failures"] == 1
+
+
+def test_a_lifted_object_is_absent_from_the_re_rendered_view(ws: Workspace, evaluation) -> None:
+    """The sequential protocol's re-rendered view of the scene without one object: none of its points are
+    left, the other objects keep theirs, and the table shows where the object stood."""
+    from graspforge.stages.evaluate import _SceneRun
+
+    stage, config = EvaluateStage(), EvaluateConfig(views="render:latest")
+    config = stage.bind(config, ws, {})
+    inputs = {name: ws.resolve(ref) for name, ref in stage.input_refs(config).items()}
+    run = _SceneRun(config, inputs, "test_00000", np.random.SeedSequence(0), ws.root)
+    whole = run.observation((0, 1, 2))
+    gone = int(np.bincount(whole.object_of(np.arange(len(whole.points))) + 1)[1:].argmax())  # the most visible
+    rest = tuple(k for k in range(3) if k != gone)
+    seen = run.observation(rest)
+    owner = seen.object_of(np.arange(len(seen.points)))
+    assert gone not in owner and len(seen.points) == len(whole.points)
+    for k in rest:
+        assert (owner == k).sum() > 0.5 * (whole.object_of(np.arange(len(whole.points))) == k).sum()
+    assert (seen.labels == 1).sum() > (whole.labels == 1).sum()  # the table where the object stood

@@ -1,9 +1,10 @@
 """The ``evaluate`` artifact: every grasp attempt of the simulated clutter benchmark (docs/evaluate.md).
 
 One unit of work is a scene; it writes ``attempts/<scene_id>.parquet`` (``ATTEMPTS_TABLE``, one row
-per executed grasp of every method) and ``timings/<scene_id>.parquet`` (``TIMINGS_TABLE``, one row
-per method: the inference time of the scene). The artifact level holds ``summary.json`` (every
-metric with its interval, per method), ``report.md`` and its PNG plots and pictures under ``report/``.
+per executed grasp of every variant) and ``timings/<scene_id>.parquet`` (``TIMINGS_TABLE``, one row
+per variant: the inference time of the scene, how a sequential scene ended). The artifact level
+holds ``summary.json`` (every metric with its interval, per variant), ``report.md`` and its PNG
+plots and pictures under ``report/``.
 World frame of the scene: metres, table top at z = 0; quaternions (w, x, y, z).
 """
 
@@ -30,15 +31,17 @@ def _vec(n: int) -> pa.DataType:
 
 
 #: One row per executed grasp.
-ATTEMPTS_TABLE = versioned("attempts", 1, [
+ATTEMPTS_TABLE = versioned("attempts", 2, [
     pa.field("method", pa.string(), nullable=False),  # random | oracle | model | model+go (grasp optimisation)
     pa.field("mu", pa.float32(), nullable=True),  # the model's affordance weight; null for the baselines
-    pa.field("variant", pa.string(), nullable=False),  # method and mu as one label, e.g. "model+go mu=0.1"
+    pa.field("variant", pa.string(), nullable=False),  # protocol, method and mu as one label, "seq model+go mu=0.1"
+    pa.field("protocol", pa.string(), nullable=False),  # parallel | sequential
     pa.field("scene_id", pa.string(), nullable=False),
+    pa.field("round", pa.int16(), nullable=False),  # sequential: the prediction (0: whole scene); parallel: 0
     pa.field("object_index", pa.int16(), nullable=False),  # rank of the object in the scene's placements
     pa.field("instance", pa.uint8(), nullable=False),  # its segmentation label
     pa.field("object_id", pa.string(), nullable=False),
-    pa.field("rank", pa.int8(), nullable=False),  # 0: the object's best-scored grasp, 1: the second
+    pa.field("rank", pa.int8(), nullable=False),  # parallel: 0 the object's best grasp, 1 the second; seq: in the round
     pa.field("type_index", pa.int8(), nullable=False),
     pa.field("grasp_type", pa.string(), nullable=False),
     pa.field("score", pa.float32(), nullable=False),  # the method's score (random: a uniform draw)
@@ -58,12 +61,14 @@ ATTEMPTS_TABLE = versioned("attempts", 1, [
 ])
 
 #: One row per (scene, method variant).
-TIMINGS_TABLE = versioned("timings", 1, [
+TIMINGS_TABLE = versioned("timings", 2, [
     pa.field("variant", pa.string(), nullable=False),
     pa.field("scene_id", pa.string(), nullable=False),
     pa.field("n_objects", pa.int16(), nullable=False),
     pa.field("n_affordance_objects", pa.int16(), nullable=False),
-    pa.field("inference_s", pa.float32(), nullable=False),  # wall time choosing the scene's grasps
+    pa.field("inference_s", pa.float32(), nullable=False),  # wall time choosing grasps, mean per prediction
+    pa.field("predictions", pa.int16(), nullable=False),  # rankings made (parallel: 1; sequential: rounds)
+    pa.field("stop", pa.string(), nullable=False),  # sequential: clear | failures | no_grasp; parallel: ""
     pa.field("device", pa.string(), nullable=False),  # where inference ran (cpu, cuda:0 ...)
 ])
 

@@ -3,8 +3,8 @@
 Inputs: a ``scene-build`` artifact (``scenes``) and the ``objects`` artifact it was built from
 (``bind`` fills it in from the scenes' manifest). Per scene, ``views`` cameras on the spherical
 shell of ``graspforge.scene.camera.Viewpoints`` look at a point between two random objects; each
-view is rendered headless with MuJoCo (``graspforge.scene.rgbd``): RGB, metric depth and
-segmentation labels, depth optionally noised. The depth is back-projected with the intrinsics,
+view is captured by ``graspforge.scene.capture`` (rendered headless with MuJoCo: RGB, metric
+depth and segmentation labels, depth optionally noised). The depth is back-projected with the intrinsics,
 cropped to the workspace cube and ``points`` of the cropped points are kept at random, each with
 its segmentation label and the outward normal of the mesh triangle it lies on. A unit is a block
 of ``block_size`` scenes of one split (``<split>.<block:05d>``); view k of scene S draws from
@@ -23,7 +23,7 @@ import numpy as np
 
 from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.objects import ObjectsReader
-from graspforge.artifacts.scenes import Placement, Scene, ScenesReader
+from graspforge.artifacts.scenes import Scene, ScenesReader
 from graspforge.artifacts.views import (
     CLOUD_ARRAYS,
     CLOUDS_ZARR,
@@ -35,21 +35,12 @@ from graspforge.artifacts.views import (
 )
 from graspforge.errors import InvalidInputError
 from graspforge.objectlib.types import ObjectRecord
-from graspforge.scene import TABLE
 from graspforge.scene.camera import Viewpoint, Viewpoints, sample_viewpoint
-from graspforge.scene.cloud import (
-    Crop,
-    MeshSurface,
-    add_depth_noise,
-    backproject,
-    box_distance,
-    box_normals,
-    to_world,
-)
+from graspforge.scene.capture import CaptureSettings, capture
+from graspforge.scene.cloud import Crop, MeshSurface
 from graspforge.scene.rgbd import Camera, SceneRenderer, scene_model
 from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
 from graspforge.store import UnitRecord, Workspace
-from graspforge.transforms import quat_to_matrix
 from graspforge.zarrio import write_arrays, write_root_group
 
 SPLITS = ("train", "test")
@@ -185,51 +176,22 @@ def render_scene(config: RenderConfig, scene: Scene, objects: ObjectsReader, out
     rngs = [view_rngs(config.seed, split, scene.index, k) for k in range(config.views)]
     views = [sample_viewpoint(view_rng, positions, config.viewpoints) for view_rng, _, _ in rngs]
     model = scene_model(scene, records, views, config.camera)
-    intrinsics = config.camera.intrinsics
     rows = []
     scene_group = out / CLOUDS_ZARR / scene.scene_id
     write_root_group(scene_group, {"scene_id": scene.scene_id,
                                    "objects": {str(p.instance): p.object_id for p in scene.objects}})
+    settings = CaptureSettings(config.camera, config.crop, config.points, config.depth_noise_scale)
     with SceneRenderer(model, config.camera) as renderer:
         for k, (view, (_, sample_rng, noise_rng)) in enumerate(zip(views, rngs)):
-            image = renderer.render(model.cameras[k])
-            rows_px, cols_px = np.nonzero(image.depth_m > 0)
-            clean = to_world(backproject(image.depth_m, intrinsics, rows_px, cols_px), view.cam_to_world)
-            inside = np.flatnonzero(config.crop.contains(clean))
-            keep = np.sort(sample_rng.choice(inside, size=min(config.points, len(inside)), replace=False))
-            r, c = rows_px[keep], cols_px[keep]
-            labels, clean = image.labels[r, c], clean[keep]
-            depth, points = image.depth_m, clean
-            if config.depth_noise_scale > 0:
-                depth = add_depth_noise(image.depth_m, config.depth_noise_scale, noise_rng)
-                points = to_world(backproject(depth, intrinsics, r, c), view.cam_to_world)
-            normals, distance = _normals(scene, surfaces, labels, clean)
-            cloud = {"points": points, "normals": normals, "labels": labels, "pixels": np.stack([r, c], axis=1)}
+            shot = capture(renderer, model.cameras[k], view.cam_to_world, settings, scene, surfaces, sample_rng,
+                           noise_rng)
+            cloud = {"points": shot.points, "normals": shot.normals, "labels": shot.labels, "pixels": shot.pixels}
             write_arrays(scene_group / f"view{k}",
                          {name: np.asarray(cloud[name], dtype=dtype) for name, (dtype, _) in CLOUD_ARRAYS.items()})
-            files = _write_images(out, scene.scene_id, k, image.rgb, depth, image.labels)
-            rows.append(_row(config, scene, k, view, len(rows_px), len(inside), len(keep),
-                             float(distance.max(initial=0.0)), files))
+            files = _write_images(out, scene.scene_id, k, shot.rgb, shot.depth_m, shot.label_image)
+            rows.append(_row(config, scene, k, view, shot.n_depth_pixels, shot.n_workspace_points, len(shot.points),
+                             shot.max_surface_distance_m, files))
     return rows
-
-
-def _normals(scene: Scene, surfaces: dict[int, tuple[MeshSurface, Placement]], labels: np.ndarray,
-             points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 3) outward normals and (N,) distances of ``points`` to the surface of their label (table: its box)."""
-    normals = np.zeros((len(points), 3))
-    distance = np.zeros(len(points))
-    half, centre = scene.table_size_m / 2, np.array([0.0, 0.0, -scene.table_size_m[2] / 2])
-    for label in np.unique(labels):
-        idx = np.flatnonzero(labels == label)
-        if label == TABLE:
-            normals[idx] = box_normals(half, centre, points[idx])
-            distance[idx] = box_distance(half, centre, points[idx])
-            continue
-        surface, placement = surfaces[int(label)]
-        rotation = quat_to_matrix(placement.quat)
-        face, distance[idx] = surface.closest((points[idx] - placement.position) @ rotation)
-        normals[idx] = surface.normals[face] @ rotation.T
-    return normals, distance
 
 
 def _write_images(out: Path, scene_id: str, view: int, rgb: np.ndarray, depth_m: np.ndarray,
