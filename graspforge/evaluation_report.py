@@ -12,8 +12,11 @@ import pyarrow.compute as pc
 
 from graspforge.sim.execute import ATTEMPT_FAILURES as FAILURES
 
-#: Bar colours of the variants, in order (RGB).
-COLOURS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75)]
+#: Bar colours of the variants, in order (RGB; matplotlib's tab20, dark then light shades).
+COLOURS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
+           (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207), (174, 199, 232), (255, 187, 120),
+           (152, 223, 138), (255, 152, 150), (197, 176, 213), (196, 156, 148), (247, 182, 210), (199, 199, 199),
+           (219, 219, 141), (158, 218, 229)]
 
 
 def _pct(m: dict[str, Any]) -> str:
@@ -98,13 +101,15 @@ def oracle_failures(attempts: pa.Table) -> list[str]:
         return []
     lines = ["", "### The oracle's failures", "",
              "The oracle executes the dataset's own robust grasps, so each of its failures is a disagreement "
-             "between the labels (simulate, the object alone) and the evaluation (the whole scene): "
-             "docs/evaluate.md lists the known causes.", "",
-             "| scene | object | type | reason | approach error (mm) | contacts | lifted (cm) |",
-             "|---|---|---|---|---|---|---|"]
+             "between the labels (simulate, the object alone) and the evaluation (the whole scene). The cause "
+             "comes from re-running the grasp on the object alone (docs/evaluate.md): neighbours, approach, "
+             "closing, lift.", "",
+             "| scene | object | type | reason | cause | approach error (mm) | object moved: approach, closure (mm) "
+             "| contacts | lifted (cm) |", "|---|---|---|---|---|---|---|---|---|"]
     for r in a.to_pylist():
         lines.append(f"| {r['scene_id']} | {r['object_id']} | {r['grasp_type']} | {r['failure_reason']} | "
-                     f"{1000 * r['approach_error_m']:.1f} | {r['n_contacts']} | {100 * r['lifted_m']:.1f} |")
+                     f"{r['diagnosis']} | {1000 * r['approach_error_m']:.1f} | {1000 * r['moved_approach_m']:.1f}, "
+                     f"{1000 * r['moved_closure_m']:.1f} | {r['n_contacts']} | {100 * r['lifted_m']:.1f} |")
     return lines
 
 
@@ -133,7 +138,7 @@ def _legend(draw: Any, labels: Sequence[str], x: int, y: int) -> None:
 
 
 def sr_per_type(path: Path, summary: dict[str, Any], type_names: Sequence[str]) -> None:
-    """Grouped bars: SR per grasp type, one bar per variant (no bar: no attempt of that type)."""
+    """Grouped bars: SR per grasp type, one bar per variant (no bar: no attempt of that type; a stub: SR 0)."""
     width, height = 160 + 130 * len(type_names), 360
     image, draw = _canvas(width, height)
     box = (50, 30, width - 150, height - 50)
@@ -147,7 +152,7 @@ def sr_per_type(path: Path, summary: dict[str, Any], type_names: Sequence[str]) 
             sr = summary[label]["per_type"][name]["sr"]
             if sr is None:
                 continue
-            top = box[3] - sr * (box[3] - box[1])
+            top = min(box[3] - sr * (box[3] - box[1]), box[3] - 2)  # SR 0: a 2-pixel stub, unlike no attempt
             draw.rectangle([gx + i * bar, top, gx + (i + 1) * bar - 2, box[3]], fill=COLOURS[i % len(COLOURS)])
         draw.text((gx, box[3] + 8), name.replace("_", " "), fill="black")
     _legend(draw, labels, box[2] + 10, box[1])

@@ -80,3 +80,17 @@ def test_interpenetration_of_a_box_through_the_palm_matches_its_volume() -> None
     ex.data.qpos[:3] += [0.3, 0.0, 0.0]
     mujoco.mj_forward(ex.model, ex.data)
     assert ex.interpenetration_cm3() == 0.0
+
+
+def test_hold_target_keeps_the_object_where_it_settled_until_the_lift() -> None:
+    """With ``welds``, ``hold_target`` holds the target through approach and closing (as simulate holds its
+    object) and releases it for the lift; a weld of an object off the origin holds it at its own pose."""
+    start = np.array([0.1, 0.05, CYL_Z])
+    quat = matrix_to_quat(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))  # 90 deg about z
+    ex = SceneExecutor(HAND, [PlacedObject(cylinder(), start, quat)], (0.8, 0.8, 0.04), Protocol(), Execution(),
+                       welds=True)
+    pos, wrist_quat = wrap()
+    held = ex.attempt(0, "medium_wrap", pos + start - [0.0, 0.0, CYL_Z], wrist_quat, hold_target=True)
+    assert held.success and held.moved_closure_m < 0.005  # a weld is a stiff spring: millimetres, not the origin
+    free = ex.attempt(0, "medium_wrap", pos + start - [0.0, 0.0, CYL_Z] + [0.0, 0.03, 0.0], wrist_quat)
+    assert free.moved_closure_m > 0.02  # off-centre, the closing fingers push the free cylinder

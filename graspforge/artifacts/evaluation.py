@@ -31,7 +31,7 @@ def _vec(n: int) -> pa.DataType:
 
 
 #: One row per executed grasp.
-ATTEMPTS_TABLE = versioned("attempts", 2, [
+ATTEMPTS_TABLE = versioned("attempts", 3, [
     pa.field("method", pa.string(), nullable=False),  # random | oracle | model | model+go (grasp optimisation)
     pa.field("mu", pa.float32(), nullable=True),  # the model's affordance weight; null for the baselines
     pa.field("variant", pa.string(), nullable=False),  # protocol, method and mu as one label, "seq model+go mu=0.1"
@@ -52,6 +52,9 @@ ATTEMPTS_TABLE = versioned("attempts", 2, [
     pa.field("failure_reason", pa.string(), nullable=False),  # "" | no_contact | dropped | unstable_physics
     pa.field("lifted_m", pa.float32(), nullable=False),  # largest rise of the object during the lift
     pa.field("approach_error_m", pa.float32(), nullable=False),  # palm short of the wrist pose after the approach
+    pa.field("moved_approach_m", pa.float32(), nullable=False),  # object off its settled position after the approach
+    pa.field("moved_closure_m", pa.float32(), nullable=False),  # ... and after closing
+    pa.field("diagnosis", pa.string(), nullable=False),  # a failed oracle grasp's cause (DIAGNOSES); else ""
     pa.field("n_contacts", pa.int16(), nullable=False),  # hand–object contacts at closure
     pa.field("interpenetration_cm3", pa.float32(), nullable=False),  # hand–scene overlap at closure
     pa.field("has_affordance", pa.bool_(), nullable=False),  # the object has an affordance box

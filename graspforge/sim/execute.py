@@ -32,6 +32,8 @@ from graspforge.sim.protocol import Protocol, knob
 from graspforge.sim.run import UNSTABLE_WARNINGS, FingerCloser
 from graspforge.transforms import quat_to_matrix
 
+#: Colour of the grasped object in ``SceneExecutor.picture`` (the others keep the builder's).
+TARGET_RGBA = (0.95, 0.55, 0.1, 1.0)
 #: Why an attempt failed ("" is a success).
 ATTEMPT_FAILURES = ("no_contact", "dropped", "unstable_physics")
 
@@ -73,15 +75,19 @@ class AttemptResult:
 
     ``lifted_m``: the largest rise of the target's centre of mass during the lift window;
     ``approach_error_m``: distance of the palm from the wrist pose when the approach ended (the hand
-    was stopped by the table or an object when large); ``contacts_object`` (C, 3) m: hand–target
-    contact points at closure in the target's object frame; ``interpenetration_cm3``: hand–scene
-    overlap at closure; ``steps``: mj_step calls.
+    was stopped by the table or an object when large); ``moved_approach_m`` / ``moved_closure_m``:
+    how far the target's centre of mass is from its settled position when the approach ended / the
+    fingers closed (the grasp's pose was computed for the settled pose); ``contacts_object`` (C, 3)
+    m: hand–target contact points at closure in the target's object frame;
+    ``interpenetration_cm3``: hand–scene overlap at closure; ``steps``: mj_step calls.
     """
 
     success: bool
     failure_reason: str
     lifted_m: float
     approach_error_m: float
+    moved_approach_m: float
+    moved_closure_m: float
     n_contacts: int
     contacts_object: np.ndarray
     interpenetration_cm3: float
@@ -96,14 +102,17 @@ class SceneExecutor:
     """One scene in MuJoCo (table body, free objects, the hand); ``attempt`` restores the scene first."""
 
     def __init__(self, hand: HandSpec, objects: Sequence[PlacedObject], table_size_m: Sequence[float],
-                 protocol: Protocol, execution: Execution) -> None:
+                 protocol: Protocol, execution: Execution, *, welds: bool = False) -> None:
+        """``welds``: give each object a weld to the world where it settled, off unless an attempt
+        holds its target in place (``attempt(..., hold_target=True)``)."""
         self.hand, self.protocol, self.execution = hand, protocol, execution
         builder = ModelBuilder("evaluate_scene", physics=protocol.physics, gravity=protocol.gravity,
                                contact=protocol.contact)
         self.table_size = np.asarray(table_size_m, dtype=float)
         builder.add_table(size=self.table_size, top_z=0.0)
         names = [builder.add_object(o.sim, name=f"obj{k}", pos=o.position, quat=o.quat,
-                                    friction=protocol.object_friction) for k, o in enumerate(objects)]
+                                    friction=protocol.object_friction, weld=f"obj{k}_fix" if welds else None)
+                 for k, o in enumerate(objects)]
         builder.add_hand(hand, self_collision=protocol.hand_self_collision)
         self.model = m = builder.compile()
         scale_actuators(hand, m, protocol)
@@ -111,6 +120,12 @@ class SceneExecutor:
         self.index = HandIndex.from_model(hand, m)
         self.object_bodies = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, n) for n in names], dtype=int)
         self.object_geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self.object_bodies]
+        self._welds = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"{n}_fix") for n in names]
+                               if welds else [], dtype=int)
+        for e, o in zip(self._welds, objects):  # relative pose: the world in the settled object's frame
+            rot = quat_to_matrix(o.quat)
+            m.eq_data[e, 3:10] = np.r_[-rot.T @ np.asarray(o.position, dtype=float),
+                                       np.asarray(o.quat) * [1, -1, -1, -1]]
         self._hulls = [[ConvexHull(p).equations for p in o.sim.parts] for o in objects]  # (F, 4) object frame
         self._hand_geoms = np.flatnonzero(self.index.geom_link >= 0)
         object_geoms = np.concatenate([[], *self.object_geoms]).astype(int)
@@ -121,29 +136,41 @@ class SceneExecutor:
     # --- one attempt ---------------------------------------------------------------------------
 
     def attempt(self, target: int, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray, *,
-                until_closure: bool = False) -> AttemptResult:
+                until_closure: bool = False, hold_target: bool = False) -> AttemptResult:
         """Execute one grasp on object ``target`` (index into the scene's objects); wrist pose in the
         world frame (``wrist_pos`` (3,) m, ``wrist_quat`` (4,) wxyz, palm +x = approach);
-        ``until_closure``: stop once the fingers have closed (the state ``picture`` shows)."""
+        ``until_closure``: stop once the fingers have closed (the state ``picture`` shows);
+        ``hold_target`` (an executor with ``welds``): the target is welded where it settled through
+        the approach and the closing, as simulate holds its object, and released for the lift."""
         m, d, ex, idx = self.model, self.data, self.execution, self.index
         theta_open, theta_close = self._types[grasp_type]
         wrist_pos = np.asarray(wrist_pos, dtype=float)
         wrist_quat = np.asarray(wrist_quat, dtype=float) / np.linalg.norm(wrist_quat)
         approach = quat_to_matrix(wrist_quat)[:, 0]
         mujoco.mj_resetData(m, d)
+        if len(self._welds):
+            d.eq_active[self._welds] = 0
+            d.eq_active[self._welds[target]] = int(hold_target)
+        elif hold_target:
+            raise ValueError("hold_target needs an executor built with welds=True")
         pregrasp = wrist_pos - ex.pregrasp_m * approach
         idx.set_hand(m, d, pregrasp, wrist_quat, theta_open)
         mujoco.mj_forward(m, d)
         self.steps = 0
         body = self.object_bodies[target]
-        z0 = float(d.xpos[body, 2])
-        out = AttemptResult(False, "unstable_physics", 0.0, 0.0, 0, np.zeros((0, 3)), 0.0, 0)
+        start = d.xpos[body].copy()
+        z0 = float(start[2])
+        out = AttemptResult(False, "unstable_physics", 0.0, 0.0, 0.0, 0.0, 0, np.zeros((0, 3)), 0.0, 0)
         try:
             self._approach(pregrasp, wrist_pos)
             out.approach_error_m = float(np.linalg.norm(d.xpos[idx.palm_body_id] - wrist_pos))
+            out.moved_approach_m = float(np.linalg.norm(d.xpos[body] - start))
             ph = self.protocol.phases
             self.closer.close(d, theta_open, theta_close, self.protocol.steps(ph.close_ramp_s),
                               self.protocol.steps(ph.close_settle_s), self._step)
+            out.moved_closure_m = float(np.linalg.norm(d.xpos[body] - start))
+            if hold_target:
+                d.eq_active[self._welds[target]] = 0
             contacts = self._target_contacts(target)
             out.n_contacts = len(contacts)
             rot, pos = d.xmat[body].reshape(3, 3), d.xpos[body]
@@ -164,18 +191,22 @@ class SceneExecutor:
 
     def picture(self, target: int, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray, *,
                 size: tuple[int, int] = (480, 360)) -> np.ndarray:
-        """(H, W, 3) uint8: the scene rendered at the grasp's closure, looking at the target object
-        (``size`` (width, height) px; MuJoCo's offscreen renderer)."""
+        """(H, W, 3) uint8: the scene rendered at the grasp's closure, looking at the target object,
+        drawn in ``TARGET_RGBA`` (``size`` (width, height) px; MuJoCo's offscreen renderer)."""
         self.attempt(target, grasp_type, wrist_pos, wrist_quat, until_closure=True)
         camera = mujoco.MjvCamera()
         camera.lookat[:] = self.data.xpos[self.object_bodies[target]]
         camera.distance, camera.azimuth, camera.elevation = 0.55, 135.0, -35.0
+        geoms = self.object_geoms[target]
+        rgba = self.model.geom_rgba[geoms].copy()
+        self.model.geom_rgba[geoms] = TARGET_RGBA
         renderer = mujoco.Renderer(self.model, height=size[1], width=size[0])
         try:
             renderer.update_scene(self.data, camera)
             return renderer.render().copy()
         finally:
             renderer.close()
+            self.model.geom_rgba[geoms] = rgba
 
     def _step(self, n: int) -> None:
         self.steps += n

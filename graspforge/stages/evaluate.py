@@ -79,6 +79,12 @@ PAPER_TABLE_IV = {"HGC-Net": (57.8, 63.2, 21.9, 24.8), "ours mu=0.1": (70.1, 79.
 PROTOCOLS = ("parallel", "sequential")
 #: Why a sequential scene ended: every object lifted, ``max_failures`` consecutive failures, no grasp left.
 STOPS = ("clear", "failures", "no_grasp")
+#: Why a failed oracle grasp failed (``_SceneRun.diagnose``, re-run on the object alone on the table): it
+#: succeeds alone (``neighbours``); alone with the hand placed at the wrist pose, no approach (``approach``);
+#: so and the object held where it settled while the fingers close, as simulate holds it (``closing``: the
+#: free object is pushed away); fails even so, with no contact at closure (``table``: simulate has no table)
+#: or dropped in the lift (``lift``: simulate holds and shakes, evaluate lifts), or unstable physics.
+DIAGNOSES = ("neighbours", "approach", "closing", "table", "lift", "unstable_physics")
 #: Random candidates' depth range (m): the sample stage's default span of grasp-centre depths.
 RANDOM_DEPTH_M = (-0.035, 0.025)
 
@@ -182,8 +188,9 @@ class EvaluateStage(Stage):
     config_type = EvaluateConfig
     shardable = True
     #: 2: a pipeline's model input turns the model methods on (1 ran the baselines only);
-    #: 3: the sequential protocol, attempts and timings tables version 2
-    code_version = 3
+    #: 3: the sequential protocol, attempts and timings tables version 2;
+    #: 4: the oracle's failures diagnosed, the object's displacement recorded (attempts version 3)
+    code_version = 4
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
         # a pipeline's optional inputs (views, model) name the config's references too: they switch methods on
@@ -253,6 +260,9 @@ class EvaluateStage(Stage):
             m["tc_s"] = float(np.mean(t.column("inference_s").to_numpy()))
             m["device"] = t.column("device")[0].as_py()
             m["protocol"] = v.protocol
+            if v.method == "oracle":
+                causes = a.filter(pa.compute.invert(a.column("success"))).column("diagnosis").to_pylist()
+                m["diagnoses"] = {cause: causes.count(cause) for cause in DIAGNOSES}
             if v.protocol == "sequential":
                 stops = t.column("stop").to_pylist()
                 m["stops"] = {stop: stops.count(stop) for stop in STOPS}
@@ -300,6 +310,13 @@ class EvaluateStage(Stage):
                         t3.add_row(f"[dim]{label} (published)[/dim]" if metric.startswith("Int") else "",
                                    f"[dim]{metric}[/dim]", *(f"[dim]{x:g}[/dim]" for x in values))
             out += [t2, t3]
+        oracles = {k: m for k, m in variants.items() if "diagnoses" in m}
+        if oracles:
+            t5 = Table("oracle variant", "failures", *DIAGNOSES, title="The oracle's failures by cause (re-run on "
+                       "the object alone; docs/evaluate.md)", title_justify="left", box=None)
+            for label, m in oracles.items():
+                t5.add_row(label, str(sum(m["diagnoses"].values())), *(str(m["diagnoses"][d]) for d in DIAGNOSES))
+            out.append(t5)
         if sequential:
             t4 = Table("method", "SR %", "CR %", "SR(FG) %", "CR(FG) %", "attempts", "scenes ended: clear / "
                        "failures / no grasp", "TC (s)", title="Table IV layout, sequential protocol (95 % bootstrap "
@@ -382,7 +399,7 @@ class _SceneRun:
             from graspforge.artifacts.views import ViewsReader
 
             self.views = ViewsReader(inputs["views"])
-        self._executors: dict[tuple[int, ...], SceneExecutor] = {}
+        self._executors: dict[tuple[Any, ...], SceneExecutor] = {}
         self._seen: dict[tuple[int, ...], _Observation] = {}
         self.rows: list[dict[str, Any]] = []
         self.timings: list[dict[str, Any]] = []
@@ -530,14 +547,38 @@ class _SceneRun:
             "type_index": c.type_index, "grasp_type": grasp_type, "score": c.score, "point": c.point,
             "wrist_pos": c.wrist_pos, "wrist_quat": c.wrist_quat, "success": r.success,
             "failure_reason": r.failure_reason, "lifted_m": r.lifted_m, "approach_error_m": r.approach_error_m,
+            "moved_approach_m": r.moved_approach_m, "moved_closure_m": r.moved_closure_m,
             "n_contacts": r.n_contacts, "interpenetration_cm3": r.interpenetration_cm3,
             "has_affordance": box is not None, "in_affordance": inside, "steps": r.steps, "sim_cpu_s": cpu})
+        self.rows[-1]["diagnosis"] = self.diagnose(c, present, grasp_type) if variant.method == "oracle" and \
+            not r.success else ""
         kind = "good" if r.success else "failed"
         if self.pictures[kind] < self.config.pictures:
             image = executor.picture(target, grasp_type, c.wrist_pos, c.wrist_quat)
-            _save_png(self.out / REPORT_DIR / f"{self.scene.scene_id}_{kind}{self.pictures[kind]}.png", image)
+            caption = (f"{variant.label}: {placement.object_id} (orange), {grasp_type}, "
+                       f"{'lifted' if r.success else r.failure_reason}")
+            _save_png(self.out / REPORT_DIR / f"{self.scene.scene_id}_{kind}{self.pictures[kind]}.png", image,
+                      caption)
             self.pictures[kind] += 1
         return r
+
+    def diagnose(self, c: Choice, present: tuple[int, ...], grasp_type: str) -> str:
+        """Why a failed oracle grasp (a dataset grasp that simulate found robust on the object alone)
+        failed here, by re-running it on the object alone (``DIAGNOSES``, docs/evaluate.md)."""
+        k = c.object_index
+        if present != (k,) and self.executor((k,)).attempt(0, grasp_type, c.wrist_pos, c.wrist_quat).success:
+            return "neighbours"
+        if ("direct", k) not in self._executors:
+            self._executors[("direct", k)] = SceneExecutor(
+                self.hand, [self.placed[k]], self.scene.table_size_m, self.config.protocol,
+                dataclasses.replace(self.config.execution, pregrasp_m=0.0), welds=True)
+        direct = self._executors[("direct", k)]
+        if direct.attempt(0, grasp_type, c.wrist_pos, c.wrist_quat).success:
+            return "approach"
+        held = direct.attempt(0, grasp_type, c.wrist_pos, c.wrist_quat, hold_target=True)
+        if held.success:
+            return "closing"
+        return {"no_contact": "table", "dropped": "lift"}.get(held.failure_reason, held.failure_reason)
 
     def _timing(self, variant: Variant, times: list[float], stop: str) -> None:
         self.timings.append({
@@ -642,11 +683,16 @@ def _columns(rows: list[dict[str, Any]], schema: pa.Schema) -> dict[str, Any]:
     return out
 
 
-def _save_png(path: Path, image: np.ndarray) -> None:
-    from PIL import Image
+def _save_png(path: Path, image: np.ndarray, caption: str) -> None:
+    """``image`` (H, W, 3) uint8 with ``caption`` written on a white band over its top."""
+    from PIL import Image, ImageDraw
 
     path.parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(image).save(path, optimize=False)
+    picture = Image.fromarray(image)
+    draw = ImageDraw.Draw(picture)
+    draw.rectangle([0, 0, picture.width, 16], fill="white")
+    draw.text((4, 2), caption, fill="black")
+    picture.save(path, optimize=False)
 
 
 def _pct(m: dict[str, Any]) -> str:
