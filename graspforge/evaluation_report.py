@@ -58,8 +58,9 @@ def write_report(path: Path, folder: Path, summary: dict[str, Any], attempts: pa
         for label, m in parallel.items():
             per = m["per_type"]
             lines.append(f"| {label} | Int (cm³) | " + " | ".join(_v(per[n]["int_cm3"]) for n in type_names) + " |")
-            lines.append("| | SR % | " + " | ".join(_v(per[n]["sr"], 100, 1) for n in type_names) + " |")
-            lines.append("| | CR % | " + " | ".join(_v(per[n]["cr"], 100, 1) for n in type_names) + " |")
+            for metric in ("sr", "cr"):
+                lines.append(f"| | {metric.upper()} % | " + " | ".join(
+                    _pct({"value": per[n][metric], "ci95": per[n].get(f"{metric}_ci95")}) for n in type_names) + " |")
             lines.append("| | attempts | " + " | ".join(str(per[n]["attempts"]) for n in type_names) + " |")
         for label, rows in paper["III"].items():
             if all(len(r) == len(type_names) for r in rows):
@@ -103,7 +104,7 @@ def oracle_failures(attempts: pa.Table) -> list[str]:
              "The oracle executes the dataset's own robust grasps, so each of its failures is a disagreement "
              "between the labels (simulate, the object alone) and the evaluation (the whole scene). The cause "
              "comes from re-running the grasp on the object alone (docs/evaluate.md): neighbours, approach, "
-             "closing, lift.", "",
+             "closing, table, lift.", "",
              "| scene | object | type | reason | cause | approach error (mm) | object moved: approach, closure (mm) "
              "| contacts | lifted (cm) |", "|---|---|---|---|---|---|---|---|---|"]
     for r in a.to_pylist():

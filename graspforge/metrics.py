@@ -10,8 +10,8 @@ One method's attempts (one row per executed grasp) and its scenes give:
   only with the centroid of its hand–object contacts inside the box (``in_affordance``);
 - per grasp type (Table III): SR and Int over the attempts of that type, CR over the objects that got
   an attempt of that type (removed by a success of that type);
-- a 95 % bootstrap interval over scenes beside SR, CR and the FG rates: scenes are drawn with
-  replacement ``n_boot`` times and each rate is recomputed as a ratio of sums.
+- a 95 % bootstrap interval over scenes beside SR, CR and the FG rates, overall and per type: scenes
+  are drawn with replacement ``n_boot`` times and each rate is recomputed as a ratio of sums.
 
 Attempt columns read: ``scene_id``, ``object_index``, ``type_index``, ``success``, ``in_affordance``,
 ``has_affordance``, ``failure_reason``, ``interpenetration_cm3``. Scene columns: ``scene_id``,
@@ -72,43 +72,65 @@ def _value(x: float) -> float | None:
 def summarise(attempts: pa.Table, scenes: pa.Table, *, n_boot: int = 1000, seed: int = 0,
               type_names: Sequence[str] = ()) -> dict[str, Any]:
     """Every metric of one method: ``{sr, cr, sr_fg, cr_fg: {value, ci95: [lo, hi]}, int_cm3, attempts,
-    objects, failures: {reason: n}, per_type: {name: {sr, cr, int_cm3, attempts}}}``."""
+    objects, failures: {reason: n}, per_type: {name: {sr, cr, sr_ci95, cr_ci95, int_cm3, attempts}}}``."""
     sums = scene_sums(attempts, scenes)
     rng = np.random.default_rng(seed)
     draws = rng.integers(0, len(sums), size=(n_boot, len(sums))) if len(sums) else np.zeros((0, 0), dtype=int)
-    boot = sums[draws].sum(axis=1) if len(sums) else np.zeros((0, len(_SUMS)))
     total = sums.sum(axis=0)
     out: dict[str, Any] = {}
     for name, (num, den) in RATES.items():
         i, j = _SUMS.index(num), _SUMS.index(den)
-        samples = _ratio(boot[:, i], boot[:, j]) if len(boot) else np.array([np.nan])
-        samples = samples[np.isfinite(samples)]
-        ci = [float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))] if len(samples) else None
-        out[name] = {"value": _value(_ratio(np.array(total[i]), np.array(total[j]))), "ci95": ci}
+        out[name] = {"value": _value(_ratio(np.array(total[i]), np.array(total[j]))),
+                     "ci95": _interval(sums[:, i], sums[:, j], draws)}
     a = _columns(attempts)
     valid = a["failure_reason"] != "unstable_physics"
     out["int_cm3"] = _value(a["interpenetration_cm3"][valid].mean()) if valid.any() else None
     out["attempts"], out["objects"], out["scenes"] = int(total[1]), int(total[3]), len(sums)
     reasons, counts = np.unique(a["failure_reason"][~a["success"].astype(bool)], return_counts=True)
     out["failures"] = {str(r): int(n) for r, n in zip(reasons, counts)}
-    out["per_type"] = per_type(attempts, type_names)
+    out["per_type"] = per_type(attempts, type_names, scenes.column("scene_id").to_pylist(), draws)
     return out
 
 
-def per_type(attempts: pa.Table, type_names: Sequence[str]) -> dict[str, dict[str, Any]]:
-    """Table III: per grasp type (``type_index`` into ``type_names``) SR, CR and Int (see module docstring)."""
+def _interval(num: np.ndarray, den: np.ndarray, draws: np.ndarray) -> list[float] | None:
+    """The 95 % bootstrap interval of sum(num) / sum(den) over the resampled scenes ``draws`` (B, S)
+    (per-scene sums ``num``, ``den`` (S,)); None when no resample defines the ratio."""
+    if not len(draws):
+        return None
+    samples = _ratio(num[draws].sum(axis=1), den[draws].sum(axis=1))
+    samples = samples[np.isfinite(samples)]
+    return [float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))] if len(samples) else None
+
+
+def per_type(attempts: pa.Table, type_names: Sequence[str], scene_ids: Sequence[str] = (),
+             draws: np.ndarray | None = None) -> dict[str, dict[str, Any]]:
+    """Table III: per grasp type (``type_index`` into ``type_names``) SR, CR and Int (see module
+    docstring), and with ``draws`` (B, S) resampled rows of ``scene_ids`` the 95 % intervals of SR
+    and CR (``sr_ci95``, ``cr_ci95``) over the same resampled scenes as the overall rates."""
     a = _columns(attempts)
+    row = {sc: i for i, sc in enumerate(scene_ids)}
     out = {}
     for t, name in enumerate(type_names):
         mask = a["type_index"] == t
         if not mask.any():
-            out[name] = {"sr": None, "cr": None, "int_cm3": None, "attempts": 0}
+            out[name] = {"sr": None, "cr": None, "sr_ci95": None, "cr_ci95": None, "int_cm3": None, "attempts": 0}
             continue
         success = a["success"][mask].astype(bool)
         keys = list(zip(a["scene_id"][mask], a["object_index"][mask]))
         removed = {k for k, ok in zip(keys, success) if ok}
         valid = a["failure_reason"][mask] != "unstable_physics"
+        sums = np.zeros((len(row), 4), dtype=np.int64)  # successes, attempts, removed, objects tried
+        boot = draws is not None and len(row) > 0
+        if boot:
+            for (sc, _), ok in zip(keys, success):
+                sums[row[sc], :2] += (ok, 1)
+            for sc, _ in set(keys):
+                sums[row[sc], 3] += 1
+            for sc, _ in removed:
+                sums[row[sc], 2] += 1
         out[name] = {"sr": float(success.mean()), "cr": len(removed) / len(set(keys)),
+                     "sr_ci95": _interval(sums[:, 0], sums[:, 1], draws) if boot else None,
+                     "cr_ci95": _interval(sums[:, 2], sums[:, 3], draws) if boot else None,
                      "int_cm3": float(a["interpenetration_cm3"][mask][valid].mean()) if valid.any() else None,
                      "attempts": int(mask.sum())}
     return out

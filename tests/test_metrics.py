@@ -50,3 +50,12 @@ def test_no_attempts_give_undefined_rates() -> None:
     empty = ATTEMPTS.slice(0, 0)
     m = summarise(empty, SCENES, n_boot=10)
     assert m["sr"]["value"] is None and m["cr"]["value"] == 0.0 and m["int_cm3"] is None
+
+
+def test_per_type_intervals_span_the_resampled_scene_sets() -> None:
+    """Type t1: A has 0/2 successes on 2 objects, B 1/1 on 1 object; the draws AA, AB, BB give SR and CR
+    0, 1/3, 1."""
+    t1 = summarise(ATTEMPTS, SCENES, n_boot=4000, seed=1, type_names=("t0", "t1"))["per_type"]["t1"]
+    assert t1["sr_ci95"] == [0.0, 1.0] and t1["cr_ci95"] == [0.0, 1.0]
+    t0 = summarise(ATTEMPTS, SCENES, n_boot=4000, seed=1, type_names=("t0", "t1"))["per_type"]["t0"]
+    assert t0["cr_ci95"] == [1.0, 1.0] and t0["sr_ci95"] == [0.5, 1.0]  # t0: A 3/3, B 1/2 (BB 1/2 .. AA 1)

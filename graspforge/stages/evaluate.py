@@ -189,8 +189,9 @@ class EvaluateStage(Stage):
     shardable = True
     #: 2: a pipeline's model input turns the model methods on (1 ran the baselines only);
     #: 3: the sequential protocol, attempts and timings tables version 2;
-    #: 4: the oracle's failures diagnosed, the object's displacement recorded (attempts version 3)
-    code_version = 4
+    #: 4: the oracle's failures diagnosed, the object's displacement recorded (attempts version 3);
+    #: 5: 95 % intervals of the per-type SR and CR
+    code_version = 5
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
         # a pipeline's optional inputs (views, model) name the config's references too: they switch methods on
@@ -297,13 +298,13 @@ class EvaluateStage(Stage):
                 t2.add_row(f"[dim]{label} (published)[/dim]", f"{int_cm3:.2f}", f"{sr:.1f}", f"{cr:.1f}", "", "",
                            f"{tc:g}", "")
             names = stored.get("types", [])
-            t3 = Table("variant", "", *names, title="Table III layout (per grasp type)", title_justify="left",
-                       box=None)
+            t3 = Table("variant", "", *names, title="Table III layout (per grasp type, 95 % bootstrap interval "
+                       "over scenes)", title_justify="left", box=None)
             for label, m in parallel.items():
                 per = m["per_type"]
                 t3.add_row(label, "Int (cm³)", *(_num(per[n]["int_cm3"]) for n in names))
-                t3.add_row("", "SR %", *(_frac(per[n]["sr"]) for n in names))
-                t3.add_row("", "CR %", *(_frac(per[n]["cr"]) for n in names))
+                t3.add_row("", "SR %", *(_pct({"value": per[n]["sr"], "ci95": per[n].get("sr_ci95")}) for n in names))
+                t3.add_row("", "CR %", *(_pct({"value": per[n]["cr"], "ci95": per[n].get("cr_ci95")}) for n in names))
             if len(names) == len(next(iter(PAPER_TABLE_III.values()))[0]):
                 for label, rows in PAPER_TABLE_III.items():
                     for metric, values in zip(("Int (cm³)", "SR %", "CR %"), rows):
@@ -704,10 +705,6 @@ def _pct(m: dict[str, Any]) -> str:
 
 def _failures(failures: dict[str, int]) -> str:
     return ", ".join(f"{reason} {n}" for reason, n in sorted(failures.items())) or "–"
-
-
-def _frac(v: float | None) -> str:
-    return "–" if v is None else f"{100 * v:.1f}"
 
 
 def _num(v: float | None) -> str:
