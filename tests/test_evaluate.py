@@ -69,7 +69,8 @@ def test_the_artifact_holds_every_attempt_a_summary_and_a_report(evaluation) -> 
     assert attempts.num_rows == sum(m["attempts"] for m in reader.summary.values())
     per_object = attempts.group_by(["variant", "object_index"]).aggregate([("rank", "count")])
     assert max(per_object.column("rank_count").to_pylist()) <= 2  # two grasps per object at most
-    assert set(attempts.column("failure_reason").to_pylist()) <= {"", "no_contact", "dropped", "unstable_physics"}
+    assert set(attempts.column("failure_reason").to_pylist()) <= {"", "no_contact", "dropped", "slipped",
+                                                                  "unstable_physics"}
     report = (evaluation.path / "report.md").read_text()
     assert "Table II layout" in report and "published" in report
     for png in ("sr_per_type.png", "score_vs_success.png"):

@@ -49,7 +49,7 @@ ATTEMPTS_TABLE = versioned("attempts", 3, [
     pa.field("wrist_pos", _vec(3), nullable=False),  # m, world
     pa.field("wrist_quat", _vec(4), nullable=False),  # wxyz, world (palm +x = approach)
     pa.field("success", pa.bool_(), nullable=False),
-    pa.field("failure_reason", pa.string(), nullable=False),  # "" | no_contact | dropped | unstable_physics
+    pa.field("failure_reason", pa.string(), nullable=False),  # "" | no_contact | dropped | slipped | unstable_physics
     pa.field("lifted_m", pa.float32(), nullable=False),  # largest rise of the object during the lift
     pa.field("approach_error_m", pa.float32(), nullable=False),  # palm short of the wrist pose after the approach
     pa.field("moved_approach_m", pa.float32(), nullable=False),  # object off its settled position after the approach

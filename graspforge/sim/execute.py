@@ -9,7 +9,9 @@ table and the objects). ``attempt`` runs one grasp from a fresh copy of the scen
 2. the fingers close with simulate's closing control (``graspforge.sim.run.FingerCloser``, any
    object's contact blocking a finger);
 3. the mocap target rises ``lift_m`` over ``lift_s`` and holds; success = the target object's centre
-   of mass at least ``success_height_m`` above its start within ``lift_steps`` steps of the lift.
+   of mass at least ``success_height_m`` above its start within ``lift_steps`` steps of the lift;
+   a failed lift is ``slipped`` when the hand still touches the object at the window's end, else
+   ``dropped``.
 
 At closure the hand–scene interpenetration volume (``interpenetration_cm3``) is measured on a voxel
 grid. World frame: metres, z up, table top at z = 0; quaternions (w, x, y, z).
@@ -34,8 +36,10 @@ from graspforge.transforms import quat_to_matrix
 
 #: Colour of the grasped object in ``SceneExecutor.picture`` (the others keep the builder's).
 TARGET_RGBA = (0.95, 0.55, 0.1, 1.0)
-#: Why an attempt failed ("" is a success).
-ATTEMPT_FAILURES = ("no_contact", "dropped", "unstable_physics")
+#: Why an attempt failed ("" is a success): no hand–object contact at closure; short of the success height
+#: at the end of the lift window and out of the hand (dropped) or still in it (slipped: it slid down in the
+#: hand as the hand rose); NaN or MuJoCo's instability warnings.
+ATTEMPT_FAILURES = ("no_contact", "dropped", "slipped", "unstable_physics")
 
 
 @dataclass
@@ -183,7 +187,8 @@ class SceneExecutor:
             else:
                 out.lifted_m = self._lift(body, z0)
                 out.success = out.lifted_m >= ex.success_height_m
-                out.failure_reason = "" if out.success else "dropped"
+                held = len(self._target_contacts(target)) > 0
+                out.failure_reason = "" if out.success else "slipped" if held else "dropped"
         except _Unstable:
             out.success, out.failure_reason = False, "unstable_physics"
         out.steps = self.steps

@@ -83,7 +83,7 @@ STOPS = ("clear", "failures", "no_grasp")
 #: succeeds alone (``neighbours``); alone with the hand placed at the wrist pose, no approach (``approach``);
 #: so and the object held where it settled while the fingers close, as simulate holds it (``closing``: the
 #: free object is pushed away); fails even so, with no contact at closure (``table``: simulate has no table)
-#: or dropped in the lift (``lift``: simulate holds and shakes, evaluate lifts), or unstable physics.
+#: or dropped or slipped in the lift (``lift``: simulate holds and shakes, evaluate lifts), or unstable physics.
 DIAGNOSES = ("neighbours", "approach", "closing", "table", "lift", "unstable_physics")
 #: Random candidates' depth range (m): the sample stage's default span of grasp-centre depths.
 RANDOM_DEPTH_M = (-0.035, 0.025)
@@ -579,7 +579,8 @@ class _SceneRun:
         held = direct.attempt(0, grasp_type, c.wrist_pos, c.wrist_quat, hold_target=True)
         if held.success:
             return "closing"
-        return {"no_contact": "table", "dropped": "lift"}.get(held.failure_reason, held.failure_reason)
+        return {"no_contact": "table", "dropped": "lift", "slipped": "lift"}.get(held.failure_reason,
+                                                                                 held.failure_reason)
 
     def _timing(self, variant: Variant, times: list[float], stop: str) -> None:
         self.timings.append({
