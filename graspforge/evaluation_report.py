@@ -175,7 +175,8 @@ def score_vs_success(path: Path, attempts: pa.Table, labels: Sequence[str], bins
         score = a.column("score").to_numpy()
         success = a.column("success").to_numpy(zero_copy_only=False).astype(float)
         order = np.argsort(score, kind="stable")
-        parts = [p for p in np.array_split(order, min(bins, len(order))) if len(p)]
+        n_bins = 1 if np.ptp(score) == 0 else min(bins, len(order))  # one score (the oracle's): one point
+        parts = [p for p in np.array_split(order, n_bins) if len(p)]
         xs = np.linspace(0.1, 0.9, len(parts)) if len(parts) > 1 else np.array([0.5])
         points = [(box[0] + x * (box[2] - box[0]), box[3] - success[p].mean() * (box[3] - box[1]))
                   for x, p in zip(xs, parts)]

@@ -167,7 +167,8 @@ def test_three_consecutive_failures_stop_a_sequential_scene(evaluation) -> None:
 
 def test_a_lifted_object_is_absent_from_the_re_rendered_view(ws: Workspace, evaluation) -> None:
     """The sequential protocol's re-rendered view of the scene without one object: none of its points are
-    left, the other objects keep theirs, and the table shows where the object stood."""
+    left, the other objects keep theirs, the table shows where the object stood; re-rendering again
+    gives the same cloud."""
     from graspforge.stages.evaluate import _SceneRun
 
     stage, config = EvaluateStage(), EvaluateConfig(views="render:latest")
@@ -183,3 +184,5 @@ def test_a_lifted_object_is_absent_from_the_re_rendered_view(ws: Workspace, eval
     for k in rest:
         assert (owner == k).sum() > 0.5 * (whole.object_of(np.arange(len(whole.points))) == k).sum()
     assert (seen.labels == 1).sum() > (whole.labels == 1).sum()  # the table where the object stood
+    again = _SceneRun(config, inputs, "test_00000", np.random.SeedSequence(0), ws.root).observation(rest)
+    assert np.array_equal(again.points, seen.points) and np.array_equal(again.normals, seen.normals)
