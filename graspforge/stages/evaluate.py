@@ -190,8 +190,9 @@ class EvaluateStage(Stage):
     #: 2: a pipeline's model input turns the model methods on (1 ran the baselines only);
     #: 3: the sequential protocol, attempts and timings tables version 2;
     #: 4: the oracle's failures diagnosed, the object's displacement recorded (attempts version 3);
-    #: 5: 95 % intervals of the per-type SR and CR; 6: the failure reason ``slipped``
-    code_version = 6
+    #: 5: 95 % intervals of the per-type SR and CR; 6: the failure reason ``slipped``; 7: the score-vs-success
+    #: plot draws a variant of one score as one point
+    code_version = 7
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
         # a pipeline's optional inputs (views, model) name the config's references too: they switch methods on
