@@ -1,8 +1,10 @@
-"""Stage evaluate on a tiny test scene built by the real stages: the oracle scores high and random lower,
-the artifact holds every attempt, a summary, a report with plots and pictures; the nightly gate."""
+"""Stage evaluate on a tiny test scene built by the real stages: the oracle scores high and random lower
+in both protocols, the artifact holds every attempt, a summary, a report with plots and pictures; the
+sequential protocol's stops and re-rendered views; the oracle's diagnosis; the nightly gate."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -186,3 +188,21 @@ def test_a_lifted_object_is_absent_from_the_re_rendered_view(ws: Workspace, eval
     assert (seen.labels == 1).sum() > (whole.labels == 1).sum()  # the table where the object stood
     again = _SceneRun(config, inputs, "test_00000", np.random.SeedSequence(0), ws.root).observation(rest)
     assert np.array_equal(again.points, seen.points) and np.array_equal(again.normals, seen.normals)
+
+
+def test_the_oracle_diagnosis_re_runs_a_grasp_on_its_object_alone(ws: Workspace) -> None:
+    """The tiny scene's robust grasp lifts its object alone too (a failure of it in the scene would be
+    the neighbours'); moved 15 cm back along its approach it touches nothing in any re-run."""
+    from graspforge.stages.evaluate import _oracle_grasps, _SceneRun
+    from graspforge.transforms import quat_to_matrix
+
+    stage = EvaluateStage()
+    config = stage.bind(EvaluateConfig(views="render:latest"), ws, {})
+    inputs = {name: ws.resolve(ref) for name, ref in stage.input_refs(config).items()}
+    run = _SceneRun(config, inputs, "test_00000", np.random.SeedSequence(0), ws.root)
+    everything = tuple(range(len(run.scene.objects)))
+    (k, choice), = [(k, c) for k in everything for c in _oracle_grasps(run.grasps, run.scene, k)]
+    grasp_type = run.hand.grasp_types[choice.type_index].name
+    assert run.diagnose(choice, everything, grasp_type) == "neighbours"
+    back = dataclasses.replace(choice, wrist_pos=choice.wrist_pos - 0.15 * quat_to_matrix(choice.wrist_quat)[:, 0])
+    assert run.diagnose(back, everything, grasp_type) == "table"
