@@ -10,11 +10,12 @@ stage, samples the chosen object sets with the real ``sample`` stage on one grid
 issue's 16 points x 3 depths 30 mm apart x 4 rotations x 5 types) and runs
 ``SimulateStage.run_unit`` on every candidate in this one process. Object sets:
 
-* ``tuning``: ``<generator>_000`` of each of the 17 procedural generators: the only objects
-  the grasp types and closing strategy were tuned on;
-* ``report``: objects never used for tuning: the test split (minus tuning objects), the first
-  train instance of each generator that is neither a tuning nor a test object, and every
-  imported mesh of the library.
+* ``tuning``: one train instance of each of the 17 procedural generators (``<generator>_000``,
+  or the first train instance where ``_000`` is a test object): the only objects the grasp
+  types, grasp centres and closing strategy are tuned on;
+* ``report``: objects never used for tuning: the test split, the next train instance of each
+  generator, and every imported mesh of the library. Every ``<generator>_000`` is left out
+  of it (earlier tuning used them, mug_000 among them although it is a test object).
 
 Printed per set: valid fraction of all candidates under ``success`` and under ``robust``, per
 category and per grasp type (with the share of all valid grasps beside the paper's Table I),
@@ -83,15 +84,22 @@ def object_sets(library: ObjectsReader) -> dict[str, list[str]]:
     """The tuning and report object ids (see the module docstring), in library order."""
     table = library.table.to_pydict()
     ids, splits, sources = table["id"], table["split"], table["source"]
-    tuning = [f"{g}_000" for g in GENERATORS if f"{g}_000" in ids]
-    test = [i for i, s in zip(ids, splits) if s == "test" and i not in tuning]
-    extra = []
+    train = {i for i, s in zip(ids, splits) if s == "train"}
+    tuning, extra, earlier = [], [], []
     for g in GENERATORS:
         pattern = re.compile(rf"^{re.escape(g)}_\d{{3}}$")
-        extra += [i for i, s in zip(ids, splits) if pattern.match(i) and s == "train" and i not in tuning][:1]
-    meshes = [i for i, src in zip(ids, sources) if src.startswith("file:")]
-    report = [i for i in ids if i in set(test) | set(extra) | set(meshes)]
-    return {"tuning": tuning, "report": report}
+        instances = [i for i in ids if pattern.match(i) and i in train and i != f"{g}_000"]
+        if f"{g}_000" in train:
+            tuning.append(f"{g}_000")
+        elif instances:
+            tuning.append(instances.pop(0))
+        extra += instances[:1]
+        earlier.append(f"{g}_000")
+    held_out = set(tuning) | set(earlier)  # every object any tuning has ever seen
+    test = {i for i, s in zip(ids, splits) if s == "test" and i not in held_out}
+    meshes = {i for i, src in zip(ids, sources) if src.startswith("file:")}
+    report = [i for i in ids if i in test | set(extra) | meshes]
+    return {"tuning": [i for i in ids if i in tuning], "report": report}
 
 
 def simulate(config: SimulateConfig, inputs: dict[str, Artifact], out: Path) -> tuple[dict, float, float]:

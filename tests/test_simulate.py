@@ -12,7 +12,9 @@ import trimesh
 from graspforge.hand import HandSpec, load_hand
 from graspforge.hand.kinematics import matrix_to_quat
 from graspforge.hand.spec import GraspType
-from graspforge.sim import ROBUST_DIRECTIONS, Actuators, Gates, GraspResult, GraspSimulator, Physics, Protocol, SimObject
+from graspforge.sim import (ROBUST_DIRECTIONS, Actuators, Gates, GraspResult, GraspSimulator, Physics, Protocol, Reproduce,
+                            SimObject)
+from graspforge.sim.run import perturbations
 
 HAND = load_hand()
 #: Palm axes in the object frame for an approach along -x onto a z-axis cylinder: palm +x (approach)
@@ -58,6 +60,34 @@ def test_medium_wrap_around_cylinder_succeeds(cylinder_sim: GraspSimulator) -> N
     minimum = p.steps(p.phases.close_ramp_s) + p.steps(p.phases.release_s) + p.steps(p.phases.hold_min_s)
     assert r.steps >= minimum + len(p.shake_trajectory()) + r.robust_steps
     assert r.robust_steps >= 6 * p.steps(p.robust.hold_min_s)
+
+
+def test_a_success_must_also_succeed_from_a_perturbed_pose(cylinder_sim: GraspSimulator) -> None:
+    pose = wrap_pose(0.03)
+    single = cylinder_sim.simulate("medium_wrap", *pose)  # default: no re-run
+    on = GraspSimulator(HAND, cylinder(), dataclasses.replace(Protocol(), reproduce=Reproduce(trials=1)))
+    rerun = on.simulate("medium_wrap", *pose)  # 1 re-run, 2 mm / 2 deg: the centred wrap holds there too
+    assert rerun.success and single.success and rerun.steps > single.steps  # the re-run is paid in steps
+    np.testing.assert_array_equal(rerun.theta, single.theta)  # the label is the main run's
+    # moved 8 cm the hand misses the object: the success is rejected, and not tested for robustness
+    far = GraspSimulator(HAND, cylinder(), dataclasses.replace(
+        Protocol(), reproduce=Reproduce(trials=1, offset_m=0.08, angle_deg=0.0)))
+    r = far.simulate("medium_wrap", *pose)
+    assert not r.success and r.failure_reason == "not_reproducible"
+    assert not r.robust and r.held == (None,) * 6 and r.robust_steps == 0
+
+
+def test_perturbations_are_deterministic_and_of_the_stated_size() -> None:
+    pos, quat = wrap_pose(0.03)
+    a = perturbations("medium_wrap", pos, quat, 3, 0.002, np.deg2rad(2.0))
+    b = perturbations("medium_wrap", pos.copy(), quat.copy(), 3, 0.002, np.deg2rad(2.0))
+    other = perturbations("medium_wrap", pos + 1e-3, quat, 3, 0.002, np.deg2rad(2.0))
+    for (da, qa), (db, qb), (do, _) in zip(a, b, other):
+        np.testing.assert_array_equal(da, db)
+        np.testing.assert_array_equal(qa, qb)
+        assert np.linalg.norm(da) == pytest.approx(0.002) and not np.allclose(da, do)
+        assert np.rad2deg(2 * np.arccos(qa[0])) == pytest.approx(2.0) and np.linalg.norm(qa) == pytest.approx(1.0)
+    assert len({tuple(d) for d, _ in a}) == 3  # three different directions
 
 
 def test_same_grasp_10cm_out_has_no_contact(cylinder_sim: GraspSimulator) -> None:

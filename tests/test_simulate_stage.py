@@ -145,7 +145,7 @@ def test_one_row_per_candidate_and_labels(ws: Workspace, chunk_size: int) -> Non
     wrap = next(r for r in m["summary"]["table_i"] if r["grasp_type"] == "medium_wrap")
     assert wrap["valid"] == 2 * N_GOOD and wrap["proportion"] == 1.0
     assert wrap["success_rate"] == pytest.approx(N_GOOD / (N_GOOD + N_FAR)) and wrap["robust"] == 2 * N_GOOD
-    assert wrap["gates"] == {"penetration": 0, "self_collision": 0, "missing_key_links": 0}
+    assert wrap["gates"] == {"penetration": 0, "self_collision": 0, "missing_key_links": 0, "not_reproducible": 0}
     assert summary_table(m["summary"]).row_count == len(HAND.grasp_type_names) + 1
 
 

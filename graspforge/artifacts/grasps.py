@@ -39,7 +39,7 @@ GRASPS_TABLE = versioned("grasps", 2, [
     # a success that also held under gravity along each of +-x, +-y, +-z (object frame)
     pa.field("robust", pa.bool_(), nullable=False),
     # "" on success; else pruned | no_contact | penetration | self_collision | missing_key_links |
-    # slipped_while_closing | fell_during_hold | fell_during_shake | unstable_physics
+    # slipped_while_closing | fell_during_hold | fell_during_shake | not_reproducible | unstable_physics
     pa.field("failure_reason", pa.string(), nullable=False),
     # per gravity direction of the robustness re-test: held; null = not tested (no success, or an
     # earlier direction failed)

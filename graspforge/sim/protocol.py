@@ -185,8 +185,30 @@ class Robust:
 
 
 @dataclass
+class Reproduce:
+    """Reproducibility re-test of every success: the whole protocol again from the wrist pose moved
+    ``offset_m`` along a random direction and turned ``angle_deg`` about a random axis.
+
+    A success that fails any of the ``trials`` ends as ``not_reproducible``: a grasp that holds at
+    one exact pose only is a knife-edge label (its outcome also flips with the phase timing,
+    docs/simulate.md "label stability"), and no predictor places a hand that exactly. The
+    directions are drawn from a generator seeded by the candidate's own pose and type, so the
+    result does not depend on the order or the shard candidates run in.
+    """
+
+    trials: int = knob(0, "Perturbed re-runs every success must also pass; 0 (default) turns the re-test off.")
+    offset_m: float = knob(0.002, "Wrist translation of each re-run (m), along a random unit direction.")
+    angle_deg: float = knob(2.0, "Wrist rotation of each re-run (degrees), about a random unit axis.")
+
+    def __post_init__(self) -> None:
+        if self.trials < 0 or self.offset_m < 0 or self.angle_deg < 0:
+            raise ValueError("reproduce: trials, offset_m and angle_deg must be >= 0")
+
+
+@dataclass
 class Protocol:
-    """The whole grasp protocol: physics, contacts, actuators, phase timing, shake, success, gates, robustness."""
+    """The whole grasp protocol: physics, contacts, actuators, phase timing, shake, success, gates,
+    reproducibility and robustness."""
 
     physics: Physics = field(default_factory=Physics)
     contact: Contact = field(default_factory=Contact)
@@ -195,6 +217,7 @@ class Protocol:
     shake: Shake = field(default_factory=Shake)
     success: Success = field(default_factory=Success)
     gates: Gates = field(default_factory=Gates)
+    reproduce: Reproduce = field(default_factory=Reproduce)
     robust: Robust = field(default_factory=Robust)
     gravity: tuple[float, float, float] = knob((0.0, 0.0, -9.81),
         "Gravity during hold and shake (m/s^2, object frame = world: procedural objects stand on z = 0).")

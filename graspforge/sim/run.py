@@ -1,5 +1,6 @@
 """The grasp protocol on one hand + object model: close, gates, release, hold, shake (paper §IV-A),
-then the robustness re-test of a success under gravity along +-x, +-y, +-z.
+then two re-tests of a success: the whole protocol from a slightly perturbed wrist pose
+(reproducibility), and the hold under gravity along +-x, +-y, +-z (robustness).
 
 ``GraspSimulator.simulate`` runs one candidate. The hot loop is MuJoCo's: ``mj_step`` runs
 ``phases.check_steps`` steps in C between cheap numpy checks (early exits, NaN and MuJoCo
@@ -9,6 +10,7 @@ on the order candidates are simulated in.
 
 from __future__ import annotations
 
+import hashlib
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -22,11 +24,13 @@ from graspforge.sim.builder import SimObject
 from graspforge.sim.model import GraspModel
 from graspforge.sim.protocol import ROBUST_DIRECTIONS, Phases, Protocol
 
-#: Why a candidate is not a success; the three gates (``penetration``, ``self_collision``,
-#: ``missing_key_links``) are checked at closure, in this order.
+#: Why a candidate is not a success. The first three gates (``penetration``, ``self_collision``,
+#: ``missing_key_links``) are checked at closure, in this order; ``not_reproducible`` is a success
+#: that failed the perturbed re-run (``protocol.reproduce``).
 FAILURE_REASONS = ("pruned", "no_contact", "penetration", "self_collision", "missing_key_links",
-                   "slipped_while_closing", "fell_during_hold", "fell_during_shake", "unstable_physics")
-GATE_REASONS = ("penetration", "self_collision", "missing_key_links")
+                   "slipped_while_closing", "fell_during_hold", "fell_during_shake", "not_reproducible",
+                   "unstable_physics")
+GATE_REASONS = ("penetration", "self_collision", "missing_key_links", "not_reproducible")
 #: MuJoCo warnings that make a candidate's physics untrustworthy (NaN/inf state or acceleration,
 #: or a full contact/constraint buffer).
 UNSTABLE_WARNINGS = np.array([mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQPOS,
@@ -178,19 +182,15 @@ class GraspSimulator:
         """Run close → release → hold → shake for one candidate (wrist pose in the object frame:
         ``wrist_pos`` (3,) m, ``wrist_quat`` (4,) unit wxyz). Unstable physics is a failure row."""
         theta_open, theta_close, type_links, key_links = self._types[grasp_type]
-        m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
-        d.qpos[self._oq:self._oq + 7] = (0, 0, 0, 1, 0, 0, 0)
-        self.gm.index.set_hand(m, d, wrist_pos, wrist_quat, theta_open)
-        d.eq_active[self.gm.fix_eq] = 1
-        m.opt.gravity[:] = self._zero_g
+        wrist_pos, wrist_quat = np.asarray(wrist_pos, dtype=np.float64), np.asarray(wrist_quat, dtype=np.float64)
         trace = _Trace(theta=theta_open.copy())
-        try:
-            reason = self._protocol(trace, theta_open, theta_close, key_links)
-        except _Unstable:
-            reason = "unstable_physics"
+        reason = self._run(trace, wrist_pos, wrist_quat, theta_open, theta_close, key_links)
         if trace.ref is not None and reason != "unstable_physics":
             trace.disp, trace.rot = self._moved(trace.ref)
+        if reason == "" and self.protocol.reproduce.trials:
+            closure = self._closure.copy()
+            reason = self._reproduce(trace, grasp_type, wrist_pos, wrist_quat)
+            self._closure[:] = closure
         held: list[bool | None] = [None] * len(ROBUST_DIRECTIONS)
         robust_steps = 0
         if reason == "" and self.protocol.robust.enabled:
@@ -207,6 +207,36 @@ class GraspSimulator:
             self_penetration_m=trace.self_penetration, held=tuple(held), robust=all(h is True for h in held),
             steps=trace.steps, robust_steps=robust_steps,
         )
+
+    def _run(self, t: _Trace, wrist_pos: np.ndarray, wrist_quat: np.ndarray, theta_open: np.ndarray,
+             theta_close: np.ndarray, key_links: list[set[int]]) -> str:
+        """Reset, place the hand open at the wrist pose with the object welded at the origin and
+        gravity off, then run the protocol into ``t``; returns the failure reason ("" on success)."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        d.qpos[self._oq:self._oq + 7] = (0, 0, 0, 1, 0, 0, 0)
+        self.gm.index.set_hand(m, d, wrist_pos, wrist_quat, theta_open)
+        d.eq_active[self.gm.fix_eq] = 1
+        m.opt.gravity[:] = self._zero_g
+        try:
+            return self._protocol(t, theta_open, theta_close, key_links)
+        except _Unstable:
+            return "unstable_physics"
+
+    def _reproduce(self, t: _Trace, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray) -> str:
+        """The ``protocol.reproduce`` re-runs of a success (their steps counted in ``t``): "" when
+        every perturbed pose succeeds too, else ``not_reproducible``."""
+        rp = self.protocol.reproduce
+        theta_open, theta_close, _, key_links = self._types[grasp_type]
+        for offset, turn in perturbations(grasp_type, wrist_pos, wrist_quat, rp.trials, rp.offset_m,
+                                          np.deg2rad(rp.angle_deg)):
+            rerun = _Trace(theta=theta_open.copy())
+            reason = self._run(rerun, wrist_pos + offset, _quat_mul(wrist_quat, turn), theta_open, theta_close,
+                               key_links)
+            t.steps += rerun.steps
+            if reason != "":
+                return "not_reproducible"
+        return ""
 
     def _protocol(self, t: _Trace, theta_open: np.ndarray, theta_close: np.ndarray, key_links: list[set[int]]) -> str:
         """The phases, updating ``t``; returns the failure reason ("" on success)."""
@@ -359,6 +389,30 @@ class FingerCloser:
             link = geom_link[np.where(o1, g2, g1)]
             out[link[(o1 ^ o2) & (link >= 0) & (c.dist[:ncon] < 0)]] = True
         return out
+
+
+def perturbations(grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray, n: int, offset_m: float,
+                  angle_rad: float) -> list[tuple[np.ndarray, np.ndarray]]:
+    """``n`` (offset (3,) m, rotation (4,) wxyz quaternion) pairs: ``offset_m`` along random unit
+    directions and ``angle_rad`` about random unit axes, from a generator seeded by the candidate
+    (its type and pose bytes), so the same candidate always gets the same perturbations."""
+    pose = np.r_[np.asarray(wrist_pos, np.float64), np.asarray(wrist_quat, np.float64)]
+    key = grasp_type.encode() + pose.tobytes()
+    rng = np.random.default_rng(int.from_bytes(hashlib.blake2b(key, digest_size=8).digest(), "little"))
+    out = []
+    for _ in range(n):
+        direction, axis = rng.normal(size=(2, 3))
+        direction /= np.linalg.norm(direction)
+        axis /= np.linalg.norm(axis)
+        out.append((offset_m * direction, np.r_[math.cos(angle_rad / 2), math.sin(angle_rad / 2) * axis]))
+    return out
+
+
+def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product of two (4,) wxyz quaternions: rotation ``b`` in the frame of ``a``."""
+    out = np.empty(4)
+    mujoco.mju_mulQuat(out, np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
+    return out
 
 
 def _self_collision_pairs(hand: HandSpec, model: mujoco.MjModel, geom_link: np.ndarray) -> np.ndarray:
