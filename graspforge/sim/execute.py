@@ -248,7 +248,7 @@ class SceneExecutor:
         return best
 
     def _target_contacts(self, target: int) -> np.ndarray:
-        """(C, 3) m world: positions of the hand–``target`` contacts (penetrating or touching)."""
+        """(C, 3) m world: positions of the hand–``target`` contacts that penetrate (distance < 0)."""
         d = self.data
         ncon = d.ncon
         if ncon == 0:
