@@ -63,6 +63,18 @@ def test_weld_holds_an_object_against_gravity_until_released() -> None:
     assert d.qpos[2] < -0.1  # falls once released
 
 
+def test_weld_holds_an_object_where_it_starts_off_the_origin() -> None:
+    obj, _ = _box()
+    pos, quat = np.array([0.3, -0.1, 0.2]), np.array([np.cos(0.4), 0.0, np.sin(0.4), 0.0])  # turned 0.8 rad about y
+    b = ModelBuilder("weld_off_origin")
+    b.add_object(obj, name="a", pos=pos, quat=quat, weld="a_fix")
+    m = b.compile()
+    d = mujoco.MjData(m)
+    mujoco.mj_step(m, d, nstep=250)
+    np.testing.assert_allclose(d.qpos[:3], pos, atol=1e-3)  # not pulled toward the world origin
+    assert abs(abs(float(np.dot(d.qpos[3:7], quat))) - 1.0) < 1e-4
+
+
 def test_camera_sees_the_object_it_looks_at() -> None:
     obj, mesh = _box()
     b = ModelBuilder("cam", offscreen=(64, 48))

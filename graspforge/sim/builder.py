@@ -22,7 +22,6 @@ import numpy as np
 
 from graspforge.errors import InvalidInputError
 from graspforge.hand import HandSpec, add_hand
-from graspforge.hand.mjspec import WELD_IDENTITY
 from graspforge.sim.protocol import Contact, Physics
 
 VISUAL_GROUP = 1
@@ -152,8 +151,11 @@ class ModelBuilder:
             body.add_geom(name=f"{name}_visual", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{name}_full",
                           contype=0, conaffinity=0, group=VISUAL_GROUP, mass=0.0, rgba=rgba)
         if weld is not None:
+            # anchor: the object origin in the world (body2) frame; relpose quaternion 0: MuJoCo takes the
+            # relative pose from qpos0, i.e. where the object starts
             self.spec.add_equality(name=weld, type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
-                                   name1=name, data=WELD_IDENTITY, solref=c.solref)
+                                   name1=name, data=np.r_[np.asarray(pos, dtype=float), np.zeros(7), 1.0],
+                                   solref=c.solref)
         return name
 
     def add_table(self, *, size: Sequence[float] = (0.8, 0.8, 0.04), top_z: float = 0.0,

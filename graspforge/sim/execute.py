@@ -126,10 +126,6 @@ class SceneExecutor:
         self.object_geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self.object_bodies]
         self._welds = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"{n}_fix") for n in names]
                                if welds else [], dtype=int)
-        for e, o in zip(self._welds, objects):  # relative pose: the world in the settled object's frame
-            rot = quat_to_matrix(o.quat)
-            m.eq_data[e, 3:10] = np.r_[-rot.T @ np.asarray(o.position, dtype=float),
-                                       np.asarray(o.quat) * [1, -1, -1, -1]]
         self._hulls = [[ConvexHull(p).equations for p in o.sim.parts] for o in objects]  # (F, 4) object frame
         self._hand_geoms = np.flatnonzero(self.index.geom_link >= 0)
         object_geoms = np.concatenate([[], *self.object_geoms]).astype(int)
