@@ -115,3 +115,28 @@ def test_a_killed_training_resumes_to_the_same_weights(labelled: Workspace, tmp_
     assert interrupted.artifact.id == straight.artifact.id
     a, b = load_file(straight.weights_path), load_file(interrupted.weights_path)
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+
+
+def test_mlflow_without_the_package_stops_with_one_line(labelled: Workspace) -> None:
+    before = sorted(p.name for p in labelled.root.glob("train/*"))
+    code = ("import runpy, sys; sys.modules['mlflow'] = None; "  # None in sys.modules: `import mlflow` raises
+            f"sys.argv = ['graspforge', '-w', {str(labelled.root)!r}, 'train', '--mlflow', 'file:/tmp/x', "
+            "'--epochs', '1', '--seed', '9']; runpy.run_module('graspforge', run_name='__main__')")
+    done = subprocess.run([sys.executable, "-c", code], env=subprocess_env(), capture_output=True, text=True)
+    assert done.returncode == 3, done.stderr
+    assert "mlflow is not installed" in done.stderr and "Traceback" not in done.stderr
+    assert sorted(p.name for p in labelled.root.glob("train/*")) == before
+
+
+def test_mlflow_logs_the_training_run(labelled: Workspace, tmp_path: Path, monkeypatch) -> None:
+    mlflow = pytest.importorskip("mlflow")  # the optional extra; CI's environment does not install it
+    monkeypatch.setenv("MLFLOW_ALLOW_FILE_STORE", "true")  # mlflow 3 refuses a file: store without it
+    uri = f"file:{tmp_path / 'mlruns'}"
+    model = run_stage(TrainStage(), TrainConfig(**TINY, seed=7, mlflow=uri), labelled,
+                      executor=LocalExecutor(1)).artifact
+    client = mlflow.tracking.MlflowClient(tracking_uri=uri)
+    (run,) = client.search_runs([client.get_experiment_by_name("graspforge-train").experiment_id])
+    assert run.data.tags["graspforge.artifact"] == f"train:{model.id}"
+    assert run.data.params["epochs"] == "2" and run.data.params["seed"] == "7"
+    assert [m.step for m in client.get_metric_history(run.info.run_id, "total")] == [0, 1]  # one per epoch
+    assert "timing.cpu_s" in run.data.metrics

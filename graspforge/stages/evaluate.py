@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from graspforge import metrics
+from graspforge import metrics, tracking
 from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.evaluation import (
     ATTEMPTS_DIR,
@@ -49,6 +49,7 @@ from graspforge.artifacts.evaluation import (
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scene_grasps import SceneGraspsReader
 from graspforge.artifacts.scenes import Scene, ScenesReader
+from graspforge.config import identity_dict
 from graspforge.errors import InvalidInputError, RegressionError
 from graspforge.evaluation_report import write_report
 from graspforge.hand import HandSpec, load_hand
@@ -131,6 +132,9 @@ class EvaluateConfig:
         "identity": False, "help": "Nightly gate: a reference evaluate artifact; exit 7 when SR or CR regressed."})
     max_drop: float = field(default=2.0, metadata={
         "identity": False, "help": "Gate: SR or CR more than this many points below the reference fails."})
+    mlflow: str = field(default="", metadata={
+        "identity": False, "help": "MLflow tracking URI (e.g. http://host:5000): log every summary metric and the git "
+                                   "commit (needs the mlflow extra)."})
     protocol: Protocol = field(default_factory=Protocol, metadata={
         "help": "Physics and closing-control constants (--set protocol.phases.close_ramp_s=0.3 ...)."})
     execution: Execution = field(default_factory=Execution, metadata={
@@ -211,6 +215,7 @@ class EvaluateStage(Stage):
         return [Path(load_hand(config.hand).source)]
 
     def validate(self, config: EvaluateConfig, inputs: Inputs) -> None:
+        tracking.require(config.mlflow)
         scenes, grasps = ScenesReader(inputs["scenes"]), SceneGraspsReader(inputs["grasps"])
         if grasps.scenes_id != scenes.artifact.id:
             raise InvalidInputError(f"{grasps.ref}: collided in scene-build:{grasps.scenes_id[:12]}, "
@@ -271,6 +276,9 @@ class EvaluateStage(Stage):
                 m["predictions"] = int(sum(t.column("predictions").to_pylist()))
             summary[v.label] = m
         (out / SUMMARY_FILE).write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
+        if config.mlflow:
+            tracking.log_run(config.mlflow, self.name, out.name, identity_dict(config),
+                             tracking.flatten(summary, expand_lists=True))
         write_report(out / REPORT_FILE, out / REPORT_DIR, summary, attempts, hand.grasp_type_names,
                      {"II": PAPER_TABLE_II, "III": PAPER_TABLE_III, "IV": PAPER_TABLE_IV})
         return FinalizeResult(counts={"scenes": len(units), "attempts": attempts.num_rows},

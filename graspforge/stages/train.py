@@ -26,6 +26,7 @@ import numpy as np
 import pyarrow as pa
 import torch
 
+from graspforge import tracking
 from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.labels import LabelsReader
 from graspforge.artifacts.model import (
@@ -100,6 +101,9 @@ class TrainConfig:
         "identity": False, "help": "auto | cpu | cuda (auto: cuda when available); CUDA runs in bfloat16 autocast."})
     loader_workers: int = field(default=0, metadata={
         "identity": False, "help": "DataLoader worker processes (0: load in the training process)."})
+    mlflow: str = field(default="", metadata={
+        "identity": False, "help": "MLflow tracking URI (e.g. http://host:5000): log parameters, per-epoch metrics, "
+                                   "the artifact id and the git commit (needs the mlflow extra)."})
     checkpoint_dir: Path | None = field(default=None, metadata={
         "identity": False, "help": "Where epoch checkpoints live until the run ends (default: workspace cache)."})
 
@@ -141,6 +145,7 @@ class TrainStage(Stage):
         return [Path(load_hand(config.hand).source)]
 
     def validate(self, config: TrainConfig, inputs: Inputs) -> None:
+        tracking.require(config.mlflow)
         labels, views = LabelsReader(inputs["labels"]), ViewsReader(inputs["render"])
         scenes, objects = ScenesReader(inputs["scenes"]), ObjectsReader(inputs["objects"])
         if labels.render_id != views.artifact.id:
@@ -228,6 +233,12 @@ class TrainStage(Stage):
 
     def finalize(self, config: TrainConfig, inputs: Inputs, units: dict[str, UnitRecord], out: Path) -> FinalizeResult:
         result = units["model"].result
+        if config.mlflow:
+            import pyarrow.parquet as pq
+
+            epochs = pq.read_table(out / EPOCHS_FILE).drop_columns(["epoch"]).to_pylist()
+            tracking.log_run(config.mlflow, self.name, out.name, identity_dict(config),
+                             {f"timing.{k}": v for k, v in result["timing"].items()}, epochs)
         return FinalizeResult(counts={k: result[k] for k in ("epochs", "steps", "train_views", "val_views")},
                               summary={"device": result["device"], "final": result["final"],
                                        "timing": result["timing"]},
