@@ -45,8 +45,9 @@ fi
 
 # 4. graspforge and its pinned dependencies (constraints.txt holds the tested versions).
 log "installing graspforge and its dependencies"
-"$VPY" -m pip install -q -c constraints.txt -e ".[dev]" 2>&1 | grep -v '^WARNING: Location' >&2 || true
-"$VPY" -c 'import graspforge, mujoco, fcl, torch, zarr, pyarrow, trimesh, manifold3d, coacd, igl, distributed' \
+# the mlflow extra too, so the tests log a real MLflow run (a file: store) rather than skip it
+"$VPY" -m pip install -q -c constraints.txt -e ".[dev,mlflow]" 2>&1 | grep -v '^WARNING: Location' >&2 || true
+"$VPY" -c 'import graspforge, mujoco, fcl, torch, zarr, pyarrow, trimesh, manifold3d, coacd, igl, distributed, mlflow' \
     || { log "installation failed"; exit 1; }
 echo "$want" > "$stamp"
 log "ready: .venv/bin/graspforge"

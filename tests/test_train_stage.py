@@ -129,7 +129,7 @@ def test_mlflow_without_the_package_stops_with_one_line(labelled: Workspace) -> 
 
 
 def test_mlflow_logs_the_training_run(labelled: Workspace, tmp_path: Path, monkeypatch) -> None:
-    mlflow = pytest.importorskip("mlflow")  # the optional extra; CI's environment does not install it
+    mlflow = pytest.importorskip("mlflow")  # the optional extra (scripts/setup.sh installs it for the tests)
     monkeypatch.setenv("MLFLOW_ALLOW_FILE_STORE", "true")  # mlflow 3 refuses a file: store without it
     uri = f"file:{tmp_path / 'mlruns'}"
     model = run_stage(TrainStage(), TrainConfig(**TINY, seed=7, mlflow=uri), labelled,
