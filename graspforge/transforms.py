@@ -22,6 +22,12 @@ def matrix_to_quat(mat: np.ndarray) -> np.ndarray:
     return q.reshape(m.shape[:-2] + (4,))
 
 
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(..., 4) Hamilton product ``a b`` of quaternions (w, x, y, z): rotation ``b`` applied in the frame of ``a``."""
+    ra = Rotation.from_quat(np.asarray(a, dtype=float), scalar_first=True)
+    return (ra * Rotation.from_quat(np.asarray(b, dtype=float), scalar_first=True)).as_quat(scalar_first=True)
+
+
 def rpy_to_quat(rpy: np.ndarray) -> np.ndarray:
     """URDF roll-pitch-yaw (3,) radians, ``R = Rz(yaw) Ry(pitch) Rx(roll)`` → (4,) (w, x, y, z)."""
     return Rotation.from_euler("xyz", np.asarray(rpy, dtype=float)).as_quat(canonical=True, scalar_first=True)

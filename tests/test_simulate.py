@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import mujoco
 import numpy as np
 import pytest
 import trimesh
@@ -12,9 +13,19 @@ import trimesh
 from graspforge.hand import HandSpec, load_hand
 from graspforge.hand.kinematics import matrix_to_quat
 from graspforge.hand.spec import GraspType
-from graspforge.sim import (ROBUST_DIRECTIONS, Actuators, Gates, GraspResult, GraspSimulator, Physics, Protocol, Reproduce,
-                            SimObject)
+from graspforge.sim import (
+    ROBUST_DIRECTIONS,
+    Actuators,
+    Gates,
+    GraspResult,
+    GraspSimulator,
+    Physics,
+    Protocol,
+    Reproduce,
+    SimObject,
+)
 from graspforge.sim.run import perturbations
+from graspforge.transforms import quat_multiply
 
 HAND = load_hand()
 #: Palm axes in the object frame for an approach along -x onto a z-axis cylinder: palm +x (approach)
@@ -88,6 +99,16 @@ def test_perturbations_are_deterministic_and_of_the_stated_size() -> None:
         assert np.linalg.norm(da) == pytest.approx(0.002) and not np.allclose(da, do)
         assert np.rad2deg(2 * np.arccos(qa[0])) == pytest.approx(2.0) and np.linalg.norm(qa) == pytest.approx(1.0)
     assert len({tuple(d) for d, _ in a}) == 3  # three different directions
+
+
+def test_quat_multiply_is_mujocos_hamilton_product() -> None:
+    rng = np.random.default_rng(0)
+    a, b = rng.normal(size=(2, 4))
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    expected = np.empty(4)
+    mujoco.mju_mulQuat(expected, a, b)
+    got = quat_multiply(a, b)
+    np.testing.assert_allclose(got * np.sign(got[0] * expected[0]), expected, atol=1e-12)
 
 
 def test_same_grasp_10cm_out_has_no_contact(cylinder_sim: GraspSimulator) -> None:

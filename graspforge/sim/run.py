@@ -23,6 +23,7 @@ from graspforge.hand import HandIndex, HandSpec
 from graspforge.sim.builder import SimObject
 from graspforge.sim.model import GraspModel
 from graspforge.sim.protocol import ROBUST_DIRECTIONS, Phases, Protocol
+from graspforge.transforms import quat_multiply
 
 #: Why a candidate is not a success. The first three gates (``penetration``, ``self_collision``,
 #: ``missing_key_links``) are checked at closure, in this order; ``not_reproducible`` is a success
@@ -231,7 +232,7 @@ class GraspSimulator:
         for offset, turn in perturbations(grasp_type, wrist_pos, wrist_quat, rp.trials, rp.offset_m,
                                           np.deg2rad(rp.angle_deg)):
             rerun = _Trace(theta=theta_open.copy())
-            reason = self._run(rerun, wrist_pos + offset, _quat_mul(wrist_quat, turn), theta_open, theta_close,
+            reason = self._run(rerun, wrist_pos + offset, quat_multiply(wrist_quat, turn), theta_open, theta_close,
                                key_links)
             t.steps += rerun.steps
             if reason != "":
@@ -405,13 +406,6 @@ def perturbations(grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray
         direction /= np.linalg.norm(direction)
         axis /= np.linalg.norm(axis)
         out.append((offset_m * direction, np.r_[math.cos(angle_rad / 2), math.sin(angle_rad / 2) * axis]))
-    return out
-
-
-def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Hamilton product of two (4,) wxyz quaternions: rotation ``b`` in the frame of ``a``."""
-    out = np.empty(4)
-    mujoco.mju_mulQuat(out, np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64))
     return out
 
 
