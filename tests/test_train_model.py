@@ -28,8 +28,26 @@ TINY = NetConfig(width=0.25, centres=(128, 32), radii=((0.02, 0.04), (0.05, 0.1)
 def test_fps_and_ball_query_on_known_points():
     xyz = torch.tensor([[[0.0, 0, 0], [1, 0, 0], [0.1, 0, 0], [0, 2, 0], [0.05, 0, 0]]])
     assert farthest_point_sample(xyz, 3).tolist() == [[0, 3, 1]]
-    idx = ball_query(xyz, xyz[:, :1], radius=0.07, k=3)
+    idx, wide = ball_query(xyz, xyz[:, :1], radii=(0.07, 0.5), ks=(3, 4))
     assert idx.tolist() == [[[0, 4, 0]]]  # the centre, its one neighbour within 7 cm, padding with the nearest
+    assert wide.tolist() == [[[0, 4, 2, 0]]]  # the same search's first four: three within 50 cm, then padding
+
+
+def test_fps_and_shared_ball_query_equal_their_plain_forms():
+    xyz = torch.from_numpy(np.random.default_rng(0).uniform(-0.2, 0.2, (2, 3000, 3)).astype(np.float32))
+    reference = np.zeros((2, 200), dtype=np.int64)  # the textbook greedy loop, per cloud
+    for b, p in enumerate(xyz.numpy()):
+        dist, last = np.full(len(p), np.inf, dtype=np.float32), 0
+        for i in range(200):
+            reference[b, i] = last
+            dist = np.minimum(dist, ((p - p[last]) ** 2).sum(-1))
+            last = int(dist.argmax())
+    np.testing.assert_array_equal(farthest_point_sample(xyz, 200).numpy(), reference)
+    centres = xyz[:, :50]
+    for (radius, k), shared in zip([(0.02, 8), (0.05, 16), (0.1, 32)],
+                                   ball_query(xyz, centres, (0.02, 0.05, 0.1), (8, 16, 32))):
+        d, i = torch.cdist(centres, xyz).topk(k, dim=-1, largest=False)
+        np.testing.assert_array_equal(shared.numpy(), torch.where(d > radius, i[..., :1], i).numpy())
 
 
 def test_roc_auc_by_hand():
