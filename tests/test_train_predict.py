@@ -10,7 +10,7 @@ from train_scene import tiny_view
 from graspforge.hand import load_hand
 from graspforge.model.losses import GraspGeometry
 from graspforge.model.net import GraspNet
-from graspforge.model.predict import Predictor, pose_nms, tree_search
+from graspforge.model.predict import COLLISION_BAND_M, Predictor, pose_nms, tree_search
 
 
 def _predictor() -> Predictor:
@@ -74,7 +74,25 @@ def test_tree_search_finds_the_exhaustive_nearest_points():
     theta = geo.theta_rad(torch.full((3, 20), 0.5), types)
     scene, normals = p.local_scene(view.points, np.array([0.5, 0.0, 0.3]), rows, 256)
     verts = geo.layer.vertices(wrist, quat, theta)[0]
-    exhaustive = torch.cdist(verts, scene).argmin(-1)
+    dist, exhaustive = torch.cdist(verts, scene).min(-1)
     np.testing.assert_array_equal(tree_search(scene)(verts).numpy(), exhaustive.numpy())
-    np.testing.assert_allclose(p.optimisation_loss(wrist, quat, theta, types, scene, normals, tree_search(scene)),
-                               p.optimisation_loss(wrist, quat, theta, types, scene, normals), rtol=1e-6)
+    within = dist <= COLLISION_BAND_M
+    assert 0 < int(within.sum()) < within.numel()  # the example has vertices on both sides of the band
+    banded = tree_search(scene, COLLISION_BAND_M)(verts)
+    np.testing.assert_array_equal(banded[within].numpy(), exhaustive[within].numpy())
+    reference = p.optimisation_loss(wrist, quat, theta, types, scene, normals)
+    assert int((reference != 0).sum()) >= 2
+    for search in (tree_search(scene), tree_search(scene, COLLISION_BAND_M)):
+        np.testing.assert_allclose(p.optimisation_loss(wrist, quat, theta, types, scene, normals, search),
+                                   reference, rtol=1e-6)
+
+
+def test_local_scene_holds_each_grasps_nearest_points():
+    view = tiny_view(n_table=0, n_object=1000)
+    rows = torch.tensor([10, 200, 700])
+    scene, normals = _predictor().local_scene(view.points, np.array([0.5, 0.0, 0.3]), rows, 256)
+    x = torch.from_numpy(view.points)
+    nearest = torch.cdist(x[rows], x).topk(256, largest=False).indices
+    for local, expected in zip(scene.numpy(), view.points[nearest.numpy()]):
+        assert {tuple(p) for p in local} == {tuple(p) for p in expected}
+    np.testing.assert_allclose(torch.linalg.vector_norm(normals, dim=-1).numpy(), 1.0, rtol=1e-5)

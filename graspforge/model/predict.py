@@ -9,6 +9,9 @@ terms against the observed points (θ clamped to the joint limits).
 
 from __future__ import annotations
 
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +24,6 @@ from graspforge.errors import InvalidInputError
 from graspforge.hand import load_hand
 from graspforge.model.losses import GraspGeometry, LossWeights, NearestSearch
 from graspforge.model.net import GraspNet, NetConfig, centre_points
-from graspforge.model.pointnet2 import knn
 from graspforge.store import Artifact
 
 #: Pose-NMS: a grasp is dropped when a kept grasp of the same type is within both of these.
@@ -46,10 +48,12 @@ class PredictedGrasp:
     point_row: int
 
 
-def estimate_normals(points: np.ndarray, viewpoint: np.ndarray, rows: np.ndarray, k: int = 16) -> np.ndarray:
+def estimate_normals(points: np.ndarray, viewpoint: np.ndarray, rows: np.ndarray, k: int = 16,
+                     tree: cKDTree | None = None) -> np.ndarray:
     """(len(rows), 3) unit normals of ``points[rows]`` (points (N, 3)): the smallest principal axis of each
-    one's ``k`` nearest neighbours, turned toward ``viewpoint`` (3,) (the camera sees the outside)."""
-    tree = cKDTree(points)
+    one's ``k`` nearest neighbours, turned toward ``viewpoint`` (3,) (the camera sees the outside).
+    ``tree``: a KD-tree over ``points`` when the caller has one."""
+    tree = cKDTree(points) if tree is None else tree
     _, nn = tree.query(points[rows], k=min(k, len(points)))
     nbrs = points[nn] - points[nn].mean(1, keepdims=True)
     _, vecs = np.linalg.eigh(np.einsum("mki,mkj->mij", nbrs, nbrs))
@@ -67,6 +71,7 @@ class Predictor:
         self.net = net.to(self.device).eval()
         self.geometry = geometry.to(self.device)
         self.weights = LossWeights()
+        self.timing: dict[str, dict[str, float]] = {}
 
     @classmethod
     def from_artifact(cls, artifact: Artifact, device: str = "cpu") -> Predictor:
@@ -86,12 +91,15 @@ class Predictor:
         """Grasps for one view: ``points_world`` (N, 3) float32 m world frame, ``cam_to_world`` (4, 4) (its
         translation is the viewpoint for normals). ``candidates``: the best (point, type) pairs that go into
         NMS; ``steps``: optimisation steps; ``local_points``: observed points per grasp in its optimisation.
-        Returns at most ``top_k`` grasps, best score first."""
+        Returns at most ``top_k`` grasps, best score first. ``self.timing`` then holds the wall and process
+        CPU seconds (all threads) of its stages: ``network`` (with scoring and the candidates' poses),
+        ``nms`` and ``optimise`` (0 when off)."""
         points = np.asarray(points_world, dtype=np.float32)
         if points.ndim != 2 or points.shape[1] != 3 or len(points) < 16 or not np.isfinite(points).all():
             raise InvalidInputError(f"point cloud: expected (N >= 16, 3) finite points, got shape {points.shape}")
+        self.timing = {}
         scale = self.net.config.depth_scale_m
-        with torch.no_grad():
+        with self._timed("network"), torch.inference_mode():
             x = torch.from_numpy(points).to(self.device)[None]
             out = self.net(centre_points(x)[0])
             s_f = out["affordance"][0].softmax(-1)[:, 1]
@@ -104,18 +112,32 @@ class Predictor:
             wrist = self.geometry.wrist_pos(x[0, rows], out["depth"][0, rows, types] * scale, quat, types)
             theta = self.geometry.theta_rad(out["theta"][0, rows, types], types)
             theta = torch.minimum(torch.maximum(theta, self.geometry.lower), self.geometry.upper)
-        keep = pose_nms(wrist.cpu().numpy(), quat.cpu().numpy(), types.cpu().numpy(), top_k)
-        rows, types, quat, wrist, theta = rows[keep], types[keep], quat[keep], wrist[keep], theta[keep]
-        chosen_score = score[rows, types]
-        if optimise and len(keep):
-            wrist, quat, theta = self.optimise(points, np.asarray(cam_to_world, dtype=float)[:3, 3], rows, types,
-                                               wrist, quat, theta, steps, local_points)
+        rows, types, quat, wrist, theta, score = (t.clone() for t in (rows, types, quat, wrist, theta, score))
+        with self._timed("nms"):
+            keep = pose_nms(wrist.cpu().numpy(), quat.cpu().numpy(), types.cpu().numpy(), top_k)
+            rows, types, quat, wrist, theta = rows[keep], types[keep], quat[keep], wrist[keep], theta[keep]
+            chosen_score = score[rows, types]
+        with self._timed("optimise"):
+            if optimise and len(keep):
+                wrist, quat, theta = self.optimise(points, np.asarray(cam_to_world, dtype=float)[:3, 3], rows,
+                                                   types, wrist, quat, theta, steps, local_points)
         return [PredictedGrasp(point=points[r], wrist_pos=w, wrist_quat=q, theta=th, type_index=int(t),
                                score=float(s), point_row=int(r))
                 for r, w, q, th, t, s in zip(rows.cpu().numpy(), wrist.cpu().numpy().astype(np.float64),
                                              quat.cpu().numpy().astype(np.float64),
                                              theta.cpu().numpy().astype(np.float64), types.cpu().numpy(),
                                              chosen_score.cpu().numpy())]
+
+    @contextmanager
+    def _timed(self, stage: str) -> Iterator[None]:
+        """Adds the wall and process CPU seconds of the block to ``self.timing[stage]`` (CUDA synchronised)."""
+        wall, cpu = time.perf_counter(), time.process_time()
+        try:
+            yield
+        finally:
+            if self.device.type == "cuda":
+                torch.cuda.synchronize(self.device)
+            self.timing[stage] = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu}
 
     def optimisation_loss(self, wrist: torch.Tensor, quat: torch.Tensor, theta: torch.Tensor, types: torch.Tensor,
                           scene: torch.Tensor, normals: torch.Tensor, search: NearestSearch | None = None
@@ -129,12 +151,14 @@ class Predictor:
 
     def local_scene(self, points: np.ndarray, viewpoint: np.ndarray, grasp_rows: torch.Tensor, size: int = 512
                     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Each grasp's ``size`` observed points nearest its grasp point (M, P, 3) and their normals."""
-        x = torch.from_numpy(points)
-        _, idx = knn(x[grasp_rows.cpu()][None], x[None], size)
-        idx = idx[0].numpy()
+        """Each grasp's ``size`` observed points nearest its grasp point (M, P, 3) and their normals, both found
+        through one KD-tree over the cloud (float64: exact nearest first, ties to the lower row)."""
+        cloud = points.astype(np.float64)
+        tree = cKDTree(cloud)
+        _, idx = tree.query(cloud[grasp_rows.cpu().numpy()], k=min(size, len(points)))
+        idx = idx.reshape(len(grasp_rows), -1)
         used, inverse = np.unique(idx, return_inverse=True)
-        normals = estimate_normals(points.astype(np.float64), viewpoint, used).astype(np.float32)
+        normals = estimate_normals(cloud, viewpoint, used, tree=tree).astype(np.float32)
         scene = torch.from_numpy(points[idx]).to(self.device)
         return scene, torch.from_numpy(normals[inverse.reshape(idx.shape)]).to(self.device)
 
@@ -147,7 +171,7 @@ class Predictor:
         if search not in ("tree", "exhaustive"):
             raise ValueError(f"search must be tree or exhaustive, got {search!r}")
         scene, normals = self.local_scene(points, viewpoint, rows, local_points)
-        nearest_search = tree_search(scene) if search == "tree" else None
+        nearest_search = tree_search(scene, COLLISION_BAND_M) if search == "tree" else None
         params = [wrist.clone().requires_grad_(), quat.clone().requires_grad_(), theta.clone().requires_grad_()]
         opt = torch.optim.Adam(params, lr=lr)
         for _ in range(steps):
@@ -161,14 +185,20 @@ class Predictor:
         return tuple(p.detach() for p in params)
 
 
-def tree_search(scene: torch.Tensor) -> NearestSearch:
-    """The exact nearest-point search of ``signed_distance`` through one KD-tree per grasp, built once over its
-    local points ``scene`` (M, P, 3): each query costs O(V log P) instead of the exhaustive O(V · P)."""
+def tree_search(scene: torch.Tensor, band_m: float | None = None) -> NearestSearch:
+    """The nearest-point search of ``signed_distance`` through one KD-tree per grasp, built once over its
+    local points ``scene`` (M, P, 3): each query costs O(V log P) instead of the exhaustive O(V · P).
+    ``band_m`` (the ``signed_distance`` band): the trees search only that far (plus 0.01 %); a vertex with
+    no point within it gets row 0, which is at least as far, so ``signed_distance`` (same band) counts it as
+    outside just as with its true nearest point: the same distances and losses as the exhaustive search, at
+    about a fifth of the cost when most of the hand is away from the points."""
     trees = [cKDTree(s) for s in scene.detach().cpu().numpy().astype(np.float64)]
+    bound = np.inf if band_m is None else band_m * (1 + 1e-4)  # the slack covers float32 vs float64 distances
 
     def search(vertices: torch.Tensor) -> torch.Tensor:
         v = vertices.cpu().numpy().astype(np.float64)
-        rows = np.stack([tree.query(v[i])[1] for i, tree in enumerate(trees)])
+        rows = np.stack([tree.query(v[i], distance_upper_bound=bound)[1] for i, tree in enumerate(trees)])
+        rows[rows == scene.shape[1]] = 0  # nothing within the band
         return torch.from_numpy(rows.astype(np.int64)).to(vertices.device)
 
     return search
