@@ -1,28 +1,37 @@
 """Benchmark ``Predictor.predict`` on one 40,000-point view: network, NMS and test-time optimisation.
 
-Without ``--model`` the network has the paper-size default ``NetConfig`` (or ``--width`` / ``--centres``)
-with seeded random weights: the time does not depend on the weights (every step runs on fixed-size
-tensors: all N points, the best 1,024 candidates, K grasps). The cloud is a 45 cm table (a grid with
-noise) with five boxes on it, world frame. Reports wall time and process CPU time (all threads) of the
-median of ``--repeat`` runs after one warm-up, with and without the optimisation. Target: ≤ 1.5 s on 2 cores
-(paper: 0.27 s on a GPU).
+The view: a synthetic 45 cm table (a grid with noise) with five boxes, world frame, or with ``--view SCENE:K``
+a view of a render artifact (``--render``, e.g. one rendered with ``--points 40000``). The network: without
+``--model`` the paper-size default ``NetConfig`` (or ``--width`` / ``--centres``) with seeded random weights
+(the time does not depend on the weights, only on how many grasps survive NMS); with ``--model REF`` a
+``train`` artifact (``--workspace``). Every run must keep ``--top-k`` grasps (default K = 50, what a
+trained model keeps): if NMS leaves fewer, the bench stops and says so (raise ``--candidates``, the
+(point, type) pairs that go into NMS).
+
+Reports, per setting (without / with the optimisation), the median over ``--repeat`` runs after one
+warm-up of the whole ``predict`` and of its stages (``Predictor.timing``: network with scoring, pose-NMS,
+optimisation), wall and process CPU time (all threads), and the 1-minute load average before and after.
+``--steps`` sets the optimisation's steps (default the predictor's 10).
 
 ``--grasps M`` also times the optimisation alone on M fixed grasps (seeded points on the boxes, random
 orientations, half-closed θ), with the per-grasp KD-tree search and with the exhaustive search it equals,
 alternating, ``--repeat`` times each.
 
 Run: ``python bench/predict.py [--points 40000] [--threads 2] [--device cpu] [--model REF --workspace DIR]
-[--grasps 50]``
+[--view SCENE:K --render REF] [--candidates 1024] [--top-k 50] [--grasps 50]``
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 import time
 
 import numpy as np
 import torch
 
+from graspforge.artifacts.views import ViewsReader
 from graspforge.hand import load_hand
 from graspforge.model.losses import GraspGeometry
 from graspforge.model.net import GraspNet, NetConfig
@@ -50,7 +59,7 @@ def synthetic_view(n: int, seed: int = 0) -> np.ndarray:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
-    parser.add_argument("--points", type=int, default=40000)
+    parser.add_argument("--points", type=int, default=40000, help="Points of the synthetic view.")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--width", type=float, default=1.0)
@@ -58,11 +67,17 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--model", default=None, help="A train artifact ref (with --workspace).")
     parser.add_argument("--workspace", default="graspforge-data")
+    parser.add_argument("--view", default=None, help="SCENE:K, a view of the --render artifact.")
+    parser.add_argument("--render", default="render:latest")
+    parser.add_argument("--candidates", type=int, default=1024, help="(point, type) pairs that go into NMS.")
+    parser.add_argument("--top-k", type=int, default=50, help="Grasps every run must keep.")
+    parser.add_argument("--steps", type=int, default=10, help="Optimisation steps.")
     parser.add_argument("--grasps", type=int, default=0, help="Also time the optimisation alone on this many grasps.")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
+    ws = Workspace(args.workspace)
     if args.model:
-        predictor = Predictor.from_artifact(Workspace(args.workspace).resolve(args.model), device=args.device)
+        predictor = Predictor.from_artifact(ws.resolve(args.model), device=args.device)
     else:
         torch.manual_seed(0)
         centres = tuple(int(c) for c in args.centres.split(","))
@@ -70,29 +85,44 @@ def main() -> None:
         config = NetConfig(width=args.width, centres=centres, radii=d.radii[:n], neighbours=d.neighbours[:n],
                            sa_channels=d.sa_channels[:n], fp_channels=d.fp_channels[-n:])
         predictor = Predictor(GraspNet(config), GraspGeometry(load_hand("hit_dlr2")), device=args.device)
-    points, cam = synthetic_view(args.points), np.eye(4)
-    cam[:3, 3] = [0.0, -0.5, 0.5]
+    if args.view:
+        scene_id, _, k = args.view.rpartition(":")
+        reader = ViewsReader(ws.resolve(args.render))
+        points = reader.cloud(scene_id, int(k)).points.astype(np.float32)
+        cam = reader.cam_to_world(scene_id, int(k))
+    else:
+        points, cam = synthetic_view(args.points), np.eye(4)
+        cam[:3, 3] = [0.0, -0.5, 0.5]
     params = sum(p.numel() for p in predictor.net.parameters())
-    print(f"device {args.device}, torch threads {args.threads}, {args.points} points, network {params:,} parameters")
+    print(f"device {args.device}, torch threads {args.threads}, {len(points)} points "
+          f"({args.view or 'synthetic'}), network {params:,} parameters, {args.candidates} candidates, "
+          f"K = {args.top_k}, {args.steps} optimisation steps")
     for optimise in (False, True):
-        predictor.predict(points, cam, optimise=optimise)  # warm-up
-        walls, cpus = [], []
+        def run() -> int:
+            return len(predictor.predict(points, cam, optimise=optimise, top_k=args.top_k,
+                                         candidates=args.candidates, steps=args.steps))
+        kept = run()  # warm-up
+        if kept < args.top_k:
+            sys.exit(f"only {kept} of K = {args.top_k} grasps survive NMS from {args.candidates} candidates: "
+                     "raise --candidates")
+        load = os.getloadavg()[0]
+        walls, cpus, stages = [], [], []
         for _ in range(args.repeat):
-            if args.device == "cuda":
-                torch.cuda.synchronize()
             w0, c0 = time.perf_counter(), time.process_time()
-            grasps = predictor.predict(points, cam, optimise=optimise)
-            if args.device == "cuda":
-                torch.cuda.synchronize()
+            run()
             walls.append(time.perf_counter() - w0)
             cpus.append(time.process_time() - c0)
-        print(f"optimise={optimise}: {len(grasps)} grasps, median wall {np.median(walls):.3f} s, "
-              f"median process CPU {np.median(cpus):.3f} s (runs: {', '.join(f'{w:.3f}' for w in walls)})")
+            stages.append(predictor.timing)
+        parts = ", ".join(f"{name} {np.median([s[name]['wall_s'] for s in stages]):.3f} / "
+                          f"{np.median([s[name]['cpu_s'] for s in stages]):.3f}" for name in stages[0])
+        print(f"optimise={optimise}: {kept} grasps, median wall {np.median(walls):.3f} s, median process CPU "
+              f"{np.median(cpus):.3f} s (runs: {', '.join(f'{w:.3f}' for w in walls)}); stages wall / CPU s: "
+              f"{parts}; load {load:.2f} -> {os.getloadavg()[0]:.2f}")
     if args.grasps:
-        time_search(predictor, points, cam, args.grasps, args.repeat)
+        time_search(predictor, points, cam, args.grasps, args.repeat, args.steps)
 
 
-def time_search(predictor: Predictor, points: np.ndarray, cam: np.ndarray, m: int, repeat: int) -> None:
+def time_search(predictor: Predictor, points: np.ndarray, cam: np.ndarray, m: int, repeat: int, steps: int) -> None:
     """The optimisation alone on ``m`` fixed grasps, KD-tree and exhaustive nearest-point search alternating."""
     rng = np.random.default_rng(1)
     geo = predictor.geometry
@@ -105,7 +135,7 @@ def time_search(predictor: Predictor, points: np.ndarray, cam: np.ndarray, m: in
     for _ in range(repeat):
         for search in times:
             w0, c0 = time.perf_counter(), time.process_time()
-            predictor.optimise(points, cam[:3, 3], rows, types, wrist, quat, theta, 10, search=search)
+            predictor.optimise(points, cam[:3, 3], rows, types, wrist, quat, theta, steps, search=search)
             times[search].append((time.perf_counter() - w0, time.process_time() - c0))
     for search, runs in times.items():
         walls, cpus = zip(*runs)
