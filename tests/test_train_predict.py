@@ -96,3 +96,13 @@ def test_local_scene_holds_each_grasps_nearest_points():
     for local, expected in zip(scene.numpy(), view.points[nearest.numpy()]):
         assert {tuple(p) for p in local} == {tuple(p) for p in expected}
     np.testing.assert_allclose(torch.linalg.vector_norm(normals, dim=-1).numpy(), 1.0, rtol=1e-5)
+
+
+def test_nms_takes_more_candidates_until_k_are_kept():
+    view = tiny_view()
+    p = _predictor()
+    few = p.predict(view.points, np.eye(4), top_k=12, candidates=4)  # 4 candidates cannot give 12 grasps
+    many = p.predict(view.points, np.eye(4), top_k=12, candidates=len(view.points) * 5)
+    assert len(few) == len(many) == 12
+    assert [(g.point_row, g.type_index) for g in few] == [(g.point_row, g.type_index) for g in many]
+    assert set(p.timing) == {"network", "nms", "optimise"}

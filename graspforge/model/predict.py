@@ -90,7 +90,9 @@ class Predictor:
                 local_points: int = 512) -> list[PredictedGrasp]:
         """Grasps for one view: ``points_world`` (N, 3) float32 m world frame, ``cam_to_world`` (4, 4) (its
         translation is the viewpoint for normals). ``candidates``: the best (point, type) pairs that go into
-        NMS; ``steps``: optimisation steps; ``local_points``: observed points per grasp in its optimisation.
+        NMS; when they leave fewer than ``top_k``, NMS runs again on 4× as many (the same grasps first, more
+        after them), until ``top_k`` are kept or every pair was considered; ``steps``: optimisation steps;
+        ``local_points``: observed points per grasp in its optimisation.
         Returns at most ``top_k`` grasps, best score first. ``self.timing`` then holds the wall and process
         CPU seconds (all threads) of its stages: ``network`` (with scoring and the candidates' poses),
         ``nms`` and ``optimise`` (0 when off)."""
@@ -98,23 +100,22 @@ class Predictor:
         if points.ndim != 2 or points.shape[1] != 3 or len(points) < 16 or not np.isfinite(points).all():
             raise InvalidInputError(f"point cloud: expected (N >= 16, 3) finite points, got shape {points.shape}")
         self.timing = {}
-        scale = self.net.config.depth_scale_m
         with self._timed("network"), torch.inference_mode():
-            x = torch.from_numpy(points).to(self.device)[None]
-            out = self.net(centre_points(x)[0])
-            s_f = out["affordance"][0].softmax(-1)[:, 1]
-            s_g = out["graspness"][0].softmax(-1)[..., 1]
+            x = torch.from_numpy(points).to(self.device)
+            out = {k: v[0] for k, v in self.net(centre_points(x[None])[0]).items()}
+            s_f = out["affordance"].softmax(-1)[:, 1]
+            s_g = out["graspness"].softmax(-1)[..., 1]
             score = mu * s_f[:, None] + (1 - mu) * s_g  # (N, T)
-            n_types = score.shape[1]
-            best = score.flatten().topk(min(candidates, score.numel())).indices
-            rows, types = best // n_types, best % n_types
-            quat = out["quat"][0, rows, types]
-            wrist = self.geometry.wrist_pos(x[0, rows], out["depth"][0, rows, types] * scale, quat, types)
-            theta = self.geometry.theta_rad(out["theta"][0, rows, types], types)
-            theta = torch.minimum(torch.maximum(theta, self.geometry.lower), self.geometry.upper)
-        rows, types, quat, wrist, theta, score = (t.clone() for t in (rows, types, quat, wrist, theta, score))
+            count = min(candidates, score.numel())
+            rows, types, quat, wrist, theta = self._candidates(x, out, score, count)
+        score = score.clone()
         with self._timed("nms"):
-            keep = pose_nms(wrist.cpu().numpy(), quat.cpu().numpy(), types.cpu().numpy(), top_k)
+            while True:
+                keep = pose_nms(wrist.cpu().numpy(), quat.cpu().numpy(), types.cpu().numpy(), top_k)
+                if len(keep) >= top_k or count == score.numel():
+                    break
+                count = min(4 * count, score.numel())
+                rows, types, quat, wrist, theta = self._candidates(x, out, score, count)
             rows, types, quat, wrist, theta = rows[keep], types[keep], quat[keep], wrist[keep], theta[keep]
             chosen_score = score[rows, types]
         with self._timed("optimise"):
@@ -127,6 +128,22 @@ class Predictor:
                                              quat.cpu().numpy().astype(np.float64),
                                              theta.cpu().numpy().astype(np.float64), types.cpu().numpy(),
                                              chosen_score.cpu().numpy())]
+
+    def _candidates(self, x: torch.Tensor, out: dict[str, torch.Tensor], score: torch.Tensor, count: int
+                    ) -> tuple[torch.Tensor, ...]:
+        """The best ``count`` (point, type) pairs by ``score`` (N, T), best first, as (rows, types, quat (C, 4),
+        wrist (C, 3), θ (C, J) clamped to the limits) from the network's per-point outputs ``out`` on ``x``
+        (N, 3); computed under ``inference_mode``, returned as plain tensors."""
+        with torch.inference_mode():
+            n_types = score.shape[1]
+            best = score.flatten().topk(count).indices
+            rows, types = best // n_types, best % n_types
+            quat = out["quat"][rows, types]
+            depth_m = out["depth"][rows, types] * self.net.config.depth_scale_m
+            wrist = self.geometry.wrist_pos(x[rows], depth_m, quat, types)
+            theta = self.geometry.theta_rad(out["theta"][rows, types], types)
+            theta = torch.minimum(torch.maximum(theta, self.geometry.lower), self.geometry.upper)
+        return tuple(t.clone() for t in (rows, types, quat, wrist, theta))
 
     @contextmanager
     def _timed(self, stage: str) -> Iterator[None]:
