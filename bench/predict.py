@@ -4,9 +4,9 @@ The view: a synthetic 45 cm table (a grid with noise) with five boxes, world fra
 a view of a render artifact (``--render``, e.g. one rendered with ``--points 40000``). The network: without
 ``--model`` the paper-size default ``NetConfig`` (or ``--width`` / ``--centres``) with seeded random weights
 (the time does not depend on the weights, only on how many grasps survive NMS); with ``--model REF`` a
-``train`` artifact (``--workspace``). Every run must keep ``--top-k`` grasps (default K = 50, what a
-trained model keeps): if NMS leaves fewer, the bench stops and says so (raise ``--candidates``, the
-(point, type) pairs that go into NMS).
+``train`` artifact (``--workspace``). Every run must keep ``--top-k`` grasps (default K = 50): the
+predictor takes 4× more than ``--candidates`` (point, type) pairs into NMS until K survive, and the bench
+stops if even every pair leaves fewer.
 
 Reports, per setting (without / with the optimisation), the median over ``--repeat`` runs after one
 warm-up of the whole ``predict`` and of its stages (``Predictor.timing``: network with scoring, pose-NMS,
@@ -103,8 +103,7 @@ def main() -> None:
                                          candidates=args.candidates, steps=args.steps))
         kept = run()  # warm-up
         if kept < args.top_k:
-            sys.exit(f"only {kept} of K = {args.top_k} grasps survive NMS from {args.candidates} candidates: "
-                     "raise --candidates")
+            sys.exit(f"only {kept} of K = {args.top_k} grasps survive NMS over every (point, type) pair")
         load = os.getloadavg()[0]
         walls, cpus, stages = [], [], []
         for _ in range(args.repeat):
