@@ -8,7 +8,7 @@ from test_train_model import TINY
 from train_scene import tiny_view
 
 from graspforge.hand import load_hand
-from graspforge.model.losses import GraspGeometry
+from graspforge.model.losses import GraspGeometry, contact_loss
 from graspforge.model.net import GraspNet
 from graspforge.model.predict import COLLISION_BAND_M, Predictor, pose_nms, tree_search
 
@@ -106,3 +106,33 @@ def test_nms_takes_more_candidates_until_k_are_kept():
     assert len(few) == len(many) == 12
     assert [(g.point_row, g.type_index) for g in few] == [(g.point_row, g.type_index) for g in many]
     assert set(p.timing) == {"network", "nms", "optimise"}
+
+
+def test_contact_term_over_touching_vertices_equals_the_whole_part():
+    view = tiny_view(n_table=0, n_object=1000)
+    p = _predictor()
+    geo = p.geometry
+    rows, types = torch.tensor([10, 200, 700, 400]), torch.tensor([4, 4, 0, 3])
+    quat = torch.tensor([[0.6532815, 0.2705981, -0.6532815, 0.2705981], [1.0, 0.2, 0.0, 0.1],
+                         [0.6, 0.3, -0.6, 0.3], [0.3, 1.0, 0.0, 0.0]])
+    quat = quat / quat.norm(dim=-1, keepdim=True)
+    scene, normals = p.local_scene(view.points, np.array([0.5, 0.0, 0.3]), rows, 256)
+    params = [geo.wrist_pos(torch.from_numpy(view.points[rows.numpy()]), torch.full((4,), 0.0), quat, types),
+              quat, geo.theta_rad(torch.full((4, 20), 0.8), types)]  # fingers closed onto the box
+    grads = []
+    for whole in (False, True):
+        x = [t.clone().requires_grad_() for t in params]
+        if whole:  # the plain formula: every contact vertex of the type
+            verts = geo.layer.vertices(*x)[0]
+            contact = torch.stack([contact_loss(verts[i:i + 1, geo.layer.contact_index(geo.hand.grasp_types[t].name)],
+                                                scene[i:i + 1], 0.005)[0] for i, t in enumerate(types.tolist())])
+        else:
+            contact, _ = geo.losses(*x, types, scene, normals, 0.005, table_z=None, band_m=COLLISION_BAND_M,
+                                    search=tree_search(scene, COLLISION_BAND_M))
+        contact.sum().backward()
+        grads.append((contact.detach(), [t.grad for t in x]))
+    (fast, fast_grads), (plain, plain_grads) = grads
+    assert int((plain < 0).sum()) == 3  # three of the four grasps touch
+    np.testing.assert_allclose(fast.numpy(), plain.numpy(), rtol=1e-6)
+    for a, b in zip(fast_grads, plain_grads):
+        np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-5, atol=1e-7)

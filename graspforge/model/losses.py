@@ -152,12 +152,30 @@ class GraspGeometry(torch.nn.Module):
                ) -> tuple[torch.Tensor, torch.Tensor]:
         """Per grasp (M,): the contact term (``contact_loss`` on the type's contact part) and the collision
         term (``collision_loss`` on all hand vertices, nearest scene points found by ``search``, default
-        exhaustive) against ``scene_points``/``scene_normals`` (M, P, 3)."""
+        exhaustive) against ``scene_points``/``scene_normals`` (M, P, 3).
+
+        The contact term looks only at the contact vertices with a scene point within T (their nearest
+        point, from the collision term's search): a point within T of the contact part is within T of its
+        nearest contact vertex, which therefore has a point within T, so the sum is the one over the whole
+        part (tested), at a fraction of its cost when few vertices touch."""
         verts, _, _, _ = self.layer.vertices(wrist_pos, quat, theta_rad)
+        detached = verts.detach()
+        idx = nearest(detached, scene_points.detach())[1] if search is None else search(detached)
+        gap = torch.linalg.vector_norm(detached - torch.gather(scene_points.detach(), 1, idx[..., None].expand(
+            -1, -1, 3)), dim=-1)  # (M, V) m, each vertex to its nearest point (a farther one outside the band)
         contact = torch.zeros(len(type_index), dtype=verts.dtype, device=verts.device)
         for t, grasp_type in enumerate(self.hand.grasp_types):
             rows = torch.nonzero(type_index == t)[:, 0]
             if len(rows):
-                part = verts[rows][:, self.layer.contact_index(grasp_type.name)]
-                contact = contact.index_put((rows,), contact_loss(part, scene_points[rows], threshold_m))
-        return contact, collision_loss(verts, scene_points, scene_normals, table_z, band_m, search)
+                part = self.layer.contact_index(grasp_type.name)
+                touching = gap[rows][:, part] <= threshold_m * (1 + 1e-4)  # (R, K); the slack keeps it a superset
+                width = int(touching.sum(-1).max())
+                if width == 0:
+                    continue
+                first = touching.to(torch.int8).argsort(dim=-1, descending=True, stable=True)[:, :width]  # (R, A)
+                chosen = part[first]
+                picked = torch.gather(verts[rows], 1, chosen[..., None].expand(-1, -1, 3))
+                far = torch.full_like(picked, 1e3)  # padding: no scene point is within T of it
+                picked = torch.where(torch.gather(touching, 1, first)[..., None], picked, far)
+                contact = contact.index_put((rows,), contact_loss(picked, scene_points[rows], threshold_m))
+        return contact, collision_loss(verts, scene_points, scene_normals, table_z, band_m, lambda _: idx)
