@@ -18,7 +18,7 @@ orientations, half-closed θ), with the per-grasp KD-tree search and with the ex
 alternating, ``--repeat`` times each.
 
 Run: ``python bench/predict.py [--points 40000] [--threads 2] [--device cpu] [--model REF --workspace DIR]
-[--view SCENE:K --render REF] [--candidates 1024] [--top-k 50] [--grasps 50]``
+[--view SCENE:K --render REF] [--candidates 1024] [--top-k 50] [--optimise-threads 1] [--grasps 50]``
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ from graspforge.artifacts.views import ViewsReader
 from graspforge.hand import load_hand
 from graspforge.model.losses import GraspGeometry
 from graspforge.model.net import GraspNet, NetConfig
-from graspforge.model.predict import Predictor
+from graspforge.model.predict import Predictor, torch_threads
 from graspforge.store import Workspace
 
 
@@ -72,19 +72,22 @@ def main() -> None:
     parser.add_argument("--candidates", type=int, default=1024, help="(point, type) pairs that go into NMS.")
     parser.add_argument("--top-k", type=int, default=50, help="Grasps every run must keep.")
     parser.add_argument("--steps", type=int, default=10, help="Optimisation steps.")
+    parser.add_argument("--optimise-threads", type=int, default=1, help="torch threads of the optimisation.")
     parser.add_argument("--grasps", type=int, default=0, help="Also time the optimisation alone on this many grasps.")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     ws = Workspace(args.workspace)
     if args.model:
-        predictor = Predictor.from_artifact(ws.resolve(args.model), device=args.device)
+        predictor = Predictor.from_artifact(ws.resolve(args.model), device=args.device,
+                                            optimise_threads=args.optimise_threads)
     else:
         torch.manual_seed(0)
         centres = tuple(int(c) for c in args.centres.split(","))
         d, n = NetConfig(), len(centres)
         config = NetConfig(width=args.width, centres=centres, radii=d.radii[:n], neighbours=d.neighbours[:n],
                            sa_channels=d.sa_channels[:n], fp_channels=d.fp_channels[-n:])
-        predictor = Predictor(GraspNet(config), GraspGeometry(load_hand("hit_dlr2")), device=args.device)
+        predictor = Predictor(GraspNet(config), GraspGeometry(load_hand("hit_dlr2")), device=args.device,
+                              optimise_threads=args.optimise_threads)
     if args.view:
         scene_id, _, k = args.view.rpartition(":")
         reader = ViewsReader(ws.resolve(args.render))
@@ -94,7 +97,8 @@ def main() -> None:
         points, cam = synthetic_view(args.points), np.eye(4)
         cam[:3, 3] = [0.0, -0.5, 0.5]
     params = sum(p.numel() for p in predictor.net.parameters())
-    print(f"device {args.device}, torch threads {args.threads}, {len(points)} points "
+    print(f"device {args.device}, torch threads {args.threads} (optimisation {args.optimise_threads}), "
+          f"{len(points)} points "
           f"({args.view or 'synthetic'}), network {params:,} parameters, {args.candidates} candidates, "
           f"K = {args.top_k}, {args.steps} optimisation steps")
     for optimise in (False, True):
@@ -134,7 +138,8 @@ def time_search(predictor: Predictor, points: np.ndarray, cam: np.ndarray, m: in
     for _ in range(repeat):
         for search in times:
             w0, c0 = time.perf_counter(), time.process_time()
-            predictor.optimise(points, cam[:3, 3], rows, types, wrist, quat, theta, steps, search=search)
+            with torch_threads(predictor.optimise_threads):
+                predictor.optimise(points, cam[:3, 3], rows, types, wrist, quat, theta, steps, search=search)
             times[search].append((time.perf_counter() - w0, time.process_time() - c0))
     for search, runs in times.items():
         walls, cpus = zip(*runs)

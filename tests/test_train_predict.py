@@ -26,6 +26,23 @@ def test_pose_nms_drops_near_duplicates_of_the_same_type():
     assert pose_nms(pos, q, np.array([0, 1, 0, 0]), 2).tolist() == [0, 1]
 
 
+def test_pose_nms_equals_checking_each_grasp_against_the_kept_ones():
+    rng = np.random.default_rng(0)
+    pos = rng.uniform(0, 0.08, (600, 3))
+    quat = rng.normal(size=(600, 4)) * [8, 1, 1, 1]  # mostly near identity: many duplicates
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    types = rng.integers(0, 3, 600)
+    reference: list[int] = []
+    for i in range(600):
+        if all(not (types[k] == types[i] and np.linalg.norm(pos[k] - pos[i]) <= 0.03
+                    and 2 * np.arccos(min(1.0, abs(float(quat[k] @ quat[i])))) <= np.deg2rad(30.0))
+               for k in reference):
+            reference.append(i)
+    assert 50 < len(reference) < 500
+    assert pose_nms(pos, quat, types, 1000).tolist() == reference
+    assert pose_nms(pos, quat, types, 50).tolist() == reference[:50]
+
+
 def test_predict_returns_grasps_in_the_agreed_shape():
     view = tiny_view()
     grasps = _predictor().predict(view.points, np.eye(4), top_k=5)

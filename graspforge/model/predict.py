@@ -66,15 +66,20 @@ def estimate_normals(points: np.ndarray, viewpoint: np.ndarray, rows: np.ndarray
 class Predictor:
     """A trained network and the hand geometry, on ``device``."""
 
-    def __init__(self, net: GraspNet, geometry: GraspGeometry, device: str = "cpu") -> None:
+    def __init__(self, net: GraspNet, geometry: GraspGeometry, device: str = "cpu", optimise_threads: int = 1
+                 ) -> None:
+        """``optimise_threads``: torch's CPU threads during the test-time optimisation (at most the process's
+        setting): its many small kernels gain little from a second thread and lose much when the other core
+        is busy (docs/train.md "Timing")."""
         self.device = torch.device(device)
+        self.optimise_threads = optimise_threads
         self.net = net.to(self.device).eval()
         self.geometry = geometry.to(self.device)
         self.weights = LossWeights()
         self.timing: dict[str, dict[str, float]] = {}
 
     @classmethod
-    def from_artifact(cls, artifact: Artifact, device: str = "cpu") -> Predictor:
+    def from_artifact(cls, artifact: Artifact, device: str = "cpu", optimise_threads: int = 1) -> Predictor:
         """Load a ``train`` artifact (weights from safetensors, config from JSON)."""
         reader = ModelReader(artifact)
         config = reader.config
@@ -83,7 +88,7 @@ class Predictor:
             net.load_state_dict(load_file(reader.weights_path))
         except (OSError, RuntimeError) as exc:
             raise InvalidInputError(f"{reader.ref}: cannot load its weights ({exc})") from None
-        return cls(net, GraspGeometry(load_hand(config["hand"])), device)
+        return cls(net, GraspGeometry(load_hand(config["hand"])), device, optimise_threads)
 
     def predict(self, points_world: np.ndarray, cam_to_world: np.ndarray, *, mu: float = 0.1, top_k: int = 50,
                 optimise: bool = False, candidates: int = 1024, steps: int = 10,
@@ -118,7 +123,7 @@ class Predictor:
                 rows, types, quat, wrist, theta = self._candidates(x, out, score, count)
             rows, types, quat, wrist, theta = rows[keep], types[keep], quat[keep], wrist[keep], theta[keep]
             chosen_score = score[rows, types]
-        with self._timed("optimise"):
+        with self._timed("optimise"), torch_threads(self.optimise_threads):
             if optimise and len(keep):
                 wrist, quat, theta = self.optimise(points, np.asarray(cam_to_world, dtype=float)[:3, 3], rows,
                                                    types, wrist, quat, theta, steps, local_points)
@@ -202,6 +207,17 @@ class Predictor:
         return tuple(p.detach() for p in params)
 
 
+@contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """torch's intra-op CPU threads set to min(``n``, the current setting) inside the block, restored after."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(max(1, min(n, before)))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
 def tree_search(scene: torch.Tensor, band_m: float | None = None) -> NearestSearch:
     """The nearest-point search of ``signed_distance`` through one KD-tree per grasp, built once over its
     local points ``scene`` (M, P, 3): each query costs O(V log P) instead of the exhaustive O(V · P).
@@ -209,13 +225,14 @@ def tree_search(scene: torch.Tensor, band_m: float | None = None) -> NearestSear
     no point within it gets row 0, which is at least as far, so ``signed_distance`` (same band) counts it as
     outside just as with its true nearest point: the same distances and losses as the exhaustive search, at
     about a fifth of the cost when most of the hand is away from the points."""
-    trees = [cKDTree(s) for s in scene.detach().cpu().numpy().astype(np.float64)]
+    local = scene.detach().cpu().numpy().astype(np.float64)
+    trees = [cKDTree(s) for s in local]
     bound = np.inf if band_m is None else band_m * (1 + 1e-4)  # the slack covers float32 vs float64 distances
 
     def search(vertices: torch.Tensor) -> torch.Tensor:
         v = vertices.cpu().numpy().astype(np.float64)
         rows = np.stack([tree.query(v[i], distance_upper_bound=bound)[1] for i, tree in enumerate(trees)])
-        rows[rows == scene.shape[1]] = 0  # nothing within the band
+        rows[rows == local.shape[1]] = 0  # nothing within the band
         return torch.from_numpy(rows.astype(np.int64)).to(vertices.device)
 
     return search
@@ -224,17 +241,22 @@ def tree_search(scene: torch.Tensor, band_m: float | None = None) -> NearestSear
 def pose_nms(wrist_pos: np.ndarray, wrist_quat: np.ndarray, type_index: np.ndarray, top_k: int) -> np.ndarray:
     """Greedy pose-NMS over grasps sorted best first: indices of at most ``top_k`` kept grasps, in order. A
     grasp is dropped when a kept grasp of the same type has its wrist within ``NMS_DISTANCE_M`` and its
-    rotation within ``NMS_ANGLE_RAD`` (angle = 2·acos|⟨q₁, q₂⟩|)."""
+    rotation within ``NMS_ANGLE_RAD`` (angle = 2·acos|⟨q₁, q₂⟩|). Each kept grasp suppresses its
+    duplicates among all later ones at once, so the cost is O(K · C) in vector operations for C grasps
+    (the same result as checking each grasp against the kept ones in turn, tested)."""
+    suppressed = np.zeros(len(wrist_pos), dtype=bool)
     kept: list[int] = []
-    for i in range(len(wrist_pos)):
-        if len(kept) >= top_k:
+    i = 0
+    while len(kept) < top_k:
+        alive = np.flatnonzero(~suppressed[i:])
+        if not len(alive):
             break
-        if kept:
-            k = np.asarray(kept)
-            same = type_index[k] == type_index[i]
-            near = np.linalg.norm(wrist_pos[k] - wrist_pos[i], axis=1) <= NMS_DISTANCE_M
-            dot = np.clip(np.abs(wrist_quat[k] @ wrist_quat[i]), 0.0, 1.0)
-            if np.any(same & near & (2 * np.arccos(dot) <= NMS_ANGLE_RAD)):
-                continue
+        i += int(alive[0])
         kept.append(i)
+        later = slice(i + 1, None)
+        same = type_index[later] == type_index[i]
+        near = np.linalg.norm(wrist_pos[later] - wrist_pos[i], axis=1) <= NMS_DISTANCE_M
+        dot = np.clip(np.abs(wrist_quat[later] @ wrist_quat[i]), 0.0, 1.0)
+        suppressed[later] |= same & near & (2 * np.arccos(dot) <= NMS_ANGLE_RAD)
+        i += 1
     return np.asarray(kept, dtype=np.int64)
