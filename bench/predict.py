@@ -35,7 +35,8 @@ from graspforge.artifacts.views import ViewsReader
 from graspforge.hand import load_hand
 from graspforge.model.losses import GraspGeometry
 from graspforge.model.net import GraspNet, NetConfig
-from graspforge.model.predict import Predictor, torch_threads
+from graspforge.model.pointnet2 import torch_threads
+from graspforge.model.predict import Predictor
 from graspforge.store import Workspace
 
 
@@ -98,7 +99,7 @@ def main() -> None:
         cam[:3, 3] = [0.0, -0.5, 0.5]
     params = sum(p.numel() for p in predictor.net.parameters())
     print(f"device {args.device}, torch threads {args.threads} (optimisation {args.optimise_threads}), "
-          f"{len(points)} points "
+          f"OMP_WAIT_POLICY {os.environ.get('OMP_WAIT_POLICY', 'unset')}, {len(points)} points "
           f"({args.view or 'synthetic'}), network {params:,} parameters, {args.candidates} candidates, "
           f"K = {args.top_k}, {args.steps} optimisation steps")
     for optimise in (False, True):

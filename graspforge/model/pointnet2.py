@@ -9,10 +9,22 @@ metres; features (B, N, C) channels-last.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 
 import torch
 from torch import nn
+
+
+@contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """torch's intra-op CPU threads set to min(``n``, the current setting) inside the block, restored after."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(max(1, min(n, before)))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
 
 
 @torch.no_grad()
@@ -21,7 +33,8 @@ def farthest_point_sample(xyz: torch.Tensor, n_samples: int) -> torch.Tensor:
 
     The coordinates are held as three contiguous (B, N) columns and every step updates the squared distances
     in place, (x − cₓ)² + (y − c_y)² + (z − c_z)² in that order (≈ 0.13 ms per step at N = 40,000 on one core,
-    3× the strided (B, N, 3) form).
+    3× the strided (B, N, 3) form). On CPU the loop runs on one torch thread: a second one does not speed
+    its small kernels up, and while the other core is busy it made them 100× slower (measured).
     """
     b, n, _ = xyz.shape
     cols = xyz.transpose(1, 2).contiguous()  # (B, 3, N)
@@ -30,15 +43,16 @@ def farthest_point_sample(xyz: torch.Tensor, n_samples: int) -> torch.Tensor:
     step, diff = torch.empty_like(dist), torch.empty_like(dist)
     last = torch.zeros(b, dtype=torch.long, device=xyz.device)
     rows = torch.arange(b, device=xyz.device)
-    for i in range(n_samples):
-        idx[:, i] = last
-        centre = xyz[rows, last]  # (B, 3)
-        torch.sub(cols[:, 0], centre[:, 0:1], out=step).square_()
-        for axis in (1, 2):
-            torch.sub(cols[:, axis], centre[:, axis:axis + 1], out=diff)
-            step.addcmul_(diff, diff)
-        torch.minimum(dist, step, out=dist)
-        last = dist.argmax(-1)
+    with torch_threads(1 if xyz.device.type == "cpu" else torch.get_num_threads()):
+        for i in range(n_samples):
+            idx[:, i] = last
+            centre = xyz[rows, last]  # (B, 3)
+            torch.sub(cols[:, 0], centre[:, 0:1], out=step).square_()
+            for axis in (1, 2):
+                torch.sub(cols[:, axis], centre[:, axis:axis + 1], out=diff)
+                step.addcmul_(diff, diff)
+            torch.minimum(dist, step, out=dist)
+            last = dist.argmax(-1)
     return idx
 
 

@@ -24,6 +24,7 @@ from graspforge.errors import InvalidInputError
 from graspforge.hand import load_hand
 from graspforge.model.losses import GraspGeometry, LossWeights, NearestSearch
 from graspforge.model.net import GraspNet, NetConfig, centre_points
+from graspforge.model.pointnet2 import torch_threads
 from graspforge.store import Artifact
 
 #: Pose-NMS: a grasp is dropped when a kept grasp of the same type is within both of these.
@@ -205,17 +206,6 @@ class Predictor:
                 params[2].copy_(torch.minimum(torch.maximum(params[2], self.geometry.lower), self.geometry.upper))
                 params[1].div_(params[1].norm(dim=-1, keepdim=True))
         return tuple(p.detach() for p in params)
-
-
-@contextmanager
-def torch_threads(n: int) -> Iterator[None]:
-    """torch's intra-op CPU threads set to min(``n``, the current setting) inside the block, restored after."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(max(1, min(n, before)))
-    try:
-        yield
-    finally:
-        torch.set_num_threads(before)
 
 
 def tree_search(scene: torch.Tensor, band_m: float | None = None) -> NearestSearch:
