@@ -26,6 +26,19 @@ def _pct(m: dict[str, Any]) -> str:
     return f"{100 * m['value']:.1f} [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]" if ci else f"{100 * m['value']:.1f}"
 
 
+def delta_text(d: dict[str, Any]) -> str:
+    """A paired difference (``metrics.difference``) in percentage points with its 95 % interval."""
+    if d["value"] is None:
+        return "–"
+    ci = d["ci95"]
+    return f"{100 * d['value']:+.1f} [{100 * ci[0]:+.1f}, {100 * ci[1]:+.1f}]" if ci else f"{100 * d['value']:+.1f}"
+
+
+def p_text(d: dict[str, Any]) -> str:
+    """The difference's one-sided bootstrap p-value (share of resamples where it is <= 0)."""
+    return "–" if d.get("p_not_better") is None else f"{d['p_not_better']:.3f}"
+
+
 def _v(x: float | None, scale: float = 1.0, digits: int = 2) -> str:
     return "–" if x is None else f"{scale * x:.{digits}f}"
 
@@ -80,6 +93,18 @@ def write_report(path: Path, folder: Path, summary: dict[str, Any], attempts: pa
                          f"{m['tc_s']:.3f} ({m['device']}) |")
         for label, (sr, cr, sr_fg, cr_fg) in paper["IV"].items():
             lines.append(f"| {label} (published, real robot) | {sr:.1f} | {cr:.1f} | {sr_fg:.1f} | {cr_fg:.1f} | | | |")
+    compared = {k: m for k, m in summary.items() if "vs_random" in m}
+    if compared:
+        lines += ["", "## Against the random baseline (paired over scenes)", "",
+                  "Each variant minus the random baseline of its protocol, on the same scenes: the 95 % interval "
+                  "resamples the scenes once for both, and P(not better) is the share of resamples where the "
+                  "variant does not beat random.", "",
+                  "| variant | protocol | ΔSR (points) | P(not better) | ΔCR (points) | P(not better) |",
+                  "|---|---|---|---|---|---|"]
+        for label, m in compared.items():
+            d = m["vs_random"]
+            cells = (delta_text(d["sr"]), p_text(d["sr"]), delta_text(d["cr"]), p_text(d["cr"]))
+            lines.append(f"| {label} | {m['protocol']} | " + " | ".join(cells) + " |")
     lines += ["", "## Failures per reason", "", "| variant | " + " | ".join(FAILURES) + " |",
               "|---|" + "---|" * len(FAILURES)]
     for label, m in summary.items():

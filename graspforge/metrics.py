@@ -11,7 +11,12 @@ One method's attempts (one row per executed grasp) and its scenes give:
 - per grasp type (Table III): SR and Int over the attempts of that type, CR over the objects that got
   an attempt of that type (removed by a success of that type);
 - a 95 % bootstrap interval over scenes beside SR, CR and the FG rates, overall and per type: scenes
-  are drawn with replacement ``n_boot`` times and each rate is recomputed as a ratio of sums.
+  are drawn with replacement ``n_boot`` times and each rate is recomputed as a ratio of sums;
+- **paired differences** of two methods run on the same scenes (``difference``: e.g. the model minus
+  the random baseline): SR and CR of A minus those of B, with the 95 % interval over the same
+  resampled scenes for both and the share of resamples where A does not beat B (a one-sided
+  bootstrap p-value). Two methods' intervals may overlap while their paired difference excludes 0:
+  the scenes that are hard for one are hard for the other.
 
 Attempt columns read: ``scene_id``, ``object_index``, ``type_index``, ``success``, ``in_affordance``,
 ``has_affordance``, ``failure_reason``, ``interpenetration_cm3``. Scene columns: ``scene_id``,
@@ -100,6 +105,29 @@ def _interval(num: np.ndarray, den: np.ndarray, draws: np.ndarray) -> list[float
     samples = _ratio(num[draws].sum(axis=1), den[draws].sum(axis=1))
     samples = samples[np.isfinite(samples)]
     return [float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))] if len(samples) else None
+
+
+def difference(a: pa.Table, b: pa.Table, scenes: pa.Table, *, n_boot: int = 1000,
+               seed: int = 0) -> dict[str, Any]:
+    """SR and CR of method ``a`` minus method ``b`` (their attempts on the same ``scenes``), each as
+    ``{value, ci95: [lo, hi], p_not_better}``: the 95 % interval over ``n_boot`` resamples of the scenes
+    (one draw shared by both methods) and the share of resamples where the difference is <= 0."""
+    sums_a, sums_b = scene_sums(a, scenes), scene_sums(b, scenes)
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, len(scenes), size=(n_boot, len(scenes))) if len(scenes) else np.zeros((0, 0), dtype=int)
+    out: dict[str, Any] = {}
+    for name in ("sr", "cr"):
+        i, j = (_SUMS.index(k) for k in RATES[name])
+        value = _ratio(np.array(sums_a[:, i].sum()), np.array(sums_a[:, j].sum())) - _ratio(
+            np.array(sums_b[:, i].sum()), np.array(sums_b[:, j].sum()))
+        samples = (_ratio(sums_a[draws, i].sum(axis=1), sums_a[draws, j].sum(axis=1))
+                   - _ratio(sums_b[draws, i].sum(axis=1), sums_b[draws, j].sum(axis=1))) if len(draws) else np.zeros(0)
+        samples = samples[np.isfinite(samples)]
+        ok = len(samples) > 0
+        out[name] = {"value": _value(value),
+                     "ci95": [float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))] if ok else None,
+                     "p_not_better": float(np.mean(samples <= 0)) if ok else None}
+    return out
 
 
 def per_type(attempts: pa.Table, type_names: Sequence[str], scene_ids: Sequence[str] = (),

@@ -63,6 +63,9 @@ def test_the_oracle_scores_high_and_random_lower(evaluation) -> None:
     assert oracle["attempts"] >= 1 and oracle["sr"]["value"] >= 0.8  # the tiny scene keeps one robust grasp
     assert random["sr"]["value"] < oracle["sr"]["value"]
     assert oracle["sr"]["ci95"][0] <= oracle["sr"]["value"] <= oracle["sr"]["ci95"][1]
+    paired = oracle["vs_random"]["sr"]  # the oracle against random, on the same scene
+    assert paired["value"] == pytest.approx(oracle["sr"]["value"] - random["sr"]["value"])
+    assert "vs_random" not in random and summary["seq oracle"]["vs_random"]["cr"]["value"] is not None
 
 
 def test_the_artifact_holds_every_attempt_a_summary_and_a_report(evaluation) -> None:
@@ -74,7 +77,7 @@ def test_the_artifact_holds_every_attempt_a_summary_and_a_report(evaluation) -> 
     assert set(attempts.column("failure_reason").to_pylist()) <= {"", "no_contact", "dropped", "slipped",
                                                                   "unstable_physics"}
     report = (evaluation.path / "report.md").read_text()
-    assert "Table II layout" in report and "published" in report
+    assert "Table II layout" in report and "published" in report and "Against the random baseline" in report
     for png in ("sr_per_type.png", "score_vs_success.png"):
         assert (evaluation.path / "report" / png).stat().st_size > 1000
     assert list((evaluation.path / "report").glob("*_good0.png")) or list((evaluation.path / "report").glob(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pyarrow as pa
 import pytest
 
-from graspforge.metrics import summarise
+from graspforge.metrics import difference, summarise
 
 # scene, object, type, success, in_affordance, has_affordance, failure, Int (cm^3)
 ROWS = [
@@ -59,3 +59,22 @@ def test_per_type_intervals_span_the_resampled_scene_sets() -> None:
     assert t1["sr_ci95"] == [0.0, 1.0] and t1["cr_ci95"] == [0.0, 1.0]
     t0 = summarise(ATTEMPTS, SCENES, n_boot=4000, seed=1, type_names=("t0", "t1"))["per_type"]["t0"]
     assert t0["cr_ci95"] == [1.0, 1.0] and t0["sr_ci95"] == [0.5, 1.0]  # t0: A 3/3, B 1/2 (BB 1/2 .. AA 1)
+
+
+WEAKER = pa.table({n: [r[i] for r in [("A", 2, 0, False, False, False, "dropped", 1.0),
+                                      ("B", 0, 1, True, False, False, "", 1.0),
+                                      ("B", 1, 1, False, False, True, "dropped", 1.0)]]
+                   for i, n in enumerate(NAMES)})
+
+
+def test_paired_difference_resamples_both_methods_on_the_same_scenes() -> None:
+    """A = ATTEMPTS (SR: scene A 3/5, B 2/3), B = WEAKER (A 0/1, B 1/2): draws AA, AB, BB give
+    3/5 - 0, 5/8 - 1/3 and 2/3 - 1/2; CR: AA 4/6 - 0, AB 4/5 - 1/5, BB 1 - 1/2."""
+    d = difference(ATTEMPTS, WEAKER, SCENES, n_boot=4000, seed=1)
+    assert d["sr"]["value"] == pytest.approx(5 / 8 - 1 / 3)
+    assert d["sr"]["ci95"] == [pytest.approx(2 / 3 - 1 / 2), pytest.approx(3 / 5)]
+    assert d["cr"]["value"] == pytest.approx(4 / 5 - 1 / 5)
+    assert d["cr"]["ci95"] == [pytest.approx(1 / 2), pytest.approx(2 / 3)]
+    assert d["sr"]["p_not_better"] == 0.0
+    reverse = difference(WEAKER, ATTEMPTS, SCENES, n_boot=4000, seed=1)
+    assert reverse["sr"]["value"] == pytest.approx(-(5 / 8 - 1 / 3)) and reverse["sr"]["p_not_better"] == 1.0

@@ -51,7 +51,7 @@ from graspforge.artifacts.scene_grasps import SceneGraspsReader
 from graspforge.artifacts.scenes import Scene, ScenesReader
 from graspforge.config import identity_dict
 from graspforge.errors import InvalidInputError, RegressionError
-from graspforge.evaluation_report import write_report
+from graspforge.evaluation_report import delta_text, p_text, write_report
 from graspforge.hand import HandSpec, load_hand
 from graspforge.sampling import approach_frames, wrist_positions
 from graspforge.sim import Protocol, SimObject
@@ -196,7 +196,7 @@ class EvaluateStage(Stage):
     #: 4: the oracle's failures diagnosed, the object's displacement recorded (attempts version 3);
     #: 5: 95 % intervals of the per-type SR and CR; 6: the failure reason ``slipped``; 7: the score-vs-success
     #: plot draws a variant of one score as one point
-    code_version = 7
+    code_version = 8
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
         # a pipeline's optional inputs (views, model) name the config's references too: they switch methods on
@@ -260,9 +260,13 @@ class EvaluateStage(Stage):
         timings = pa.concat_tables([pq.read_table(out / TIMINGS_DIR / f"{u}.parquet") for u in sorted(units)])
         hand = load_hand(config.hand)
         summary: dict[str, Any] = {}
-        for v in config.variants():
-            a = attempts.filter(pa.compute.equal(attempts.column("variant"), v.label))
-            t = timings.filter(pa.compute.equal(timings.column("variant"), v.label))
+        variants = config.variants()
+
+        def rows(table: pa.Table, label: str) -> pa.Table:
+            return table.filter(pa.compute.equal(table.column("variant"), label))
+
+        for v in variants:
+            a, t = rows(attempts, v.label), rows(timings, v.label)
             m = metrics.summarise(a, t, n_boot=config.n_boot, seed=config.seed, type_names=hand.grasp_type_names)
             m["tc_s"] = float(np.mean(t.column("inference_s").to_numpy()))
             m["device"] = t.column("device")[0].as_py()
@@ -274,6 +278,10 @@ class EvaluateStage(Stage):
                 stops = t.column("stop").to_pylist()
                 m["stops"] = {stop: stops.count(stop) for stop in STOPS}
                 m["predictions"] = int(sum(t.column("predictions").to_pylist()))
+            baseline = next((b for b in variants if b.method == "random" and b.protocol == v.protocol), None)
+            if baseline is not None and v.method != "random":
+                m["vs_random"] = metrics.difference(a, rows(attempts, baseline.label), t, n_boot=config.n_boot,
+                                                    seed=config.seed)
             summary[v.label] = m
         (out / SUMMARY_FILE).write_text(json.dumps(summary, indent=2, sort_keys=True) + "\n")
         if config.mlflow:
@@ -320,6 +328,16 @@ class EvaluateStage(Stage):
                         t3.add_row(f"[dim]{label} (published)[/dim]" if metric.startswith("Int") else "",
                                    f"[dim]{metric}[/dim]", *(f"[dim]{x:g}[/dim]" for x in values))
             out += [t2, t3]
+        compared = {k: m for k, m in variants.items() if "vs_random" in m}
+        if compared:
+            t6 = Table("variant", "protocol", "ΔSR (points)", "P(not better)", "ΔCR (points)", "P(not better)",
+                       title="Against the random baseline, paired over the same resampled scenes (95 % interval)",
+                       title_justify="left", box=None)
+            for label, m in compared.items():
+                d = m["vs_random"]
+                t6.add_row(label, m["protocol"], delta_text(d["sr"]), p_text(d["sr"]), delta_text(d["cr"]),
+                           p_text(d["cr"]))
+            out.append(t6)
         oracles = {k: m for k, m in variants.items() if "diagnoses" in m}
         if oracles:
             t5 = Table("oracle variant", "failures", *DIAGNOSES, title="The oracle's failures by cause (re-run on "
