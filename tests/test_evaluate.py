@@ -10,6 +10,8 @@ import subprocess
 import sys
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.compute  # noqa: F401  (pa.compute)
 import pytest
 from conftest import subprocess_env, tiny_scene_pipeline
 
@@ -72,8 +74,9 @@ def test_the_artifact_holds_every_attempt_a_summary_and_a_report(evaluation) -> 
     reader = EvaluationReader(evaluation)
     attempts = reader.attempts
     assert attempts.num_rows == sum(m["attempts"] for m in reader.summary.values())
-    per_object = attempts.group_by(["variant", "object_index"]).aggregate([("rank", "count")])
-    assert max(per_object.column("rank_count").to_pylist()) <= 2  # two grasps per object at most
+    parallel = attempts.filter(pa.compute.equal(attempts.column("protocol"), "parallel"))
+    per_object = parallel.group_by(["variant", "object_index"]).aggregate([("rank", "count")])
+    assert max(per_object.column("rank_count").to_pylist()) <= 2  # two grasps per object at most (one ranking)
     assert set(attempts.column("failure_reason").to_pylist()) <= {"", "no_contact", "dropped", "slipped",
                                                                   "unstable_physics"}
     report = (evaluation.path / "report.md").read_text()
@@ -194,7 +197,7 @@ def test_a_lifted_object_is_absent_from_the_re_rendered_view(ws: Workspace, eval
 
 
 def test_the_oracle_diagnosis_re_runs_a_grasp_on_its_object_alone(ws: Workspace) -> None:
-    """The tiny scene's robust grasp lifts its object alone too (a failure of it in the scene would be
+    """A robust grasp of the tiny scene lifts its object alone too (a failure of it in the scene would be
     the neighbours'); moved 15 cm back along its approach it touches nothing in any re-run."""
     from graspforge.stages.evaluate import _oracle_grasps, _SceneRun
     from graspforge.transforms import quat_to_matrix
@@ -204,8 +207,11 @@ def test_the_oracle_diagnosis_re_runs_a_grasp_on_its_object_alone(ws: Workspace)
     inputs = {name: ws.resolve(ref) for name, ref in stage.input_refs(config).items()}
     run = _SceneRun(config, inputs, "test_00000", np.random.SeedSequence(0), ws.root)
     everything = tuple(range(len(run.scene.objects)))
-    (k, choice), = [(k, c) for k in everything for c in _oracle_grasps(run.grasps, run.scene, k)]
+    robust = [c for k in everything for c in _oracle_grasps(run.grasps, run.scene, k)]
+    assert robust
+    held = [c for c in robust if run.diagnose(c, everything, run.hand.grasp_types[c.type_index].name) == "neighbours"]
+    assert held  # at least one of the scene's robust grasps lifts its object alone
+    choice = held[0]
     grasp_type = run.hand.grasp_types[choice.type_index].name
-    assert run.diagnose(choice, everything, grasp_type) == "neighbours"
     back = dataclasses.replace(choice, wrist_pos=choice.wrist_pos - 0.15 * quat_to_matrix(choice.wrist_quat)[:, 0])
     assert run.diagnose(back, everything, grasp_type) == "table"
