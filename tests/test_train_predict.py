@@ -8,9 +8,9 @@ from test_train_model import TINY
 from train_scene import tiny_view
 
 from graspforge.hand import load_hand
-from graspforge.model.losses import GraspGeometry
+from graspforge.model.losses import GraspGeometry, contact_loss
 from graspforge.model.net import GraspNet
-from graspforge.model.predict import Predictor, pose_nms, tree_search
+from graspforge.model.predict import COLLISION_BAND_M, Predictor, pose_nms, tree_search
 
 
 def _predictor() -> Predictor:
@@ -24,6 +24,23 @@ def test_pose_nms_drops_near_duplicates_of_the_same_type():
     assert pose_nms(pos, q, np.array([0, 0, 0, 0]), 10).tolist() == [0, 2, 3]
     assert pose_nms(pos, q, np.array([0, 1, 0, 0]), 10).tolist() == [0, 1, 2, 3]
     assert pose_nms(pos, q, np.array([0, 1, 0, 0]), 2).tolist() == [0, 1]
+
+
+def test_pose_nms_equals_checking_each_grasp_against_the_kept_ones():
+    rng = np.random.default_rng(0)
+    pos = rng.uniform(0, 0.08, (600, 3))
+    quat = rng.normal(size=(600, 4)) * [8, 1, 1, 1]  # mostly near identity: many duplicates
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    types = rng.integers(0, 3, 600)
+    reference: list[int] = []
+    for i in range(600):
+        if all(not (types[k] == types[i] and np.linalg.norm(pos[k] - pos[i]) <= 0.03
+                    and 2 * np.arccos(min(1.0, abs(float(quat[k] @ quat[i])))) <= np.deg2rad(30.0))
+               for k in reference):
+            reference.append(i)
+    assert 50 < len(reference) < 500
+    assert pose_nms(pos, quat, types, 1000).tolist() == reference
+    assert pose_nms(pos, quat, types, 50).tolist() == reference[:50]
 
 
 def test_predict_returns_grasps_in_the_agreed_shape():
@@ -74,7 +91,65 @@ def test_tree_search_finds_the_exhaustive_nearest_points():
     theta = geo.theta_rad(torch.full((3, 20), 0.5), types)
     scene, normals = p.local_scene(view.points, np.array([0.5, 0.0, 0.3]), rows, 256)
     verts = geo.layer.vertices(wrist, quat, theta)[0]
-    exhaustive = torch.cdist(verts, scene).argmin(-1)
+    dist, exhaustive = torch.cdist(verts, scene).min(-1)
     np.testing.assert_array_equal(tree_search(scene)(verts).numpy(), exhaustive.numpy())
-    np.testing.assert_allclose(p.optimisation_loss(wrist, quat, theta, types, scene, normals, tree_search(scene)),
-                               p.optimisation_loss(wrist, quat, theta, types, scene, normals), rtol=1e-6)
+    within = dist <= COLLISION_BAND_M
+    assert 0 < int(within.sum()) < within.numel()  # the example has vertices on both sides of the band
+    banded = tree_search(scene, COLLISION_BAND_M)(verts)
+    np.testing.assert_array_equal(banded[within].numpy(), exhaustive[within].numpy())
+    reference = p.optimisation_loss(wrist, quat, theta, types, scene, normals)
+    assert int((reference != 0).sum()) >= 2
+    for search in (tree_search(scene), tree_search(scene, COLLISION_BAND_M)):
+        np.testing.assert_allclose(p.optimisation_loss(wrist, quat, theta, types, scene, normals, search),
+                                   reference, rtol=1e-6)
+
+
+def test_local_scene_holds_each_grasps_nearest_points():
+    view = tiny_view(n_table=0, n_object=1000)
+    rows = torch.tensor([10, 200, 700])
+    scene, normals = _predictor().local_scene(view.points, np.array([0.5, 0.0, 0.3]), rows, 256)
+    x = torch.from_numpy(view.points)
+    nearest = torch.cdist(x[rows], x).topk(256, largest=False).indices
+    for local, expected in zip(scene.numpy(), view.points[nearest.numpy()]):
+        assert {tuple(p) for p in local} == {tuple(p) for p in expected}
+    np.testing.assert_allclose(torch.linalg.vector_norm(normals, dim=-1).numpy(), 1.0, rtol=1e-5)
+
+
+def test_nms_takes_more_candidates_until_k_are_kept():
+    view = tiny_view()
+    p = _predictor()
+    few = p.predict(view.points, np.eye(4), top_k=12, candidates=4)  # 4 candidates cannot give 12 grasps
+    many = p.predict(view.points, np.eye(4), top_k=12, candidates=len(view.points) * 5)
+    assert len(few) == len(many) == 12
+    assert [(g.point_row, g.type_index) for g in few] == [(g.point_row, g.type_index) for g in many]
+    assert set(p.timing) == {"network", "nms", "optimise"}
+
+
+def test_contact_term_over_touching_vertices_equals_the_whole_part():
+    view = tiny_view(n_table=0, n_object=1000)
+    p = _predictor()
+    geo = p.geometry
+    rows, types = torch.tensor([10, 200, 700, 400]), torch.tensor([4, 4, 0, 3])
+    quat = torch.tensor([[0.6532815, 0.2705981, -0.6532815, 0.2705981], [1.0, 0.2, 0.0, 0.1],
+                         [0.6, 0.3, -0.6, 0.3], [0.3, 1.0, 0.0, 0.0]])
+    quat = quat / quat.norm(dim=-1, keepdim=True)
+    scene, normals = p.local_scene(view.points, np.array([0.5, 0.0, 0.3]), rows, 256)
+    params = [geo.wrist_pos(torch.from_numpy(view.points[rows.numpy()]), torch.full((4,), 0.0), quat, types),
+              quat, geo.theta_rad(torch.full((4, 20), 0.8), types)]  # fingers closed onto the box
+    grads = []
+    for whole in (False, True):
+        x = [t.clone().requires_grad_() for t in params]
+        if whole:  # the plain formula: every contact vertex of the type
+            verts = geo.layer.vertices(*x)[0]
+            contact = torch.stack([contact_loss(verts[i:i + 1, geo.layer.contact_index(geo.hand.grasp_types[t].name)],
+                                                scene[i:i + 1], 0.005)[0] for i, t in enumerate(types.tolist())])
+        else:
+            contact, _ = geo.losses(*x, types, scene, normals, 0.005, table_z=None, band_m=COLLISION_BAND_M,
+                                    search=tree_search(scene, COLLISION_BAND_M))
+        contact.sum().backward()
+        grads.append((contact.detach(), [t.grad for t in x]))
+    (fast, fast_grads), (plain, plain_grads) = grads
+    assert int((plain < 0).sum()) == 3  # three of the four grasps touch
+    np.testing.assert_allclose(fast.numpy(), plain.numpy(), rtol=1e-6)
+    for a, b in zip(fast_grads, plain_grads):
+        np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-5, atol=1e-7)

@@ -9,6 +9,9 @@ terms against the observed points (θ clamped to the joint limits).
 
 from __future__ import annotations
 
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,7 +24,6 @@ from graspforge.errors import InvalidInputError
 from graspforge.hand import load_hand
 from graspforge.model.losses import GraspGeometry, LossWeights, NearestSearch
 from graspforge.model.net import GraspNet, NetConfig, centre_points
-from graspforge.model.pointnet2 import knn
 from graspforge.store import Artifact
 
 #: Pose-NMS: a grasp is dropped when a kept grasp of the same type is within both of these.
@@ -46,10 +48,12 @@ class PredictedGrasp:
     point_row: int
 
 
-def estimate_normals(points: np.ndarray, viewpoint: np.ndarray, rows: np.ndarray, k: int = 16) -> np.ndarray:
+def estimate_normals(points: np.ndarray, viewpoint: np.ndarray, rows: np.ndarray, k: int = 16,
+                     tree: cKDTree | None = None) -> np.ndarray:
     """(len(rows), 3) unit normals of ``points[rows]`` (points (N, 3)): the smallest principal axis of each
-    one's ``k`` nearest neighbours, turned toward ``viewpoint`` (3,) (the camera sees the outside)."""
-    tree = cKDTree(points)
+    one's ``k`` nearest neighbours, turned toward ``viewpoint`` (3,) (the camera sees the outside).
+    ``tree``: a KD-tree over ``points`` when the caller has one."""
+    tree = cKDTree(points) if tree is None else tree
     _, nn = tree.query(points[rows], k=min(k, len(points)))
     nbrs = points[nn] - points[nn].mean(1, keepdims=True)
     _, vecs = np.linalg.eigh(np.einsum("mki,mkj->mij", nbrs, nbrs))
@@ -62,14 +66,20 @@ def estimate_normals(points: np.ndarray, viewpoint: np.ndarray, rows: np.ndarray
 class Predictor:
     """A trained network and the hand geometry, on ``device``."""
 
-    def __init__(self, net: GraspNet, geometry: GraspGeometry, device: str = "cpu") -> None:
+    def __init__(self, net: GraspNet, geometry: GraspGeometry, device: str = "cpu", optimise_threads: int = 1
+                 ) -> None:
+        """``optimise_threads``: torch's CPU threads during the test-time optimisation (at most the process's
+        setting): its many small kernels gain little from a second thread and lose much when the other core
+        is busy (docs/train.md "Timing")."""
         self.device = torch.device(device)
+        self.optimise_threads = optimise_threads
         self.net = net.to(self.device).eval()
         self.geometry = geometry.to(self.device)
         self.weights = LossWeights()
+        self.timing: dict[str, dict[str, float]] = {}
 
     @classmethod
-    def from_artifact(cls, artifact: Artifact, device: str = "cpu") -> Predictor:
+    def from_artifact(cls, artifact: Artifact, device: str = "cpu", optimise_threads: int = 1) -> Predictor:
         """Load a ``train`` artifact (weights from safetensors, config from JSON)."""
         reader = ModelReader(artifact)
         config = reader.config
@@ -78,44 +88,78 @@ class Predictor:
             net.load_state_dict(load_file(reader.weights_path))
         except (OSError, RuntimeError) as exc:
             raise InvalidInputError(f"{reader.ref}: cannot load its weights ({exc})") from None
-        return cls(net, GraspGeometry(load_hand(config["hand"])), device)
+        return cls(net, GraspGeometry(load_hand(config["hand"])), device, optimise_threads)
 
     def predict(self, points_world: np.ndarray, cam_to_world: np.ndarray, *, mu: float = 0.1, top_k: int = 50,
                 optimise: bool = False, candidates: int = 1024, steps: int = 10,
                 local_points: int = 512) -> list[PredictedGrasp]:
         """Grasps for one view: ``points_world`` (N, 3) float32 m world frame, ``cam_to_world`` (4, 4) (its
         translation is the viewpoint for normals). ``candidates``: the best (point, type) pairs that go into
-        NMS; ``steps``: optimisation steps; ``local_points``: observed points per grasp in its optimisation.
-        Returns at most ``top_k`` grasps, best score first."""
+        NMS; when they leave fewer than ``top_k``, NMS runs again on 4× as many (the same grasps first, more
+        after them), until ``top_k`` are kept or every pair was considered; ``steps``: optimisation steps;
+        ``local_points``: observed points per grasp in its optimisation.
+        Returns at most ``top_k`` grasps, best score first. ``self.timing`` then holds the wall and process
+        CPU seconds (all threads) of its stages: ``network`` (with scoring and the candidates' poses),
+        ``nms`` and ``optimise`` (0 when off)."""
         points = np.asarray(points_world, dtype=np.float32)
         if points.ndim != 2 or points.shape[1] != 3 or len(points) < 16 or not np.isfinite(points).all():
             raise InvalidInputError(f"point cloud: expected (N >= 16, 3) finite points, got shape {points.shape}")
-        scale = self.net.config.depth_scale_m
-        with torch.no_grad():
-            x = torch.from_numpy(points).to(self.device)[None]
-            out = self.net(centre_points(x)[0])
-            s_f = out["affordance"][0].softmax(-1)[:, 1]
-            s_g = out["graspness"][0].softmax(-1)[..., 1]
+        self.timing = {}
+        with self._timed("network"), torch.inference_mode():
+            x = torch.from_numpy(points).to(self.device)
+            out = {k: v[0] for k, v in self.net(centre_points(x[None])[0]).items()}
+            s_f = out["affordance"].softmax(-1)[:, 1]
+            s_g = out["graspness"].softmax(-1)[..., 1]
             score = mu * s_f[:, None] + (1 - mu) * s_g  # (N, T)
-            n_types = score.shape[1]
-            best = score.flatten().topk(min(candidates, score.numel())).indices
-            rows, types = best // n_types, best % n_types
-            quat = out["quat"][0, rows, types]
-            wrist = self.geometry.wrist_pos(x[0, rows], out["depth"][0, rows, types] * scale, quat, types)
-            theta = self.geometry.theta_rad(out["theta"][0, rows, types], types)
-            theta = torch.minimum(torch.maximum(theta, self.geometry.lower), self.geometry.upper)
-        keep = pose_nms(wrist.cpu().numpy(), quat.cpu().numpy(), types.cpu().numpy(), top_k)
-        rows, types, quat, wrist, theta = rows[keep], types[keep], quat[keep], wrist[keep], theta[keep]
-        chosen_score = score[rows, types]
-        if optimise and len(keep):
-            wrist, quat, theta = self.optimise(points, np.asarray(cam_to_world, dtype=float)[:3, 3], rows, types,
-                                               wrist, quat, theta, steps, local_points)
+            count = min(candidates, score.numel())
+            rows, types, quat, wrist, theta = self._candidates(x, out, score, count)
+        score = score.clone()
+        with self._timed("nms"):
+            while True:
+                keep = pose_nms(wrist.cpu().numpy(), quat.cpu().numpy(), types.cpu().numpy(), top_k)
+                if len(keep) >= top_k or count == score.numel():
+                    break
+                count = min(4 * count, score.numel())
+                rows, types, quat, wrist, theta = self._candidates(x, out, score, count)
+            rows, types, quat, wrist, theta = rows[keep], types[keep], quat[keep], wrist[keep], theta[keep]
+            chosen_score = score[rows, types]
+        with self._timed("optimise"), torch_threads(self.optimise_threads):
+            if optimise and len(keep):
+                wrist, quat, theta = self.optimise(points, np.asarray(cam_to_world, dtype=float)[:3, 3], rows,
+                                                   types, wrist, quat, theta, steps, local_points)
         return [PredictedGrasp(point=points[r], wrist_pos=w, wrist_quat=q, theta=th, type_index=int(t),
                                score=float(s), point_row=int(r))
                 for r, w, q, th, t, s in zip(rows.cpu().numpy(), wrist.cpu().numpy().astype(np.float64),
                                              quat.cpu().numpy().astype(np.float64),
                                              theta.cpu().numpy().astype(np.float64), types.cpu().numpy(),
                                              chosen_score.cpu().numpy())]
+
+    def _candidates(self, x: torch.Tensor, out: dict[str, torch.Tensor], score: torch.Tensor, count: int
+                    ) -> tuple[torch.Tensor, ...]:
+        """The best ``count`` (point, type) pairs by ``score`` (N, T), best first, as (rows, types, quat (C, 4),
+        wrist (C, 3), θ (C, J) clamped to the limits) from the network's per-point outputs ``out`` on ``x``
+        (N, 3); computed under ``inference_mode``, returned as plain tensors."""
+        with torch.inference_mode():
+            n_types = score.shape[1]
+            best = score.flatten().topk(count).indices
+            rows, types = best // n_types, best % n_types
+            quat = out["quat"][rows, types]
+            depth_m = out["depth"][rows, types] * self.net.config.depth_scale_m
+            wrist = self.geometry.wrist_pos(x[rows], depth_m, quat, types)
+            theta = self.geometry.theta_rad(out["theta"][rows, types], types)
+            theta = torch.minimum(torch.maximum(theta, self.geometry.lower), self.geometry.upper)
+        return tuple(t.clone() for t in (rows, types, quat, wrist, theta))
+
+    @contextmanager
+    def _timed(self, stage: str) -> Iterator[None]:
+        """Adds the wall and process CPU seconds of the block to ``self.timing[stage]`` (CUDA synchronised)."""
+        wall, cpu = time.perf_counter(), time.process_time()
+        try:
+            yield
+        finally:
+            if self.device.type == "cuda":
+                torch.cuda.synchronize(self.device)
+            self.timing[stage] = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu}
 
     def optimisation_loss(self, wrist: torch.Tensor, quat: torch.Tensor, theta: torch.Tensor, types: torch.Tensor,
                           scene: torch.Tensor, normals: torch.Tensor, search: NearestSearch | None = None
@@ -129,12 +173,14 @@ class Predictor:
 
     def local_scene(self, points: np.ndarray, viewpoint: np.ndarray, grasp_rows: torch.Tensor, size: int = 512
                     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Each grasp's ``size`` observed points nearest its grasp point (M, P, 3) and their normals."""
-        x = torch.from_numpy(points)
-        _, idx = knn(x[grasp_rows.cpu()][None], x[None], size)
-        idx = idx[0].numpy()
+        """Each grasp's ``size`` observed points nearest its grasp point (M, P, 3) and their normals, both found
+        through one KD-tree over the cloud (float64: exact nearest first, ties to the lower row)."""
+        cloud = points.astype(np.float64)
+        tree = cKDTree(cloud)
+        _, idx = tree.query(cloud[grasp_rows.cpu().numpy()], k=min(size, len(points)))
+        idx = idx.reshape(len(grasp_rows), -1)
         used, inverse = np.unique(idx, return_inverse=True)
-        normals = estimate_normals(points.astype(np.float64), viewpoint, used).astype(np.float32)
+        normals = estimate_normals(cloud, viewpoint, used, tree=tree).astype(np.float32)
         scene = torch.from_numpy(points[idx]).to(self.device)
         return scene, torch.from_numpy(normals[inverse.reshape(idx.shape)]).to(self.device)
 
@@ -147,7 +193,7 @@ class Predictor:
         if search not in ("tree", "exhaustive"):
             raise ValueError(f"search must be tree or exhaustive, got {search!r}")
         scene, normals = self.local_scene(points, viewpoint, rows, local_points)
-        nearest_search = tree_search(scene) if search == "tree" else None
+        nearest_search = tree_search(scene, COLLISION_BAND_M) if search == "tree" else None
         params = [wrist.clone().requires_grad_(), quat.clone().requires_grad_(), theta.clone().requires_grad_()]
         opt = torch.optim.Adam(params, lr=lr)
         for _ in range(steps):
@@ -161,14 +207,32 @@ class Predictor:
         return tuple(p.detach() for p in params)
 
 
-def tree_search(scene: torch.Tensor) -> NearestSearch:
-    """The exact nearest-point search of ``signed_distance`` through one KD-tree per grasp, built once over its
-    local points ``scene`` (M, P, 3): each query costs O(V log P) instead of the exhaustive O(V · P)."""
-    trees = [cKDTree(s) for s in scene.detach().cpu().numpy().astype(np.float64)]
+@contextmanager
+def torch_threads(n: int) -> Iterator[None]:
+    """torch's intra-op CPU threads set to min(``n``, the current setting) inside the block, restored after."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(max(1, min(n, before)))
+    try:
+        yield
+    finally:
+        torch.set_num_threads(before)
+
+
+def tree_search(scene: torch.Tensor, band_m: float | None = None) -> NearestSearch:
+    """The nearest-point search of ``signed_distance`` through one KD-tree per grasp, built once over its
+    local points ``scene`` (M, P, 3): each query costs O(V log P) instead of the exhaustive O(V · P).
+    ``band_m`` (the ``signed_distance`` band): the trees search only that far (plus 0.01 %); a vertex with
+    no point within it gets row 0, which is at least as far, so ``signed_distance`` (same band) counts it as
+    outside just as with its true nearest point: the same distances and losses as the exhaustive search, at
+    about a fifth of the cost when most of the hand is away from the points."""
+    local = scene.detach().cpu().numpy().astype(np.float64)
+    trees = [cKDTree(s) for s in local]
+    bound = np.inf if band_m is None else band_m * (1 + 1e-4)  # the slack covers float32 vs float64 distances
 
     def search(vertices: torch.Tensor) -> torch.Tensor:
         v = vertices.cpu().numpy().astype(np.float64)
-        rows = np.stack([tree.query(v[i])[1] for i, tree in enumerate(trees)])
+        rows = np.stack([tree.query(v[i], distance_upper_bound=bound)[1] for i, tree in enumerate(trees)])
+        rows[rows == local.shape[1]] = 0  # nothing within the band
         return torch.from_numpy(rows.astype(np.int64)).to(vertices.device)
 
     return search
@@ -177,17 +241,22 @@ def tree_search(scene: torch.Tensor) -> NearestSearch:
 def pose_nms(wrist_pos: np.ndarray, wrist_quat: np.ndarray, type_index: np.ndarray, top_k: int) -> np.ndarray:
     """Greedy pose-NMS over grasps sorted best first: indices of at most ``top_k`` kept grasps, in order. A
     grasp is dropped when a kept grasp of the same type has its wrist within ``NMS_DISTANCE_M`` and its
-    rotation within ``NMS_ANGLE_RAD`` (angle = 2·acos|⟨q₁, q₂⟩|)."""
+    rotation within ``NMS_ANGLE_RAD`` (angle = 2·acos|⟨q₁, q₂⟩|). Each kept grasp suppresses its
+    duplicates among all later ones at once, so the cost is O(K · C) in vector operations for C grasps
+    (the same result as checking each grasp against the kept ones in turn, tested)."""
+    suppressed = np.zeros(len(wrist_pos), dtype=bool)
     kept: list[int] = []
-    for i in range(len(wrist_pos)):
-        if len(kept) >= top_k:
+    i = 0
+    while len(kept) < top_k:
+        alive = np.flatnonzero(~suppressed[i:])
+        if not len(alive):
             break
-        if kept:
-            k = np.asarray(kept)
-            same = type_index[k] == type_index[i]
-            near = np.linalg.norm(wrist_pos[k] - wrist_pos[i], axis=1) <= NMS_DISTANCE_M
-            dot = np.clip(np.abs(wrist_quat[k] @ wrist_quat[i]), 0.0, 1.0)
-            if np.any(same & near & (2 * np.arccos(dot) <= NMS_ANGLE_RAD)):
-                continue
+        i += int(alive[0])
         kept.append(i)
+        later = slice(i + 1, None)
+        same = type_index[later] == type_index[i]
+        near = np.linalg.norm(wrist_pos[later] - wrist_pos[i], axis=1) <= NMS_DISTANCE_M
+        dot = np.clip(np.abs(wrist_quat[later] @ wrist_quat[i]), 0.0, 1.0)
+        suppressed[later] |= same & near & (2 * np.arccos(dot) <= NMS_ANGLE_RAD)
+        i += 1
     return np.asarray(kept, dtype=np.int64)
