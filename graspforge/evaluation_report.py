@@ -19,19 +19,22 @@ COLOURS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 1
            (219, 219, 141), (158, 218, 229)]
 
 
-def _pct(m: dict[str, Any]) -> str:
+def interval_text(m: dict[str, Any], spec: str = ".1f", ci_spec: str = ".1f", sep: str = ", ") -> str:
+    """``100 * m["value"]`` (a rate in %, or a difference in points) with its 95 % interval ``m["ci95"]``
+    in brackets when there is one; "–" when the value is undefined."""
     if m["value"] is None:
         return "–"
-    ci = m["ci95"]
-    return f"{100 * m['value']:.1f} [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]" if ci else f"{100 * m['value']:.1f}"
+    value, ci = format(100 * m["value"], spec), m.get("ci95")
+    return f"{value} [{format(100 * ci[0], ci_spec)}{sep}{format(100 * ci[1], ci_spec)}]" if ci else value
+
+
+def _pct(m: dict[str, Any]) -> str:
+    return interval_text(m)
 
 
 def delta_text(d: dict[str, Any]) -> str:
     """A paired difference (``metrics.difference``) in percentage points with its 95 % interval."""
-    if d["value"] is None:
-        return "–"
-    ci = d["ci95"]
-    return f"{100 * d['value']:+.1f} [{100 * ci[0]:+.1f}, {100 * ci[1]:+.1f}]" if ci else f"{100 * d['value']:+.1f}"
+    return interval_text(d, "+.1f", "+.1f")
 
 
 def p_text(d: dict[str, Any]) -> str:

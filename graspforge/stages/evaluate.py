@@ -51,7 +51,7 @@ from graspforge.artifacts.scene_grasps import SceneGraspsReader
 from graspforge.artifacts.scenes import Scene, ScenesReader
 from graspforge.config import identity_dict
 from graspforge.errors import InvalidInputError, RegressionError
-from graspforge.evaluation_report import delta_text, p_text, write_report
+from graspforge.evaluation_report import delta_text, interval_text, p_text, write_report
 from graspforge.hand import HandSpec, load_hand
 from graspforge.sampling import approach_frames, wrist_positions
 from graspforge.sim import Protocol, SimObject
@@ -725,10 +725,7 @@ def _save_png(path: Path, image: np.ndarray, caption: str) -> None:
 
 
 def _pct(m: dict[str, Any]) -> str:
-    if m["value"] is None:
-        return "–"
-    ci = m["ci95"]
-    return f"{100 * m['value']:.1f} [{100 * ci[0]:.0f}–{100 * ci[1]:.0f}]" if ci else f"{100 * m['value']:.1f}"
+    return interval_text(m, ".1f", ".0f", "–")
 
 
 def _failures(failures: dict[str, int]) -> str:
