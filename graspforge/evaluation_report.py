@@ -19,11 +19,27 @@ COLOURS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 1
            (219, 219, 141), (158, 218, 229)]
 
 
-def _pct(m: dict[str, Any]) -> str:
+def interval_text(m: dict[str, Any], spec: str = ".1f", ci_spec: str = ".1f", sep: str = ", ") -> str:
+    """``100 * m["value"]`` (a rate in %, or a difference in points) with its 95 % interval ``m["ci95"]``
+    in brackets when there is one; "–" when the value is undefined."""
     if m["value"] is None:
         return "–"
-    ci = m["ci95"]
-    return f"{100 * m['value']:.1f} [{100 * ci[0]:.1f}, {100 * ci[1]:.1f}]" if ci else f"{100 * m['value']:.1f}"
+    value, ci = format(100 * m["value"], spec), m.get("ci95")
+    return f"{value} [{format(100 * ci[0], ci_spec)}{sep}{format(100 * ci[1], ci_spec)}]" if ci else value
+
+
+def _pct(m: dict[str, Any]) -> str:
+    return interval_text(m)
+
+
+def delta_text(d: dict[str, Any]) -> str:
+    """A paired difference (``metrics.difference``) in percentage points with its 95 % interval."""
+    return interval_text(d, "+.1f", "+.1f")
+
+
+def p_text(d: dict[str, Any]) -> str:
+    """The difference's one-sided bootstrap p-value (share of resamples where it is <= 0)."""
+    return "–" if d.get("p_not_better") is None else f"{d['p_not_better']:.3f}"
 
 
 def _v(x: float | None, scale: float = 1.0, digits: int = 2) -> str:
@@ -80,6 +96,18 @@ def write_report(path: Path, folder: Path, summary: dict[str, Any], attempts: pa
                          f"{m['tc_s']:.3f} ({m['device']}) |")
         for label, (sr, cr, sr_fg, cr_fg) in paper["IV"].items():
             lines.append(f"| {label} (published, real robot) | {sr:.1f} | {cr:.1f} | {sr_fg:.1f} | {cr_fg:.1f} | | | |")
+    compared = {k: m for k, m in summary.items() if "vs_random" in m}
+    if compared:
+        lines += ["", "## Against the random baseline (paired over scenes)", "",
+                  "Each variant minus the random baseline of its protocol, on the same scenes: the 95 % interval "
+                  "resamples the scenes once for both, and P(not better) is the share of resamples where the "
+                  "variant does not beat random.", "",
+                  "| variant | protocol | ΔSR (points) | P(not better) | ΔCR (points) | P(not better) |",
+                  "|---|---|---|---|---|---|"]
+        for label, m in compared.items():
+            d = m["vs_random"]
+            cells = (delta_text(d["sr"]), p_text(d["sr"]), delta_text(d["cr"]), p_text(d["cr"]))
+            lines.append(f"| {label} | {m['protocol']} | " + " | ".join(cells) + " |")
     lines += ["", "## Failures per reason", "", "| variant | " + " | ".join(FAILURES) + " |",
               "|---|" + "---|" * len(FAILURES)]
     for label, m in summary.items():
