@@ -153,3 +153,22 @@ def test_contact_term_over_touching_vertices_equals_the_whole_part():
     np.testing.assert_allclose(fast.numpy(), plain.numpy(), rtol=1e-6)
     for a, b in zip(fast_grads, plain_grads):
         np.testing.assert_allclose(a.numpy(), b.numpy(), rtol=1e-5, atol=1e-7)
+
+
+def test_optimisation_returns_each_grasps_best_pose():
+    view = tiny_view(n_table=0, n_object=1000)
+    p = _predictor()
+    geo, rng, m, viewpoint = p.geometry, np.random.default_rng(3), 12, np.array([0.5, 0.0, 0.3])
+    rows = torch.from_numpy(rng.choice(len(view.points), m, replace=False))
+    types = torch.from_numpy(rng.integers(0, 5, m))
+    quat = torch.nn.functional.normalize(torch.from_numpy(rng.normal(size=(m, 4))).float(), dim=-1)
+    wrist = geo.wrist_pos(torch.from_numpy(view.points[rows.numpy()]), torch.zeros(m), quat, types)
+    theta = geo.theta_rad(torch.full((m, 20), 0.8), types)
+    scene, normals = p.local_scene(view.points, viewpoint, rows, 256)
+    before = p.optimisation_loss(wrist, quat, theta, types, scene, normals)
+    losses = []
+    for steps in (3, 10):  # the same trajectory: the 10-step best is at least the 3-step best
+        out = p.optimise(view.points, viewpoint, rows, types, wrist, quat, theta, steps=steps, local_points=256)
+        losses.append(p.optimisation_loss(*out, types, scene, normals))
+    assert torch.all(losses[0] <= before + 1e-6) and torch.all(losses[1] <= losses[0] + 1e-6)
+    assert int((losses[1] < before - 1e-3).sum()) >= 6

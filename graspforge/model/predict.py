@@ -189,23 +189,35 @@ class Predictor:
                  wrist: torch.Tensor, quat: torch.Tensor, theta: torch.Tensor, steps: int, local_points: int = 512,
                  lr: float = 2e-3, search: str = "tree") -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Adam on (wrist, quat, θ) of every grasp for ``steps`` steps; θ clamped to the joint limits after each
-        step and the quaternion renormalised. ``search``: "tree" (``tree_search``) or "exhaustive" (the
-        reference it equals, for benchmarks). Returns the optimised (wrist, quat, θ)."""
+        step and the quaternion renormalised. Each grasp comes back at the pose of its lowest loss among the
+        start and the ``steps`` steps (a fixed-rate step can overshoot and raise one grasp's loss while the
+        others fall), so no grasp ends worse than it started. ``search``: "tree" (``tree_search``) or
+        "exhaustive" (the reference it equals, for benchmarks). Returns the optimised (wrist, quat, θ)."""
         if search not in ("tree", "exhaustive"):
             raise ValueError(f"search must be tree or exhaustive, got {search!r}")
         scene, normals = self.local_scene(points, viewpoint, rows, local_points)
         nearest_search = tree_search(scene, COLLISION_BAND_M) if search == "tree" else None
         params = [wrist.clone().requires_grad_(), quat.clone().requires_grad_(), theta.clone().requires_grad_()]
+        best = [p.detach().clone() for p in params]
+        best_loss = torch.full((len(types),), float("inf"), device=wrist.device)
         opt = torch.optim.Adam(params, lr=lr)
-        for _ in range(steps):
-            loss = self.optimisation_loss(*params, types, scene, normals, nearest_search).sum()
+        for step in range(steps + 1):
+            with torch.set_grad_enabled(step < steps):  # the last pass only scores the last step
+                loss = self.optimisation_loss(*params, types, scene, normals, nearest_search)
+            with torch.no_grad():
+                better = loss < best_loss
+                best_loss = torch.where(better, loss, best_loss)
+                for kept, p in zip(best, params):
+                    kept[better] = p[better]
+            if step == steps:
+                break
             opt.zero_grad()
-            loss.backward()
+            loss.sum().backward()
             opt.step()
             with torch.no_grad():
                 params[2].copy_(torch.minimum(torch.maximum(params[2], self.geometry.lower), self.geometry.upper))
                 params[1].div_(params[1].norm(dim=-1, keepdim=True))
-        return tuple(p.detach() for p in params)
+        return tuple(best)
 
 
 def tree_search(scene: torch.Tensor, band_m: float | None = None) -> NearestSearch:
