@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
 from graspforge.cli import artifacts, hand, objects, predict, run, show  # noqa: F401  (each registers its commands on import)
@@ -22,6 +23,10 @@ def main() -> None:
 
     from graspforge.console import err_console
 
+    # torch is not imported yet: its OpenMP runtime reads this when it loads (here and in the worker
+    # processes, which inherit it). Busy-waiting threads make every two-thread kernel many times slower on
+    # a shared machine (docs/train.md); an explicit setting in the environment wins.
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
     try:
         app()
     except GraspforgeError as exc:
