@@ -79,8 +79,7 @@ def summarise(attempts: pa.Table, scenes: pa.Table, *, n_boot: int = 1000, seed:
     """Every metric of one method: ``{sr, cr, sr_fg, cr_fg: {value, ci95: [lo, hi]}, int_cm3, attempts,
     objects, failures: {reason: n}, per_type: {name: {sr, cr, sr_ci95, cr_ci95, int_cm3, attempts}}}``."""
     sums = scene_sums(attempts, scenes)
-    rng = np.random.default_rng(seed)
-    draws = rng.integers(0, len(sums), size=(n_boot, len(sums))) if len(sums) else np.zeros((0, 0), dtype=int)
+    draws = _draws(len(sums), n_boot, seed)
     total = sums.sum(axis=0)
     out: dict[str, Any] = {}
     for name, (num, den) in RATES.items():
@@ -97,14 +96,29 @@ def summarise(attempts: pa.Table, scenes: pa.Table, *, n_boot: int = 1000, seed:
     return out
 
 
+def _draws(n_scenes: int, n_boot: int, seed: int) -> np.ndarray:
+    """(n_boot, n_scenes) int: scene rows drawn with replacement, one resample per row ((0, 0) without scenes)."""
+    if not n_scenes:
+        return np.zeros((0, 0), dtype=int)
+    return np.random.default_rng(seed).integers(0, n_scenes, size=(n_boot, n_scenes))
+
+
+def _resampled(num: np.ndarray, den: np.ndarray, draws: np.ndarray) -> np.ndarray:
+    """(B,) sum(num) / sum(den) over each resample of ``draws`` (B, S) (per-scene sums ``num``, ``den`` (S,));
+    NaN where a resample leaves the ratio undefined."""
+    return _ratio(num[draws].sum(axis=1), den[draws].sum(axis=1)) if len(draws) else np.zeros(0)
+
+
+def _percentiles(samples: np.ndarray) -> list[float] | None:
+    """The 2.5th and 97.5th percentiles of the defined ``samples``; None when none is."""
+    samples = samples[np.isfinite(samples)]
+    return [float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))] if len(samples) else None
+
+
 def _interval(num: np.ndarray, den: np.ndarray, draws: np.ndarray) -> list[float] | None:
     """The 95 % bootstrap interval of sum(num) / sum(den) over the resampled scenes ``draws`` (B, S)
     (per-scene sums ``num``, ``den`` (S,)); None when no resample defines the ratio."""
-    if not len(draws):
-        return None
-    samples = _ratio(num[draws].sum(axis=1), den[draws].sum(axis=1))
-    samples = samples[np.isfinite(samples)]
-    return [float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))] if len(samples) else None
+    return _percentiles(_resampled(num, den, draws))
 
 
 def difference(a: pa.Table, b: pa.Table, scenes: pa.Table, *, n_boot: int = 1000,
@@ -113,20 +127,16 @@ def difference(a: pa.Table, b: pa.Table, scenes: pa.Table, *, n_boot: int = 1000
     ``{value, ci95: [lo, hi], p_not_better}``: the 95 % interval over ``n_boot`` resamples of the scenes
     (one draw shared by both methods) and the share of resamples where the difference is <= 0."""
     sums_a, sums_b = scene_sums(a, scenes), scene_sums(b, scenes)
-    rng = np.random.default_rng(seed)
-    draws = rng.integers(0, len(scenes), size=(n_boot, len(scenes))) if len(scenes) else np.zeros((0, 0), dtype=int)
+    draws = _draws(len(scenes), n_boot, seed)
+    total_a, total_b = sums_a.sum(axis=0), sums_b.sum(axis=0)
     out: dict[str, Any] = {}
     for name in ("sr", "cr"):
         i, j = (_SUMS.index(k) for k in RATES[name])
-        value = _ratio(np.array(sums_a[:, i].sum()), np.array(sums_a[:, j].sum())) - _ratio(
-            np.array(sums_b[:, i].sum()), np.array(sums_b[:, j].sum()))
-        samples = (_ratio(sums_a[draws, i].sum(axis=1), sums_a[draws, j].sum(axis=1))
-                   - _ratio(sums_b[draws, i].sum(axis=1), sums_b[draws, j].sum(axis=1))) if len(draws) else np.zeros(0)
-        samples = samples[np.isfinite(samples)]
-        ok = len(samples) > 0
-        out[name] = {"value": _value(value),
-                     "ci95": [float(np.percentile(samples, 2.5)), float(np.percentile(samples, 97.5))] if ok else None,
-                     "p_not_better": float(np.mean(samples <= 0)) if ok else None}
+        value = _ratio(np.array(total_a[i]), np.array(total_a[j])) - _ratio(np.array(total_b[i]), np.array(total_b[j]))
+        samples = _resampled(sums_a[:, i], sums_a[:, j], draws) - _resampled(sums_b[:, i], sums_b[:, j], draws)
+        defined = samples[np.isfinite(samples)]
+        out[name] = {"value": _value(value), "ci95": _percentiles(samples),
+                     "p_not_better": float(np.mean(defined <= 0)) if len(defined) else None}
     return out
 
 
