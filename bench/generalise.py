@@ -21,7 +21,8 @@ Printed per set: valid fraction of all candidates under ``success`` and under ``
 category and per grasp type (with the share of all valid grasps beside the paper's Table I),
 gate rejections; label stability (up to ``--recheck`` successes and as many simulated failures
 per set re-run with every phase twice as long: success -> failure flips among successes and
-failure -> success flips among failures, separately); throughput in candidates/s per core
+failure -> success flips among failures, separately; and the same re-runs with the timestep 5 %
+shorter, the protocol's numerical floor for that figure); throughput in candidates/s per core
 (process CPU time) and efficiency (share of the stage's CPU time spent inside ``mj_step``),
 and the robustness re-test's extra cost (its steps over the other steps).
 """
@@ -46,7 +47,7 @@ from graspforge.executors import LocalExecutor
 from graspforge.hand import load_hand
 from graspforge.objectlib.procedural import GENERATORS
 from graspforge.runner import run_stage, unit_seed
-from graspforge.sim import GraspSimulator, SimObject
+from graspforge.sim import GraspSimulator, Protocol, SimObject
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage
@@ -114,10 +115,10 @@ def simulate(config: SimulateConfig, inputs: dict[str, Artifact], out: Path) -> 
     return table.to_pydict(), cpu, physics.seconds
 
 
-def recheck(hand, library: ObjectsReader, config: SimulateConfig, table: dict, n: int,
-            rng: np.random.Generator) -> dict[str, tuple[int, int]]:
-    """Re-run up to ``n`` successes and ``n`` simulated failures with every phase twice as long:
-    flips (changed, re-run) for success -> failure, failure -> success and robust -> not robust."""
+def recheck(hand, library: ObjectsReader, protocols: dict[str, Protocol], table: dict, n: int,
+            rng: np.random.Generator) -> dict[str, dict[str, tuple[int, int]]]:
+    """Re-run up to ``n`` successes and ``n`` simulated failures under each of ``protocols``: per
+    protocol, flips (changed, re-run) for success -> failure, failure -> success and robust -> not robust."""
     success = np.array(table["success"])
     robust = np.array(table["robust"])
     simulated = np.array(table["failure_reason"]) != "pruned"
@@ -125,23 +126,36 @@ def recheck(hand, library: ObjectsReader, config: SimulateConfig, table: dict, n
         "success": rng.permutation(np.flatnonzero(success))[:n],
         "failure": rng.permutation(np.flatnonzero(simulated & ~success))[:n],
     }
-    long = dataclasses.replace(config.protocol, duration_scale=2.0)
-    sims: dict[str, GraspSimulator] = {}
-    out = {"success -> failure": [0, 0], "failure -> success": [0, 0], "robust -> not robust": [0, 0]}
-    for kind, rows in picks.items():
-        for i in sorted(rows):
-            oid = table["object_id"][i]
-            if oid not in sims:
-                sims[oid] = GraspSimulator(hand, SimObject.from_record(library.object(oid)), long)
-            r = sims[oid].simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
-                                   np.array(table["wrist_quat"][i], dtype=float))
-            key = "success -> failure" if kind == "success" else "failure -> success"
-            out[key][0] += r.success != success[i]
-            out[key][1] += 1
-            if robust[i]:
-                out["robust -> not robust"][0] += not r.robust
-                out["robust -> not robust"][1] += 1
-    return {k: (v[0], v[1]) for k, v in out.items()}
+    flips = {}
+    for name, protocol in protocols.items():
+        sims: dict[str, GraspSimulator] = {}
+        out = {"success -> failure": [0, 0], "failure -> success": [0, 0], "robust -> not robust": [0, 0]}
+        for kind, rows in picks.items():
+            for i in sorted(rows):
+                oid = table["object_id"][i]
+                if oid not in sims:
+                    sims[oid] = GraspSimulator(hand, SimObject.from_record(library.object(oid)), protocol)
+                r = sims[oid].simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
+                                       np.array(table["wrist_quat"][i], dtype=float))
+                key = "success -> failure" if kind == "success" else "failure -> success"
+                out[key][0] += r.success != success[i]
+                out[key][1] += 1
+                if robust[i]:
+                    out["robust -> not robust"][0] += not r.robust
+                    out["robust -> not robust"][1] += 1
+        flips[name] = {k: (v[0], v[1]) for k, v in out.items()}
+    return flips
+
+
+def stability_protocols(protocol: Protocol) -> dict[str, Protocol]:
+    """The label-stability re-runs: the issue's check (every phase twice as long) and the protocol's
+    numerical floor (the timestep 5 % shorter, every duration the same: a label that flips under it is
+    decided by the integration, not by the grasp)."""
+    return {
+        "every phase 2x": dataclasses.replace(protocol, duration_scale=2.0),
+        "timestep 0.95x (numerical floor)": dataclasses.replace(
+            protocol, physics=dataclasses.replace(protocol.physics, timestep=0.95 * protocol.physics.timestep)),
+    }
 
 
 def fraction(num: int, den: int) -> str:
@@ -222,9 +236,10 @@ def main() -> None:
             robust_steps += int(np.sum(table["robust_steps"]))
             report(name, table, categories, hand)
             if args.recheck:
-                flips = recheck(hand, library, config, table, args.recheck, rng)
-                print("label stability (every phase 2x):",
-                      "; ".join(f"{k} {c}/{m} = {fraction(c, m).strip()}" for k, (c, m) in flips.items()))
+                flips = recheck(hand, library, stability_protocols(config.protocol), table, args.recheck, rng)
+                for check, counts in flips.items():
+                    print(f"label stability ({check}):",
+                          "; ".join(f"{k} {c}/{m} = {fraction(c, m).strip()}" for k, (c, m) in counts.items()))
     print(f"\nmujoco {mujoco.__version__}; grid {args.points} points x {args.depths} depths "
           f"({args.depth_step * 1000:.0f} mm apart) x {args.rotations} rotations x {len(hand.grasp_types)} types")
     print(f"throughput: {candidates / cpu:,.1f} candidates/s/core ({candidates} candidates, {cpu:,.1f} s process CPU)")
