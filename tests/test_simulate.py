@@ -62,8 +62,9 @@ def test_medium_wrap_around_cylinder_succeeds(cylinder_sim: GraspSimulator) -> N
     assert sum(n.startswith(("index", "middle", "ring", "little")) for n in r.touched_links) >= 3
     assert r.displacement_m < 0.05 and np.rad2deg(r.rotation_rad) < 15
     assert 0 <= r.penetration_m < 0.003
-    # joint limits are soft (MuJoCo's default solref 0.02 s): the loaded thumb presses ~0.02 rad past its -6 deg stop
-    assert r.theta.shape == (20,) and HAND.within_limits(r.theta, tol=0.025)
+    # joint limits are soft (MuJoCo's default solref 0.02 s): the loaded thumb presses ~0.05 rad past its -6 deg
+    # stop (0.02 rad before the no-slip solver and rolling friction, simulate code_version 4)
+    assert r.theta.shape == (20,) and HAND.within_limits(r.theta, tol=0.06)
     assert r.robust and r.held == (True,) * 6  # held under gravity along each of +-x, +-y, +-z
     assert r.self_penetration_m <= Protocol().gates.max_self_penetration_m
     # the whole protocol ran: close + release + hold (>= hold_min) + the full shake
@@ -268,3 +269,24 @@ def test_squeeze_closing_stops_each_joint_a_margin_past_contact() -> None:
     squeezed, gap = target_gap(Protocol(phases=dataclasses.replace(Protocol().phases, squeeze_rad=0.1)))
     assert plain.success and squeezed.success
     assert plain_gap > 0.3 and gap <= 0.1 + 0.02
+
+
+def test_release_damping_acts_only_while_the_weld_lets_go_without_gravity(monkeypatch) -> None:
+    sim = GraspSimulator(HAND, cylinder(), Protocol())
+    ov = sim.gm.object_dof_adr
+    seen: list[tuple[bool, bool, bool]] = []  # (object damped, gravity on, weld on) before each batch of steps
+    step = GraspSimulator._step
+
+    def recording(self, t, n):
+        seen.append((bool(self.model.dof_damping[ov:ov + 6].any()), bool(self.model.opt.gravity.any()),
+                     bool(self.data.eq_active[self.gm.fix_eq])))
+        step(self, t, n)
+
+    monkeypatch.setattr(GraspSimulator, "_step", recording)
+    r = sim.simulate("medium_wrap", *wrap_pose(0.03))
+    assert r.success and r.robust
+    damped = [s for s in seen if s[0]]
+    p = Protocol().phases
+    assert len(damped) == -(-sim.protocol.steps(p.release_s) // p.check_steps)  # the release, and only it
+    assert all(not gravity and not weld for _, gravity, weld in damped)
+    assert not sim.model.dof_damping[ov:ov + 6].any()  # the hold, shake and robust re-test ran undamped

@@ -112,6 +112,7 @@ class SceneExecutor:
         self.hand, self.protocol, self.execution = hand, protocol, execution
         builder = ModelBuilder("evaluate_scene", physics=protocol.physics, gravity=protocol.gravity,
                                contact=protocol.contact)
+        builder.spec.option.noslip_iterations = protocol.noslip_iterations
         self.table_size = np.asarray(table_size_m, dtype=float)
         builder.add_table(size=self.table_size, top_z=0.0)
         names = [builder.add_object(o.sim, name=f"obj{k}", pos=o.position, quat=o.quat,

@@ -44,16 +44,19 @@ class Physics:
             raise ValueError(f"physics.impratio must be >= 1, got {self.impratio}")
 
 
+
 @dataclass
 class Contact:
     """Contact parameters of hand and object geoms (MuJoCo units)."""
 
-    condim: Literal[1, 3, 4, 6] = knob(4,
-        "4 = normal + 2 tangential + torsional friction (resists the object spinning in a pinch).")
+    condim: Literal[1, 3, 4, 6] = knob(6,
+        "6 = normal + 2 tangential + torsional + 2 rolling friction: a finger pad resists the object spinning "
+        "and rolling in a pinch (4 drops rolling).")
     hand_friction: float = knob(1.0,
         "Hand sliding friction; unused hand–object (object geoms have priority), kept for hand–hand.")
     torsional_friction: float = knob(0.01, "Torsional friction (m): a 1 cm contact patch.")
-    rolling_friction: float = knob(0.0001, "Rolling friction (m): practically none, as for rigid bodies.")
+    rolling_friction: float = knob(0.003,
+        "Rolling friction (m): a soft finger pad's ~3 mm contact half-width (the scene drop uses 2 mm).")
     solref: tuple[float, float] = knob((0.004, 1.0),
         "(timeconst s, dampratio): critically damped, 2 timesteps (MuJoCo's recommended minimum).")
     solimp: tuple[float, float, float, float, float] = knob((0.95, 0.99, 0.001, 0.5, 2.0),
@@ -92,6 +95,13 @@ class Phases:
     settle_joint_speed: float = knob(0.1, "Fingers are at rest when every joint speed is below this (rad/s).")
     release_s: float = knob(0.05,
         "Weld released, gravity still off: an object squeezed out of the fingers here slipped.")
+    release_damping: tuple[float, float] | None = knob((20.0, 0.2),
+        "Linear (N·s/m) and angular (N·m·s/rad) damping on the object during release_s only: it slides into "
+        "the fingers' equilibrium instead of being thrown by the closing's unbalanced forces; null: undamped.")
+    settle_max_s: float | None = knob(0.3,
+        "After the release, undamped and gravity still off, the object must come to rest in the hand within "
+        "this long of the weld's release (else slipped_while_closing); the hold, shake and robust re-test "
+        "measure motion from that settled pose. null: no settling, motion from the closure pose.")
     hold_min_s: float = knob(0.1, "Gravity on: hold at least this long before checking for rest ...")
     hold_max_s: float = knob(0.5, "... and at most this long.")
     rest_speed: float = knob(0.01, "The object is at rest when its speed is below this (m/s) ...")
@@ -102,6 +112,10 @@ class Phases:
             raise ValueError(f"phases.check_steps must be >= 1, got {self.check_steps}")
         if min(self.close_ramp_s, self.release_s, self.hold_max_s) <= 0 or self.hold_min_s > self.hold_max_s:
             raise ValueError("phases: durations must be > 0 and hold_min_s <= hold_max_s")
+        if self.release_damping is not None and (len(self.release_damping) != 2 or min(self.release_damping) < 0):
+            raise ValueError(f"phases.release_damping must be null or two values >= 0, got {self.release_damping}")
+        if self.settle_max_s is not None and not self.settle_max_s > self.release_s:
+            raise ValueError(f"phases.settle_max_s must be null or > release_s, got {self.settle_max_s}")
 
 
 @dataclass
@@ -126,8 +140,10 @@ class Shake:
 class Success:
     """Success = after the shake the object moved less than both thresholds relative to the palm."""
 
-    max_displacement_m: float = knob(0.05, "Translation of the object's COM in the palm frame since closure (m).")
-    max_rotation_deg: float = knob(15.0, "Rotation of the object relative to the palm since closure (degrees).")
+    max_displacement_m: float = knob(0.05,
+        "Translation of the object's COM in the palm frame (m): since the settled pose (phases.settle_max_s), "
+        "and, while the release and settle run, since closure.")
+    max_rotation_deg: float = knob(15.0, "Rotation of the object relative to the palm (degrees), measured alike.")
 
 
 @dataclass
@@ -162,9 +178,10 @@ ROBUST_DIRECTIONS: dict[str, tuple[float, float, float]] = {
 class Robust:
     """Robustness re-test of every success: hold under gravity along each of +-x, +-y, +-z (Dexonomy).
 
-    Each direction starts from the state at closure (weld on, gravity off): the weld is
-    released with gravity of ``gravity_m_s2`` along the direction, and the object must stay
-    within the ``success`` thresholds of the closure reference for the hold. Directions run
+    Each direction starts from the settled state (the object at rest in the hand after the release,
+    gravity off; the closure state with ``phases.settle_max_s`` null): gravity of ``gravity_m_s2``
+    is set along the direction (weld off), and the object must stay
+    within the ``success`` thresholds of the settled pose for the hold. Directions run
     in ``order`` and stop at the first one that fails.
     """
 
@@ -223,6 +240,9 @@ class Protocol:
         "Gravity during hold and shake (m/s^2, object frame = world: procedural objects stand on z = 0).")
     object_friction: float | None = knob(None,
         "Sliding friction of the object surface; null = the object library's value.")
+    noslip_iterations: int = knob(10,
+        "Iterations of MuJoCo's no-slip post-solver (0 = off) in the grasp models: removes the slow slip that soft "
+        "contacts allow inside the friction cone, the creep that made held objects drift under the shake.")
     hand_self_collision: bool = knob(False,
         "Hand-hand contacts in the physics; off: fingers close in parallel (the self_collision gate rejects overlaps).")
     duration_scale: float = knob(1.0,
@@ -231,6 +251,8 @@ class Protocol:
     def __post_init__(self) -> None:
         if self.duration_scale <= 0:
             raise ValueError(f"duration_scale must be > 0, got {self.duration_scale}")
+        if self.noslip_iterations < 0:
+            raise ValueError(f"noslip_iterations must be >= 0, got {self.noslip_iterations}")
         if self.object_friction is not None and self.object_friction <= 0:
             raise ValueError(f"object_friction must be > 0, got {self.object_friction}")
 

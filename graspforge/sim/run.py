@@ -1,4 +1,4 @@
-"""The grasp protocol on one hand + object model: close, gates, release, hold, shake (paper §IV-A),
+"""The grasp protocol on one hand + object model: close, gates, release (damped), settle, hold, shake (paper §IV-A),
 then two re-tests of a success: the whole protocol from a slightly perturbed wrist pose
 (reproducibility), and the hold under gravity along +-x, +-y, +-z (robustness).
 
@@ -55,7 +55,8 @@ class GraspResult:
 
     ``theta`` (J,) float64 rad: joint angles at the end of closing (the grasp label);
     ``touched_links``: names of hand links touching the object after closing;
-    ``displacement_m`` / ``rotation_rad``: object motion relative to the palm since closure
+    ``displacement_m`` / ``rotation_rad``: object motion relative to the palm since the settled pose
+    (closure, for a candidate that failed before settling)
     (at the end of the last phase simulated); ``penetration_m``: deepest hand–object
     penetration after closing; ``self_penetration_m``: deepest penetration between two
     non-adjacent hand links after closing; ``held``: per gravity direction of
@@ -107,6 +108,7 @@ class GraspSimulator:
         ph, idx, rb = protocol.phases, self.gm.index, protocol.robust
         self._n = {k: protocol.steps(getattr(ph, k)) for k in ("close_ramp_s", "close_settle_s", "release_s",
                                                                 "hold_min_s", "hold_max_s")}
+        self._n["settle_max_s"] = None if ph.settle_max_s is None else protocol.steps(ph.settle_max_s)
         self._n["robust_min"], self._n["robust_max"] = protocol.steps(rb.hold_min_s), protocol.steps(rb.hold_max_s)
         names = list(ROBUST_DIRECTIONS)
         self._robust = [(names.index(k), rb.gravity_m_s2 * np.array(ROBUST_DIRECTIONS[k])) for k in rb.order]
@@ -118,6 +120,8 @@ class GraspSimulator:
         self._k = ph.check_steps
         self._oq = self.gm.object_qpos_adr
         self._ov = self.gm.object_dof_adr
+        self._undamped = self.model.dof_damping[self._ov:self._ov + 6].copy()
+        self._release_damping = None if ph.release_damping is None else np.repeat(ph.release_damping, 3)
         self._max_disp = protocol.success.max_displacement_m
         self._max_rot = np.deg2rad(protocol.success.max_rotation_deg)
         self._zero_g = np.zeros(3)
@@ -261,14 +265,34 @@ class GraspSimulator:
             return "missing_key_links"
         t.ref = ref = self._relative()
         mujoco.mj_getState(m, d, self._closure, self._state_kind)
-        # 2a. release the weld, gravity still off: an object squeezed out slipped while closing
+        # 2a. release the weld, gravity still off (the object damped): an object squeezed out slipped
         d.eq_active[self.gm.fix_eq] = 0
-        end = t.steps + n["release_s"]
-        while t.steps < end:
-            self._step(t, min(k, end - t.steps))
-            if self._fell(ref):
-                return "slipped_while_closing"
-        # 2b. hold under gravity until the object is at rest (after hold_min) or has fallen out
+        released = t.steps
+        if self._release_damping is not None:
+            m.dof_damping[self._ov:self._ov + 6] = self._release_damping
+        try:
+            end = t.steps + n["release_s"]
+            while t.steps < end:
+                self._step(t, min(k, end - t.steps))
+                if self._fell(ref):
+                    return "slipped_while_closing"
+        finally:
+            m.dof_damping[self._ov:self._ov + 6] = self._undamped
+        # 2b. settle, undamped and gravity still off: the object must come to rest in the hand; the
+        # settled pose is the reference of the hold, the shake and the robust re-test
+        if n["settle_max_s"] is not None:
+            end = released + n["settle_max_s"]
+            while True:
+                self._step(t, min(k, max(end - t.steps, 1)))
+                if self._fell(ref):
+                    return "slipped_while_closing"
+                if self._at_rest():
+                    break
+                if t.steps >= end:
+                    return "slipped_while_closing"
+            t.ref = ref = self._relative()
+            mujoco.mj_getState(m, d, self._closure, self._state_kind)
+        # 2c. hold under gravity until the object is at rest (after hold_min) or has fallen out
         m.opt.gravity[:] = self.gm.gravity
         start, end = t.steps, t.steps + n["hold_max_s"]
         while t.steps < end:
@@ -292,7 +316,7 @@ class GraspSimulator:
         return ""
 
     def _robust_test(self, t: _Trace, held: list[bool | None]) -> None:
-        """From the closure state, hold under gravity along each direction in turn (``protocol.robust``),
+        """From the settled state, hold under gravity along each direction in turn (``protocol.robust``),
         filling ``held``; stops at the first direction the object falls (or the physics fails) in."""
         m, d, k, n = self.model, self.data, self._k, self._n
         for i, gravity in self._robust:

@@ -197,8 +197,9 @@ class EvaluateStage(Stage):
     #: 5: 95 % intervals of the per-type SR and CR; 6: the failure reason ``slipped``; 7: the score-vs-success
     #: plot draws a variant of one score as one point; 8: every variant against random, paired over scenes
     #: (``vs_random``); 9: the model's predict keeps K grasps after pose-NMS (candidate growth) and its
-    #: optimisation returns each grasp's lowest-loss pose (the model rows change).
-    code_version = 9
+    #: optimisation returns each grasp's lowest-loss pose (the model rows change); 10: the protocol's
+    #: physics (simulate code_version 4): no-slip solver and rolling friction in the executed grasps too.
+    code_version = 10
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
         # a pipeline's optional inputs (views, model) name the config's references too: they switch methods on

@@ -77,7 +77,9 @@ class SimulateStage(Stage):
     #: 2: models composed with MjSpec at full float precision (MJCF strings rounded to 9 digits);
     #: 99.94 % of the smoke pipeline's 5,150 simulated labels are unchanged.
     #: 3: physical-validity gates in ``success``; the ``robust`` label (grasps table version 2).
-    code_version = 3
+    #: 4: the release damped, then the object settles in the hand (motion measured from the settled pose);
+    #: MuJoCo's no-slip solver and rolling friction (condim 6) on.
+    code_version = 4
 
     def bind(self, config: SimulateConfig, workspace: Workspace, input_ids: dict[str, str]) -> SimulateConfig:
         return inherit_inputs(config, workspace, input_ids, (("objects", "candidates", "objects"),))
