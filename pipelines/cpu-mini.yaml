@@ -45,7 +45,7 @@ steps:
     inputs: {render: render, collide: collide}
     params:
       scenes_per_unit: 8
-  - stage: train                 # about 45 minutes on 2 contended CPU cores (BENCHMARKS.md "cpu-mini")
+  - stage: train                 # 8-45 minutes on 2 CPU cores, free to contended (BENCHMARKS.md "cpu-mini")
     inputs: {labels: label}
     params:
       epochs: 10
