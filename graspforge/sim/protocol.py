@@ -44,7 +44,6 @@ class Physics:
             raise ValueError(f"physics.impratio must be >= 1, got {self.impratio}")
 
 
-
 @dataclass
 class Contact:
     """Contact parameters of hand and object geoms (MuJoCo units)."""
@@ -241,8 +240,9 @@ class Protocol:
     object_friction: float | None = knob(None,
         "Sliding friction of the object surface; null = the object library's value.")
     noslip_iterations: int = knob(10,
-        "Iterations of MuJoCo's no-slip post-solver (0 = off) in the grasp models: removes the slow slip that soft "
-        "contacts allow inside the friction cone, the creep that made held objects drift under the shake.")
+        "Iterations of MuJoCo's no-slip post-solver (0 = off) in the grasp models, from the weld's release on "
+        "(simulate) and throughout (evaluate): removes the slow slip that soft contacts allow inside the friction "
+        "cone, the creep that made held objects drift under the shake.")
     hand_self_collision: bool = knob(False,
         "Hand-hand contacts in the physics; off: fingers close in parallel (the self_collision gate rejects overlaps).")
     duration_scale: float = knob(1.0,

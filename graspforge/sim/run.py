@@ -219,6 +219,7 @@ class GraspSimulator:
         gravity off, then run the protocol into ``t``; returns the failure reason ("" on success)."""
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
+        m.opt.noslip_iterations = 0  # the closing runs against a welded object: no creep to remove yet
         d.qpos[self._oq:self._oq + 7] = (0, 0, 0, 1, 0, 0, 0)
         self.gm.index.set_hand(m, d, wrist_pos, wrist_quat, theta_open)
         d.eq_active[self.gm.fix_eq] = 1
@@ -266,6 +267,7 @@ class GraspSimulator:
         t.ref = ref = self._relative()
         mujoco.mj_getState(m, d, self._closure, self._state_kind)
         # 2a. release the weld, gravity still off (the object damped): an object squeezed out slipped
+        m.opt.noslip_iterations = self.protocol.noslip_iterations
         d.eq_active[self.gm.fix_eq] = 0
         released = t.steps
         if self._release_damping is not None:

@@ -78,8 +78,9 @@ class SimulateStage(Stage):
     #: 99.94 % of the smoke pipeline's 5,150 simulated labels are unchanged.
     #: 3: physical-validity gates in ``success``; the ``robust`` label (grasps table version 2).
     #: 4: the release damped, then the object settles in the hand (motion measured from the settled pose);
-    #: MuJoCo's no-slip solver and rolling friction (condim 6) on.
-    code_version = 4
+    #: MuJoCo's no-slip solver and rolling friction (condim 6) on. 5: the no-slip solver from the release on
+    #: only (the closing is against the welded object): +20 % candidates/s.
+    code_version = 5
 
     def bind(self, config: SimulateConfig, workspace: Workspace, input_ids: dict[str, str]) -> SimulateConfig:
         return inherit_inputs(config, workspace, input_ids, (("objects", "candidates", "objects"),))
