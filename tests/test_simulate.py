@@ -62,9 +62,9 @@ def test_medium_wrap_around_cylinder_succeeds(cylinder_sim: GraspSimulator) -> N
     assert sum(n.startswith(("index", "middle", "ring", "little")) for n in r.touched_links) >= 3
     assert r.displacement_m < 0.05 and np.rad2deg(r.rotation_rad) < 15
     assert 0 <= r.penetration_m < 0.003
-    # joint limits are soft (MuJoCo's default solref 0.02 s): the loaded thumb presses ~0.05 rad past its -6 deg
-    # stop (0.02 rad before the no-slip solver and rolling friction, simulate code_version 4)
-    assert r.theta.shape == (20,) and HAND.within_limits(r.theta, tol=0.06)
+    # joint limits are soft (MuJoCo's default solref 0.02 s): the loaded thumb presses ~0.02 rad past its -6 deg
+    # stop (~0.05 rad with the no-slip solver on while closing, code_version 4; off since code_version 5)
+    assert r.theta.shape == (20,) and HAND.within_limits(r.theta, tol=0.025)
     assert r.robust and r.held == (True,) * 6  # held under gravity along each of +-x, +-y, +-z
     assert r.self_penetration_m <= Protocol().gates.max_self_penetration_m
     # the whole protocol ran: close + release + hold (>= hold_min) + the full shake
