@@ -13,6 +13,7 @@ import trimesh
 from graspforge.hand import HandSpec, load_hand
 from graspforge.hand.kinematics import matrix_to_quat
 from graspforge.hand.spec import GraspType
+from graspforge.sampling import approach_frames, wrist_positions
 from graspforge.sim import (
     ROBUST_DIRECTIONS,
     Actuators,
@@ -21,6 +22,7 @@ from graspforge.sim import (
     GraspSimulator,
     Physics,
     Protocol,
+    Recentre,
     Reproduce,
     SimObject,
 )
@@ -123,8 +125,7 @@ def test_results_do_not_depend_on_order(cylinder_sim: GraspSimulator) -> None:
     a = cylinder_sim.simulate("medium_wrap", *good)
     cylinder_sim.simulate("medium_wrap", *far)
     b = cylinder_sim.simulate("medium_wrap", *good)
-    assert np.array_equal(a.theta, b.theta)
-    assert dataclasses.replace(a, theta=None) == dataclasses.replace(b, theta=None)
+    assert_same_result(a, b)
 
 
 def test_pruned_row_costs_nothing() -> None:
@@ -217,9 +218,32 @@ def test_key_link_gate_rejects_a_pinch_held_by_palm_and_one_finger() -> None:
     pose = (-np.array([0.025, 0.037, 0.095]), np.array([1.0, 0.0, 0.0, 0.0]))  # box against the palm face
     without = GraspSimulator(hand, box, Protocol(gates=Gates(key_links=False))).simulate("index_press", *pose)
     assert without.success and set(without.touched_links) <= {"palm", "index_proximal", "index_middle", "index_distal"}
-    r = GraspSimulator(hand, box, Protocol()).simulate("index_press", *pose)
+    r = GraspSimulator(hand, box, Protocol(recentre=Recentre(trials=0))).simulate("index_press", *pose)
     assert not r.success and not r.robust and r.failure_reason == "missing_key_links"
     assert r.steps < without.steps  # the gate ends the candidate at closure
+
+
+def test_recentring_moves_the_wrist_until_the_missing_key_link_touches() -> None:
+    """A pen pinch 5 mm beside a thin rod closes with the thumb alone on it; re-centred, the wrist moves
+    a few mm toward the rod and the pinch holds, labelled at the moved pose."""
+    rod = SimObject.from_mesh("rod", trimesh.creation.cylinder(radius=0.008, height=0.12, sections=24),
+                              density=500.0, friction=1.0)
+    rot = approach_frames(np.array([[1.0, 0.0, 0.0]]), np.deg2rad([90.0]))  # onto the rod's side, along -x
+    wrist = wrist_positions(np.array([[0.008, -0.005, 0.0]]), rot, np.zeros(1), HAND.grasp_centre_of("pen_pinch"))
+    pose = (wrist[0, 0, 0], matrix_to_quat(rot[0, 0]))
+    off = Protocol(recentre=Recentre(trials=0))
+    missed = GraspSimulator(HAND, rod, off).simulate("pen_pinch", *pose)
+    assert missed.failure_reason == "missing_key_links" and not missed.wrist_shift.any()
+    assert "index_distal" not in missed.touched_links
+    r = GraspSimulator(HAND, rod, Protocol()).simulate("pen_pinch", *pose)
+    assert r.success and {"thumb_distal", "index_distal"} <= set(r.touched_links)
+    assert 0.001 < np.linalg.norm(r.wrist_shift) <= Protocol().recentre.max_shift_m and r.steps > missed.steps
+    # the label is the moved pose's: simulated there without re-centring, the same grasp
+    direct = GraspSimulator(HAND, rod, off).simulate("pen_pinch", pose[0] + r.wrist_shift, pose[1])
+    assert direct.success and np.array_equal(direct.theta, r.theta) and direct.steps < r.steps
+    # a move longer than max_shift_m is not made
+    capped = GraspSimulator(HAND, rod, Protocol(recentre=Recentre(max_shift_m=0.001))).simulate("pen_pinch", *pose)
+    assert capped.failure_reason == "missing_key_links" and not capped.wrist_shift.any()
 
 
 def test_palm_up_carry_is_a_success_but_not_robust() -> None:
@@ -268,7 +292,8 @@ def test_squeeze_closing_stops_each_joint_a_margin_past_contact() -> None:
     plain, plain_gap = target_gap(Protocol())
     squeezed, gap = target_gap(Protocol(phases=dataclasses.replace(Protocol().phases, squeeze_rad=0.1)))
     assert plain.success and squeezed.success
-    assert plain_gap > 0.3 and gap <= 0.1 + 0.02
+    # a frozen joint still yields a little into the soft contact: 0.0215 rad with condim 3 while closing
+    assert plain_gap > 0.3 and gap <= 0.1 + 0.03
 
 
 def test_release_damping_acts_only_while_the_weld_lets_go_without_gravity(monkeypatch) -> None:
@@ -290,3 +315,23 @@ def test_release_damping_acts_only_while_the_weld_lets_go_without_gravity(monkey
     assert len(damped) == -(-sim.protocol.steps(p.release_s) // p.check_steps)  # the release, and only it
     assert all(not gravity and not weld for _, gravity, weld in damped)
     assert not sim.model.dof_damping[ov:ov + 6].any()  # the hold, shake and robust re-test ran undamped
+
+
+def test_closing_condim_applies_while_closing_only() -> None:
+    """protocol.closing_condim: condim-3 contacts while the fingers close on the welded object, the model's
+    own (contact.condim) from the release on, whatever the candidate's outcome."""
+    sim = GraspSimulator(HAND, cylinder(), Protocol())
+    seen: dict[str, set[int]] = {"closing": set(), "held": set()}
+    step = sim._step
+
+    def spy(t, n):
+        step(t, n)
+        dims = {int(c) for c in sim.data.contact.dim[:sim.data.ncon]}
+        seen["closing" if sim.data.eq_active[sim.gm.fix_eq] else "held"] |= dims
+
+    sim._step = spy
+    r = sim.simulate("medium_wrap", *wrap_pose(0.03))
+    assert r.success and seen["closing"] == {3} and seen["held"] == {6}
+    assert (sim.model.geom_condim == 6).all()  # restored
+    sim.simulate("medium_wrap", *wrap_pose(0.03, out=0.10))  # no contact: ends while closing
+    assert (sim.model.geom_condim == 6).all()

@@ -17,7 +17,7 @@ from graspforge.artifacts import SchemaVersionError
 from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.candidates import CANDIDATES_TABLE
 from graspforge.artifacts.objects import ObjectsReader
-from graspforge.sim import Protocol, SimObject
+from graspforge.sim import GraspResult, Protocol, SimObject
 from graspforge.runner import run_stage
 from graspforge.stage import FinalizeResult, Stage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage, summary_table
@@ -139,7 +139,11 @@ def test_one_row_per_candidate_and_labels(ws: Workspace, chunk_size: int) -> Non
     assert m["counts"]["candidates"] == 2 * n and m["counts"]["pruned"] == 2 * N_PRUNED
     assert m["counts"]["valid"] == 2 * N_GOOD and m["counts"]["steps"] == sum(rows["steps"])
     assert m["params"]["protocol"]["physics"]["timestep"] == 0.002  # every constant is in the manifest
-    assert m["params"]["objects"].startswith("objects:") and m["tables"] == {"grasps": 2}
+    assert m["params"]["objects"].startswith("objects:") and m["tables"] == {"grasps": 3}
+    cand = candidate_rows("cyl_a")  # nothing was re-centred: the label poses are the candidates'
+    assert m["summary"]["recentred"] == {"moved": 0, "valid": 0, "robust": 0}
+    assert all(v == [0.0, 0.0, 0.0] for v in rows["wrist_shift"])
+    np.testing.assert_allclose(rows["wrist_pos"][:n], cand["wrist_pos"], atol=1e-7)
     assert m["params"]["protocol"]["robust"]["gravity_m_s2"] == 9.81 and m["summary"]["valid_criterion"] == "robust"
     assert m["counts"]["robust"] == 2 * N_GOOD and m["summary"]["robust"]["held_all"] == 2 * N_GOOD
     wrap = next(r for r in m["summary"]["table_i"] if r["grasp_type"] == "medium_wrap")
@@ -147,6 +151,21 @@ def test_one_row_per_candidate_and_labels(ws: Workspace, chunk_size: int) -> Non
     assert wrap["success_rate"] == pytest.approx(N_GOOD / (N_GOOD + N_FAR)) and wrap["robust"] == 2 * N_GOOD
     assert wrap["gates"] == {"penetration": 0, "self_collision": 0, "missing_key_links": 0, "not_reproducible": 0}
     assert summary_table(m["summary"]).row_count == len(HAND.grasp_type_names) + 1
+
+
+def test_a_recentred_grasp_is_written_at_its_moved_wrist() -> None:
+    """The row of a candidate that ``protocol.recentre`` moved carries the moved wrist and the move."""
+    from graspforge.stages.simulate import _columns
+
+    rows = {k: np.asarray(v) for k, v in candidate_rows("cyl_a").items()}
+    theta = HAND.couple(HAND.grasp_type("medium_wrap").open)
+    results = [dataclasses.replace(GraspResult.pruned(theta), wrist_shift=np.array([0.004, -0.002, 0.0]) * (i == 1))
+               for i in range(len(rows["candidate"]))]
+    out = _columns(rows, results)
+    np.testing.assert_allclose(out["wrist_pos"][1], rows["wrist_pos"][1] + [0.004, -0.002, 0.0], atol=1e-7)
+    np.testing.assert_allclose(out["wrist_shift"][1], [0.004, -0.002, 0.0], atol=1e-9)
+    np.testing.assert_allclose(out["wrist_pos"][0], rows["wrist_pos"][0], atol=1e-7)
+    assert out["wrist_shift"][0] == [0.0, 0.0, 0.0]
 
 
 def test_same_inputs_same_artifact_any_chunking(ws: Workspace) -> None:

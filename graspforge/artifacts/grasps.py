@@ -28,8 +28,9 @@ VALID_CRITERIA = ("robust", "success")
 
 #: One row per candidate, always (grasps/<object_id>/<chunk>.parquet).
 #: Version 2: the physical-validity gates' failure reasons, ``self_penetration_m``, the robustness
-#: re-test (``held_*`` per gravity direction, ``robust``) and ``robust_steps``.
-GRASPS_TABLE = versioned("grasps", 2, [
+#: re-test (``held_*`` per gravity direction, ``robust``) and ``robust_steps``. Version 3:
+#: ``wrist_shift``, and ``wrist_pos`` is the pose the label is for (the candidate's, moved by it).
+GRASPS_TABLE = versioned("grasps", 3, [
     pa.field("object_id", pa.string(), nullable=False),
     pa.field("candidate", pa.int64(), nullable=False),
     pa.field("type_index", pa.int8(), nullable=False),
@@ -45,7 +46,7 @@ GRASPS_TABLE = versioned("grasps", 2, [
     # earlier direction failed)
     *(pa.field(f"held_{name}", pa.bool_(), nullable=True) for name in GRAVITY_COLUMNS),
     pa.field("theta", _vec(20), nullable=False),  # final joint angles, rad (the grasp label)
-    pa.field("wrist_pos", _vec(3), nullable=False),  # m, object frame (as sampled)
+    pa.field("wrist_pos", _vec(3), nullable=False),  # m, object frame: the candidate's + wrist_shift
     pa.field("wrist_quat", _vec(4), nullable=False),  # unit wxyz, object frame
     pa.field("n_contacts", pa.int16(), nullable=False),  # hand-object contacts after closing
     pa.field("touched_links", pa.list_(pa.string()), nullable=False),  # hand links touching the object
@@ -56,6 +57,8 @@ GRASPS_TABLE = versioned("grasps", 2, [
     pa.field("self_penetration_m", pa.float32(), nullable=False),  # deepest hand-hand penetration at closure
     pa.field("steps", pa.int32(), nullable=False),  # mj_step calls spent on this candidate
     pa.field("robust_steps", pa.int32(), nullable=False),  # of them, in the robustness re-test
+    # m, object frame: the re-centring's move of the wrist (protocol.recentre); zero when not moved
+    pa.field("wrist_shift", _vec(3), nullable=False),
 ])
 
 
@@ -68,7 +71,7 @@ class GraspsReader(ArtifactReader):
     """A simulate artifact: per object, the simulated label of every candidate."""
 
     stage = "simulate"
-    schema_version = 2
+    schema_version = 3
     tables = (GRASPS_TABLE,)
 
     @cached_property

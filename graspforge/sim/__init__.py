@@ -16,6 +16,7 @@ from graspforge.sim.protocol import (
     Phases,
     Physics,
     Protocol,
+    Recentre,
     Reproduce,
     Robust,
     Shake,
@@ -25,6 +26,6 @@ from graspforge.sim.run import FAILURE_REASONS, GATE_REASONS, GraspResult, Grasp
 
 __all__ = [
     "FAILURE_REASONS", "GATE_REASONS", "ROBUST_DIRECTIONS", "Actuators", "Contact", "Gates", "GraspModel",
-    "GraspResult", "GraspSimulator", "ModelBuilder", "Phases", "Physics", "Protocol", "Reproduce", "Robust", "Shake",
-    "SimObject", "Success", "actuator_table", "grasp_builder",
+    "GraspResult", "GraspSimulator", "ModelBuilder", "Phases", "Physics", "Protocol", "Recentre", "Reproduce", "Robust",
+    "Shake",     "SimObject", "Success", "actuator_table", "grasp_builder",
 ]

@@ -222,9 +222,32 @@ class Reproduce:
 
 
 @dataclass
+class Recentre:
+    """Re-runs of a candidate whose closing missed one of its grasp type's key links, the wrist moved
+    toward the object each time (code_version 6).
+
+    At closure, for each key-link group that does not touch, the nearest points between its links and
+    the object (``mj_geomDistance``) give the vector that would bring it to the object; the wrist is
+    translated by their mean (each lengthened by ``margin_m``) and the candidate runs again from the
+    open hand, at most ``trials`` times while the total move stays within ``max_shift_m``. The label is
+    the last run's, at the moved wrist (``wrist_pos``; the move is ``wrist_shift``): a grid pose that
+    missed a digit by a few millimetres becomes the grasp it was aiming at.
+    """
+
+    trials: int = knob(2, "Re-runs of a missing_key_links candidate, each from the wrist moved again; 0 = off.")
+    margin_m: float = knob(0.002, "Each group's move goes this far (m) past the nearest object point.")
+    max_shift_m: float = knob(0.03,
+        "The total move of the wrist (m) a re-run may reach; a longer move ends the re-runs.")
+
+    def __post_init__(self) -> None:
+        if self.trials < 0 or self.margin_m < 0 or not self.max_shift_m > 0:
+            raise ValueError("recentre: trials >= 0, margin_m >= 0 and max_shift_m > 0 required")
+
+
+@dataclass
 class Protocol:
     """The whole grasp protocol: physics, contacts, actuators, phase timing, shake, success, gates,
-    reproducibility and robustness."""
+    reproducibility, robustness and re-centring."""
 
     physics: Physics = field(default_factory=Physics)
     contact: Contact = field(default_factory=Contact)
@@ -235,6 +258,7 @@ class Protocol:
     gates: Gates = field(default_factory=Gates)
     reproduce: Reproduce = field(default_factory=Reproduce)
     robust: Robust = field(default_factory=Robust)
+    recentre: Recentre = field(default_factory=Recentre)
     gravity: tuple[float, float, float] = knob((0.0, 0.0, -9.81),
         "Gravity during hold and shake (m/s^2, object frame = world: procedural objects stand on z = 0).")
     object_friction: float | None = knob(None,
@@ -243,6 +267,10 @@ class Protocol:
         "Iterations of MuJoCo's no-slip post-solver (0 = off) in the grasp models, from the weld's release on "
         "(simulate) and throughout (evaluate): removes the slow slip that soft contacts allow inside the friction "
         "cone, the creep that made held objects drift under the shake.")
+    closing_condim: Literal[1, 3, 4, 6] | None = knob(3,
+        "Contact dimensionality while the fingers close on the welded object (simulate only): 3 = sliding "
+        "friction, no torsional or rolling friction to resist a spin or roll of an object that cannot move; "
+        "contact.condim from the weld's release on. null: contact.condim throughout.")
     hand_self_collision: bool = knob(False,
         "Hand-hand contacts in the physics; off: fingers close in parallel (the self_collision gate rejects overlaps).")
     duration_scale: float = knob(1.0,

@@ -63,7 +63,8 @@ class GraspResult:
     ``ROBUST_DIRECTIONS`` (+x, -x, +y, -y, +z, -z) whether the object held, None where not
     tested (not a success, the re-test is off, or an earlier direction failed); ``robust``:
     a success that held in all six; ``steps``: mj_step calls spent, ``robust_steps`` of them
-    in the re-test.
+    in the re-test; ``wrist_shift`` (3,) m, object frame: how far ``protocol.recentre`` moved the
+    wrist from the candidate's pose (zero when it did not): the label is the moved pose's.
     """
 
     success: bool
@@ -80,6 +81,7 @@ class GraspResult:
     robust: bool
     steps: int
     robust_steps: int
+    wrist_shift: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     @classmethod
     def pruned(cls, theta_open: np.ndarray) -> GraspResult:
@@ -125,6 +127,9 @@ class GraspSimulator:
         self._max_disp = protocol.success.max_displacement_m
         self._max_rot = np.deg2rad(protocol.success.max_rotation_deg)
         self._zero_g = np.zeros(3)
+        self._geoms_of: dict[frozenset[int], np.ndarray] = {}
+        self._condim = self.model.geom_condim.copy()
+        self._closing_condim = protocol.closing_condim
         # views into MjData, made once: the checks below run every few steps
         d = self.data
         self._warnings, self._qpos, self._qvel = d.warning.number, d.qpos, d.qvel
@@ -190,6 +195,18 @@ class GraspSimulator:
         wrist_pos, wrist_quat = np.asarray(wrist_pos, dtype=np.float64), np.asarray(wrist_quat, dtype=np.float64)
         trace = _Trace(theta=theta_open.copy())
         reason = self._run(trace, wrist_pos, wrist_quat, theta_open, theta_close, key_links)
+        shift = np.zeros(3)
+        rc = self.protocol.recentre
+        for _ in range(rc.trials):
+            if reason != "missing_key_links":
+                break
+            move = self._key_link_move(trace.touched, key_links, rc.margin_m)
+            if move is None or np.linalg.norm(shift + move) > rc.max_shift_m:
+                break
+            shift = shift + move
+            trace = _Trace(theta=theta_open.copy(), steps=trace.steps)
+            reason = self._run(trace, wrist_pos + shift, wrist_quat, theta_open, theta_close, key_links)
+        wrist_pos = wrist_pos + shift
         if trace.ref is not None and reason != "unstable_physics":
             trace.disp, trace.rot = self._moved(trace.ref)
         if reason == "" and self.protocol.reproduce.trials:
@@ -210,8 +227,41 @@ class GraspSimulator:
             displacement_m=trace.disp, rotation_rad=trace.rot,
             penetration_m=trace.penetration if np.isfinite(trace.penetration) else 0.0,
             self_penetration_m=trace.self_penetration, held=tuple(held), robust=all(h is True for h in held),
-            steps=trace.steps, robust_steps=robust_steps,
+            steps=trace.steps, robust_steps=robust_steps, wrist_shift=shift,
         )
+
+    def _key_link_move(self, touched: set[int], key_links: list[set[int]], margin: float) -> np.ndarray | None:
+        """At closure, the wrist translation (3,) m, object frame, that would bring every key-link group
+        not in ``touched`` to the object: the mean over those groups of the vector from the group's
+        nearest point to the object's (``mj_geomDistance``), each ``margin`` longer; None when a group
+        is out of reach (over 10 cm) or every group touches."""
+        m, d, gm = self.model, self.data, self.gm
+        fromto = np.zeros(6)
+        moves = []
+        for group in key_links:
+            if group & touched:
+                continue
+            best, vector = self._REACH, None
+            for a in self._link_geoms(group):
+                for b in gm.object_geoms:
+                    dist = mujoco.mj_geomDistance(m, d, int(a), int(b), self._REACH, fromto)
+                    if dist < best:
+                        best, vector = dist, fromto[3:] - fromto[:3]
+            if vector is None:
+                return None
+            length = float(np.linalg.norm(vector))
+            moves.append(vector * (length + margin) / length if length > 0 else vector)
+        return np.mean(moves, axis=0) if moves else None
+
+    #: How far (m) ``_key_link_move`` looks for the object from a key link.
+    _REACH = 0.1
+
+    def _link_geoms(self, links: set[int]) -> np.ndarray:
+        """The hand geoms of the links ``links`` (indices into ``hand.links``)."""
+        key = frozenset(links)
+        if key not in self._geoms_of:
+            self._geoms_of[key] = np.flatnonzero(np.isin(self.gm.index.geom_link, list(links)))
+        return self._geoms_of[key]
 
     def _run(self, t: _Trace, wrist_pos: np.ndarray, wrist_quat: np.ndarray, theta_open: np.ndarray,
              theta_close: np.ndarray, key_links: list[set[int]]) -> str:
@@ -220,6 +270,8 @@ class GraspSimulator:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         m.opt.noslip_iterations = 0  # the closing runs against a welded object: no creep to remove yet
+        if self._closing_condim is not None:  # ... nor a spin or roll of the object to resist
+            m.geom_condim[:] = self._closing_condim
         d.qpos[self._oq:self._oq + 7] = (0, 0, 0, 1, 0, 0, 0)
         self.gm.index.set_hand(m, d, wrist_pos, wrist_quat, theta_open)
         d.eq_active[self.gm.fix_eq] = 1
@@ -228,6 +280,8 @@ class GraspSimulator:
             return self._protocol(t, theta_open, theta_close, key_links)
         except _Unstable:
             return "unstable_physics"
+        finally:
+            m.geom_condim[:] = self._condim
 
     def _reproduce(self, t: _Trace, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray) -> str:
         """The ``protocol.reproduce`` re-runs of a success (their steps counted in ``t``): "" when
@@ -268,6 +322,7 @@ class GraspSimulator:
         mujoco.mj_getState(m, d, self._closure, self._state_kind)
         # 2a. release the weld, gravity still off (the object damped): an object squeezed out slipped
         m.opt.noslip_iterations = self.protocol.noslip_iterations
+        m.geom_condim[:] = self._condim
         d.eq_active[self.gm.fix_eq] = 0
         released = t.steps
         if self._release_damping is not None:

@@ -79,8 +79,10 @@ class SimulateStage(Stage):
     #: 3: physical-validity gates in ``success``; the ``robust`` label (grasps table version 2).
     #: 4: the release damped, then the object settles in the hand (motion measured from the settled pose);
     #: MuJoCo's no-slip solver and rolling friction (condim 6) on. 5: the no-slip solver from the release on
-    #: only (the closing is against the welded object): +20 % candidates/s.
-    code_version = 5
+    #: only (the closing is against the welded object): +20 % candidates/s. 6: re-centring
+    #: (``protocol.recentre``): a closing that missed a key link runs again with the wrist moved toward
+    #: the object (grasps table version 3: ``wrist_shift``, ``wrist_pos`` the moved pose).
+    code_version = 6
 
     def bind(self, config: SimulateConfig, workspace: Workspace, input_ids: dict[str, str]) -> SimulateConfig:
         return inherit_inputs(config, workspace, input_ids, (("objects", "candidates", "objects"),))
@@ -188,6 +190,7 @@ class SimulateStage(Stage):
                 "success_rate": c["success"] / c["simulated"] if c["simulated"] else 0.0,
                 "robust_rate": c["robust"] / c["simulated"] if c["simulated"] else 0.0,
                 "gates": {g: c[g] for g in GATE_REASONS},
+                "recentred": {"moved": c["moved"], "valid": c["moved_success"], "robust": c["moved_robust"]},
             })
         summary = {
             "valid_criterion": config.valid_criterion,
@@ -199,6 +202,7 @@ class SimulateStage(Stage):
                 "held_all": robust,
                 "first_failure": {d: first_failure.get(d, 0) for d in config.protocol.robust.order},
             },
+            "recentred": {"moved": totals["moved"], "valid": totals["moved_success"], "robust": totals["moved_robust"]},
             "valid_fraction": valid / totals["candidates"] if totals["candidates"] else 0.0,
             "robust_fraction": robust / totals["candidates"] if totals["candidates"] else 0.0,
             "mean_steps_per_simulated": totals["steps"] / simulated if simulated else 0.0,
@@ -294,7 +298,8 @@ def _columns(rows: dict[str, Any], results: list[GraspResult]) -> dict[str, Any]
         "failure_reason": [r.failure_reason for r in results],
         **{f"held_{name}": [r.held[i] for r in results] for i, name in enumerate(GRAVITY_COLUMNS)},
         "theta": [r.theta.astype(np.float32).tolist() for r in results],
-        "wrist_pos": rows["wrist_pos"].astype(np.float32).tolist(),
+        "wrist_pos": (rows["wrist_pos"] + np.array([r.wrist_shift for r in results]).reshape(-1, 3)
+                      ).astype(np.float32).tolist(),
         "wrist_quat": rows["wrist_quat"].astype(np.float32).tolist(),
         "n_contacts": [r.n_contacts for r in results],
         "touched_links": [r.touched_links for r in results],
@@ -305,13 +310,15 @@ def _columns(rows: dict[str, Any], results: list[GraspResult]) -> dict[str, Any]
         "self_penetration_m": [r.self_penetration_m for r in results],
         "steps": [r.steps for r in results],
         "robust_steps": [r.robust_steps for r in results],
+        "wrist_shift": [r.wrist_shift.astype(np.float32).tolist() for r in results],
     }
 
 
 def _unit_counts(object_id: str, types: np.ndarray, results: list[GraspResult]) -> dict[str, Any]:
     """The unit's JSON result: per-type counts (candidates, simulated, success, robust, gate rejections,
     steps), failures, and the first failing direction of each success that is not robust."""
-    keys = ("candidates", "simulated", "success", "robust", *GATE_REASONS, "steps", "robust_steps")
+    keys = ("candidates", "simulated", "success", "robust", *GATE_REASONS, "steps", "robust_steps",
+            "moved", "moved_success", "moved_robust")
     names = list(ROBUST_DIRECTIONS)
     by_type: dict[str, Counter] = {}
     first_failure: Counter = Counter()
@@ -323,6 +330,10 @@ def _unit_counts(object_id: str, types: np.ndarray, results: list[GraspResult]) 
         c["robust"] += r.robust
         c["steps"] += r.steps
         c["robust_steps"] += r.robust_steps
+        if r.wrist_shift.any():  # re-centred (protocol.recentre)
+            c["moved"] += 1
+            c["moved_success"] += r.success
+            c["moved_robust"] += r.robust
         if r.failure_reason in GATE_REASONS:
             c[r.failure_reason] += 1
         if False in r.held:
