@@ -31,7 +31,7 @@ from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.render import RenderConfig, RenderStage
 from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
 from graspforge.store import Workspace
-from graspforge.transforms import matrix_to_quat
+from graspforge.transforms import matrix_to_quat, quat_to_matrix
 
 CYL = trimesh.creation.cylinder(radius=0.03, height=0.15, sections=32)
 BLOCK = trimesh.creation.box(extents=(0.05, 0.20, 0.15))
@@ -57,6 +57,7 @@ class SceneObjects:
             "depth_m": np.zeros(3), "robust": np.ones(3, dtype=bool), "wrist_pos": np.array(positions),
             "wrist_quat": np.array([matrix_to_quat(r) for r in rotations]), "theta": np.tile(close, (3, 1)),
         }
+        self.grasps["point"] = self.grasps["points"][self.grasps["point_index"]]
 
     def shapes(self, object_id: str) -> ConvexObject:
         return ConvexObject.from_parts([(CYL if object_id == "cyl" else BLOCK).vertices])
@@ -145,6 +146,12 @@ def test_stage_output_adds_up_and_is_the_same_on_any_executor(pipeline_ws: Works
         assert kept.num_rows == row["kept"]
         for object_id, candidate in zip(kept.column("object_id").to_pylist(), kept.column("candidate").to_pylist()):
             assert grasps.valid_mask(object_id, "success")[candidate]  # provenance: a valid simulated grasp
+        # point and depth give the simulated wrist, re-centred grasps (simulate's wrist_shift) included
+        rot = quat_to_matrix(np.array(kept.column("wrist_quat").to_pylist())).reshape(-1, 3, 3)
+        centre = np.array([HAND.grasp_centre_of(t) for t in kept.column("grasp_type").to_pylist()])
+        point, depth = np.array(kept.column("point").to_pylist()), kept.column("depth_m").to_numpy()
+        expected = point + depth[:, None] * rot[:, :, 0] - np.einsum("nij,nj->ni", rot, centre)
+        np.testing.assert_allclose(np.array(kept.column("wrist_pos").to_pylist()), expected, atol=2e-5)
         points = reader.grasp_points(row["scene_id"])
         assert sum(points.column("kept").to_pylist()) == row["kept"]
         assert sum(points.column("valid").to_pylist()) == row["grasps_in"]
@@ -193,11 +200,15 @@ def test_labels_follow_the_rules_on_every_view(labelled) -> None:
         assert (lab.graspness[cloud.labels < 2] == UNKNOWN).all()
         kept = collide.grasps(scene_id)
         points = collide.grasp_points(scene_id).to_pydict()
+        grasp_point = {(i, k, t): np.array(p) for i, k, t, p in zip(points["instance"], points["point_index"],
+                                                                     points["type_index"], points["point"])}
         for row, point_row, t in zip(lab.grasp_row, lab.target_point, lab.target_type):
             grasp = kept.slice(int(row), 1).to_pylist()[0]
             assert grasp["type_index"] == t and grasp["instance"] == cloud.labels[point_row]
-            # within r of the winning grasp's grasp point, on the same object
-            assert np.linalg.norm(np.array(grasp["point"]) - cloud.points[point_row]) <= 0.005 + 1e-6
+            # within r of the winning grasp's grasp point (its candidate's: a re-centred grasp's own point
+            # has moved with its wrist), on the same object
+            at = grasp_point[(grasp["instance"], grasp["point_index"], t)]
+            assert np.linalg.norm(at - cloud.points[point_row]) <= 0.005 + 1e-6
         for k in range(len(lab.target_point)):  # the target is the traced grasp's θ, depth and orientation
             grasp = kept.slice(int(lab.grasp_row[k]), 1).to_pylist()[0]
             theta = denormalise_theta(HAND, lab.theta[k].astype(float), np.array(lab.target_type[k]))

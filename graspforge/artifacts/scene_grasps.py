@@ -45,7 +45,8 @@ SCENE_GRASPS_TABLE = versioned("scene_grasps", 1, [
     pa.field("grasp_type", pa.string(), nullable=False),
     pa.field("robust", pa.bool_(), nullable=False),  # held under gravity in all six directions
     pa.field("depth_m", pa.float32(), nullable=False),  # grasp centre past the point along the approach, m
-    pa.field("point", _vec(3), nullable=False),  # grasp point, m, world frame
+    # grasp point, m, world frame: the candidate's, moved with a re-centred wrist (docs/collide.md)
+    pa.field("point", _vec(3), nullable=False),
     pa.field("wrist_pos", _vec(3), nullable=False),  # palm origin, m, world frame
     pa.field("wrist_quat", _vec(4), nullable=False),  # palm orientation, wxyz, world frame (+x = approach)
     pa.field("theta", _vec(20), nullable=False),  # final joint angles from simulation, rad

@@ -80,6 +80,8 @@ class CollideConfig:
 class CollideStage(Stage):
     name = "collide"
     schema_version = 1
+    #: 2: a re-centred grasp (simulate code_version 6) gets the point and depth of its moved wrist.
+    code_version = 2
     config_type = CollideConfig
     shardable = True
 
@@ -207,14 +209,21 @@ class ObjectGrasps:
     def _load(self, object_id: str) -> dict[str, np.ndarray]:
         """Keys: ``point_index_all``/``type_index_all`` (N,) of every candidate; ``points`` (P, 3) m, the
         grasp point of each point index; and, for the V valid grasps only, ``candidate``, ``point_index``,
-        ``type_index``, ``depth_m``, ``robust``, ``wrist_pos`` (V, 3), ``wrist_quat`` (V, 4), ``theta`` (V, J)."""
+        ``type_index``, ``depth_m``, ``robust``, ``wrist_pos`` (V, 3), ``wrist_quat`` (V, 4), ``theta`` (V, J),
+        ``point`` (V, 3).
+
+        A grasp the simulate stage re-centred (``wrist_shift`` s, its wrist moved from the candidate's) keeps
+        its point index, and its ``point`` and ``depth_m`` are those of the moved wrist: the shift's part
+        along the approach a deepens the grasp (depth + s·a), the rest moves its point (p + s − (s·a) a), so
+        ``wrist_positions(point, depth)`` is the simulated wrist."""
         cand = self.candidates.candidates(object_id, ["candidate", "point_index", "type_index", "depth_m", "point"])
         valid = self.grasps.valid_mask(object_id, self.criterion)
         if len(valid) != cand.num_rows:
             raise InvalidInputError(f"{self.grasps.ref}: {len(valid)} grasps of {object_id}, "
                                     f"but {cand.num_rows} candidates in {self.candidates.ref}")
         rows = np.flatnonzero(valid)
-        sim = self.grasps.grasps(object_id, ["candidate", "robust", "wrist_pos", "wrist_quat", "theta"]).take(rows)
+        sim = self.grasps.grasps(object_id, ["candidate", "robust", "wrist_pos", "wrist_quat", "theta",
+                                             "wrist_shift"]).take(rows)
         chosen = cand.take(rows)
         if not pc.all(pc.equal(chosen.column("candidate"), sim.column("candidate"))).as_py() and len(rows):
             raise InvalidInputError(f"{self.grasps.ref}: grasps of {object_id} are not in the candidates' order")
@@ -225,6 +234,11 @@ class ObjectGrasps:
         out = {"point_index_all": point_index, "type_index_all": _array(cand, "type_index"), "points": points}
         out.update({name: _array(chosen, name) for name in ("candidate", "point_index", "type_index", "depth_m")})
         out.update({name: _array(sim, name) for name in ("robust", "wrist_pos", "wrist_quat", "theta")})
+        shift = _array(sim, "wrist_shift").astype(float).reshape(-1, 3)
+        approach = quat_to_matrix(out["wrist_quat"].astype(float)).reshape(-1, 3, 3)[:, :, 0]
+        along = np.sum(shift * approach, axis=1)
+        out["depth_m"] = out["depth_m"] + along
+        out["point"] = points[out["point_index"]] + shift - along[:, None] * approach
         return out
 
 
@@ -255,7 +269,7 @@ def collide_scene(scene: Scene, library: ObjectGrasps, config: CollideConfig
         moved.append({
             "k": np.full(n, k), "instance": np.full(n, placement.instance), "object_id": [placement.object_id] * n,
             **{name: data[name] for name in ("candidate", "point_index", "type_index", "robust", "depth_m", "theta")},
-            "point": points_world[data["point_index"]], "wrist_rot": wrist_rot,
+            "point": data["point"] @ rot.T + pos, "wrist_rot": wrist_rot,
             "wrist_pos": data["wrist_pos"].astype(float).reshape(-1, 3) @ rot.T + pos,
             "open_theta": library.open_theta[data["type_index"]],
         })
