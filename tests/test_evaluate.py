@@ -62,7 +62,9 @@ def test_the_oracle_scores_high_and_random_lower(evaluation) -> None:
     summary = evaluation.manifest["summary"]["variants"]
     assert set(summary) == {"oracle", "random", "seq oracle", "seq random"}
     oracle, random = summary["oracle"], summary["random"]
-    assert oracle["attempts"] >= 1 and oracle["sr"]["value"] >= 0.8  # the tiny scene keeps one robust grasp
+    # the tiny scene keeps two robust grasps: the mug's wrap lifts; the can's parallel extension, re-centred
+    # 26 mm by simulate (code_version 6), drops once its object is loose (docs/simulate.md, "Re-centring")
+    assert oracle["attempts"] >= 1 and oracle["sr"]["value"] >= 0.5
     assert random["sr"]["value"] < oracle["sr"]["value"]
     assert oracle["sr"]["ci95"][0] <= oracle["sr"]["value"] <= oracle["sr"]["ci95"][1]
     paired = oracle["vs_random"]["sr"]  # the oracle against random, on the same scene
@@ -152,7 +154,7 @@ def test_the_sequential_oracle_clears_what_it_can_and_random_does_worse(evaluati
     attempts = EvaluationReader(evaluation).attempts.to_pylist()
     seq = [a for a in attempts if a["variant"] == "seq oracle"]
     assert seq and oracle["protocol"] == "sequential"
-    assert oracle["sr"]["value"] >= 0.8 and oracle["cr"]["value"] > random["cr"]["value"]
+    assert oracle["sr"]["value"] >= 0.5 and oracle["cr"]["value"] > random["cr"]["value"]  # as the parallel one
     assert oracle["cr"]["ci95"][0] <= oracle["cr"]["value"] <= oracle["cr"]["ci95"][1]
     lifted = [a["object_index"] for a in seq if a["success"]]
     assert len(lifted) == len(set(lifted))  # a lifted object is gone from later rounds
