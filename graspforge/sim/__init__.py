@@ -27,5 +27,5 @@ from graspforge.sim.run import FAILURE_REASONS, GATE_REASONS, GraspResult, Grasp
 __all__ = [
     "FAILURE_REASONS", "GATE_REASONS", "ROBUST_DIRECTIONS", "Actuators", "Contact", "Gates", "GraspModel",
     "GraspResult", "GraspSimulator", "ModelBuilder", "Phases", "Physics", "Protocol", "Recentre", "Reproduce", "Robust",
-    "Shake",     "SimObject", "Success", "actuator_table", "grasp_builder",
+    "Shake", "SimObject", "Success", "actuator_table", "grasp_builder",
 ]

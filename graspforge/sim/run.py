@@ -127,9 +127,7 @@ class GraspSimulator:
         self._max_disp = protocol.success.max_displacement_m
         self._max_rot = np.deg2rad(protocol.success.max_rotation_deg)
         self._zero_g = np.zeros(3)
-        self._geoms_of: dict[frozenset[int], np.ndarray] = {}
         self._condim = self.model.geom_condim.copy()
-        self._closing_condim = protocol.closing_condim
         # views into MjData, made once: the checks below run every few steps
         d = self.data
         self._warnings, self._qpos, self._qvel = d.warning.number, d.qpos, d.qvel
@@ -242,7 +240,7 @@ class GraspSimulator:
             if group & touched:
                 continue
             best, vector = self._REACH, None
-            for a in self._link_geoms(group):
+            for a in np.flatnonzero(np.isin(gm.index.geom_link, list(group))):
                 for b in gm.object_geoms:
                     dist = mujoco.mj_geomDistance(m, d, int(a), int(b), self._REACH, fromto)
                     if dist < best:
@@ -256,13 +254,6 @@ class GraspSimulator:
     #: How far (m) ``_key_link_move`` looks for the object from a key link.
     _REACH = 0.1
 
-    def _link_geoms(self, links: set[int]) -> np.ndarray:
-        """The hand geoms of the links ``links`` (indices into ``hand.links``)."""
-        key = frozenset(links)
-        if key not in self._geoms_of:
-            self._geoms_of[key] = np.flatnonzero(np.isin(self.gm.index.geom_link, list(links)))
-        return self._geoms_of[key]
-
     def _run(self, t: _Trace, wrist_pos: np.ndarray, wrist_quat: np.ndarray, theta_open: np.ndarray,
              theta_close: np.ndarray, key_links: list[set[int]]) -> str:
         """Reset, place the hand open at the wrist pose with the object welded at the origin and
@@ -270,8 +261,8 @@ class GraspSimulator:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         m.opt.noslip_iterations = 0  # the closing runs against a welded object: no creep to remove yet
-        if self._closing_condim is not None:  # ... nor a spin or roll of the object to resist
-            m.geom_condim[:] = self._closing_condim
+        if self.protocol.closing_condim is not None:  # ... nor a spin or roll of the object to resist
+            m.geom_condim[:] = self.protocol.closing_condim
         d.qpos[self._oq:self._oq + 7] = (0, 0, 0, 1, 0, 0, 0)
         self.gm.index.set_hand(m, d, wrist_pos, wrist_quat, theta_open)
         d.eq_active[self.gm.fix_eq] = 1
