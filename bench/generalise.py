@@ -23,7 +23,8 @@ gate rejections; label stability (up to ``--recheck`` successes and as many simu
 per set re-run with every phase twice as long: success -> failure flips among successes and
 failure -> success flips among failures, separately; and the same re-runs with the timestep 5 %
 shorter, the protocol's numerical floor for that figure); throughput in candidates/s per core
-(process CPU time) and efficiency (share of the stage's CPU time spent inside ``mj_step``),
+(process CPU time) and efficiency (share of the stage's CPU time spent inside MuJoCo: ``mj_step``, and
+the kinematic closing's ``mj_kinematics`` and ``mj_collision``),
 and the robustness re-test's extra cost (its steps over the other steps).
 """
 
@@ -60,25 +61,32 @@ PAPER_SHARE = {"parallel_extension": 24.8, "pen_pinch": 13.7, "palmar_pinch": 4.
 
 
 class CpuTimer:
-    """Accumulates the process CPU time spent inside ``mujoco.mj_step`` while installed (a context manager)."""
+    """Accumulates the process CPU time spent inside MuJoCo's engine calls while installed (a context
+    manager): ``mj_step``, and the ``mj_kinematics`` + ``mj_collision`` of the kinematic closing."""
+
+    ENGINE = ("mj_step", "mj_kinematics", "mj_collision")
 
     def __init__(self) -> None:
         self.seconds = 0.0
-        self._inner = mujoco.mj_step
+        self._inner = {name: getattr(mujoco, name) for name in self.ENGINE}
 
     def __enter__(self) -> CpuTimer:
-        inner, clock = self._inner, time.process_time
+        clock = time.process_time
 
-        def timed(*args, **kwargs):
-            t0 = clock()
-            inner(*args, **kwargs)
-            self.seconds += clock() - t0
+        def timed(inner):
+            def call(*args, **kwargs):
+                t0 = clock()
+                inner(*args, **kwargs)
+                self.seconds += clock() - t0
+            return call
 
-        mujoco.mj_step = timed
+        for name, inner in self._inner.items():
+            setattr(mujoco, name, timed(inner))
         return self
 
     def __exit__(self, *exc: object) -> None:
-        mujoco.mj_step = self._inner
+        for name, inner in self._inner.items():
+            setattr(mujoco, name, inner)
 
 
 def object_sets(library: ObjectsReader) -> dict[str, list[str]]:
@@ -243,8 +251,8 @@ def main() -> None:
     print(f"\nmujoco {mujoco.__version__}; grid {args.points} points x {args.depths} depths "
           f"({args.depth_step * 1000:.0f} mm apart) x {args.rotations} rotations x {len(hand.grasp_types)} types")
     print(f"throughput: {candidates / cpu:,.1f} candidates/s/core ({candidates} candidates, {cpu:,.1f} s process CPU)")
-    print(f"efficiency: {physics / cpu:.3f} (CPU inside mj_step / stage CPU; raw {steps / physics:,.0f} mj_step/s, "
-          f"stage {steps / cpu:,.0f} steps/s)")
+    print(f"efficiency: {physics / cpu:.3f} (CPU inside MuJoCo (mj_step, mj_kinematics, mj_collision) / stage CPU; "
+          f"stage {steps / cpu:,.0f} mj_step/s)")
     print(f"robust re-test extra cost: {robust_steps / max(steps - robust_steps, 1):.3f} x the other steps")
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import mujoco
 import numpy as np
 import pytest
 import trimesh
@@ -94,3 +95,33 @@ def test_hold_target_keeps_the_object_where_it_settled_until_the_lift() -> None:
     assert held.success and held.moved_closure_m < 0.005  # a weld is a stiff spring: millimetres, not the origin
     free = ex.attempt(0, "medium_wrap", pos + start - [0.0, 0.0, CYL_Z] + [0.0, 0.03, 0.0], wrist_quat)
     assert free.moved_closure_m > 0.02  # off-centre, the closing fingers push the free cylinder
+
+
+def test_the_kinematic_closing_lifts_too_and_stops_the_fingers_at_the_table() -> None:
+    """execution.closing kinematic: the wrap lifts the cylinder; with the fingers' span 5 mm above the table
+    they stop short of the table top, which a closing blind to the table would sweep them through."""
+    objects = [PlacedObject(cylinder(), np.array([0.0, 0.0, CYL_Z]), IDENTITY)]
+    ex = SceneExecutor(HAND, objects, (0.8, 0.8, 0.04), Protocol(), Execution(closing="kinematic"))
+    pos, quat = wrap()
+    r = ex.attempt(0, "medium_wrap", pos, quat)
+    assert r.success and r.lifted_m >= 0.20
+    m, d, idx = ex.model, ex.data, ex.index
+    table = set(np.flatnonzero(idx.geom_link < 0)) - set(ex.object_geoms[0])
+
+    def into_table() -> float:
+        mujoco.mj_collision(m, d)
+        c = d.contact
+        return max([-c.dist[i] for i in range(d.ncon) if {c.geom1[i], c.geom2[i]} & table
+                    and max(idx.geom_link[c.geom1[i]], idx.geom_link[c.geom2[i]]) >= 0], default=0.0)
+
+    theta_open, theta_close = ex._types["medium_wrap"]
+    low = ex.attempt(0, "medium_wrap", pos - [0.0, 0.0, 0.035], quat, until_closure=True)
+    assert low.failure_reason == "not_lifted" and into_table() < 0.006  # pressed into the soft contact only
+    d.qpos[idx.qpos_adr] = theta_open
+    mujoco.mj_kinematics(m, d)
+    at_open = into_table()  # the hand as the press left it, fingers open (what already touches the table)
+    ex._scene_closer.close_kinematic(m, d, theta_open, theta_close)
+    assert into_table() <= at_open  # every finger stopped one step short of the table
+    d.qpos[idx.qpos_adr] = theta_open
+    ex.closer.close_kinematic(m, d, theta_open, theta_close)  # the objects' closer: blind to the table
+    assert into_table() > at_open + 0.01

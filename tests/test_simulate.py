@@ -21,6 +21,7 @@ from graspforge.sim import (
     GraspResult,
     GraspSimulator,
     Physics,
+    Phases,
     Protocol,
     Recentre,
     Reproduce,
@@ -64,14 +65,15 @@ def test_medium_wrap_around_cylinder_succeeds(cylinder_sim: GraspSimulator) -> N
     assert sum(n.startswith(("index", "middle", "ring", "little")) for n in r.touched_links) >= 3
     assert r.displacement_m < 0.05 and np.rad2deg(r.rotation_rad) < 15
     assert 0 <= r.penetration_m < 0.003
-    # joint limits are soft (MuJoCo's default solref 0.02 s): the loaded thumb presses ~0.02 rad past its -6 deg
-    # stop (~0.05 rad with the no-slip solver on while closing, code_version 4; off since code_version 5)
-    assert r.theta.shape == (20,) and HAND.within_limits(r.theta, tol=0.025)
+    # joint limits are soft (MuJoCo's default solref 0.02 s): the loaded thumb presses past its -6 deg stop, ~0.02 rad
+    # after the ramp closing, 0.04 rad after the kinematic closing's press (code_version 7), whose targets jump
+    # to the close pose at once
+    assert r.theta.shape == (20,) and HAND.within_limits(r.theta, tol=0.045)
     assert r.robust and r.held == (True,) * 6  # held under gravity along each of +-x, +-y, +-z
     assert r.self_penetration_m <= Protocol().gates.max_self_penetration_m
-    # the whole protocol ran: close + release + hold (>= hold_min) + the full shake
+    # the whole protocol ran: press (>= its minimum) + release + hold (>= hold_min) + the full shake
     p = Protocol()
-    minimum = p.steps(p.phases.close_ramp_s) + p.steps(p.phases.release_s) + p.steps(p.phases.hold_min_s)
+    minimum = p.steps(p.phases.close_settle_min_s) + p.steps(p.phases.release_s) + p.steps(p.phases.hold_min_s)
     assert r.steps >= minimum + len(p.shake_trajectory()) + r.robust_steps
     assert r.robust_steps >= 6 * p.steps(p.robust.hold_min_s)
 
@@ -268,10 +270,12 @@ def test_self_collision_gate_rejects_crossed_fingers(cylinder_sim: GraspSimulato
     index_abd, middle_abd = HAND.joint_names.index("index_ABD"), HAND.joint_names.index("middle_ABD")
     crossed[index_abd], crossed[middle_abd] = np.deg2rad(-15), np.deg2rad(15)
     hand = hand_with(GraspType("crossed", wrap.open, crossed, wrap.contact_links, key_links=wrap.key_links))
-    r = GraspSimulator(hand, cylinder(), Protocol()).simulate("crossed", *wrap_pose(0.03))
-    assert not r.success and r.failure_reason == "self_collision" and r.self_penetration_m > 0.005
-    off = Protocol(gates=Gates(max_self_penetration_m=None))
-    assert GraspSimulator(hand, cylinder(), off).simulate("crossed", *wrap_pose(0.03)).failure_reason != "self_collision"
+    for closing in ("kinematic", "ramp"):  # either closes them through each other (hand self-collision is off)
+        phases = Phases(closing=closing)
+        r = GraspSimulator(hand, cylinder(), Protocol(phases=phases)).simulate("crossed", *wrap_pose(0.03))
+        assert not r.success and r.failure_reason == "self_collision" and r.self_penetration_m > 0.005
+        off = Protocol(phases=phases, gates=Gates(max_self_penetration_m=None))
+        assert GraspSimulator(hand, cylinder(), off).simulate("crossed", *wrap_pose(0.03)).failure_reason != "self_collision"
 
 
 def test_penetration_gate_is_configurable(cylinder_sim: GraspSimulator) -> None:
@@ -289,8 +293,9 @@ def test_squeeze_closing_stops_each_joint_a_margin_past_contact() -> None:
         joints = sim.gm.index.actuator_joint
         return r, float(np.abs(sim.data.ctrl[sim.gm.index.actuator_ids] - r.theta[joints]).max())
 
-    plain, plain_gap = target_gap(Protocol())
-    squeezed, gap = target_gap(Protocol(phases=dataclasses.replace(Protocol().phases, squeeze_rad=0.1)))
+    ramp = Protocol(phases=Phases(closing="ramp"))  # the squeeze is the ramp closing's
+    plain, plain_gap = target_gap(ramp)
+    squeezed, gap = target_gap(Protocol(phases=Phases(closing="ramp", squeeze_rad=0.1)))
     assert plain.success and squeezed.success
     # a frozen joint still yields a little into the soft contact: 0.0215 rad with condim 3 while closing
     assert plain_gap > 0.3 and gap <= 0.1 + 0.03
@@ -335,3 +340,63 @@ def test_closing_condim_applies_while_closing_only() -> None:
     assert (sim.model.geom_condim == 6).all()  # restored
     sim.simulate("medium_wrap", *wrap_pose(0.03, out=0.10))  # no contact: ends while closing
     assert (sim.model.geom_condim == 6).all()
+
+
+KINEMATIC = Protocol(phases=Phases(closing="kinematic"))
+
+
+def test_kinematic_closing_stops_each_finger_one_step_short_of_the_object() -> None:
+    """phases.closing kinematic: the joints move without dynamics and stop before they touch; the wrap
+    then presses (targets at the close pose) and holds, and a pose without contact runs no physics."""
+    sim = GraspSimulator(HAND, cylinder(), KINEMATIC)
+    m, d, idx = sim.model, sim.data, sim.gm.index
+    theta_open, theta_close, _, _ = sim._types["medium_wrap"]
+    mujoco.mj_resetData(m, d)
+    d.qpos[sim.gm.object_qpos_adr:sim.gm.object_qpos_adr + 7] = (0, 0, 0, 1, 0, 0, 0)
+    idx.set_hand(m, d, *wrap_pose(0.03), theta_open)
+    mujoco.mj_kinematics(m, d)
+    mujoco.mj_collision(m, d)
+    at_open = sim.closer.touching_links(d)  # palm and thumb base: the wrap pose holds the can against them
+    touched = sim.closer.close_kinematic(m, d, theta_open, theta_close)
+    fingers = {HAND.links[i].name.split("_")[0] for i in np.flatnonzero(touched)} - {"palm"}
+    assert "thumb" in fingers and len(fingers) >= 3  # opposed by the thumb
+    mujoco.mj_collision(m, d)
+    assert np.array_equal(sim.closer.touching_links(d), at_open)  # every moving link stopped short of the object
+    theta = idx.theta(d)
+    assert HAND.within_limits(theta) and np.array_equal(theta, HAND.couple(theta))
+    blocked = np.abs(theta - theta_close)[idx.actuator_joint] > KINEMATIC.phases.kinematic_step_rad
+    assert blocked.sum() >= 3  # the fingers on the cylinder did not reach the close pose
+    r = sim.simulate("medium_wrap", *wrap_pose(0.03))
+    assert r.success and r.robust and r.penetration_m < 0.002
+    assert r.steps < GraspSimulator(HAND, cylinder(), Protocol(phases=Phases(closing="ramp"))).simulate(
+        "medium_wrap", *wrap_pose(0.03)).steps
+    far = sim.simulate("medium_wrap", *wrap_pose(0.03, out=0.10))
+    assert far.failure_reason == "no_contact" and far.steps == 0
+
+
+def test_kinematic_recentring_refines_the_move_without_dynamics() -> None:
+    """A pen pinch 5 mm beside a thin rod, the index short of it: the re-run's wrist move is refined by
+    kinematic closings until both distal links reach the rod, and the one re-run holds there."""
+    rod = SimObject.from_mesh("rod", trimesh.creation.cylinder(radius=0.008, height=0.12, sections=24),
+                              density=500.0, friction=1.0)
+    rot = approach_frames(np.array([[1.0, 0.0, 0.0]]), np.deg2rad([90.0]))
+    wrist = wrist_positions(np.array([[0.008, 0.005, 0.0]]), rot, np.zeros(1), HAND.grasp_centre_of("pen_pinch"))
+    pose = (wrist[0, 0, 0], matrix_to_quat(rot[0, 0]))
+    one_rerun = dataclasses.replace(KINEMATIC, recentre=Recentre(trials=1))
+    sim = GraspSimulator(HAND, rod, one_rerun)
+    r = sim.simulate("pen_pinch", *pose)
+    assert r.success and {"thumb_distal", "index_distal"} <= set(r.touched_links)
+    assert 0.001 < np.linalg.norm(r.wrist_shift) <= one_rerun.recentre.max_shift_m
+    m, d, idx = sim.model, sim.data, sim.gm.index
+    theta_open, theta_close, _, _ = sim._types["pen_pinch"]
+    mujoco.mj_resetData(m, d)
+    d.qpos[sim.gm.object_qpos_adr:sim.gm.object_qpos_adr + 7] = (0, 0, 0, 1, 0, 0, 0)
+    idx.set_hand(m, d, pose[0] + r.wrist_shift, pose[1], theta_open)
+    touched = {HAND.links[i].name for i in np.flatnonzero(sim.closer.close_kinematic(m, d, theta_open, theta_close))}
+    assert {"thumb_distal", "index_distal"} <= touched  # the kinematic closing at the labelled pose reaches both
+    unrefined = GraspSimulator(HAND, rod, dataclasses.replace(KINEMATIC, recentre=Recentre(trials=1, kinematic_trials=0)))
+    first_move = unrefined.simulate("pen_pinch", *pose).wrist_shift
+    assert np.linalg.norm(r.wrist_shift - first_move) > 0.001  # the refinement moved it on
+    missed = GraspSimulator(HAND, rod, dataclasses.replace(KINEMATIC, recentre=Recentre(trials=0))).simulate(
+        "pen_pinch", *pose)
+    assert missed.failure_reason == "missing_key_links" and not missed.wrist_shift.any()

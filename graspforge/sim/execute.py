@@ -6,8 +6,9 @@ table and the objects). ``attempt`` runs one grasp from a fresh copy of the scen
 
 1. the open hand (its type's open pose) at a pre-grasp pose backed off ``pregrasp_m`` along the
    approach (palm +x), the mocap target then moves straight to the wrist pose over ``approach_s``;
-2. the fingers close with simulate's closing control (``graspforge.sim.run.FingerCloser``, any
-   object's contact blocking a finger);
+2. the fingers close with simulate's closing control (``graspforge.sim.run.FingerCloser``,
+   ``execution.closing``): ramp (the default), any object's contact blocks a finger; kinematic,
+   each finger stops one step short of any object or the table, then presses;
 3. the mocap target rises ``lift_m`` over ``lift_s`` and holds; success = the target object's centre
    of mass at least ``success_height_m`` above its start within ``lift_steps`` steps of the lift;
    a failed lift is ``slipped`` when the hand still touches the object at the window's end, else
@@ -22,6 +23,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -44,7 +46,7 @@ ATTEMPT_FAILURES = ("no_contact", "dropped", "slipped", "unstable_physics")
 
 @dataclass
 class Execution:
-    """Constants of one grasp attempt in a scene (the closing control is ``Protocol.phases``')."""
+    """Constants of one grasp attempt in a scene (the closing's timing is ``Protocol.phases``')."""
 
     pregrasp_m: float = knob(0.05, "The open hand starts this far back along the approach from the wrist pose (m).")
     approach_s: float = knob(0.3, "Time the hand takes from the pre-grasp pose to the wrist pose (s).")
@@ -56,6 +58,11 @@ class Execution:
     lift_steps: int = knob(1000, "Success must come within this many simulation steps of the lift's start.")
     success_height_m: float = knob(0.20, "Success: the object's centre of mass this far above its start (m).")
     voxel_m: float = knob(0.005, "Pitch of the voxel grid the interpenetration volume is counted on (m).")
+    closing: Literal["ramp", "kinematic"] = knob("ramp",
+        "How the fingers close on the loose object: ramp, the targets ramp over protocol.phases.close_ramp_s "
+        "and the objects' contacts stop the fingers; kinematic, simulate's labelling closing "
+        "(protocol.phases.closing), each finger stopping one step short of any object or the table, then the "
+        "press. protocol.phases.closing itself is simulate's.")
 
     def __post_init__(self) -> None:
         if min(self.approach_s, self.lift_s, self.lift_m, self.success_height_m, self.voxel_m) <= 0:
@@ -131,6 +138,9 @@ class SceneExecutor:
         self._hand_geoms = np.flatnonzero(self.index.geom_link >= 0)
         object_geoms = np.concatenate([[], *self.object_geoms]).astype(int)
         self.closer = FingerCloser(hand, m, self.index, protocol.phases, object_geoms)
+        # the kinematic closing stops a finger at the table too (the ramp's fingers are stopped by its contacts)
+        scene_geoms = np.flatnonzero(self.index.geom_link < 0)
+        self._scene_closer = FingerCloser(hand, m, self.index, protocol.phases, scene_geoms)
         self._types = {g.name: (hand.couple(g.open), hand.couple(g.close)) for g in hand.grasp_types}
         self.steps = 0
 
@@ -166,9 +176,14 @@ class SceneExecutor:
             self._approach(pregrasp, wrist_pos)
             out.approach_error_m = float(np.linalg.norm(d.xpos[idx.palm_body_id] - wrist_pos))
             out.moved_approach_m = float(np.linalg.norm(d.xpos[body] - start))
-            ph = self.protocol.phases
-            self.closer.close(d, theta_open, theta_close, self.protocol.steps(ph.close_ramp_s),
-                              self.protocol.steps(ph.close_settle_s), self._step)
+            ph, steps = self.protocol.phases, self.protocol.steps
+            if ex.closing == "kinematic":  # the loose object does not move while the fingers close to it
+                self._scene_closer.close_kinematic(m, d, theta_open, theta_close)
+                d.qvel[idx.dof_adr] = 0.0
+                self.closer.press(d, theta_close, steps(ph.close_settle_min_s), steps(ph.close_settle_s), self._step)
+            else:
+                self.closer.close(d, theta_open, theta_close, steps(ph.close_ramp_s), steps(ph.close_settle_s),
+                                  self._step)
             out.moved_closure_m = float(np.linalg.norm(d.xpos[body] - start))
             if hold_target:
                 d.eq_active[self._welds[target]] = 0

@@ -84,13 +84,22 @@ class Phases:
 
     check_steps: int = knob(10,
         "Steps between the cheap numpy checks (early exits, NaN/instability); 10 = every 20 ms.")
-    close_ramp_s: float = knob(0.25, "Actuator targets ramp linearly from theta_open to theta_close over this time.")
+    close_ramp_s: float = knob(0.25,
+        "closing ramp: actuator targets ramp linearly from theta_open to theta_close over this time.")
     close_settle_s: float = knob(0.15,
-        "After the ramp, at most this long for the fingers to come to rest on the object.")
+        "After the ramp (or the kinematic closing), at most this long for the fingers to come to rest on the object.")
+    closing: Literal["ramp", "kinematic"] = knob("kinematic",
+        "How simulate's fingers close on the welded object (evaluate's: execution.closing). kinematic: the joints "
+        "move without dynamics, kinematic_step_rad at a time, each stopping one step before its link or a link "
+        "after it would touch the object; then the targets "
+        "jump to the close pose and the fingers press for close_settle_s (at least close_settle_min_s): no ramp "
+        "speed in the result. ramp: the actuator targets ramp over close_ramp_s (the paper's closing).")
+    kinematic_step_rad: float = knob(0.02, "Largest joint move of one kinematic closing step (rad).")
+    close_settle_min_s: float = knob(0.05, "kinematic closing: the fingers press at least this long.")
     squeeze_rad: float | None = knob(None,
         "Once a joint's link, or a link after it in the finger, touches the object, the joint's target stops "
         "ramping and is set this far (rad) past its angle toward the close pose, so it presses with about "
-        "kp x this; null: every joint ramps to the close pose (the paper's closing).")
+        "kp x this; null: every joint ramps to the close pose (the paper's closing). closing ramp only.")
     settle_joint_speed: float = knob(0.1, "Fingers are at rest when every joint speed is below this (rad/s).")
     release_s: float = knob(0.05,
         "Weld released, gravity still off: an object squeezed out of the fingers here slipped.")
@@ -111,6 +120,10 @@ class Phases:
             raise ValueError(f"phases.check_steps must be >= 1, got {self.check_steps}")
         if min(self.close_ramp_s, self.release_s, self.hold_max_s) <= 0 or self.hold_min_s > self.hold_max_s:
             raise ValueError("phases: durations must be > 0 and hold_min_s <= hold_max_s")
+        if not self.kinematic_step_rad > 0 or not 0 <= self.close_settle_min_s <= self.close_settle_s:
+            raise ValueError("phases: kinematic_step_rad > 0 and 0 <= close_settle_min_s <= close_settle_s required")
+        if self.squeeze_rad is not None and self.closing != "ramp":
+            raise ValueError("phases.squeeze_rad is the ramp closing's: set phases.closing ramp or squeeze_rad null")
         if self.release_damping is not None and (len(self.release_damping) != 2 or min(self.release_damping) < 0):
             raise ValueError(f"phases.release_damping must be null or two values >= 0, got {self.release_damping}")
         if self.settle_max_s is not None and not self.settle_max_s > self.release_s:
@@ -235,13 +248,16 @@ class Recentre:
     """
 
     trials: int = knob(2, "Re-runs of a missing_key_links candidate, each from the wrist moved again; 0 = off.")
+    kinematic_trials: int = knob(2,
+        "phases.closing kinematic: before each re-run, up to this many kinematic closings (no dynamics, ~1 ms "
+        "each) at the moved wrist, each moving it on toward the key-link groups that closing did not touch.")
     margin_m: float = knob(0.002, "Each group's move goes this far (m) past the nearest object point.")
     max_shift_m: float = knob(0.03,
         "The total move of the wrist (m) a re-run may reach; a longer move ends the re-runs.")
 
     def __post_init__(self) -> None:
-        if self.trials < 0 or self.margin_m < 0 or not self.max_shift_m > 0:
-            raise ValueError("recentre: trials >= 0, margin_m >= 0 and max_shift_m > 0 required")
+        if min(self.trials, self.kinematic_trials) < 0 or self.margin_m < 0 or not self.max_shift_m > 0:
+            raise ValueError("recentre: trials >= 0, kinematic_trials >= 0, margin_m >= 0 and max_shift_m > 0 required")
 
 
 @dataclass

@@ -108,8 +108,8 @@ class GraspSimulator:
             key = [{hand.link_index(n) for n in k} for k in g.key_links] if protocol.gates.key_links else []
             self._types[g.name] = (hand.couple(g.open), hand.couple(g.close), links, key)
         ph, idx, rb = protocol.phases, self.gm.index, protocol.robust
-        self._n = {k: protocol.steps(getattr(ph, k)) for k in ("close_ramp_s", "close_settle_s", "release_s",
-                                                                "hold_min_s", "hold_max_s")}
+        self._n = {k: protocol.steps(getattr(ph, k)) for k in ("close_ramp_s", "close_settle_s", "close_settle_min_s",
+                                                                "release_s", "hold_min_s", "hold_max_s")}
         self._n["settle_max_s"] = None if ph.settle_max_s is None else protocol.steps(ph.settle_max_s)
         self._n["robust_min"], self._n["robust_max"] = protocol.steps(rb.hold_min_s), protocol.steps(rb.hold_max_s)
         names = list(ROBUST_DIRECTIONS)
@@ -202,6 +202,8 @@ class GraspSimulator:
             if move is None or np.linalg.norm(shift + move) > rc.max_shift_m:
                 break
             shift = shift + move
+            if self.protocol.phases.closing == "kinematic":
+                shift = self._kinematic_recentre(wrist_pos, shift, wrist_quat, theta_open, theta_close, key_links)
             trace = _Trace(theta=theta_open.copy(), steps=trace.steps)
             reason = self._run(trace, wrist_pos + shift, wrist_quat, theta_open, theta_close, key_links)
         wrist_pos = wrist_pos + shift
@@ -227,6 +229,25 @@ class GraspSimulator:
             self_penetration_m=trace.self_penetration, held=tuple(held), robust=all(h is True for h in held),
             steps=trace.steps, robust_steps=robust_steps, wrist_shift=shift,
         )
+
+    def _kinematic_recentre(self, wrist_pos: np.ndarray, shift: np.ndarray, wrist_quat: np.ndarray,
+                            theta_open: np.ndarray, theta_close: np.ndarray, key_links: list[set[int]]) -> np.ndarray:
+        """``shift`` (3,) m refined without dynamics: up to ``recentre.kinematic_trials`` kinematic closings
+        at ``wrist_pos + shift``, each moving it on by ``_key_link_move`` while some key-link group does
+        not touch (and the total move stays within ``recentre.max_shift_m``)."""
+        m, d, rc = self.model, self.data, self.protocol.recentre
+        for _ in range(rc.kinematic_trials):
+            mujoco.mj_resetData(m, d)
+            d.qpos[self._oq:self._oq + 7] = (0, 0, 0, 1, 0, 0, 0)
+            self.gm.index.set_hand(m, d, wrist_pos + shift, wrist_quat, theta_open)
+            touched = self.closer.close_kinematic(m, d, theta_open, theta_close)
+            if not touched.any():
+                break
+            move = self._key_link_move(set(np.flatnonzero(touched).tolist()), key_links, rc.margin_m)
+            if move is None or np.linalg.norm(shift + move) > rc.max_shift_m:
+                break
+            shift = shift + move
+        return shift
 
     def _key_link_move(self, touched: set[int], key_links: list[set[int]], margin: float) -> np.ndarray | None:
         """At closure, the wrist translation (3,) m, object frame, that would bring every key-link group
@@ -296,7 +317,13 @@ class GraspSimulator:
         def step(n_steps: int) -> None:
             self._step(t, n_steps)
 
-        self.closer.close(d, theta_open, theta_close, n["close_ramp_s"], n["close_settle_s"], step)
+        if self.protocol.phases.closing == "kinematic":
+            if not self.closer.close_kinematic(m, d, theta_open, theta_close).any():
+                t.theta = idx.theta(d)
+                return "no_contact"
+            self.closer.press(d, theta_close, n["close_settle_min_s"], n["close_settle_s"], step)
+        else:
+            self.closer.close(d, theta_open, theta_close, n["close_ramp_s"], n["close_settle_s"], step)
         t.theta = idx.theta(d)
         t.n_contacts, t.touched, t.penetration = self._contacts()
         if t.n_contacts == 0:
@@ -400,10 +427,12 @@ class GraspSimulator:
 
 
 class FingerCloser:
-    """The closing control, shared by simulate and evaluate: the actuator targets ramp linearly from
-    the open to the close pose; with ``phases.squeeze_rad`` set, a joint whose link (or a link after
-    it in the finger) touches one of ``contact_geoms`` stops ramping and squeezes that far past
-    where it is; after the ramp, the fingers get at most the settle time to come to rest."""
+    """The closing control, shared by simulate and evaluate (``phases.closing``). ``close``, the ramp:
+    the actuator targets ramp linearly from the open to the close pose; with ``phases.squeeze_rad``
+    set, a joint whose link (or a link after it in the finger) touches one of ``contact_geoms`` stops
+    ramping and squeezes that far past where it is; after the ramp, the fingers get at most the
+    settle time to come to rest. ``close_kinematic`` then ``press``: the joints move without dynamics
+    until just short of ``contact_geoms``, then press toward the close pose."""
 
     def __init__(self, hand: HandSpec, model: mujoco.MjModel, index: HandIndex, phases: Phases,
                  contact_geoms: np.ndarray) -> None:
@@ -422,6 +451,9 @@ class FingerCloser:
                 blocks[a, lj] = k == li
         self._blocks = blocks
         self._act_qpos = index.qpos_adr[index.actuator_joint]
+        self._couplings = (index.qpos_adr[[c.joint for c in hand.couplings]],
+                           index.qpos_adr[[c.master for c in hand.couplings]],
+                           np.array([c.ratio for c in hand.couplings], dtype=float))
 
     def close(self, data: mujoco.MjData, theta_open: np.ndarray, theta_close: np.ndarray, ramp_steps: int,
               settle_steps: int, step: Callable[[int], None]) -> None:
@@ -450,6 +482,60 @@ class FingerCloser:
                     ctrl = np.where(new, data.qpos[self._act_qpos] + squeeze * sign, ctrl)
                     frozen |= new
                     data.ctrl[idx.actuator_ids] = ctrl
+
+    def close_kinematic(self, model: mujoco.MjModel, data: mujoco.MjData, theta_open: np.ndarray,
+                        theta_close: np.ndarray) -> np.ndarray:
+        """Move the joints from ``theta_open`` toward ``theta_close`` ((J,) rad) without dynamics: each
+        actuated joint (with its coupled joints) advances ``COARSE`` steps of at most
+        ``phases.kinematic_step_rad`` at a time, and, once its link or a link after it in the finger
+        touches the contact geoms, goes back and advances one step at a time until the touch again:
+        it stops at the last step before it. Leaves ``data.qpos`` (and the kinematics) there; returns
+        (L,) bool, the links that touched on the way."""
+        idx, qpos = self.index, data.qpos
+        ctrl_open, span = theta_open[idx.actuator_joint], (theta_close - theta_open)[idx.actuator_joint]
+        n = max(1, math.ceil(np.abs(span).max() / self.phases.kinematic_step_rad))
+        at = np.zeros(len(span), dtype=int)  # steps done, per actuator (of n)
+        stride = np.full(len(span), min(self.COARSE, n))
+        active = np.ones(len(span), dtype=bool)
+        touched = np.zeros(len(self.hand.links), dtype=bool)
+        act, coupled, master, ratio = self._act_qpos, *self._couplings
+        while active.any():
+            trial = np.where(active, np.minimum(at + stride, n), at)
+            qpos[act] = ctrl_open + trial * (span / n)
+            qpos[coupled] = ratio * qpos[master]
+            mujoco.mj_kinematics(model, data)
+            mujoco.mj_collision(model, data)
+            if data.ncon:  # most steps touch nothing: no numpy work there
+                touching = self.touching_links(data)
+                touched |= touching
+                blocked = (self._blocks & touching).any(axis=1) & active
+                if blocked.any():
+                    trial[blocked] = at[blocked]  # back to the last pose before the touch
+                    active &= ~(blocked & (stride == 1))  # stopped one step short
+                    stride[blocked] = 1
+            at = trial
+            active &= at < n
+        qpos[act] = ctrl_open + at * (span / n)
+        qpos[coupled] = ratio * qpos[master]
+        mujoco.mj_kinematics(model, data)
+        return touched
+
+    #: Steps the kinematic closing advances at once until a joint's finger touches.
+    COARSE = 4
+
+    def press(self, data: mujoco.MjData, theta_close: np.ndarray, min_steps: int, max_steps: int,
+              step: Callable[[int], None]) -> None:
+        """Targets at ``theta_close``: the fingers press for at least ``min_steps`` and at most ``max_steps``,
+        stopping once every finger joint is slower than ``phases.settle_joint_speed``."""
+        idx, k = self.index, self.phases.check_steps
+        data.ctrl[idx.actuator_ids] = theta_close[idx.actuator_joint]
+        done = 0
+        while done < max_steps:
+            if done >= min_steps and np.abs(data.qvel[idx.dof_adr]).max() < self.phases.settle_joint_speed:
+                break
+            n = min(k, max_steps - done)
+            step(n)
+            done += n
 
     def touching_links(self, data: mujoco.MjData) -> np.ndarray:
         """(L,) bool: which hand links are in contact (dist < 0) with the contact geoms."""

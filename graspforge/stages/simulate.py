@@ -81,8 +81,10 @@ class SimulateStage(Stage):
     #: MuJoCo's no-slip solver and rolling friction (condim 6) on. 5: the no-slip solver from the release on
     #: only (the closing is against the welded object): +20 % candidates/s. 6: re-centring
     #: (``protocol.recentre``): a closing that missed a key link runs again with the wrist moved toward
-    #: the object (grasps table version 3: ``wrist_shift``, ``wrist_pos`` the moved pose).
-    code_version = 6
+    #: the object (grasps table version 3: ``wrist_shift``, ``wrist_pos`` the moved pose). 7: the kinematic
+    #: closing (``phases.closing``): the fingers close to the object without dynamics, then press; the
+    #: re-centring's moves are refined by kinematic closings (``recentre.kinematic_trials``).
+    code_version = 7
 
     def bind(self, config: SimulateConfig, workspace: Workspace, input_ids: dict[str, str]) -> SimulateConfig:
         return inherit_inputs(config, workspace, input_ids, (("objects", "candidates", "objects"),))
