@@ -17,8 +17,10 @@ issue's 16 points x 3 depths 30 mm apart x 4 rotations x 5 types) and runs
   generator, and every imported mesh of the library. Every ``<generator>_000`` is left out
   of it (earlier tuning used them, mug_000 among them although it is a test object).
 
-Printed per set: valid fraction of all candidates under ``success`` and under ``robust``, per
-category and per grasp type (with the share of all valid grasps beside the paper's Table I),
+Printed per set: valid fraction of all candidates under ``success`` and under ``robust``, the
+successes counted once per distinct grasp (``distinct_successes``: the re-centring can move two
+candidates onto one grasp), per category and per grasp type (with the share of all valid grasps
+beside the paper's Table I),
 gate rejections; label stability (up to ``--recheck`` successes and as many simulated failures
 per set re-run with every phase twice as long: success -> failure flips among successes and
 failure -> success flips among failures, separately; and the same re-runs with the timestep 5 %
@@ -41,6 +43,9 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pyarrow.parquet as pq
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.config import apply_overrides, config_from_dict, config_to_dict
@@ -170,12 +175,38 @@ def fraction(num: int, den: int) -> str:
     return f"{100 * num / den:5.1f} %" if den else "    — "
 
 
+#: Two successes of one object and grasp type are the same grasp when their wrists lie this close (m) ...
+SAME_WRIST_M = 0.010
+#: ... and their wrist quaternions (sign-aligned) this close: the re-centring can move two candidates to one grasp.
+SAME_QUAT = 0.05
+
+
+def distinct_successes(table: dict) -> int:
+    """Successes counted once per grasp: connected components of the successes of each (object, type)
+    whose wrists are within ``SAME_WRIST_M`` and whose quaternions are within ``SAME_QUAT``."""
+    ok = np.array(table["success"], dtype=bool)
+    objects, types = np.array(table["object_id"]), np.array(table["grasp_type"])
+    wrists, quats = np.array(table["wrist_pos"]), np.array(table["wrist_quat"])
+    count = 0
+    for key in sorted(set(zip(objects[ok], types[ok]))):
+        m = ok & (objects == key[0]) & (types == key[1])
+        q = quats[m] * np.where(quats[m][:, :1] < 0, -1.0, 1.0)
+        x = np.hstack([wrists[m] / SAME_WRIST_M, q / SAME_QUAT])
+        pairs = np.array(sorted(cKDTree(x).query_pairs(1.0)), dtype=int).reshape(-1, 2)
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(len(x), len(x)))
+        count += connected_components(graph, directed=False)[0]
+    return count
+
+
 def report(name: str, table: dict, categories: dict[str, str], hand) -> None:
     """Print the valid fractions of one set: overall, per category, per type, gates."""
     n = len(table["candidate"])
     success, robust = np.array(table["success"]), np.array(table["robust"])
     print(f"\n== {name}: {len(set(table['object_id']))} objects, {n} candidates")
     print(f"valid fraction: success {fraction(success.sum(), n)}, robust {fraction(robust.sum(), n)}")
+    distinct = distinct_successes(table)
+    print(f"distinct successes: {distinct} of {int(success.sum())} = {fraction(distinct, n).strip()} of the candidates "
+          f"(re-centred successes within {SAME_WRIST_M * 1000:.0f} mm and the same orientation of another count once)")
     by_cat: dict[str, Counter] = defaultdict(Counter)
     for oid, s, r in zip(table["object_id"], success, robust):
         c = by_cat[categories[oid]]
