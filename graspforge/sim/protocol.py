@@ -101,8 +101,9 @@ class Phases:
         "ramping and is set this far (rad) past its angle toward the close pose, so it presses with about "
         "kp x this; null: every joint ramps to the close pose (the paper's closing). closing ramp only.")
     settle_joint_speed: float = knob(0.1, "Fingers are at rest when every joint speed is below this (rad/s).")
-    release_s: float = knob(0.05,
-        "Weld released, gravity still off: an object squeezed out of the fingers here slipped.")
+    release_s: float = knob(0.15,
+        "Weld released, gravity still off, the object damped (release_damping): an object squeezed out of the "
+        "fingers here slipped. 0.15 s (session 6; 0.05 s before): more of the objects reach the fingers' equilibrium.")
     release_damping: tuple[float, float] | None = knob((20.0, 0.2),
         "Linear (N·s/m) and angular (N·m·s/rad) damping on the object during release_s only: it slides into "
         "the fingers' equilibrium instead of being thrown by the closing's unbalanced forces; null: undamped.")
