@@ -351,9 +351,7 @@ def test_kinematic_closing_stops_each_finger_one_step_short_of_the_object() -> N
     sim = GraspSimulator(HAND, cylinder(), KINEMATIC)
     m, d, idx = sim.model, sim.data, sim.gm.index
     theta_open, theta_close, _, _ = sim._types["medium_wrap"]
-    mujoco.mj_resetData(m, d)
-    d.qpos[sim.gm.object_qpos_adr:sim.gm.object_qpos_adr + 7] = (0, 0, 0, 1, 0, 0, 0)
-    idx.set_hand(m, d, *wrap_pose(0.03), theta_open)
+    sim.place(*wrap_pose(0.03), theta_open)
     mujoco.mj_kinematics(m, d)
     mujoco.mj_collision(m, d)
     at_open = sim.closer.touching_links(d)  # palm and thumb base: the wrap pose holds the can against them
@@ -387,11 +385,9 @@ def test_kinematic_recentring_refines_the_move_without_dynamics() -> None:
     r = sim.simulate("pen_pinch", *pose)
     assert r.success and {"thumb_distal", "index_distal"} <= set(r.touched_links)
     assert 0.001 < np.linalg.norm(r.wrist_shift) <= one_rerun.recentre.max_shift_m
-    m, d, idx = sim.model, sim.data, sim.gm.index
+    m, d = sim.model, sim.data
     theta_open, theta_close, _, _ = sim._types["pen_pinch"]
-    mujoco.mj_resetData(m, d)
-    d.qpos[sim.gm.object_qpos_adr:sim.gm.object_qpos_adr + 7] = (0, 0, 0, 1, 0, 0, 0)
-    idx.set_hand(m, d, pose[0] + r.wrist_shift, pose[1], theta_open)
+    sim.place(pose[0] + r.wrist_shift, pose[1], theta_open)
     touched = {HAND.links[i].name for i in np.flatnonzero(sim.closer.close_kinematic(m, d, theta_open, theta_close))}
     assert {"thumb_distal", "index_distal"} <= touched  # the kinematic closing at the labelled pose reaches both
     unrefined = GraspSimulator(HAND, rod, dataclasses.replace(KINEMATIC, recentre=Recentre(trials=1, kinematic_trials=0)))

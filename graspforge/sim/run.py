@@ -235,12 +235,10 @@ class GraspSimulator:
         """``shift`` (3,) m refined without dynamics: up to ``recentre.kinematic_trials`` kinematic closings
         at ``wrist_pos + shift``, each moving it on by ``_key_link_move`` while some key-link group does
         not touch (and the total move stays within ``recentre.max_shift_m``)."""
-        m, d, rc = self.model, self.data, self.protocol.recentre
+        rc = self.protocol.recentre
         for _ in range(rc.kinematic_trials):
-            mujoco.mj_resetData(m, d)
-            d.qpos[self._oq:self._oq + 7] = (0, 0, 0, 1, 0, 0, 0)
-            self.gm.index.set_hand(m, d, wrist_pos + shift, wrist_quat, theta_open)
-            touched = self.closer.close_kinematic(m, d, theta_open, theta_close)
+            self.place(wrist_pos + shift, wrist_quat, theta_open)
+            touched = self.closer.close_kinematic(self.model, self.data, theta_open, theta_close)
             if not touched.any():
                 break
             move = self._key_link_move(set(np.flatnonzero(touched).tolist()), key_links, rc.margin_m)
@@ -280,12 +278,10 @@ class GraspSimulator:
         """Reset, place the hand open at the wrist pose with the object welded at the origin and
         gravity off, then run the protocol into ``t``; returns the failure reason ("" on success)."""
         m, d = self.model, self.data
-        mujoco.mj_resetData(m, d)
+        self.place(wrist_pos, wrist_quat, theta_open)
         m.opt.noslip_iterations = 0  # the closing runs against a welded object: no creep to remove yet
         if self.protocol.closing_condim is not None:  # ... nor a spin or roll of the object to resist
             m.geom_condim[:] = self.protocol.closing_condim
-        d.qpos[self._oq:self._oq + 7] = (0, 0, 0, 1, 0, 0, 0)
-        self.gm.index.set_hand(m, d, wrist_pos, wrist_quat, theta_open)
         d.eq_active[self.gm.fix_eq] = 1
         m.opt.gravity[:] = self._zero_g
         try:
@@ -294,6 +290,12 @@ class GraspSimulator:
             return "unstable_physics"
         finally:
             m.geom_condim[:] = self._condim
+
+    def place(self, wrist_pos: np.ndarray, wrist_quat: np.ndarray, theta: np.ndarray) -> None:
+        """``mj_resetData``, the object at the origin, the hand at the wrist pose with joints ``theta``."""
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[self._oq:self._oq + 7] = (0, 0, 0, 1, 0, 0, 0)
+        self.gm.index.set_hand(self.model, self.data, wrist_pos, wrist_quat, theta)
 
     def _reproduce(self, t: _Trace, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray) -> str:
         """The ``protocol.reproduce`` re-runs of a success (their steps counted in ``t``): "" when
@@ -498,12 +500,16 @@ class FingerCloser:
         stride = np.full(len(span), min(self.COARSE, n))
         active = np.ones(len(span), dtype=bool)
         touched = np.zeros(len(self.hand.links), dtype=bool)
-        act, coupled, master, ratio = self._act_qpos, *self._couplings
-        while active.any():
-            trial = np.where(active, np.minimum(at + stride, n), at)
-            qpos[act] = ctrl_open + trial * (span / n)
+        coupled, master, ratio = self._couplings
+
+        def pose(steps: np.ndarray) -> None:  # the actuated joints ``steps`` of n along, the coupled ones following
+            qpos[self._act_qpos] = ctrl_open + steps * (span / n)
             qpos[coupled] = ratio * qpos[master]
             mujoco.mj_kinematics(model, data)
+
+        while active.any():
+            trial = np.where(active, np.minimum(at + stride, n), at)
+            pose(trial)
             mujoco.mj_collision(model, data)
             if data.ncon:  # most steps touch nothing: no numpy work there
                 touching = self.touching_links(data)
@@ -515,9 +521,7 @@ class FingerCloser:
                     stride[blocked] = 1
             at = trial
             active &= at < n
-        qpos[act] = ctrl_open + at * (span / n)
-        qpos[coupled] = ratio * qpos[master]
-        mujoco.mj_kinematics(model, data)
+        pose(at)
         return touched
 
     #: Steps the kinematic closing advances at once until a joint's finger touches.
