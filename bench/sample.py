@@ -18,12 +18,12 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+from graspforge.artifacts.base import write_table  # noqa: E402
+from graspforge.artifacts.candidates import CANDIDATES_TABLE  # noqa: E402
 from graspforge.hand import load_hand  # noqa: E402
 from graspforge.objectlib.build import build_object  # noqa: E402
 from graspforge.objectlib.manifest import load_manifest  # noqa: E402
 from graspforge.objectlib.types import RepairTolerance  # noqa: E402
-from graspforge.artifacts.base import write_table  # noqa: E402
-from graspforge.artifacts.candidates import CANDIDATES_TABLE  # noqa: E402
 from graspforge.stages.sample import SampleConfig, candidate_columns, sample_object  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
@@ -44,7 +44,8 @@ def main() -> None:
           f"{'cand/s/core':>11} {'write s':>7} {'MB':>5}")
     with tempfile.TemporaryDirectory() as tmp:
         for object_id in args.objects:
-            record = build_object(entries[object_id], surface_samples=2048, seed=0, cache_dir=None, tolerance=RepairTolerance())
+            record = build_object(entries[object_id], surface_samples=2048, seed=0, cache_dir=None,
+                                  tolerance=RepairTolerance())
             cpu, wall = time.process_time(), time.perf_counter()
             c = sample_object(hand, config, record.surface_points, record.surface_normals, record.parts, start=0)
             cpu, wall = time.process_time() - cpu, time.perf_counter() - wall

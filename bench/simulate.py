@@ -29,12 +29,12 @@ import numpy as np
 import pyarrow.parquet as pq
 import yaml
 
+from graspforge.artifacts.objects import ObjectsReader
 from graspforge.config import apply_overrides, config_from_dict, config_to_dict
 from graspforge.executors import LocalExecutor
 from graspforge.hand import load_hand
-from graspforge.artifacts.objects import ObjectsReader
-from graspforge.sim import GraspSimulator, SimObject
 from graspforge.runner import unit_seed
+from graspforge.sim import GraspSimulator, SimObject
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage
@@ -80,7 +80,7 @@ class PhysicsTimer:
         self.seconds = 0.0
         self._inner = mujoco.mj_step
 
-    def __enter__(self) -> "PhysicsTimer":
+    def __enter__(self) -> PhysicsTimer:
         inner, clock = self._inner, time.perf_counter
 
         def timed(*args, **kwargs):
@@ -151,11 +151,13 @@ def main() -> None:
         by_object = sorted({table["object_id"][i] for i in np.flatnonzero(~pruned)})
         # label stability: every phase twice as long
         long_protocol = dataclasses.replace(config.protocol, duration_scale=2.0)
-        longs = {oid: GraspSimulator(hand, SimObject.from_record(library.object(oid)), long_protocol) for oid in by_object}
+        longs = {oid: GraspSimulator(hand, SimObject.from_record(library.object(oid)), long_protocol)
+                 for oid in by_object}
         pick = rng.choice(np.flatnonzero(~pruned), size=min(args.recheck, simulated), replace=False)
         changed = 0
         for i in pick:
-            r = longs[table["object_id"][i]].simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
+            r = longs[table["object_id"][i]].simulate(table["grasp_type"][i],
+                                                      np.array(table["wrist_pos"][i], dtype=float),
                                                       np.array(table["wrist_quat"][i], dtype=float))
             changed += r.success != table["success"][i]
         if args.export_mjcf:
@@ -166,12 +168,15 @@ def main() -> None:
     print(f"mujoco {mujoco.__version__}; {len(library.ids)} objects ({', '.join(CATEGORIES)}), {n} candidates, 1 core")
     print(f"(a) raw physics rate          : {raw:,.0f} mj_step/s inside mj_step on the stage's own states; "
           f"{tight:,.0f}/s in one nstep call from held grasps")
-    print(f"(b) stage throughput          : {cps:,.1f} candidates/s/core, {simulated / stage_seconds:,.1f} simulated grasps/s/core")
-    print(f"(c) efficiency                : {steps / stage_seconds / raw:.3f} (stage {steps / stage_seconds:,.0f} steps/s)")
+    print(f"(b) stage throughput          : {cps:,.1f} candidates/s/core, "
+          f"{simulated / stage_seconds:,.1f} simulated grasps/s/core")
+    print(f"(c) efficiency                : {steps / stage_seconds / raw:.3f} "
+          f"(stage {steps / stage_seconds:,.0f} steps/s)")
     print(f"(d) steps per simulated cand. : {steps / max(simulated, 1):,.1f}; pruned fraction {pruned.mean():.3f}")
     print(f"    steps per valid grasp     : {steps / max(valid, 1):,.0f}")
     print(f"projected core-hours, 165M    : {PAPER_CANDIDATES / cps / 3600:,.0f}")
-    print(f"2x-duration label change      : {changed}/{len(pick)} = {changed / max(len(pick), 1):.2%} of simulated candidates")
+    print(f"2x-duration label change      : {changed}/{len(pick)} = "
+          f"{changed / max(len(pick), 1):.2%} of simulated candidates")
     print(f"valid fraction                : {valid / n:.3%} (paper {PAPER_VALID / PAPER_CANDIDATES:.1%}); "
           f"of simulated {valid / max(simulated, 1):.2%}")
     print(f"failures                      : {reasons}")
@@ -188,7 +193,8 @@ def export_held(path: Path, hand, library: ObjectsReader, config: SimulateConfig
     spec.equality("object_fix").active = False
     spec.add_key(name="held", qpos=d.qpos, ctrl=d.ctrl, mpos=d.mocap_pos.ravel(), mquat=d.mocap_quat.ravel())
     path.write_text(spec.to_xml())
-    print(f"wrote {path} (held grasp of {table['object_id'][i]} candidate {table['candidate'][i]}, success={r.success})")
+    print(f"wrote {path} (held grasp of {table['object_id'][i]} candidate {table['candidate'][i]}, "
+          f"success={r.success})")
 
 
 if __name__ == "__main__":

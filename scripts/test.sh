@@ -4,5 +4,5 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
 export MUJOCO_GL=${MUJOCO_GL:-egl} EGL_PLATFORM=${EGL_PLATFORM:-surfaceless}
-.venv/bin/ruff check graspforge
+.venv/bin/ruff check graspforge bench tests scripts
 exec .venv/bin/python -m pytest -n 2 --dist loadfile -q "$@"

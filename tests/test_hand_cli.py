@@ -7,13 +7,12 @@ import sys
 from pathlib import Path
 
 import mujoco
+from conftest import subprocess_env
 from typer.testing import CliRunner
 
 import graspforge.cli  # noqa: F401  (registers the command modules)
 from graspforge.cli.app import app
 from graspforge.errors import EXIT_INVALID_INPUT
-
-from conftest import subprocess_env
 
 runner = CliRunner()
 

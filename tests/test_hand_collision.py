@@ -32,7 +32,8 @@ def _obj(kind: str, pos: np.ndarray, rot: np.ndarray) -> tuple[mujoco.MjModel, f
 def _cases():
     """(kind, grasp type, link, gap): the object placed ``gap`` metres off a link's inner side."""
     for kind in ("box", "sphere"):
-        for gtype, link in (("medium_wrap", "palm"), ("pen_pinch", "index_distal"), ("precision_sphere", "middle_middle")):
+        for gtype, link in (("medium_wrap", "palm"), ("pen_pinch", "index_distal"),
+                            ("precision_sphere", "middle_middle")):
             for gap in (-0.004, -0.0005, 0.003):  # penetrating, touching, free
                 yield kind, gtype, link, gap
 

@@ -53,4 +53,5 @@ def test_gradcheck() -> None:
     layer = HandLayer(HAND, resolution=4, spacing=0.05)
     t, q, theta = _inputs(2)
     inputs = tuple(x.clone().requires_grad_(True) for x in (t, q, theta))
-    assert torch.autograd.gradcheck(lambda a, b, c: layer.vertices(a, b, c)[:2], inputs, eps=1e-6, atol=1e-5, fast_mode=True)
+    assert torch.autograd.gradcheck(lambda a, b, c: layer.vertices(a, b, c)[:2], inputs, eps=1e-6, atol=1e-5,
+                                    fast_mode=True)

@@ -29,7 +29,8 @@ def _scene(kept=(2, 0), robust=(True, True)):
     theta = np.tile(HAND.couple(HAND.grasp_types[0].close), (n, 1))
     theta[:, 5] += np.arange(n) * 0.01
     grasps = SceneGrasps(instance=np.full(n, 2), point_index=np.zeros(n, dtype=int), type_index=np.zeros(n, dtype=int),
-                         candidate=np.array([40, 7][:n]), robust=np.array(robust[:n]), depth_m=np.array([0.01, 0.02][:n]),
+                         candidate=np.array([40, 7][:n]), robust=np.array(robust[:n]),
+                         depth_m=np.array([0.01, 0.02][:n]),
                          wrist_quat=np.tile([1.0, 0.0, 0.0, 0.0], (n, 1)), theta=theta)
     return gp, grasps
 

@@ -11,12 +11,12 @@ import pytest
 import trimesh
 import zarr
 
-from graspforge.objectlib.build import build_object, validate_entry
-from graspforge.objectlib.manifest import load_manifest
-from graspforge.objectlib.types import RepairTolerance
 from graspforge.artifacts import SchemaVersionError
 from graspforge.artifacts.objects import ARRAYS, OBJECTS_TABLE, ObjectsReader
+from graspforge.objectlib.build import build_object, validate_entry
+from graspforge.objectlib.manifest import load_manifest
 from graspforge.objectlib.store import finalize_zarr_root, object_row, write_object_group, write_objects_table
+from graspforge.objectlib.types import RepairTolerance
 from graspforge.store import Artifact
 
 TOL = RepairTolerance()  # the objects stage default
@@ -87,7 +87,8 @@ def test_procedural_parts_are_an_exact_decomposition(library):
     _, records = library
     for r in [r for r in records if r.source.startswith("procedural:")][::17]:
         hulls = [trimesh.convex.convex_hull(p) for p in r.parts]
-        ms = [manifold3d.Manifold(manifold3d.Mesh(np.asarray(h.vertices, np.float32), np.asarray(h.faces, np.uint32))) for h in hulls]
+        ms = [manifold3d.Manifold(manifold3d.Mesh(np.asarray(h.vertices, np.float32), np.asarray(h.faces, np.uint32)))
+              for h in hulls]
         union = manifold3d.Manifold.batch_boolean(ms, manifold3d.OpType.Add)
         assert union.volume() == pytest.approx(r.volume, rel=1e-4), r.id
 
@@ -99,15 +100,18 @@ def test_mass_properties_of_a_box(tmp_path):
     (tmp_path / "m.yaml").write_text(
         "objects:\n  - {id: b, mesh: b.stl, category: box, split: train, friction: 0.5, mass: 0.2}\n"
     )
-    r = build_object(load(tmp_path / "m.yaml").entries[0], surface_samples=64, seed=0, cache_dir=tmp_path / "c", tolerance=TOL)
+    r = build_object(load(tmp_path / "m.yaml").entries[0], surface_samples=64, seed=0, cache_dir=tmp_path / "c",
+                     tolerance=TOL)
     assert r.mass == pytest.approx(0.2)
     assert r.density == pytest.approx(0.2 / 8e-5)
-    assert r.inertia[:3] == pytest.approx(0.2 / 12 * np.array([0.04**2 + 0.02**2, 0.1**2 + 0.02**2, 0.1**2 + 0.04**2]), rel=1e-6)
+    assert r.inertia[:3] == pytest.approx(
+        0.2 / 12 * np.array([0.04**2 + 0.02**2, 0.1**2 + 0.02**2, 0.1**2 + 0.04**2]), rel=1e-6)
     assert r.inertia[3:] == pytest.approx(0.0, abs=1e-12)
 
 
 def _tree_digest(path: Path) -> dict[str, str]:
-    return {str(p.relative_to(path)): hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(path.rglob("*")) if p.is_file()}
+    return {str(p.relative_to(path)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(path.rglob("*")) if p.is_file()}
 
 
 def test_determinism_same_seed_same_vertices_and_bytes(manifest, tmp_path):

@@ -50,7 +50,8 @@ def _error(fn, *args) -> str:
         ({"mass": 0.3}, "exactly one of 'density'"),
         ({"mesh": "missing.stl"}, "mesh file 'missing.stl' not found"),
         ({"mesh": "m.txt"}, "must be one of .obj"),
-        ({"affordance": "{center: [0, 0], extents: [0.01, 0.01, 0.01]}"}, ".affordance.center: expected 3 values, got 2"),
+        ({"affordance": "{center: [0, 0], extents: [0.01, 0.01, 0.01]}"},
+         ".affordance.center: expected 3 values, got 2"),
         ({"affordance": "{center: [0, 0, 0], extents: [0.01, 0.01, 0.01], size: 1}"}, "unknown key 'size'"),
     ],
 )
@@ -86,7 +87,8 @@ def test_duplicate_id_between_file_and_procedural(tmp_path):
         ("version: 2\nobjects: []\n", "unsupported manifest version"),
         ("objects: []\n", "no objects"),
         (
-            "procedural: {seed: 0, density: 500, friction: 0.5, test_count: 0, categories: {mug: {count: 2, size: 3}}}\n",
+            "procedural: {seed: 0, density: 500, friction: 0.5, test_count: 0, "
+            "categories: {mug: {count: 2, size: 3}}}\n",
             "procedural.categories.mug: unknown key 'size'",
         ),
         (
@@ -94,13 +96,17 @@ def test_duplicate_id_between_file_and_procedural(tmp_path):
             "unknown generator 'spoon'",
         ),
         (
-            "procedural: {seed: 0, density: 500, friction: 0.5, test_count: 0, categories: {cup: {count: 2, affordance: true}}}\n",
+            "procedural: {seed: 0, density: 500, friction: 0.5, test_count: 0, "
+            "categories: {cup: {count: 2, affordance: true}}}\n",
             "has no grasped part",
         ),
-        ("procedural: {seed: 0, density: 0, friction: 0.5, test_count: 0, categories: {cup: {count: 2}}}\n", "'density' must be positive"),
+        ("procedural: {seed: 0, density: 0, friction: 0.5, test_count: 0, categories: {cup: {count: 2}}}\n",
+         "'density' must be positive"),
         ("procedural: {seed: 0, density: 5, friction: 0.5, test_count: 9, categories: {cup: {count: 2}}}\n", "exceeds"),
-        ("procedural: {seed: 0, density: 5, friction: 0.5, categories: {cup: {count: 2}}}\n", "missing required key 'test_count'"),
-        ("procedural: {seed: 0.5, density: 5, friction: 0.5, test_count: 0, categories: {cup: {count: 2}}}\n", "procedural.seed: expected an integer, got 0.5"),
+        ("procedural: {seed: 0, density: 5, friction: 0.5, categories: {cup: {count: 2}}}\n",
+         "missing required key 'test_count'"),
+        ("procedural: {seed: 0.5, density: 5, friction: 0.5, test_count: 0, categories: {cup: {count: 2}}}\n",
+         "procedural.seed: expected an integer, got 0.5"),
     ],
 )
 def test_bad_manifest_structure(tmp_path, text, expected):
@@ -113,7 +119,8 @@ def test_unreadable_manifest(tmp_path):
     assert "cannot read (No such file" in _error(load_manifest, tmp_path / "nope.yaml")
 
 
-def _entry(tmp_path: Path, mesh_bytes: bytes | None = None, mesh: trimesh.Trimesh | None = None, name: str = "m.stl", **change):
+def _entry(tmp_path: Path, mesh_bytes: bytes | None = None, mesh: trimesh.Trimesh | None = None, name: str = "m.stl",
+           **change):
     """The one entry of a manifest whose mesh file ``name`` holds ``mesh_bytes`` or ``mesh`` (default: a box)."""
     text = _yaml({**GOOD, "mesh": name, **change})
     if mesh_bytes is None:
@@ -149,7 +156,8 @@ def test_nan_vertices(tmp_path):
 
 
 def test_flat_mesh_is_not_a_solid(tmp_path):
-    flat = trimesh.Trimesh([[0, 0, 0], [0.05, 0, 0], [0, 0.05, 0], [0.01, 0.01, 0]], [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]], process=False)
+    flat = trimesh.Trimesh([[0, 0, 0], [0.05, 0, 0], [0, 0.05, 0], [0.01, 0.01, 0]],
+                           [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]], process=False)
     assert "all 4 vertices lie in one plane" in _mesh_error(_entry(tmp_path, mesh=flat, name="flat.ply"))
 
 
@@ -186,7 +194,8 @@ def test_small_hole_is_filled_exactly(tmp_path):
 def test_affordance_far_from_object(tmp_path):
     far = {"affordance": "{center: [0.5, 0.5, 0.5], extents: [0.01, 0.01, 0.01]}"}
     assert "does not touch the object" in _mesh_error(_entry(tmp_path, **far))
-    near = {"affordance": "{center: [0.025, 0.0, 0.0], extents: [0.01, 0.01, 0.01], rotation: [0.92388, 0.38268, 0, 0]}"}
+    near = {"affordance": "{center: [0.025, 0.0, 0.0], extents: [0.01, 0.01, 0.01], "
+                          "rotation: [0.92388, 0.38268, 0, 0]}"}
     validate_entry(_entry(tmp_path, **near), TOL)
 
 

@@ -84,7 +84,8 @@ def test_table_is_the_half_space_below_its_top() -> None:
 
 def test_margin_and_ignored_object() -> None:
     collider0 = SceneCollider(HAND, [(ConvexObject.from_parts([BOX.vertices]), _pose())], table_top_z=None, margin=0.0)
-    collider5 = SceneCollider(HAND, [(ConvexObject.from_parts([BOX.vertices]), _pose())], table_top_z=None, margin=0.005)
+    collider5 = SceneCollider(HAND, [(ConvexObject.from_parts([BOX.vertices]), _pose())], table_top_z=None,
+                              margin=0.005)
     hc = HandCollision(HAND)
     obj = fcl.CollisionObject(convex_shape(BOX.vertices), fcl.Transform())
     pos, quat, theta = _random_poses(400, seed=11)

@@ -20,8 +20,8 @@ from graspforge.sim import (
     Gates,
     GraspResult,
     GraspSimulator,
-    Physics,
     Phases,
+    Physics,
     Protocol,
     Recentre,
     Reproduce,
@@ -146,7 +146,8 @@ def test_sphere_too_large_for_the_hand_fails(grasp_type: str) -> None:
 
 @pytest.mark.parametrize("protocol", [
     Protocol(gravity=(0.0, 0.0, -1e12)),
-    Protocol(physics=Physics(integrator="Euler", timestep=0.01), actuators=Actuators(kp_scale=1e6, force_limit_scale=1e6)),
+    Protocol(physics=Physics(integrator="Euler", timestep=0.01),
+             actuators=Actuators(kp_scale=1e6, force_limit_scale=1e6)),
 ], ids=["absurd-gravity", "absurd-gains"])
 def test_unstable_physics_is_a_recorded_failure(protocol: Protocol, tmp_path, monkeypatch) -> None:
     import logging
@@ -275,7 +276,8 @@ def test_self_collision_gate_rejects_crossed_fingers(cylinder_sim: GraspSimulato
         r = GraspSimulator(hand, cylinder(), Protocol(phases=phases)).simulate("crossed", *wrap_pose(0.03))
         assert not r.success and r.failure_reason == "self_collision" and r.self_penetration_m > 0.005
         off = Protocol(phases=phases, gates=Gates(max_self_penetration_m=None))
-        assert GraspSimulator(hand, cylinder(), off).simulate("crossed", *wrap_pose(0.03)).failure_reason != "self_collision"
+        assert (GraspSimulator(hand, cylinder(), off).simulate("crossed", *wrap_pose(0.03)).failure_reason
+                != "self_collision")
 
 
 def test_penetration_gate_is_configurable(cylinder_sim: GraspSimulator) -> None:
@@ -390,7 +392,8 @@ def test_kinematic_recentring_refines_the_move_without_dynamics() -> None:
     sim.place(pose[0] + r.wrist_shift, pose[1], theta_open)
     touched = {HAND.links[i].name for i in np.flatnonzero(sim.closer.close_kinematic(m, d, theta_open, theta_close))}
     assert {"thumb_distal", "index_distal"} <= touched  # the kinematic closing at the labelled pose reaches both
-    unrefined = GraspSimulator(HAND, rod, dataclasses.replace(KINEMATIC, recentre=Recentre(trials=1, kinematic_trials=0)))
+    unrefined = GraspSimulator(HAND, rod,
+                               dataclasses.replace(KINEMATIC, recentre=Recentre(trials=1, kinematic_trials=0)))
     first_move = unrefined.simulate("pen_pinch", *pose).wrist_shift
     assert np.linalg.norm(r.wrist_shift - first_move) > 0.001  # the refinement moved it on
     missed = GraspSimulator(HAND, rod, dataclasses.replace(KINEMATIC, recentre=Recentre(trials=0))).simulate(

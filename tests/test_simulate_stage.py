@@ -12,13 +12,13 @@ import pyarrow.parquet as pq
 import pytest
 from test_simulate import HAND, cylinder, wrap_pose
 
-from graspforge.executors import LocalExecutor
 from graspforge.artifacts import SchemaVersionError
 from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.candidates import CANDIDATES_TABLE
 from graspforge.artifacts.objects import ObjectsReader
-from graspforge.sim import GraspResult, Protocol, SimObject
+from graspforge.executors import LocalExecutor
 from graspforge.runner import run_stage
+from graspforge.sim import GraspResult, Protocol, SimObject
 from graspforge.stage import FinalizeResult, Stage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage, summary_table
 from graspforge.store import Workspace
@@ -87,7 +87,8 @@ def candidate_rows(oid: str) -> dict[str, Any]:
     pruned = [False] * (N_GOOD + N_FAR) + [True] * N_PRUNED
     t = HAND.grasp_type_names.index("medium_wrap")
     return {
-        "object_id": [oid] * n, "candidate": list(range(n)), "point_index": [0] * n, "sample_index": [0] * n, "depth_index": [0] * n,
+        "object_id": [oid] * n, "candidate": list(range(n)), "point_index": [0] * n, "sample_index": [0] * n,
+        "depth_index": [0] * n,
         "rotation_index": [0] * n, "type_index": [t] * n, "grasp_type": ["medium_wrap"] * n,
         "point": [[0.03, 0.0, 0.0]] * n, "normal": [[1.0, 0.0, 0.0]] * n, "depth_m": [0.0] * n,
         "rotation_rad": [0.0] * n, "wrist_pos": [p.tolist() for p in poses], "wrist_quat": [q.tolist()] * n,
@@ -116,7 +117,8 @@ def simulate(ws: Workspace, force: bool = False, **kw):
 
 
 def grasps(art) -> dict[str, list]:
-    return pq.read_table(art.path / "grasps").sort_by([("object_id", "ascending"), ("candidate", "ascending")]).to_pydict()
+    return (pq.read_table(art.path / "grasps")
+            .sort_by([("object_id", "ascending"), ("candidate", "ascending")]).to_pydict())
 
 
 @pytest.mark.parametrize("chunk_size", [3, 100])
