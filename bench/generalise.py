@@ -3,7 +3,8 @@
 Usage::
 
     python bench/generalise.py [--sets tuning,report] [--points 16] [--depths 3] [--depth-step 0.03]
-                               [--rotations 4] [--recheck 400] [--workspace DIR] [--set KEY=VALUE ...]
+                               [--rotations 4] [--recheck 1000] [--manifest FILE] [--workspace DIR]
+                               [--set KEY=VALUE ...]
 
 It builds the default object library (``objects_manifest.yaml``) with the real ``objects``
 stage, samples the chosen object sets with the real ``sample`` stage on one grid (default the
@@ -237,8 +238,12 @@ def main() -> None:
     ap.add_argument("--depths", type=int, default=3)
     ap.add_argument("--depth-step", type=float, default=0.03, help="metres between depths")
     ap.add_argument("--rotations", type=int, default=4)
-    ap.add_argument("--recheck", type=int, default=400, help="successes (and failures) per set re-run at 2x")
+    ap.add_argument("--recheck", type=int, default=1000,
+                    help="successes (and failures) per set re-run at 2x (1,000: a 4 %% rate is known to +-0.65 points)")
     ap.add_argument("--objects", default="", help="only these comma-separated object ids (overrides --sets)")
+    ap.add_argument("--manifest", type=Path, default=REPO / "objects_manifest.yaml",
+                    help="objects manifest to build the library from (default the repository's; a copy with another "
+                         "procedural seed gives objects nobody has seen)")
     ap.add_argument("--workspace", type=Path, help="reuse this workspace (objects/sample artifacts are cached)")
     ap.add_argument("--dump", type=Path, help="write each set's grasps table to DUMP/<set>.parquet")
     ap.add_argument("--set", dest="overrides", action="append", default=[], help="simulate config KEY=VALUE")
@@ -248,7 +253,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         ws = Workspace(args.workspace or tmp / "ws")
-        objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=REPO / "objects_manifest.yaml"), ws,
+        objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=args.manifest), ws,
                             executor=LocalExecutor(2)).artifact
         library = ObjectsReader(objects)
         lib = library.table.to_pydict()
