@@ -70,7 +70,8 @@ def test_poses_free_of_mujoco_self_contacts(name: str) -> None:
     for theta in (g.open, g.close):
         index.set_hand(model, data, np.zeros(3), IDENTITY, theta)
         mujoco.mj_forward(model, data)
-        hand_hand = [c for c in data.contact[: data.ncon] if index.geom_link[c.geom1] >= 0 and index.geom_link[c.geom2] >= 0]
+        hand_hand = [c for c in data.contact[: data.ncon]
+                     if index.geom_link[c.geom1] >= 0 and index.geom_link[c.geom2] >= 0]
         assert hand_hand == []
 
 
@@ -101,4 +102,34 @@ def test_medium_wrap_encloses_a_6cm_cylinder() -> None:
     _close(model, data, index, HAND.grasp_type("medium_wrap"))
     touching = {HAND.link_names[i] for i in index.touching_links(model, data, [model.geom("obj").id])}
     assert "thumb_distal" in touching
-    assert sum(any(f"{f}_{p}" in touching for p in ("proximal", "middle", "distal")) for f in ("index", "middle", "ring", "little")) >= 3
+    assert sum(any(f"{f}_{p}" in touching for p in ("proximal", "middle", "distal"))
+               for f in ("index", "middle", "ring", "little")) >= 3
+
+
+@pytest.mark.parametrize("mode", [True, "thumb", False])
+def test_self_collision_modes_pick_the_hand_pairs_mujoco_collides(mode: bool | str) -> None:
+    """MuJoCo's contype/conaffinity rule over the compiled geoms: ``"thumb"`` lets exactly the thumb's links
+    meet the other fingers' (not finger with finger, not the palm), True every link pair, False none; every
+    hand geom still collides with an object."""
+    builder = ModelBuilder()
+    builder.add_hand(HAND, self_collision=mode)
+    obj = builder.spec.worldbody.add_geom(name="obj", type=mujoco.mjtGeom.mjGEOM_SPHERE, size=[0.01, 0, 0])
+    model = builder.compile()
+    link = HandIndex.from_model(HAND, model).geom_link
+    finger = np.array([HAND.links[li].finger if li >= 0 else "object" for li in link])
+    ct, ca = model.geom_contype, model.geom_conaffinity
+
+    def collides(a: int, b: int) -> bool:
+        return bool(ct[a] & ca[b] or ct[b] & ca[a])
+
+    hand_geoms = np.flatnonzero(link >= 0)
+    obj_id = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, obj.name)
+    assert all(collides(g, obj_id) for g in hand_geoms)
+    thumb = HAND.fingers[0]
+    for i, a in enumerate(hand_geoms):
+        for b in hand_geoms[i + 1:]:
+            if link[a] == link[b]:
+                continue
+            thumb_pair = (finger[a] == thumb) != (finger[b] == thumb) and "" not in (finger[a], finger[b])
+            expected = {True: True, False: False, "thumb": thumb_pair}[mode]
+            assert collides(a, b) == expected, (HAND.links[link[a]].name, HAND.links[link[b]].name)

@@ -10,11 +10,12 @@ Models that hold a hand are composed by ``graspforge.sim.builder.ModelBuilder``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import mujoco
 import numpy as np
 
-from graspforge.hand.spec import GeomSpec, HandSpec
+from graspforge.hand.spec import GeomSpec, HandSpec, LinkSpec
 
 MOCAP_BODY = "hand_mocap"
 ROOT_JOINT = "hand_root"
@@ -44,13 +45,22 @@ def _set_shape(geom: mujoco.MjsGeom, g: GeomSpec) -> None:
         geom.size = [g.radius, 0.0, 0.0]
 
 
+def _contact_bits(hand: HandSpec, link: LinkSpec, self_collision: bool | str) -> tuple[int, int]:
+    """(contype, conaffinity) of ``link``'s geoms for ``add_hand``'s ``self_collision``."""
+    if self_collision is True:
+        return 1, 1
+    if self_collision == "thumb" and link.finger:
+        return (2 | 4, 1) if link.finger == hand.fingers[0] else (2, 1 | 4)
+    return 2, 1
+
+
 def add_hand(
     spec: mujoco.MjSpec,
     hand: HandSpec,
     *,
     palm_pos: tuple[float, float, float] = (0.0, 0.0, 0.0),
     palm_quat: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0),
-    self_collision: bool = True,
+    self_collision: bool | Literal["thumb"] = True,
     condim: int | None = None,
     friction: tuple[float, float, float] | None = None,
     solref: tuple[float, float] | None = None,
@@ -61,13 +71,16 @@ def add_hand(
     Args:
         palm_pos, palm_quat: initial wrist pose (palm frame in world; metres, (w, x, y, z)); the
             mocap body starts there too.
-        self_collision: keep contacts between non-adjacent hand links (parent/child pairs are
-            filtered by MuJoCo); False turns hand–hand contacts off via contype/conaffinity
-            (hand geoms: contype 2, conaffinity 1; objects keep the default 1/1).
+        self_collision: contacts between non-adjacent hand links (parent/child pairs are filtered
+            by MuJoCo): True, every such pair; ``"thumb"``, only the thumb's links with the other
+            fingers' links; False, none. Set via contype/conaffinity, objects keeping the default
+            1/1: hand geoms contype 2, conaffinity 1 (no hand–hand pair matches) for False; for
+            ``"thumb"`` the thumb's geoms add contype bit 4 and the other fingers' conaffinity bit 4.
         condim, friction, solref, solimp: override the spec's contact settings for hand geoms.
     """
     c = hand.contact
-    contype, conaffinity = (1, 1) if self_collision else (2, 1)
+    if self_collision not in (True, False, "thumb"):
+        raise ValueError(f"self_collision must be True, False or 'thumb', got {self_collision!r}")
     world = spec.worldbody
     world.add_body(name=MOCAP_BODY, mocap=True, pos=palm_pos, quat=palm_quat)
     tips = {t.link: t for t in hand.tips}
@@ -83,6 +96,7 @@ def add_hand(
             js = hand.joints[j]
             body.add_joint(name=js.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=js.axis, range=[js.lower, js.upper],
                            limited=mujoco.mjtLimited.mjLIMITED_TRUE, damping=js.damping, armature=js.armature)
+        contype, conaffinity = _contact_bits(hand, link, self_collision)
         for k, g in enumerate(link.geoms):
             geom = body.add_geom(
                 name=geom_name(link.name, k), contype=contype, conaffinity=conaffinity, condim=condim or c.condim,

@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import mujoco
 import numpy as np
@@ -99,7 +99,7 @@ class ModelBuilder:
         _set_physics(spec.option, physics or Physics(), gravity)
         spec.visual.global_.offwidth, spec.visual.global_.offheight = offscreen
 
-    def add_hand(self, hand: HandSpec, *, self_collision: bool = True,
+    def add_hand(self, hand: HandSpec, *, self_collision: bool | Literal["thumb"] = True,
                  light: bool = True) -> None:
         """The hand at the origin (place it with ``HandIndex.set_hand``), with the builder's contact
         settings (the hand spec's own when the builder has none); ``light``: a directional light."""

@@ -288,8 +288,12 @@ class Protocol:
         "Contact dimensionality while the fingers close on the welded object (simulate only): 3 = sliding "
         "friction, no torsional or rolling friction to resist a spin or roll of an object that cannot move; "
         "contact.condim from the weld's release on. null: contact.condim throughout.")
-    hand_self_collision: bool = knob(False,
-        "Hand-hand contacts in the physics; off: fingers close in parallel (the self_collision gate rejects overlaps).")
+    hand_self_collision: bool | Literal["thumb"] = knob(False,
+        "Hand-hand contacts in the physics. false: fingers close through each other and the self_collision gate "
+        "rejects the overlaps. thumb: the thumb's links collide with the other fingers', so a thumb closing over "
+        "them rests on them (tuning objects: valid 8.0 -> 9.4 %, medium wrap 7.8 -> 14.4 %), but those labels "
+        "execute worse in cluttered scenes (cpu-mini oracle SR 60.0 -> 36.2 %), so it is not the default "
+        "(docs/simulate.md, session 7); true: every non-adjacent link pair.")
     duration_scale: float = knob(1.0,
         "Multiplies every phase duration and the shake's cycle count (label-stability checks).")
 
@@ -300,6 +304,8 @@ class Protocol:
             raise ValueError(f"noslip_iterations must be >= 0, got {self.noslip_iterations}")
         if self.object_friction is not None and self.object_friction <= 0:
             raise ValueError(f"object_friction must be > 0, got {self.object_friction}")
+        if self.hand_self_collision not in (True, False, "thumb"):
+            raise ValueError(f"hand_self_collision must be true, false or thumb, got {self.hand_self_collision!r}")
 
     def steps(self, seconds: float) -> int:
         """Steps of ``seconds`` of simulated time, scaled by ``duration_scale`` (at least 1)."""
