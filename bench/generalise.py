@@ -38,6 +38,7 @@ import dataclasses
 import re
 import tempfile
 import time
+import zlib
 from collections import Counter, defaultdict
 from pathlib import Path
 
@@ -249,7 +250,6 @@ def main() -> None:
     ap.add_argument("--set", dest="overrides", action="append", default=[], help="simulate config KEY=VALUE")
     args = ap.parse_args()
     hand = load_hand()
-    rng = np.random.default_rng(0)
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         ws = Workspace(args.workspace or tmp / "ws")
@@ -280,6 +280,8 @@ def main() -> None:
             robust_steps += int(np.sum(table["robust_steps"]))
             report(name, table, categories, hand)
             if args.recheck:
+                # each set draws its re-runs from its own seed: the figure does not depend on the sets run before it
+                rng = np.random.default_rng(zlib.crc32(name.encode()))
                 flips = recheck(hand, library, stability_protocols(config.protocol), table, args.recheck, rng)
                 for check, counts in flips.items():
                     print(f"label stability ({check}):",
