@@ -184,14 +184,19 @@ class HandIndex:
 
     def touching_links(self, model: mujoco.MjModel, data: mujoco.MjData, geom_ids) -> set[int]:
         """Indices of hand links in contact (dist < 0) with any of ``geom_ids`` (object geoms)."""
-        targets = set(int(g) for g in geom_ids)
-        out: set[int] = set()
-        for con in data.contact[: data.ncon]:
-            g1, g2 = int(con.geom1), int(con.geom2)
-            if con.dist >= 0:
-                continue
-            if g1 in targets and self.geom_link[g2] >= 0:
-                out.add(int(self.geom_link[g2]))
-            elif g2 in targets and self.geom_link[g1] >= 0:
-                out.add(int(self.geom_link[g1]))
+        targets = np.zeros(model.ngeom, dtype=bool)
+        targets[np.asarray(list(geom_ids), dtype=int)] = True
+        return set(np.flatnonzero(self.touching_mask(data, targets)).tolist())
+
+    def touching_mask(self, data: mujoco.MjData, targets: np.ndarray) -> np.ndarray:
+        """(L,) bool: which hand links are in contact (dist < 0) with a geom where ``targets``
+        ((model.ngeom,) bool) is set; vectorised over ``data.contact`` (the closings' hot path)."""
+        out = np.zeros(len(self.link_body_ids), dtype=bool)
+        ncon = data.ncon
+        if ncon:
+            c = data.contact
+            g1, g2 = c.geom1[:ncon], c.geom2[:ncon]
+            t1, t2 = targets[g1], targets[g2]
+            link = self.geom_link[np.where(t1, g2, g1)]
+            out[link[(t1 ^ t2) & (link >= 0) & (c.dist[:ncon] < 0)]] = True
         return out

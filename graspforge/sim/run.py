@@ -543,15 +543,7 @@ class FingerCloser:
 
     def touching_links(self, data: mujoco.MjData) -> np.ndarray:
         """(L,) bool: which hand links are in contact (dist < 0) with the contact geoms."""
-        out = np.zeros(len(self.hand.links), dtype=bool)
-        ncon = data.ncon
-        if ncon:
-            c, geom_link = data.contact, self.index.geom_link
-            g1, g2 = c.geom1[:ncon], c.geom2[:ncon]
-            o1, o2 = self._geom_obj[g1], self._geom_obj[g2]
-            link = geom_link[np.where(o1, g2, g1)]
-            out[link[(o1 ^ o2) & (link >= 0) & (c.dist[:ncon] < 0)]] = True
-        return out
+        return self.index.touching_mask(data, self._geom_obj)
 
 
 def perturbations(grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray, n: int, offset_m: float,
