@@ -3,8 +3,8 @@
 Usage::
 
     python bench/generalise.py [--sets tuning,report] [--points 16] [--depths 3] [--depth-step 0.03]
-                               [--rotations 4] [--recheck 1000] [--manifest FILE] [--workspace DIR]
-                               [--set KEY=VALUE ...]
+                               [--rotations 4] [--recheck 1000] [--shake-hazard 0] [--manifest FILE]
+                               [--workspace DIR] [--set KEY=VALUE ...]
 
 It builds the default object library (``objects_manifest.yaml``) with the real ``objects``
 stage, samples the chosen object sets with the real ``sample`` stage on one grid (default the
@@ -25,7 +25,8 @@ beside the paper's Table I),
 gate rejections; label stability (up to ``--recheck`` successes and as many simulated failures
 per set re-run with every phase twice as long: success -> failure flips among successes and
 failure -> success flips among failures, separately; and the same re-runs with the timestep 5 %
-shorter, the protocol's numerical floor for that figure); throughput in candidates/s per core
+shorter, the protocol's numerical floor for that figure); with ``--shake-hazard N``, how many of N
+successes each extra shake pulse per axis loses (1 -> 2 .. 3 -> 4); throughput in candidates/s per core
 (process CPU time) and efficiency (share of the stage's CPU time spent inside MuJoCo: ``mj_step``, and
 the kinematic closing's ``mj_kinematics`` and ``mj_collision``),
 and the robustness re-test's extra cost (its steps over the other steps).
@@ -162,6 +163,26 @@ def recheck(hand, library: ObjectsReader, protocols: dict[str, Protocol], table:
     return flips
 
 
+def shake_hazard(hand, library: ObjectsReader, protocol: Protocol, table: dict, n: int, rng: np.random.Generator,
+                 max_cycles: int = 4) -> list[tuple[int, int, int]]:
+    """Up to ``n`` successes re-run with 1 .. ``max_cycles`` shake pulses per axis (robust re-test off):
+    per c, (c, failed with c + 1 pulses, passed with c). A criterion whose labels do not depend on the
+    shake's length loses none from one c to the next; a constant loss per pulse is a total that drifts."""
+    rows = sorted(rng.permutation(np.flatnonzero(np.array(table["success"])))[:n])
+    base = dataclasses.replace(protocol, robust=dataclasses.replace(protocol.robust, enabled=False))
+    ok = np.zeros((len(rows), max_cycles), dtype=bool)
+    for c in range(1, max_cycles + 1):
+        p = dataclasses.replace(base, shake=dataclasses.replace(base.shake, cycles=c))
+        sims: dict[str, GraspSimulator] = {}
+        for k, i in enumerate(rows):
+            oid = table["object_id"][i]
+            if oid not in sims:
+                sims[oid] = GraspSimulator(hand, SimObject.from_record(library.object(oid)), p)
+            ok[k, c - 1] = sims[oid].simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
+                                              np.array(table["wrist_quat"][i], dtype=float)).success
+    return [(c, int((ok[:, c - 1] & ~ok[:, c]).sum()), int(ok[:, c - 1].sum())) for c in range(1, max_cycles)]
+
+
 def stability_protocols(protocol: Protocol) -> dict[str, Protocol]:
     """The label-stability re-runs: the issue's check (every phase twice as long) and the protocol's
     numerical floor (the timestep 5 % shorter, every duration the same: a label that flips under it is
@@ -241,6 +262,9 @@ def main() -> None:
     ap.add_argument("--rotations", type=int, default=4)
     ap.add_argument("--recheck", type=int, default=1000,
                     help="successes (and failures) per set re-run at 2x (1,000: a 4 %% rate is known to +-0.65 points)")
+    ap.add_argument("--shake-hazard", type=int, default=0,
+                    help="successes per set re-run with 1-4 shake pulses per axis: labels lost per extra pulse "
+                         "(0: off)")
     ap.add_argument("--objects", default="", help="only these comma-separated object ids (overrides --sets)")
     ap.add_argument("--manifest", type=Path, default=REPO / "objects_manifest.yaml",
                     help="objects manifest to build the library from (default the repository's; a copy with another "
@@ -286,6 +310,11 @@ def main() -> None:
                 for check, counts in flips.items():
                     print(f"label stability ({check}):",
                           "; ".join(f"{k} {c}/{m} = {fraction(c, m).strip()}" for k, (c, m) in counts.items()))
+            if args.shake_hazard:
+                rng = np.random.default_rng(zlib.crc32(name.encode()) + 1)
+                hazard = shake_hazard(hand, library, config.protocol, table, args.shake_hazard, rng)
+                print("shake length: successes lost by one more pulse per axis:", "; ".join(
+                    f"{c} -> {c + 1} {lost}/{held} = {fraction(lost, held).strip()}" for c, lost, held in hazard))
     print(f"\nmujoco {mujoco.__version__}; grid {args.points} points x {args.depths} depths "
           f"({args.depth_step * 1000:.0f} mm apart) x {args.rotations} rotations x {len(hand.grasp_types)} types")
     print(f"throughput: {candidates / cpu:,.1f} candidates/s/core ({candidates} candidates, {cpu:,.1f} s process CPU)")

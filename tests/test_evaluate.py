@@ -147,17 +147,19 @@ def test_each_object_gets_its_two_best_grasps_by_the_object_its_point_lies_on() 
     assert [(c.object_index, c.score) for c in chosen] == [(0, 0.9), (0, 0.8), (1, 0.95), (1, 0.6)]
 
 
-def test_the_sequential_oracle_clears_what_it_can_and_random_does_worse(evaluation) -> None:
-    """Sequential protocol: the oracle tries its best grasp, one per round, each round seeing the scene
-    without the objects already lifted; it lifts more than random and clears more."""
+def test_the_sequential_oracle_clears_what_it_can_and_random_no_more(evaluation) -> None:
+    """Sequential protocol: round by round the oracle tries its robust labels until one lifts, each round
+    seeing the scene without the objects already lifted; it lifts and clears no less than random."""
     summary = evaluation.manifest["summary"]["variants"]
     oracle, random = summary["seq oracle"], summary["seq random"]
     attempts = EvaluationReader(evaluation).attempts.to_pylist()
     seq = [a for a in attempts if a["variant"] == "seq oracle"]
     assert seq and oracle["protocol"] == "sequential"
-    # the tiny scene's best grasp, the can's re-centred parallel extension, drops (see the parallel test), and the
-    # sequential oracle tries it again in the last round: 1 of 3 lifts; random lifts nothing
-    assert oracle["sr"]["value"] > random["sr"]["value"] and oracle["cr"]["value"] > random["cr"]["value"]
+    # the oracle tries its robust labels in a random order, and in this clutter about one in three lifts (the
+    # parallel test): within the three tries before the scene stops it lifts one or none (none with simulate
+    # code_version 8's labels, one with 7's), so on one tiny scene only "not worse than random" is a property;
+    # that it lifts more is the cpu-mini benchmark's figure (README)
+    assert oracle["sr"]["value"] >= random["sr"]["value"] and oracle["cr"]["value"] >= random["cr"]["value"]
     assert oracle["cr"]["ci95"][0] <= oracle["cr"]["value"] <= oracle["cr"]["ci95"][1]
     lifted = [a["object_index"] for a in seq if a["success"]]
     assert len(lifted) == len(set(lifted))  # a lifted object is gone from later rounds

@@ -25,6 +25,7 @@ from graspforge.sim import (
     Protocol,
     Recentre,
     Reproduce,
+    Shake,
     SimObject,
 )
 from graspforge.sim.run import perturbations
@@ -194,6 +195,33 @@ def test_shake_profile_is_smooth_and_bounded() -> None:
     accel = np.diff(np.vstack([np.zeros(3), path]), n=2, axis=0) / dt**2
     assert np.abs(accel).max() < 83.2 * p.shake.amplitude_m * p.shake.frequency_hz**2 * 1.01
     assert len(Protocol(duration_scale=2.0).shake_trajectory()) == 2 * len(path)
+
+
+def test_per_cycle_shake_bounds_the_motion_per_pulse_set(monkeypatch) -> None:
+    """shake.per_cycle: the shake's checks measure from the pose the shake starts in, with the success
+    thresholds times the pulses per axis (2 at duration_scale 2); the release, settle and hold keep them."""
+    calls: list[tuple[float, int]] = []  # (scale, id of the reference pose) per check
+    fell = GraspSimulator._fell
+
+    def spy(self: GraspSimulator, ref: tuple, scale: float = 1.0) -> bool:
+        calls.append((scale, id(ref)))
+        return fell(self, ref, scale)
+
+    monkeypatch.setattr(GraspSimulator, "_fell", spy)
+    shake_checks = -(-len(Protocol(duration_scale=2.0).shake_trajectory()) // Phases().check_steps)
+    for per_cycle, scale in ((False, 2.0), (True, 2.0), (True, 1.0)):
+        p = Protocol(duration_scale=scale)  # no robust re-test: the shake's are the last checks
+        p = dataclasses.replace(p, shake=Shake(per_cycle=per_cycle),
+                                robust=dataclasses.replace(p.robust, enabled=False))
+        calls.clear()
+        assert GraspSimulator(HAND, cylinder(), p).simulate("medium_wrap", *wrap_pose(0.03)).success
+        scales = [c[0] for c in calls]
+        if per_cycle and scale == 2.0:
+            assert scales[-shake_checks:] == [2.0] * shake_checks and set(scales[:-shake_checks]) == {1.0}
+            # the shake's reference is its own, not the settled pose the hold measured from
+            assert calls[-1][1] != calls[-shake_checks - 1][1]
+        else:
+            assert set(scales) == {1.0}
 
 
 def degrees(pose: dict[str, list[float]]) -> np.ndarray:

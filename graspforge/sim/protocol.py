@@ -143,6 +143,11 @@ class Shake:
     frequency_hz: float = knob(4.0,
         "Pulse frequency f (Hz): peak acceleration ≈ 83 A f² (6.7 m/s² ≈ 0.68 g at the defaults).")
     cycles: int = knob(1, "Pulses per axis (multiplied by ``duration_scale``).")
+    per_cycle: bool = knob(True,
+        "true (code_version 8): the shake's motion is measured from the pose it starts in, against the success "
+        "thresholds times the pulses per axis: they bound the mean motion per pulse set, so a shake twice as "
+        "long tests the same (a grasp creeping ~1-2 deg per pulse set crossed the total's 15 deg at one length "
+        "and not the other); false: the total motion since the settled pose (code_version 7).")
 
     def __post_init__(self) -> None:
         if self.amplitude_m < 0 or self.frequency_hz <= 0 or self.cycles < 0:
@@ -151,11 +156,13 @@ class Shake:
 
 @dataclass
 class Success:
-    """Success = after the shake the object moved less than both thresholds relative to the palm."""
+    """Success = the object moved less than both thresholds relative to the palm: since closure while the
+    release and settle run, since the settled pose in the hold, and per pulse set in the shake
+    (``shake.per_cycle``)."""
 
     max_displacement_m: float = knob(0.05,
         "Translation of the object's COM in the palm frame (m): since the settled pose (phases.settle_max_s), "
-        "and, while the release and settle run, since closure.")
+        "while the release and settle run since closure, in the shake per pulse set (shake.per_cycle).")
     max_rotation_deg: float = knob(15.0, "Rotation of the object relative to the palm (degrees), measured alike.")
 
 

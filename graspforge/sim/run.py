@@ -119,6 +119,7 @@ class GraspSimulator:
         self._self_pairs = _self_collision_pairs(hand, self.model, idx.geom_link)
         self.closer = FingerCloser(hand, self.model, idx, ph, self.gm.object_geoms)
         self._shake = protocol.shake_trajectory()
+        self._shake_cycles = round(protocol.shake.cycles * protocol.duration_scale) if protocol.shake.per_cycle else 0
         self._k = ph.check_steps
         self._oq = self.gm.object_qpos_adr
         self._ov = self.gm.object_dof_adr
@@ -158,9 +159,10 @@ class GraspSimulator:
         v, ph = self._qvel[self._ov:self._ov + 6], self.protocol.phases
         return bool(np.linalg.norm(v[:3]) < ph.rest_speed and np.linalg.norm(v[3:]) < ph.rest_angular_speed)
 
-    def _fell(self, ref: tuple[np.ndarray, np.ndarray]) -> bool:
+    def _fell(self, ref: tuple[np.ndarray, np.ndarray], scale: float = 1.0) -> bool:
+        """Whether the object moved past the success thresholds (times ``scale``) since ``ref``."""
         disp, rot = self._moved(ref)
-        return disp >= self._max_disp or rot >= self._max_rot
+        return disp >= scale * self._max_disp or rot >= scale * self._max_rot
 
     def _step(self, t: _Trace, n: int) -> None:
         """``n`` steps in C, counted in ``t``, then the instability check."""
@@ -382,13 +384,16 @@ class GraspSimulator:
         path = d.mocap_pos[idx.mocap_id] + self._shake @ d.xmat[idx.palm_body_id].reshape(3, 3).T
         mocap = d.mocap_pos[idx.mocap_id]
         last = len(path) - 1
+        scale = 1.0
+        if self._shake_cycles:  # shake.per_cycle: the thresholds bound the motion per pulse set, from here
+            ref, scale = self._relative(), self._shake_cycles
         for i, target in enumerate(path):
             mocap[:] = target
             mujoco.mj_step(m, d)
             t.steps += 1
             if i % k == k - 1 or i == last:
                 self._check()
-                if self._fell(ref):
+                if self._fell(ref, scale):
                     return "fell_during_shake"
         return ""
 

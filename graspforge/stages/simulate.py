@@ -83,8 +83,9 @@ class SimulateStage(Stage):
     #: (``protocol.recentre``): a closing that missed a key link runs again with the wrist moved toward
     #: the object (grasps table version 3: ``wrist_shift``, ``wrist_pos`` the moved pose). 7: the kinematic
     #: closing (``phases.closing``): the fingers close to the object without dynamics, then press; the
-    #: re-centring's moves are refined by kinematic closings (``recentre.kinematic_trials``).
-    code_version = 7
+    #: re-centring's moves are refined by kinematic closings (``recentre.kinematic_trials``). 8: the shake's
+    #: thresholds bound its motion per pulse set, measured from the pose it starts in (``shake.per_cycle``).
+    code_version = 8
 
     def bind(self, config: SimulateConfig, workspace: Workspace, input_ids: dict[str, str]) -> SimulateConfig:
         return inherit_inputs(config, workspace, input_ids, (("objects", "candidates", "objects"),))
