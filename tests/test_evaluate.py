@@ -1,6 +1,6 @@
 """Stage evaluate on a tiny test scene built by the real stages: the oracle scores high and random lower
-in both protocols, the artifact holds every attempt, a summary, a report with plots and pictures; the
-sequential protocol's stops and re-rendered views; the oracle's diagnosis; the nightly gate."""
+(in the sequential protocol: no higher), the artifact holds every attempt, a summary, a report with plots
+and pictures; the sequential protocol's stops and re-rendered views; the oracle's diagnosis; the nightly gate."""
 
 from __future__ import annotations
 
