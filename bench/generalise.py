@@ -131,6 +131,20 @@ def simulate(config: SimulateConfig, inputs: dict[str, Artifact], out: Path) -> 
     return table.to_pydict(), cpu, physics.seconds
 
 
+def resimulate(hand, library: ObjectsReader, protocol: Protocol, table: dict, rows) -> list:
+    """The grasps table's ``rows`` (its wrist poses and types) simulated again under ``protocol``, one
+    simulator per object: their ``GraspResult``s, in the order of ``rows``."""
+    sims: dict[str, GraspSimulator] = {}
+    out = []
+    for i in rows:
+        oid = table["object_id"][i]
+        if oid not in sims:
+            sims[oid] = GraspSimulator(hand, SimObject.from_record(library.object(oid)), protocol)
+        out.append(sims[oid].simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
+                                      np.array(table["wrist_quat"][i], dtype=float)))
+    return out
+
+
 def recheck(hand, library: ObjectsReader, protocols: dict[str, Protocol], table: dict, n: int,
             rng: np.random.Generator) -> dict[str, dict[str, tuple[int, int]]]:
     """Re-run up to ``n`` successes and ``n`` simulated failures under each of ``protocols``: per
@@ -139,21 +153,14 @@ def recheck(hand, library: ObjectsReader, protocols: dict[str, Protocol], table:
     robust = np.array(table["robust"])
     simulated = np.array(table["failure_reason"]) != "pruned"
     picks = {
-        "success": rng.permutation(np.flatnonzero(success))[:n],
-        "failure": rng.permutation(np.flatnonzero(simulated & ~success))[:n],
+        "success -> failure": sorted(rng.permutation(np.flatnonzero(success))[:n]),
+        "failure -> success": sorted(rng.permutation(np.flatnonzero(simulated & ~success))[:n]),
     }
     flips = {}
     for name, protocol in protocols.items():
-        sims: dict[str, GraspSimulator] = {}
-        out = {"success -> failure": [0, 0], "failure -> success": [0, 0], "robust -> not robust": [0, 0]}
-        for kind, rows in picks.items():
-            for i in sorted(rows):
-                oid = table["object_id"][i]
-                if oid not in sims:
-                    sims[oid] = GraspSimulator(hand, SimObject.from_record(library.object(oid)), protocol)
-                r = sims[oid].simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
-                                       np.array(table["wrist_quat"][i], dtype=float))
-                key = "success -> failure" if kind == "success" else "failure -> success"
+        out = {key: [0, 0] for key in (*picks, "robust -> not robust")}
+        for key, rows in picks.items():
+            for i, r in zip(rows, resimulate(hand, library, protocol, table, rows)):
                 out[key][0] += r.success != success[i]
                 out[key][1] += 1
                 if robust[i]:
@@ -170,16 +177,8 @@ def shake_hazard(hand, library: ObjectsReader, protocol: Protocol, table: dict, 
     shake's length loses none from one c to the next; a constant loss per pulse is a total that drifts."""
     rows = sorted(rng.permutation(np.flatnonzero(np.array(table["success"])))[:n])
     base = dataclasses.replace(protocol, robust=dataclasses.replace(protocol.robust, enabled=False))
-    ok = np.zeros((len(rows), max_cycles), dtype=bool)
-    for c in range(1, max_cycles + 1):
-        p = dataclasses.replace(base, shake=dataclasses.replace(base.shake, cycles=c))
-        sims: dict[str, GraspSimulator] = {}
-        for k, i in enumerate(rows):
-            oid = table["object_id"][i]
-            if oid not in sims:
-                sims[oid] = GraspSimulator(hand, SimObject.from_record(library.object(oid)), p)
-            ok[k, c - 1] = sims[oid].simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
-                                              np.array(table["wrist_quat"][i], dtype=float)).success
+    ok = np.array([[r.success for r in resimulate(hand, library, dataclasses.replace(
+        base, shake=dataclasses.replace(base.shake, cycles=c)), table, rows)] for c in range(1, max_cycles + 1)]).T
     return [(c, int((ok[:, c - 1] & ~ok[:, c]).sum()), int(ok[:, c - 1].sum())) for c in range(1, max_cycles)]
 
 

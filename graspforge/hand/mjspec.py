@@ -192,11 +192,18 @@ class HandIndex:
         """(L,) bool: which hand links are in contact (dist < 0) with a geom where ``targets``
         ((model.ngeom,) bool) is set; vectorised over ``data.contact`` (the closings' hot path)."""
         out = np.zeros(len(self.link_body_ids), dtype=bool)
-        ncon = data.ncon
-        if ncon:
-            c = data.contact
-            g1, g2 = c.geom1[:ncon], c.geom2[:ncon]
-            t1, t2 = targets[g1], targets[g2]
-            link = self.geom_link[np.where(t1, g2, g1)]
-            out[link[(t1 ^ t2) & (link >= 0) & (c.dist[:ncon] < 0)]] = True
+        out[self.contacts_with(data, targets)[0]] = True
         return out
+
+    def contacts_with(self, data: mujoco.MjData, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The penetrating contacts (dist < 0) between a hand link and a geom where ``targets``
+        ((model.ngeom,) bool) is set: (n,) int hand link index and (n,) float dist (m, < 0) of each."""
+        ncon = data.ncon
+        if not ncon:
+            return np.zeros(0, dtype=int), np.zeros(0)
+        c = data.contact
+        g1, g2 = c.geom1[:ncon], c.geom2[:ncon]
+        t1, t2 = targets[g1], targets[g2]
+        link, dist = self.geom_link[np.where(t1, g2, g1)], c.dist[:ncon]
+        keep = (t1 ^ t2) & (link >= 0) & (dist < 0)
+        return link[keep], dist[keep]

@@ -318,10 +318,14 @@ class Protocol:
         """Steps of ``seconds`` of simulated time, scaled by ``duration_scale`` (at least 1)."""
         return max(1, round(seconds * self.duration_scale / self.physics.timestep))
 
+    def shake_pulses(self) -> int:
+        """Shake pulses per axis: ``shake.cycles`` scaled by ``duration_scale``."""
+        return round(self.shake.cycles * self.duration_scale)
+
     def shake_trajectory(self) -> np.ndarray:
         """(n, 3) float64, metres, palm frame: the mocap offset at the end of each shake step."""
         s = self.shake
-        cycles = round(s.cycles * self.duration_scale)
+        cycles = self.shake_pulses()
         n_axis = round(cycles / s.frequency_hz / self.physics.timestep)
         if n_axis == 0 or s.amplitude_m == 0:
             return np.zeros((0, 3))

@@ -119,7 +119,7 @@ class GraspSimulator:
         self._self_pairs = _self_collision_pairs(hand, self.model, idx.geom_link)
         self.closer = FingerCloser(hand, self.model, idx, ph, self.gm.object_geoms)
         self._shake = protocol.shake_trajectory()
-        self._shake_cycles = round(protocol.shake.cycles * protocol.duration_scale) if protocol.shake.per_cycle else 0
+        self._shake_cycles = protocol.shake_pulses() if protocol.shake.per_cycle else 0
         self._k = ph.check_steps
         self._oq = self.gm.object_qpos_adr
         self._ov = self.gm.object_dof_adr
@@ -172,19 +172,10 @@ class GraspSimulator:
 
     def _contacts(self) -> tuple[int, set[int], float]:
         """Hand–object contacts (count, touched link indices, deepest penetration m)."""
-        d, geom_link = self.data, self.gm.index.geom_link
-        ncon = d.ncon
-        if ncon == 0:
+        links, dist = self.gm.index.contacts_with(self.data, self.closer.object_mask)
+        if not len(links):
             return 0, set(), 0.0
-        g1, g2 = d.contact.geom1[:ncon], d.contact.geom2[:ncon]
-        dist = d.contact.dist[:ncon]
-        is_obj1 = np.isin(g1, self.gm.object_geoms)
-        is_obj2 = np.isin(g2, self.gm.object_geoms)
-        hand_geom = np.where(is_obj1, g2, g1)
-        mask = (is_obj1 ^ is_obj2) & (geom_link[hand_geom] >= 0) & (dist < 0)
-        if not mask.any():
-            return 0, set(), 0.0
-        return int(mask.sum()), set(geom_link[hand_geom[mask]].tolist()), float(-dist[mask].min())
+        return len(links), set(links.tolist()), float(-dist.min())
 
     # --- the protocol --------------------------------------------------------------------------
 
@@ -445,8 +436,8 @@ class FingerCloser:
                  contact_geoms: np.ndarray) -> None:
         self.hand, self.index, self.phases = hand, index, phases
         # per actuator, the links whose contact blocks its joint (its own link and every link after it)
-        self._geom_obj = np.zeros(model.ngeom, dtype=bool)
-        self._geom_obj[contact_geoms] = True
+        self.object_mask = np.zeros(model.ngeom, dtype=bool)  # (ngeom,) bool: the contact geoms
+        self.object_mask[contact_geoms] = True
         joint_link = {j: li for li, link in enumerate(hand.links) for j in link.joints}
         blocks = np.zeros((len(index.actuator_joint), len(hand.links)), dtype=bool)
         for a, j in enumerate(index.actuator_joint):
@@ -548,7 +539,7 @@ class FingerCloser:
 
     def touching_links(self, data: mujoco.MjData) -> np.ndarray:
         """(L,) bool: which hand links are in contact (dist < 0) with the contact geoms."""
-        return self.index.touching_mask(data, self._geom_obj)
+        return self.index.touching_mask(data, self.object_mask)
 
 
 def perturbations(grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray, n: int, offset_m: float,
