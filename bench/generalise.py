@@ -5,6 +5,7 @@ Usage::
     python bench/generalise.py [--sets tuning,report] [--points 16] [--depths 3] [--depth-step 0.03]
                                [--rotations 4] [--recheck 1000] [--shake-hazard 0] [--manifest FILE]
                                [--workspace DIR] [--set KEY=VALUE ...]
+                               [--sample-set KEY=VALUE ...]
 
 It builds the default object library (``objects_manifest.yaml``) with the real ``objects``
 stage, samples the chosen object sets with the real ``sample`` stage on one grid (default the
@@ -271,6 +272,8 @@ def main() -> None:
     ap.add_argument("--workspace", type=Path, help="reuse this workspace (objects/sample artifacts are cached)")
     ap.add_argument("--dump", type=Path, help="write each set's grasps table to DUMP/<set>.parquet")
     ap.add_argument("--set", dest="overrides", action="append", default=[], help="simulate config KEY=VALUE")
+    ap.add_argument("--sample-set", dest="sample_overrides", action="append", default=[],
+                    help="sample config KEY=VALUE (e.g. rotation_reference=object)")
     args = ap.parse_args()
     hand = load_hand()
     with tempfile.TemporaryDirectory() as tmp_name:
@@ -287,12 +290,14 @@ def main() -> None:
             print(f"{name}: {', '.join(ids)}")
         data = apply_overrides(config_to_dict(SimulateConfig()), args.overrides)
         config = dataclasses.replace(config_from_dict(SimulateConfig, data), objects=objects.ref)
+        sample_config = config_from_dict(SampleConfig, apply_overrides(config_to_dict(SampleConfig(
+            num_points=args.points, depths=args.depths, depth_step_m=args.depth_step, rotations=args.rotations)),
+            args.sample_overrides))
         cpu = physics = 0.0
         candidates = steps = robust_steps = 0
         for name, ids in chosen.items():
-            sample = run_stage(SampleStage(), SampleConfig(
-                objects=objects.ref, num_points=args.points, depths=args.depths, depth_step_m=args.depth_step,
-                rotations=args.rotations, object_ids=ids), ws, executor=LocalExecutor(2)).artifact
+            grid = dataclasses.replace(sample_config, objects=objects.ref, object_ids=ids)
+            sample = run_stage(SampleStage(), grid, ws, executor=LocalExecutor(2)).artifact
             table, set_cpu, set_physics = simulate(config, {"candidates": sample, "objects": objects}, tmp / name)
             if args.dump:
                 args.dump.mkdir(parents=True, exist_ok=True)

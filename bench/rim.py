@@ -74,13 +74,13 @@ def probe(record, args) -> None:
         radial = c.points[ki, :2] / np.linalg.norm(c.points[ki, :2])
         along = np.array([-radial[1], radial[0]])
         for ri in range(r):
-            fingers = quat_to_matrix(c.wrist_quat[ki, ri])[:2, 2]
-            angle = np.degrees(np.arctan2(fingers @ along, fingers @ radial)) % 360.0
-            for di in range(d):
-                for ti in range(t):
+            for ti in range(t):
+                fingers = quat_to_matrix(c.wrist_quat[ki, ri, ti])[:2, 2]
+                angle = np.degrees(np.arctan2(fingers @ along, fingers @ radial)) % 360.0
+                for di in range(d):
                     if not pruned[ki, di, ri, ti]:
                         name = hand.grasp_type_names[c.type_indices[ti]]
-                        jobs.append((name, c.wrist_pos[ki, di, ri, ti], c.wrist_quat[ki, ri]))
+                        jobs.append((name, c.wrist_pos[ki, di, ri, ti], c.wrist_quat[ki, ri, ti]))
                         where.append((name, c.depths[di], angle))
     with multiprocessing.get_context("spawn").Pool(args.workers, initializer=_start, initargs=(record,)) as pool:
         results = pool.map(_simulate, jobs, chunksize=16)

@@ -9,7 +9,11 @@ Definitions (exact, tested):
 
 * approach ``a = -n`` for the outward unit surface normal ``n`` at grasp point ``p``;
 * reference finger direction ``z0 = normalize(h - (h . a) a)`` with ``h`` the object +z axis,
-  or the object +x axis where ``|a . z| > REFERENCE_SWITCH`` (approach nearly vertical);
+  or the object +x axis where ``|a . z| > REFERENCE_SWITCH`` (approach nearly vertical) (the sample
+  stage's ``rotation_reference: object``); with ``curvature`` (its default), per grasp type, the ``z0``
+  that puts the type's opposition axis (:func:`opposition_angle`) along the direction the surface
+  turns most at ``p`` (:func:`curvature_directions`, :func:`opposition_references`), the object
+  reference where the patch is flat;
 * in-plane rotation ``r`` turns the palm about the approach (right hand about ``a``):
   ``R(r) = [a, y0, z0] @ Rx(r)`` with ``y0 = z0 x a``, i.e. palm +z = ``cos r z0 + sin r (a x z0)``;
 * depth ``d``: the grasp type's centre ``g`` (palm frame, ``HandSpec.grasp_centre_of``) lies at ``p + d a``, i.e.
@@ -24,6 +28,7 @@ from dataclasses import dataclass
 import fcl
 import numpy as np
 import trimesh
+from scipy.spatial import cKDTree
 
 from graspforge.hand.collision import fcl_geometry
 from graspforge.hand.kinematics import forward_kinematics
@@ -64,12 +69,18 @@ def depth_values(depths: int, step: float, start: float = 0.0) -> np.ndarray:
     return start + step * np.arange(depths)
 
 
-def approach_frames(normals: np.ndarray, angles: np.ndarray) -> np.ndarray:
+def approach_frames(normals: np.ndarray, angles: np.ndarray, reference: np.ndarray | None = None) -> np.ndarray:
     """Palm orientations (K, R, 3, 3) float64, object frame, for outward ``normals`` (K, 3)
-    and in-plane rotations ``angles`` (R,) radians; column 0 (palm +x) is the approach ``-n``."""
+    and in-plane rotations ``angles`` (R,) radians; column 0 (palm +x) is the approach ``-n``.
+
+    ``reference`` (K, 3): the finger direction (palm +z) at rotation 0, projected onto the plane
+    normal to the approach; default the object-axis reference of the module docstring."""
     n = np.asarray(normals, dtype=np.float64)
     a = -n / np.linalg.norm(n, axis=1, keepdims=True)
-    helper = np.where(np.abs(a[:, 2:3]) > REFERENCE_SWITCH, [[1.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]])
+    if reference is None:
+        helper = np.where(np.abs(a[:, 2:3]) > REFERENCE_SWITCH, [[1.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]])
+    else:
+        helper = np.asarray(reference, dtype=np.float64)
     z0 = helper - np.sum(helper * a, axis=1, keepdims=True) * a
     z0 /= np.linalg.norm(z0, axis=1, keepdims=True)
     w = np.cross(a, z0)  # a x z0 = -y0
@@ -78,6 +89,68 @@ def approach_frames(normals: np.ndarray, angles: np.ndarray) -> np.ndarray:
     x = np.broadcast_to(a[:, None], z.shape)
     y = np.cross(z, x)
     return np.stack([x, y, z], axis=-1)
+
+
+def curvature_directions(points: np.ndarray, normals: np.ndarray, surface_points: np.ndarray,
+                         surface_normals: np.ndarray, radius: float, min_spread: float) -> np.ndarray:
+    """Per grasp point, the tangent direction (K, 3) float64 across which the surface turns most:
+    the principal axis of the tangential parts of the surface-sample normals within ``radius`` m
+    (across a thin wall's rim, around a cylinder, across an edge). Zero rows where those tangential
+    parts have an RMS below ``min_spread`` (a flat patch: no direction to prefer). The sign is fixed
+    so that the direction points away from the object's surface-sample centroid (then +first axis)."""
+    pts = np.asarray(points, dtype=np.float64)
+    nrm = np.asarray(normals, dtype=np.float64)
+    sp, sn = np.asarray(surface_points, dtype=np.float64), np.asarray(surface_normals, dtype=np.float64)
+    centroid = sp.mean(axis=0)
+    out = np.zeros_like(pts)
+    for i, near in enumerate(cKDTree(sp).query_ball_point(pts, radius)):
+        tangential = sn[near] - (sn[near] @ nrm[i])[:, None] * nrm[i]
+        cov = tangential.T @ tangential / max(len(near), 1)
+        values, vectors = np.linalg.eigh(cov)
+        if values[-1] < min_spread ** 2:
+            continue
+        t = vectors[:, -1]
+        side = float(np.dot(t, pts[i] - centroid))
+        if side < 0 or (side == 0 and t[np.argmax(np.abs(t))] < 0):
+            t = -t
+        out[i] = t
+    return out
+
+
+def opposition_angle(hand: HandSpec, grasp_type: str) -> float:
+    """The in-plane angle (rad), about palm +x (the approach), from palm +z to the grasp type's
+    opposition axis: the direction from its thumb's key links (the first key-link group) to the
+    centroid of its other key-link groups at its closed pose."""
+    g = hand.grasp_types[hand.grasp_type_names.index(grasp_type)]
+    frames = forward_kinematics(hand, np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), hand.couple(g.close))
+
+    def centroid(names: tuple[str, ...]) -> np.ndarray:
+        pts = []
+        for name in names:
+            li = hand.link_index(name)
+            pts += [frames[li, :3, :3] @ np.asarray(geom.centre) + frames[li, :3, 3] for geom in hand.links[li].geoms]
+        return np.mean(pts, axis=0)
+
+    thumb, *others = g.key_links
+    v = np.mean([centroid(k) for k in others], axis=0) - centroid(thumb)
+    return float(np.arctan2(v[1], v[2]))
+
+
+def opposition_references(directions: np.ndarray, normals: np.ndarray, angle: float) -> np.ndarray | None:
+    """Rotation-0 finger directions (K, 3) that put a grasp type's opposition axis (``angle`` from
+    :func:`opposition_angle`) along ``directions`` (K, 3) from :func:`curvature_directions`; rows
+    without a direction keep the object-axis reference. None when no row has one."""
+    has = np.linalg.norm(directions, axis=1) > 0
+    if not has.any():
+        return None
+    a = -np.asarray(normals, dtype=np.float64)
+    a /= np.linalg.norm(a, axis=1, keepdims=True)
+    default = approach_frames(normals, np.zeros(1))[:, 0, :, 2]
+    t = directions - np.sum(directions * a, axis=1, keepdims=True) * a
+    t[has] /= np.linalg.norm(t[has], axis=1, keepdims=True)
+    # palm +z at rotation r is R_a(r) z0; the opposition axis is R_a(-angle) z, so z0 = R_a(angle) t
+    z0 = np.cos(angle) * t + np.sin(angle) * np.cross(a, t)
+    return np.where(has[:, None], z0, default)
 
 
 def wrist_positions(points: np.ndarray, rot: np.ndarray, depths: np.ndarray, grasp_centre: np.ndarray) -> np.ndarray:

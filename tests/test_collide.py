@@ -139,7 +139,7 @@ def test_stage_output_adds_up_and_is_the_same_on_any_executor(pipeline_ws: Works
     reader = SceneGraspsReader(first)
     grasps = GraspsReader(ws.resolve("simulate:latest"))
     counts = reader.scene_table.to_pylist()
-    assert len(counts) == 3 and first.counts["grasps_in"] > 0
+    assert len(counts) == 3 and first.counts["grasps_in"] > 0 and sum(row["kept"] for row in counts) > 0
     for row in counts:
         assert row["grasps_in"] == row["kept"] + sum(row[r] for r in REMOVAL_REASONS)
         kept = reader.grasps(row["scene_id"])
@@ -147,11 +147,13 @@ def test_stage_output_adds_up_and_is_the_same_on_any_executor(pipeline_ws: Works
         for object_id, candidate in zip(kept.column("object_id").to_pylist(), kept.column("candidate").to_pylist()):
             assert grasps.valid_mask(object_id, "success")[candidate]  # provenance: a valid simulated grasp
         # point and depth give the simulated wrist, re-centred grasps (simulate's wrist_shift) included
-        rot = quat_to_matrix(np.array(kept.column("wrist_quat").to_pylist())).reshape(-1, 3, 3)
-        centre = np.array([HAND.grasp_centre_of(t) for t in kept.column("grasp_type").to_pylist()])
-        point, depth = np.array(kept.column("point").to_pylist()), kept.column("depth_m").to_numpy()
+        rot = quat_to_matrix(np.array(kept.column("wrist_quat").to_pylist(), dtype=float).reshape(-1, 4))
+        centre = np.array([HAND.grasp_centre_of(t) for t in kept.column("grasp_type").to_pylist()]).reshape(-1, 3)
+        point = np.array(kept.column("point").to_pylist(), dtype=float).reshape(-1, 3)
+        depth = kept.column("depth_m").to_numpy()
         expected = point + depth[:, None] * rot[:, :, 0] - np.einsum("nij,nj->ni", rot, centre)
-        np.testing.assert_allclose(np.array(kept.column("wrist_pos").to_pylist()), expected, atol=2e-5)
+        np.testing.assert_allclose(np.array(kept.column("wrist_pos").to_pylist(), dtype=float).reshape(-1, 3), expected,
+                                   atol=2e-5)
         points = reader.grasp_points(row["scene_id"])
         assert sum(points.column("kept").to_pylist()) == row["kept"]
         assert sum(points.column("valid").to_pylist()) == row["grasps_in"]

@@ -6,13 +6,17 @@ import numpy as np
 import pytest
 import trimesh
 
+from graspforge.errors import InvalidInputError
 from graspforge.hand import HandCollision, load_hand
 from graspforge.sampling import (
     ConvexParts,
     OpenHand,
     approach_frames,
+    curvature_directions,
     farthest_point_sampling,
     open_hand_penetration,
+    opposition_angle,
+    opposition_references,
     rotation_angles,
     wrist_positions,
 )
@@ -83,6 +87,59 @@ def test_frames_wrist_poses_and_quaternions() -> None:
     assert np.allclose(centre, pts[:, None, None] - depths[None, :, None, None] * normals[:, None, None], atol=1e-15)
 
 
+def cylinder_samples(n: int, radius: float, height: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` points (n, 3) m on a closed cylinder about +z (side and caps, by area) and their normals."""
+    mesh = trimesh.creation.cylinder(radius=radius, height=height, sections=96)
+    pts, faces = trimesh.sample.sample_surface_even(mesh, n, seed=seed)
+    return pts, mesh.face_normals[faces]
+
+
+def test_curvature_directions_go_around_a_cylinder_across_its_rim_and_not_on_a_flat_cap() -> None:
+    pts, normals = cylinder_samples(3000, 0.03, 0.2)
+    side = np.array([[0.03, 0.0, 0.0], [0.0, -0.03, 0.05]])
+    side_n = np.array([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+    t = curvature_directions(side, side_n, pts, normals, radius=0.02, min_spread=0.1)
+    assert np.allclose(np.abs(t[:, 2]), 0.0, atol=0.05)  # around the cylinder, not along its axis
+    assert np.allclose(np.abs(t[0, 1]), 1.0, atol=0.05) and np.allclose(np.abs(t[1, 0]), 1.0, atol=0.05)
+    # at the middle of a cap the normals do not turn: no direction; near its rim they turn outwards
+    cap = np.array([[0.0, 0.0, 0.1], [0.025, 0.0, 0.1]])
+    cap_n = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    t = curvature_directions(cap, cap_n, pts, normals, radius=0.02, min_spread=0.1)
+    assert np.allclose(t[0], 0.0)
+    assert np.allclose(t[1], [1.0, 0.0, 0.0], atol=0.1)  # radial, away from the centroid
+    assert np.array_equal(t, curvature_directions(cap, cap_n, pts, normals, radius=0.02, min_spread=0.1))
+
+
+def test_opposition_references_put_each_types_thumb_to_finger_axis_along_the_direction() -> None:
+    normals = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+    directions = np.array([[0.0, 1.0, 0.0], [0.0, 0.6, 0.8], [0.0, 0.0, 0.0]])
+    for name in HAND.grasp_type_names:
+        g = HAND.grasp_types[HAND.grasp_type_names.index(name)]
+        angle = opposition_angle(HAND, name)
+        rot = approach_frames(normals, np.zeros(1), opposition_references(directions, normals, angle))[:, 0]
+        # the opposition axis at palm-frame angle `angle` from +z about +x, mapped to the object frame
+        axis = rot @ np.array([0.0, np.sin(angle), np.cos(angle)])
+        assert np.allclose(axis[:2], directions[:2], atol=1e-9), name
+        assert np.allclose(rot[2], approach_frames(normals[2:], np.zeros(1))[0, 0])  # no direction: object axis
+        assert len(g.key_links) >= 2
+    assert opposition_references(np.zeros((2, 3)), normals[:2], 0.3) is None
+
+
+def test_curvature_reference_turns_each_types_frames_and_keeps_the_grid() -> None:
+    pts, normals = cylinder_samples(2000, 0.03, 0.15)
+    parts = [trimesh.creation.cylinder(radius=0.03, height=0.15, sections=32).vertices]
+    plain = sample_object(HAND, SampleConfig(num_points=6, depths=2, rotations=4, rotation_reference="object"),
+                          pts, normals, parts, start=3)
+    turned = sample_object(HAND, SampleConfig(num_points=6, depths=2, rotations=4, rotation_reference="curvature"),
+                           pts, normals, parts, start=3)
+    assert turned.wrist_quat.shape == (6, 4, 5, 4) and turned.pruned.shape == plain.pruned.shape
+    assert np.array_equal(turned.points, plain.points) and np.array_equal(turned.depths, plain.depths)
+    assert np.allclose(plain.wrist_quat[:, :, 0], plain.wrist_quat[:, :, 1])  # one frame for every type
+    assert not np.allclose(turned.wrist_quat[:, :, 0], turned.wrist_quat[:, :, 3])
+    with pytest.raises(InvalidInputError, match="rotation_reference"):
+        SampleConfig(rotation_reference="random")
+
+
 def test_candidate_grid_counts_and_ids() -> None:
     pts, normals = sphere_samples(300, 0.035)
     config = SampleConfig(num_points=12, depths=3, rotations=4, grasp_types=["medium_wrap", "pen_pinch"])
@@ -105,10 +162,10 @@ def test_each_type_uses_its_own_grasp_centre() -> None:
     config = SampleConfig(num_points=4, depths=3, rotations=4)
     c = sample_object(HAND, config, pts, normals, box_parts(0.05), start=5)
     assert c.wrist_pos.shape == (4, 3, 4, 5, 3)
-    rot = quat_to_matrix(c.wrist_quat)  # (K, R, 3, 3)
+    rot = quat_to_matrix(c.wrist_quat)  # (K, R, T, 3, 3)
     for ti, t in enumerate(c.type_indices):
         g = HAND.grasp_centre_of(HAND.grasp_type_names[t])
-        centre = c.wrist_pos[:, :, :, ti] + np.einsum("krij,j->kri", rot, g)[:, None]
+        centre = c.wrist_pos[:, :, :, ti] + np.einsum("krij,j->kri", rot[:, :, ti], g)[:, None]
         assert np.allclose(centre, c.points[:, None, None] - c.depths[None, :, None, None] * c.normals[:, None, None],
                            atol=1e-12)
         alone = sample_object(HAND, SampleConfig(num_points=4, depths=3, rotations=4,

@@ -27,9 +27,12 @@ from graspforge.sampling import (
     ConvexParts,
     OpenHand,
     approach_frames,
+    curvature_directions,
     depth_values,
     farthest_point_sampling,
     open_hand_penetration,
+    opposition_angle,
+    opposition_references,
     rotation_angles,
     wrist_positions,
 )
@@ -39,6 +42,7 @@ from graspforge.transforms import matrix_to_quat
 
 GRASP_TYPES = ("parallel_extension", "pen_pinch", "palmar_pinch", "precision_sphere", "medium_wrap")
 PRUNE_OPEN_HAND = "open_hand_penetrates"
+ROTATION_REFERENCES = ("object", "curvature")
 
 
 @dataclass
@@ -64,6 +68,14 @@ class SampleConfig:
         "help": "Metres: the first depth (grasp centre this far past the surface point along the approach)."})
     rotations: int = field(default=24, metadata={
         "help": "In-plane rotations about the approach, 360 / rotations degrees apart."})
+    rotation_reference: str = field(default="curvature", metadata={
+        "help": "What rotation 0 is measured from: 'object' (the object's +z, or +x for near-vertical approaches) "
+                "or 'curvature' (each grasp type's thumb-to-finger axis across the direction the surface turns "
+                "most within curvature_radius_m; 'object' on flat patches)."})
+    curvature_radius_m: float = field(default=0.02, metadata={
+        "help": "Metres: the neighbourhood of surface samples whose normals give the 'curvature' reference."})
+    curvature_min_spread: float = field(default=0.1, metadata={
+        "help": "RMS of those normals' tangential parts below which a patch counts as flat ('object' reference)."})
     grasp_types: list[str] = field(default_factory=lambda: list(GRASP_TYPES), metadata={
         "help": "Grasp types of the hand to sample (repeatable; default: all five of hit_dlr2)."})
     seed: int = field(default=0, metadata={
@@ -87,6 +99,11 @@ class SampleConfig:
             raise InvalidInputError("sample config: grasp_types is empty")
         if len(set(self.grasp_types)) != len(self.grasp_types):
             raise InvalidInputError(f"sample config: grasp_types lists a type twice: {self.grasp_types}")
+        if self.rotation_reference not in ROTATION_REFERENCES:
+            raise InvalidInputError(f"sample config: rotation_reference {self.rotation_reference!r} is not one of "
+                                    f"{', '.join(ROTATION_REFERENCES)}")
+        if not self.curvature_radius_m > 0:
+            raise InvalidInputError(f"sample config: curvature_radius_m must be > 0, got {self.curvature_radius_m}")
         if self.split is not None and self.split not in SPLITS:
             raise InvalidInputError(f"sample config: split {self.split!r} is not one of {', '.join(SPLITS)}")
 
@@ -98,7 +115,9 @@ class SampleStage(Stage):
     name = "sample"
     schema_version = CandidatesReader.schema_version
     #: 2: wrist poses use each grasp type's own grasp centre (hand spec ``grasp_types.<t>.grasp_centre``).
-    code_version = 2
+    #: 3: rotation 0 puts each type's opposition axis across the surface's strongest turn
+    #: (``rotation_reference: curvature``); wrist orientations per type.
+    code_version = 3
     config_type = SampleConfig
     shardable = True
 
@@ -210,7 +229,7 @@ class ObjectCandidates:
     ``point_indices`` (K,) into the surface samples; ``points``/``normals`` (K, 3) float64
     object frame; ``depths`` (D,) m; ``angles`` (R,) rad; ``type_indices`` (T,) into
     ``hand.grasp_type_names``, ascending; ``wrist_pos`` (K, D, R, T, 3) m (each type's own grasp centre); ``wrist_quat``
-    (K, R, 4) wxyz; ``penetration`` (K*D*R*T,) m and ``pruned`` (K*D*R*T,) bool.
+    (K, R, T, 4) wxyz (each type's own frames); ``penetration`` (K*D*R*T,) m and ``pruned`` (K*D*R*T,) bool.
     """
 
     point_indices: np.ndarray
@@ -235,24 +254,38 @@ def sample_object(hand: HandSpec, config: SampleConfig, surface_points: np.ndarr
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     angles = rotation_angles(config.rotations)
     depths = depth_values(config.depths, config.depth_step_m, config.depth_start_m)
-    rot = approach_frames(normals, angles)
     type_indices = np.array(sorted(hand.grasp_type_names.index(t) for t in config.grasp_types), dtype=np.int64)
+    names = [hand.grasp_type_names[t] for t in type_indices]
+    directions = None
+    if config.rotation_reference == "curvature":
+        directions = curvature_directions(points, normals, surface_points, surface_normals,
+                                          config.curvature_radius_m, config.curvature_min_spread)
+    # per type: palm orientations (K, R, 3, 3), and the key under which types share an open-hand check
+    rots, ref_keys = [], []
+    for name in names:
+        reference = None
+        if directions is not None:
+            reference = opposition_references(directions, normals, opposition_angle(hand, name))
+        rots.append(approach_frames(normals, angles, reference))
+        ref_keys.append(b"" if reference is None else reference.tobytes())
     centres = [np.asarray(hand.grasp_types[t].grasp_centre, dtype=np.float64) for t in type_indices]
-    pos = np.stack([wrist_positions(points, rot, depths, g) for g in centres], axis=3)  # (K, D, R, T, 3)
+    # (K, D, R, T, 3)
+    pos = np.stack([wrist_positions(points, rot, depths, g) for rot, g in zip(rots, centres)], axis=3)
     k, d, r = pos.shape[:3]
-    flat_rot = np.broadcast_to(rot[:, None], (k, d, r, 3, 3)).reshape(-1, 3, 3)
     convex = ConvexParts.build(parts)
-    by_pose: dict[bytes, np.ndarray] = {}  # types sharing one open pose and grasp centre share one check
+    by_pose: dict[bytes, np.ndarray] = {}  # types sharing open pose, grasp centre and frames share one check
     columns = []
     for i, t in enumerate(type_indices):
         theta = hand.grasp_types[t].open
-        key = theta.tobytes() + centres[i].tobytes()
+        key = theta.tobytes() + centres[i].tobytes() + ref_keys[i]
         if key not in by_pose:
+            flat_rot = np.broadcast_to(rots[i][:, None], (k, d, r, 3, 3)).reshape(-1, 3, 3)
             by_pose[key] = open_hand_penetration(OpenHand.build(hand, theta), convex, pos[:, :, :, i].reshape(-1, 3),
                                                  flat_rot, stop_above=config.penetration_tolerance_m)
         columns.append(by_pose[key])
     penetration = np.stack(columns, axis=1).reshape(-1)
-    return ObjectCandidates(idx, points, normals, depths, angles, type_indices, pos, matrix_to_quat(rot),
+    quats = np.stack([matrix_to_quat(rot) for rot in rots], axis=2)  # (K, R, T, 4)
+    return ObjectCandidates(idx, points, normals, depths, angles, type_indices, pos, quats,
                             penetration, penetration > config.penetration_tolerance_m)
 
 
@@ -288,7 +321,7 @@ def candidate_columns(object_id: str, hand: HandSpec, c: ObjectCandidates) -> di
         "depth_m": c.depths[di].astype(np.float32),
         "rotation_rad": c.angles[ri].astype(np.float32),
         "wrist_pos": _vectors(c.wrist_pos[ki, di, ri, ti], 3),
-        "wrist_quat": _vectors(c.wrist_quat[ki, ri], 4),
+        "wrist_quat": _vectors(c.wrist_quat[ki, ri, ti], 4),
         "pruned": c.pruned,
         "prune_reason": reasons.take(c.pruned.astype(np.int64)),
         "open_penetration_m": c.penetration.astype(np.float32),
