@@ -4,7 +4,8 @@ Measures, per object, candidates per CPU-second of one process (= per core: the 
 object per worker, single-threaded) for the whole unit (FPS, poses, FCL pruning) and the
 Parquet write, then projects core-hours for the 179-object library.
 
-Run: ``python bench/sample.py [--objects mug_000 hammer_000 box_000 ball_000 pan_000] [--points 512]``
+Run: ``python bench/sample.py [--objects mug_000 hammer_000 box_000 ball_000 pan_000] [--points 512]
+[--rotation-reference curvature|object]``
 """
 
 from __future__ import annotations
@@ -35,10 +36,12 @@ def main() -> None:
     parser.add_argument("--objects", nargs="+", default=["mug_000", "hammer_000", "box_000", "ball_000", "pan_000"])
     parser.add_argument("--points", type=int, default=512)
     parser.add_argument("--manifest", type=Path, default=REPO / "objects_manifest.yaml")
+    parser.add_argument("--rotation-reference", default=SampleConfig.rotation_reference,
+                        help="sample config rotation_reference: curvature (default) or object")
     args = parser.parse_args()
     entries = {e.id: e for e in load_manifest(args.manifest).entries}
     hand = load_hand()
-    config = SampleConfig(num_points=args.points)
+    config = SampleConfig(num_points=args.points, rotation_reference=args.rotation_reference)
     total_n = total_cpu = 0.0
     print(f"{'object':14} {'parts':>5} {'candidates':>10} {'kept %':>6} {'cpu s':>7} {'wall s':>7} "
           f"{'cand/s/core':>11} {'write s':>7} {'MB':>5}")
