@@ -123,6 +123,11 @@ def test_opposition_references_put_each_types_thumb_to_finger_axis_along_the_dir
         assert np.allclose(rot[2], approach_frames(normals[2:], np.zeros(1))[0, 0])  # no direction: object axis
         assert len(g.key_links) >= 2
     assert opposition_references(np.zeros((2, 3)), normals[:2], 0.3) is None
+    # a hand whose type has no thumb-versus-fingers key links: its fingers go across the turn
+    import dataclasses
+    bare = dataclasses.replace(HAND, grasp_types=tuple(dataclasses.replace(g, key_links=())
+                                                      for g in HAND.grasp_types))
+    assert opposition_angle(bare, "pen_pinch") == 0.0
 
 
 def test_curvature_reference_turns_each_types_frames_and_keeps_the_grid() -> None:
@@ -138,6 +143,8 @@ def test_curvature_reference_turns_each_types_frames_and_keeps_the_grid() -> Non
     assert not np.allclose(turned.wrist_quat[:, :, 0], turned.wrist_quat[:, :, 3])
     with pytest.raises(InvalidInputError, match="rotation_reference"):
         SampleConfig(rotation_reference="random")
+    with pytest.raises(InvalidInputError, match="curvature_min_spread"):
+        SampleConfig(curvature_min_spread=-0.1)
 
 
 def test_candidate_grid_counts_and_ids() -> None:

@@ -104,6 +104,9 @@ class SampleConfig:
                                     f"{', '.join(ROTATION_REFERENCES)}")
         if not self.curvature_radius_m > 0:
             raise InvalidInputError(f"sample config: curvature_radius_m must be > 0, got {self.curvature_radius_m}")
+        if not self.curvature_min_spread >= 0:
+            raise InvalidInputError(f"sample config: curvature_min_spread must be >= 0, "
+                                    f"got {self.curvature_min_spread}")
         if self.split is not None and self.split not in SPLITS:
             raise InvalidInputError(f"sample config: split {self.split!r} is not one of {', '.join(SPLITS)}")
 
