@@ -122,7 +122,7 @@ def opposition_angle(hand: HandSpec, grasp_type: str) -> float:
     opposition axis: the direction from its first key-link group (the thumb's, in the shipped spec)
     to the centroid of its other key-link groups at its closed pose; 0 (palm +z) for a type with
     fewer than two key-link groups."""
-    g = hand.grasp_types[hand.grasp_type_names.index(grasp_type)]
+    g = hand.grasp_type(grasp_type)
     if len(g.key_links) < 2:
         return 0.0
     frames = forward_kinematics(hand, np.zeros(3), np.array([1.0, 0.0, 0.0, 0.0]), hand.couple(g.close))

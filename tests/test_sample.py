@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import trimesh
@@ -114,17 +116,15 @@ def test_opposition_references_put_each_types_thumb_to_finger_axis_along_the_dir
     normals = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
     directions = np.array([[0.0, 1.0, 0.0], [0.0, 0.6, 0.8], [0.0, 0.0, 0.0]])
     for name in HAND.grasp_type_names:
-        g = HAND.grasp_types[HAND.grasp_type_names.index(name)]
+        assert len(HAND.grasp_type(name).key_links) >= 2
         angle = opposition_angle(HAND, name)
         rot = approach_frames(normals, np.zeros(1), opposition_references(directions, normals, angle))[:, 0]
         # the opposition axis at palm-frame angle `angle` from +z about +x, mapped to the object frame
         axis = rot @ np.array([0.0, np.sin(angle), np.cos(angle)])
         assert np.allclose(axis[:2], directions[:2], atol=1e-9), name
         assert np.allclose(rot[2], approach_frames(normals[2:], np.zeros(1))[0, 0])  # no direction: object axis
-        assert len(g.key_links) >= 2
     assert opposition_references(np.zeros((2, 3)), normals[:2], 0.3) is None
     # a hand whose type has no thumb-versus-fingers key links: its fingers go across the turn
-    import dataclasses
     bare = dataclasses.replace(HAND, grasp_types=tuple(dataclasses.replace(g, key_links=())
                                                       for g in HAND.grasp_types))
     assert opposition_angle(bare, "pen_pinch") == 0.0
