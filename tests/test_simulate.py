@@ -27,6 +27,7 @@ from graspforge.sim import (
     Reproduce,
     Shake,
     SimObject,
+    Success,
 )
 from graspforge.sim.run import perturbations
 from graspforge.transforms import quat_multiply
@@ -350,6 +351,24 @@ def test_release_damping_acts_only_while_the_weld_lets_go_without_gravity(monkey
     assert len(damped) == -(-sim.protocol.steps(p.release_s) // p.check_steps)  # the release, and only it
     assert all(not gravity and not weld for _, gravity, weld in damped)
     assert not sim.model.dof_damping[ov:ov + 6].any()  # the hold, shake and robust re-test ran undamped
+
+
+def test_the_release_bounds_the_rotation_by_its_own_threshold() -> None:
+    """success.settle_max_rotation_deg bounds the rotation while the object is released and settles, and
+    only then: the cylinder wrap turns a little in the fingers as it settles, so a bound below that turn
+    fails it as slipped_while_closing, while the same bound as the hold's lets it through the release and
+    fails it in the hold."""
+    def outcome(success: Success) -> str:
+        r = GraspSimulator(HAND, cylinder(), Protocol(success=success)).simulate("medium_wrap", *wrap_pose(0.03))
+        return r.failure_reason or "success"
+
+    tiny = 1e-3  # degrees: less than any settling turn
+    assert outcome(Success()) == "success"
+    assert outcome(Success(settle_max_rotation_deg=tiny)) == "slipped_while_closing"
+    assert outcome(Success(max_rotation_deg=tiny)) in ("fell_during_hold", "fell_during_shake")
+    assert outcome(Success(max_rotation_deg=tiny, settle_max_rotation_deg=None)) == "slipped_while_closing"  # cv 8
+    with pytest.raises(ValueError, match="settle_max_rotation_deg"):
+        Success(settle_max_rotation_deg=0.0)
 
 
 def test_closing_condim_applies_while_closing_only() -> None:

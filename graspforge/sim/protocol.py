@@ -157,13 +157,23 @@ class Shake:
 @dataclass
 class Success:
     """Success = the object moved less than both thresholds relative to the palm: since closure while the
-    release and settle run, since the settled pose in the hold, and per pulse set in the shake
-    (``shake.per_cycle``)."""
+    release and settle run (the rotation against ``settle_max_rotation_deg``), since the settled pose in
+    the hold, and per pulse set in the shake (``shake.per_cycle``)."""
 
     max_displacement_m: float = knob(0.05,
         "Translation of the object's COM in the palm frame (m): since the settled pose (phases.settle_max_s), "
         "while the release and settle run since closure, in the shake per pulse set (shake.per_cycle).")
     max_rotation_deg: float = knob(15.0, "Rotation of the object relative to the palm (degrees), measured alike.")
+    settle_max_rotation_deg: float | None = knob(30.0,
+        "While the object is released and settles (gravity off), its rotation since closure is bounded by this "
+        "(degrees) instead of max_rotation_deg: an object turning into the fingers' equilibrium, as a rim pinch "
+        "pivots 15-20 deg on a thin wall, has not slipped (code_version 9); null: max_rotation_deg (code_version 8).")
+
+    def __post_init__(self) -> None:
+        if not self.max_displacement_m > 0 or not self.max_rotation_deg > 0:
+            raise ValueError("success: max_displacement_m and max_rotation_deg must be > 0")
+        if self.settle_max_rotation_deg is not None and not self.settle_max_rotation_deg > 0:
+            raise ValueError(f"success.settle_max_rotation_deg must be > 0 or null, got {self.settle_max_rotation_deg}")
 
 
 @dataclass

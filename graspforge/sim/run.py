@@ -127,6 +127,8 @@ class GraspSimulator:
         self._release_damping = None if ph.release_damping is None else np.repeat(ph.release_damping, 3)
         self._max_disp = protocol.success.max_displacement_m
         self._max_rot = np.deg2rad(protocol.success.max_rotation_deg)
+        settle = protocol.success.settle_max_rotation_deg
+        self._settle_max_rot = self._max_rot if settle is None else np.deg2rad(settle)
         self._zero_g = np.zeros(3)
         self._condim = self.model.geom_condim.copy()
         # views into MjData, made once: the checks below run every few steps
@@ -163,6 +165,12 @@ class GraspSimulator:
         """Whether the object moved past the success thresholds (times ``scale``) since ``ref``."""
         disp, rot = self._moved(ref)
         return disp >= scale * self._max_disp or rot >= scale * self._max_rot
+
+    def _slipped(self, ref: tuple[np.ndarray, np.ndarray]) -> bool:
+        """Whether the object, released and settling, moved past the release's bounds since closure (``ref``):
+        ``max_displacement_m`` and ``settle_max_rotation_deg``."""
+        disp, rot = self._moved(ref)
+        return disp >= self._max_disp or rot >= self._settle_max_rot
 
     def _step(self, t: _Trace, n: int) -> None:
         """``n`` steps in C, counted in ``t``, then the instability check."""
@@ -344,7 +352,7 @@ class GraspSimulator:
             end = t.steps + n["release_s"]
             while t.steps < end:
                 self._step(t, min(k, end - t.steps))
-                if self._fell(ref):
+                if self._slipped(ref):
                     return "slipped_while_closing"
         finally:
             m.dof_damping[self._ov:self._ov + 6] = self._undamped
@@ -354,7 +362,7 @@ class GraspSimulator:
             end = released + n["settle_max_s"]
             while True:
                 self._step(t, min(k, max(end - t.steps, 1)))
-                if self._fell(ref):
+                if self._slipped(ref):
                     return "slipped_while_closing"
                 if self._at_rest():
                     break

@@ -85,7 +85,8 @@ class SimulateStage(Stage):
     #: closing (``phases.closing``): the fingers close to the object without dynamics, then press; the
     #: re-centring's moves are refined by kinematic closings (``recentre.kinematic_trials``). 8: the shake's
     #: thresholds bound its motion per pulse set, measured from the pose it starts in (``shake.per_cycle``).
-    code_version = 8
+    #: 9: the release and settle bound the object's rotation by ``success.settle_max_rotation_deg`` (30 deg).
+    code_version = 9
 
     def bind(self, config: SimulateConfig, workspace: Workspace, input_ids: dict[str, str]) -> SimulateConfig:
         return inherit_inputs(config, workspace, input_ids, (("objects", "candidates", "objects"),))
