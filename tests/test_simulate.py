@@ -355,9 +355,9 @@ def test_release_damping_acts_only_while_the_weld_lets_go_without_gravity(monkey
 
 def test_the_release_bounds_the_rotation_by_its_own_threshold() -> None:
     """success.settle_max_rotation_deg bounds the rotation while the object is released and settles, and
-    only then: the cylinder wrap turns a little in the fingers as it settles, so a bound below that turn
-    fails it as slipped_while_closing, while the same bound as the hold's lets it through the release and
-    fails it in the hold."""
+    only then: the cylinder wrap turns a little in the fingers as it settles, so a release bound below that
+    turn fails it as slipped_while_closing, while the same bound on the hold alone lets it through the
+    release and fails it in the hold or the shake; null puts the hold's bound back on the release."""
     def outcome(success: Success) -> str:
         r = GraspSimulator(HAND, cylinder(), Protocol(success=success)).simulate("medium_wrap", *wrap_pose(0.03))
         return r.failure_reason or "success"
