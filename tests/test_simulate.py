@@ -204,9 +204,9 @@ def test_per_cycle_shake_bounds_the_motion_per_pulse_set(monkeypatch) -> None:
     calls: list[tuple[float, int]] = []  # (scale, id of the reference pose) per check
     fell = GraspSimulator._fell
 
-    def spy(self: GraspSimulator, ref: tuple, scale: float = 1.0) -> bool:
+    def spy(self: GraspSimulator, ref: tuple, scale: float = 1.0, max_rot: float | None = None) -> bool:
         calls.append((scale, id(ref)))
-        return fell(self, ref, scale)
+        return fell(self, ref, scale, max_rot)
 
     monkeypatch.setattr(GraspSimulator, "_fell", spy)
     shake_checks = -(-len(Protocol(duration_scale=2.0).shake_trajectory()) // Phases().check_steps)

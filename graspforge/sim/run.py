@@ -161,16 +161,11 @@ class GraspSimulator:
         v, ph = self._qvel[self._ov:self._ov + 6], self.protocol.phases
         return bool(np.linalg.norm(v[:3]) < ph.rest_speed and np.linalg.norm(v[3:]) < ph.rest_angular_speed)
 
-    def _fell(self, ref: tuple[np.ndarray, np.ndarray], scale: float = 1.0) -> bool:
-        """Whether the object moved past the success thresholds (times ``scale``) since ``ref``."""
+    def _fell(self, ref: tuple[np.ndarray, np.ndarray], scale: float = 1.0, max_rot: float | None = None) -> bool:
+        """Whether the object moved past the success thresholds (times ``scale``) since ``ref``; ``max_rot``
+        (rad) replaces the rotation threshold (the release and settle's ``settle_max_rotation_deg``)."""
         disp, rot = self._moved(ref)
-        return disp >= scale * self._max_disp or rot >= scale * self._max_rot
-
-    def _slipped(self, ref: tuple[np.ndarray, np.ndarray]) -> bool:
-        """Whether the object, released and settling, moved past the release's bounds since closure (``ref``):
-        ``max_displacement_m`` and ``settle_max_rotation_deg``."""
-        disp, rot = self._moved(ref)
-        return disp >= self._max_disp or rot >= self._settle_max_rot
+        return disp >= scale * self._max_disp or rot >= scale * (self._max_rot if max_rot is None else max_rot)
 
     def _step(self, t: _Trace, n: int) -> None:
         """``n`` steps in C, counted in ``t``, then the instability check."""
@@ -352,7 +347,7 @@ class GraspSimulator:
             end = t.steps + n["release_s"]
             while t.steps < end:
                 self._step(t, min(k, end - t.steps))
-                if self._slipped(ref):
+                if self._fell(ref, max_rot=self._settle_max_rot):
                     return "slipped_while_closing"
         finally:
             m.dof_damping[self._ov:self._ov + 6] = self._undamped
@@ -362,7 +357,7 @@ class GraspSimulator:
             end = released + n["settle_max_s"]
             while True:
                 self._step(t, min(k, max(end - t.steps, 1)))
-                if self._slipped(ref):
+                if self._fell(ref, max_rot=self._settle_max_rot):
                     return "slipped_while_closing"
                 if self._at_rest():
                     break
