@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import re
 import types
 import typing
 from pathlib import Path
@@ -24,6 +25,9 @@ from graspforge.errors import InvalidInputError
 from graspforge.yamlio import read_yaml
 
 C = TypeVar("C")
+
+#: Numbers in exponent notation that YAML 1.1 leaves as strings (``1e-6``, ``2E5``, ``1.5e+3``).
+_EXPONENT_FLOAT = re.compile(r"[-+]?(\d+(\.\d*)?|\.\d+)[eE][-+]?\d+")
 
 
 def config_to_dict(config: Any) -> dict[str, Any]:
@@ -121,6 +125,8 @@ def _coerce(value: Any, annotation: Any, where: str) -> Any:
             raise InvalidInputError(_at(where, f"expected an integer, got {value!r}"))
         return value
     if annotation is float:
+        if isinstance(value, str) and _EXPONENT_FLOAT.fullmatch(value.strip()):
+            return float(value)  # "1e-6": YAML 1.1 (PyYAML) reads an exponent without a dot or sign as a string
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise InvalidInputError(_at(where, f"expected a number, got {value!r}"))
         return float(value)

@@ -126,6 +126,23 @@ def test_bad_stage_config_file_names_the_file_and_key(tmp_path: Path) -> None:
     assert artifact.params["n_units"] == 1 and artifact.params["values"] == 3  # options override the file
 
 
+def test_exponent_numbers_read_as_floats_from_options_and_files(tmp_path: Path) -> None:
+    """PyYAML (YAML 1.1) reads ``1e-3`` as a string; a float field takes it as the number it is."""
+    from graspforge.config import config_from_dict
+    from graspforge.sim.protocol import Protocol
+
+    assert cli(tmp_path / "ws", "toy", "--set", "sleep_s=1e-3").exit_code == 0
+    (artifact,) = Workspace(tmp_path / "ws").artifacts("toy")
+    assert artifact.params["sleep_s"] == 0.001
+    protocol = config_from_dict(Protocol, {"physics": {"tolerance": "1e-6"}, "success": {"settle_max_rotation_deg": "3E1"}})
+    assert protocol.physics.tolerance == 1e-6 and protocol.success.settle_max_rotation_deg == 30.0
+    config = tmp_path / "toy.yaml"
+    config.write_text("sleep_s: 1e\n")  # not a number: still refused, in one line
+    result = cli(tmp_path / "ws", "toy", "--config", str(config))
+    assert result.exit_code == EXIT_INVALID_INPUT
+    assert str(result.exception) == f"{config}: sleep_s: expected a number, got '1e'"
+
+
 def test_real_subprocess_errors_are_one_line(tmp_path: Path) -> None:
     exe = [sys.executable, "-m", "graspforge"]
     ok = subprocess.run([*exe, "--version"], capture_output=True, text=True, env=subprocess_env())
