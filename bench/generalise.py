@@ -28,9 +28,10 @@ per set re-run with every phase twice as long: success -> failure flips among su
 failure -> success flips among failures, separately; and the same re-runs with the timestep 5 %
 shorter, the protocol's numerical floor for that figure); with ``--shake-hazard N``, how many of N
 successes each extra shake pulse per axis loses (1 -> 2 .. 3 -> 4); throughput in candidates/s per core
-(process CPU time) and efficiency (share of the stage's CPU time spent inside MuJoCo: ``mj_step``, and
-the kinematic closing's ``mj_kinematics`` and ``mj_collision``),
-and the robustness re-test's extra cost (its steps over the other steps).
+(process CPU time) and efficiency (share of the stage's time spent inside MuJoCo: ``mj_step``, and
+the kinematic closing's ``mj_kinematics`` and ``mj_collision``), the robustness re-test's extra cost
+(its steps over the other steps), and where the engine's time goes: steps per candidate, and per
+protocol phase its steps, share of the engine's time, time per step and solver iterations per step.
 """
 
 from __future__ import annotations
@@ -69,33 +70,82 @@ PAPER_SHARE = {"parallel_extension": 24.8, "pen_pinch": 13.7, "palmar_pinch": 4.
                "medium_wrap": 29.0}
 
 
-class CpuTimer:
-    """Accumulates the process CPU time spent inside MuJoCo's engine calls while installed (a context
-    manager): ``mj_step``, and the ``mj_kinematics`` + ``mj_collision`` of the kinematic closing."""
+class EngineTimer:
+    """Accumulates the time spent inside MuJoCo's engine calls while installed (a context manager):
+    ``mj_step``, and the ``mj_kinematics`` + ``mj_collision`` of the kinematic closing. It splits that
+    time, the steps and the main solver's iterations by protocol phase (``phases``): ``kinematic`` (the
+    kinematic closing's ``mj_kinematics`` + ``mj_collision``: no steps), ``close`` (the press, the object
+    welded), ``release`` (release and settle, gravity off), ``hold``, ``shake`` (its steps are one call
+    each) and ``robust`` (the re-test).
+
+    Calls are timed with ``time.perf_counter`` (no system call: ``process_time`` costs ~5 us a call
+    here, ~4 % of the stage), and the timer's own bookkeeping after each call is measured too
+    (``bookkeeping``), so ``simulate`` can leave it out of the stage's time."""
 
     ENGINE = ("mj_step", "mj_kinematics", "mj_collision")
+    PHASES = ("kinematic", "close", "release", "hold", "shake", "robust")
 
     def __init__(self) -> None:
         self.seconds = 0.0
+        self.bookkeeping = 0.0
+        #: phase -> [steps, s, solver iterations summed over steps]
+        self.phases = {name: [0, 0.0, 0] for name in self.PHASES}
         self._inner = {name: getattr(mujoco, name) for name in self.ENGINE}
+        self._methods = {name: getattr(GraspSimulator, name) for name in ("_run", "_robust_test")}
+        self._weld, self._robust = -1, False
 
-    def __enter__(self) -> CpuTimer:
-        clock = time.process_time
+    def _phase(self, data: mujoco.MjData, model: mujoco.MjModel, nstep: int) -> str:
+        if self._robust:
+            return "robust"
+        if self._weld >= 0 and data.eq_active[self._weld]:
+            return "close"
+        if not model.opt.gravity.any():
+            return "release"
+        return "shake" if nstep == 1 else "hold"
 
-        def timed(inner):
+    def __enter__(self) -> EngineTimer:
+        clock = time.perf_counter
+        timer = self
+
+        def timed(name, inner):
             def call(*args, **kwargs):
                 t0 = clock()
                 inner(*args, **kwargs)
-                self.seconds += clock() - t0
+                t1 = clock()
+                timer.seconds += t1 - t0
+                model, data = args[0], args[1]
+                if name == "mj_step":
+                    nstep = kwargs.get("nstep", args[2] if len(args) > 2 else 1)
+                    phase = timer.phases[timer._phase(data, model, nstep)]
+                else:
+                    nstep, phase = 0, timer.phases["kinematic"]
+                phase[0] += nstep
+                phase[1] += t1 - t0
+                phase[2] += int(data.solver_niter[0]) * nstep
+                timer.bookkeeping += clock() - t1
             return call
 
+        def run(sim, *args, **kwargs):
+            timer._weld = sim.gm.fix_eq
+            return self._methods["_run"](sim, *args, **kwargs)
+
+        def robust_test(sim, *args, **kwargs):
+            timer._robust = True
+            try:
+                return self._methods["_robust_test"](sim, *args, **kwargs)
+            finally:
+                timer._robust = False
+
         for name, inner in self._inner.items():
-            setattr(mujoco, name, timed(inner))
+            setattr(mujoco, name, timed(name, inner))
+        GraspSimulator._run, GraspSimulator._robust_test = run, robust_test
         return self
 
     def __exit__(self, *exc: object) -> None:
         for name, inner in self._inner.items():
             setattr(mujoco, name, inner)
+        for name, method in self._methods.items():
+            setattr(GraspSimulator, name, method)
 
 
 def object_sets(library: ObjectsReader) -> dict[str, list[str]]:
@@ -120,16 +170,18 @@ def object_sets(library: ObjectsReader) -> dict[str, list[str]]:
     return {"tuning": [i for i in ids if i in tuning], "report": report}
 
 
-def simulate(config: SimulateConfig, inputs: dict[str, Artifact], out: Path) -> tuple[dict, float, float]:
-    """Run every unit in this process: (grasps table as pydict, stage CPU s, CPU s inside mj_step)."""
+def simulate(config: SimulateConfig, inputs: dict[str, Artifact], out: Path) -> tuple[dict, float, float, EngineTimer]:
+    """Run every unit in this process: (grasps table as pydict, stage process CPU s, stage wall s, the
+    engine's time by phase); the timer's bookkeeping is left out of both stage times."""
     stage = SimulateStage()
-    with CpuTimer() as physics:
-        t0 = time.process_time()
+    with EngineTimer() as engine:
+        t0, w0 = time.process_time(), time.perf_counter()
         for unit in stage.units(config, inputs):
             stage.run_unit(config, inputs, unit, unit_seed(None, unit), out)
-        cpu = time.process_time() - t0
+        cpu = time.process_time() - t0 - engine.bookkeeping
+        wall = time.perf_counter() - w0 - engine.bookkeeping
     table = pq.read_table(out / "grasps").sort_by([("object_id", "ascending"), ("candidate", "ascending")])
-    return table.to_pydict(), cpu, physics.seconds
+    return table.to_pydict(), cpu, wall, engine
 
 
 def resimulate(hand, library: ObjectsReader, protocol: Protocol, table: dict, rows) -> list:
@@ -293,16 +345,20 @@ def main() -> None:
         sample_config = config_from_dict(SampleConfig, apply_overrides(config_to_dict(SampleConfig(
             num_points=args.points, depths=args.depths, depth_step_m=args.depth_step, rotations=args.rotations)),
             args.sample_overrides))
-        cpu = physics = 0.0
+        cpu = wall = engine = 0.0
         candidates = steps = robust_steps = 0
+        phases = {name: [0, 0.0, 0] for name in EngineTimer.PHASES}
         for name, ids in chosen.items():
             grid = dataclasses.replace(sample_config, objects=objects.ref, object_ids=ids)
             sample = run_stage(SampleStage(), grid, ws, executor=LocalExecutor(2)).artifact
-            table, set_cpu, set_physics = simulate(config, {"candidates": sample, "objects": objects}, tmp / name)
+            inputs = {"candidates": sample, "objects": objects}
+            table, set_cpu, set_wall, set_engine = simulate(config, inputs, tmp / name)
             if args.dump:
                 args.dump.mkdir(parents=True, exist_ok=True)
                 pq.write_table(pq.read_table(tmp / name / "grasps"), args.dump / f"{name}.parquet")
-            cpu, physics = cpu + set_cpu, physics + set_physics
+            cpu, wall, engine = cpu + set_cpu, wall + set_wall, engine + set_engine.seconds
+            for phase, counts in set_engine.phases.items():
+                phases[phase] = [total + part for total, part in zip(phases[phase], counts)]
             candidates += len(table["candidate"])
             steps += int(np.sum(table["steps"]))
             robust_steps += int(np.sum(table["robust_steps"]))
@@ -322,9 +378,15 @@ def main() -> None:
     print(f"\nmujoco {mujoco.__version__}; grid {args.points} points x {args.depths} depths "
           f"({args.depth_step * 1000:.0f} mm apart) x {args.rotations} rotations x {len(hand.grasp_types)} types")
     print(f"throughput: {candidates / cpu:,.1f} candidates/s/core ({candidates} candidates, {cpu:,.1f} s process CPU)")
-    print(f"efficiency: {physics / cpu:.3f} (CPU inside MuJoCo (mj_step, mj_kinematics, mj_collision) / stage CPU; "
-          f"stage {steps / cpu:,.0f} mj_step/s)")
+    print(f"efficiency: {engine / wall:.3f} (time inside MuJoCo (mj_step, mj_kinematics, mj_collision) / stage time; "
+          f"stage {steps / cpu:,.0f} mj_step/s of process CPU)")
     print(f"robust re-test extra cost: {robust_steps / max(steps - robust_steps, 1):.3f} x the other steps")
+    print(f"steps per candidate: {steps / max(candidates, 1):.1f}; per phase:")
+    for name, (n_steps, seconds, iterations) in phases.items():
+        per_step = (f"  {1e6 * seconds / n_steps:6.1f} us/step  {iterations / n_steps:5.2f} solver iterations/step"
+                    if n_steps else "")
+        print(f"  {name:9s} {n_steps / max(candidates, 1):6.1f} steps/candidate  {seconds / max(engine, 1e-9):6.1%} "
+              f"of the engine's time{per_step}")
 
 
 if __name__ == "__main__":
