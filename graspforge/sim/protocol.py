@@ -219,7 +219,10 @@ class Robust:
     gravity_m_s2: float = knob(9.81, "Magnitude of the gravity applied along each direction (m/s^2).")
     order: tuple[str, ...] = knob(("+z", "+y", "-y", "+x", "-x", "-z"),
         "Order the six directions are tested in (a permutation of +x -x +y -y +z -z): the likeliest failures first.")
-    hold_min_s: float = knob(0.1, "Each direction holds at least this long before checking for rest ...")
+    hold_min_s: float = knob(0.02,
+        "Each direction holds at least this long before checking for rest ... 0.02 s is the first check "
+        "(phases.check_steps): the object starts at rest, and a free one moves at 0.2 m/s by then (code_version 10; "
+        "0.1 s before: the same robust labels on 5,245 of 5,246 successes, in 2.7x the re-test's steps).")
     hold_max_s: float = knob(0.5, "... and at most this long (rest: phases.rest_speed and rest_angular_speed).")
 
     def __post_init__(self) -> None:

@@ -86,7 +86,9 @@ class SimulateStage(Stage):
     #: re-centring's moves are refined by kinematic closings (``recentre.kinematic_trials``). 8: the shake's
     #: thresholds bound its motion per pulse set, measured from the pose it starts in (``shake.per_cycle``).
     #: 9: the release and settle bound the object's rotation by ``success.settle_max_rotation_deg`` (30 deg).
-    code_version = 9
+    #: 10: the robust re-test checks each direction for rest from its first check (``robust.hold_min_s``
+    #: 0.02 s, was 0.1 s): the same ``success`` labels, and ``robust`` ones, in 2.7x fewer re-test steps.
+    code_version = 10
 
     def bind(self, config: SimulateConfig, workspace: Workspace, input_ids: dict[str, str]) -> SimulateConfig:
         return inherit_inputs(config, workspace, input_ids, (("objects", "candidates", "objects"),))
