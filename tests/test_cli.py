@@ -134,7 +134,8 @@ def test_exponent_numbers_read_as_floats_from_options_and_files(tmp_path: Path) 
     assert cli(tmp_path / "ws", "toy", "--set", "sleep_s=1e-3").exit_code == 0
     (artifact,) = Workspace(tmp_path / "ws").artifacts("toy")
     assert artifact.params["sleep_s"] == 0.001
-    protocol = config_from_dict(Protocol, {"physics": {"tolerance": "1e-6"}, "success": {"settle_max_rotation_deg": "3E1"}})
+    data = {"physics": {"tolerance": "1e-6"}, "success": {"settle_max_rotation_deg": "3E1"}}
+    protocol = config_from_dict(Protocol, data)
     assert protocol.physics.tolerance == 1e-6 and protocol.success.settle_max_rotation_deg == 30.0
     config = tmp_path / "toy.yaml"
     config.write_text("sleep_s: 1e\n")  # not a number: still refused, in one line
