@@ -105,36 +105,35 @@ class EngineTimer:
 
     def __enter__(self) -> EngineTimer:
         clock = time.perf_counter
-        timer = self
 
         def timed(name, inner):
             def call(*args, **kwargs):
                 t0 = clock()
                 inner(*args, **kwargs)
                 t1 = clock()
-                timer.seconds += t1 - t0
+                self.seconds += t1 - t0
                 model, data = args[0], args[1]
                 if name == "mj_step":
                     nstep = kwargs.get("nstep", args[2] if len(args) > 2 else 1)
-                    phase = timer.phases[timer._phase(data, model, nstep)]
+                    phase = self.phases[self._phase(data, model, nstep)]
                 else:
-                    nstep, phase = 0, timer.phases["kinematic"]
+                    nstep, phase = 0, self.phases["kinematic"]
                 phase[0] += nstep
                 phase[1] += t1 - t0
                 phase[2] += int(data.solver_niter[0]) * nstep
-                timer.bookkeeping += clock() - t1
+                self.bookkeeping += clock() - t1
             return call
 
         def run(sim, *args, **kwargs):
-            timer._weld = sim.gm.fix_eq
+            self._weld = sim.gm.fix_eq
             return self._methods["_run"](sim, *args, **kwargs)
 
         def robust_test(sim, *args, **kwargs):
-            timer._robust = True
+            self._robust = True
             try:
                 return self._methods["_robust_test"](sim, *args, **kwargs)
             finally:
-                timer._robust = False
+                self._robust = False
 
         for name, inner in self._inner.items():
             setattr(mujoco, name, timed(name, inner))
