@@ -80,6 +80,26 @@ def test_medium_wrap_around_cylinder_succeeds(cylinder_sim: GraspSimulator) -> N
     assert r.robust_steps >= 6 * p.steps(p.robust.hold_min_s)
 
 
+def test_phase_names_every_step_of_the_protocol_in_order(cylinder_sim: GraspSimulator, monkeypatch) -> None:
+    """``GraspSimulator.phase`` (what benchmarks split the engine's time by): each step of a success runs
+    in one of the protocol's phases, in the protocol's order; the shake's steps are its trajectory's."""
+    sim, step = cylinder_sim, mujoco.mj_step
+    seen: list[str] = []
+
+    def spy(model: mujoco.MjModel, data: mujoco.MjData, nstep: int = 1) -> None:
+        seen.extend([sim.phase] * nstep)
+        step(model, data, nstep=nstep)
+
+    monkeypatch.setattr(mujoco, "mj_step", spy)
+    r = sim.simulate("medium_wrap", *wrap_pose(0.03))
+    assert r.success and r.robust and len(seen) == r.steps
+    runs = [p for i, p in enumerate(seen) if i == 0 or seen[i - 1] != p]
+    assert runs == ["close", "release", "settle", "hold", "shake", "robust"]
+    assert seen.count("shake") == len(sim.protocol.shake_trajectory())
+    assert seen.count("robust") == r.robust_steps
+    assert set(GraspSimulator.PHASES) >= set(runs) | {"kinematic"}
+
+
 def test_a_success_must_also_succeed_from_a_perturbed_pose(cylinder_sim: GraspSimulator) -> None:
     pose = wrap_pose(0.03)
     single = cylinder_sim.simulate("medium_wrap", *pose)  # default: no re-run

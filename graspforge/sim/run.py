@@ -97,6 +97,11 @@ class _Unstable(Exception):
 class GraspSimulator:
     """Runs the protocol for any number of candidates of one object (one MjData, reset per candidate)."""
 
+    #: The protocol's phases in order (``phase``): the kinematic closing (no steps), the closing's steps
+    #: (the press after the kinematic closing, or the ramp; the object welded), the release and the
+    #: settle (gravity off), the hold, the shake, the robust re-test.
+    PHASES = ("kinematic", "close", "release", "settle", "hold", "shake", "robust")
+
     def __init__(self, hand: HandSpec, obj: SimObject, protocol: Protocol) -> None:
         self.hand, self.protocol = hand, protocol
         self.gm = GraspModel.build(hand, obj, protocol)
@@ -136,6 +141,9 @@ class GraspSimulator:
         self._warnings, self._qpos, self._qvel = d.warning.number, d.qpos, d.qvel
         self._xpos, self._xmat = d.xpos, d.xmat
         self._palm, self._obj = self.gm.index.palm_body_id, self.gm.object_body
+        #: The protocol phase running now (or run last), one of ``PHASES``: for diagnostics and
+        #: benchmarks, nothing branches on it.
+        self.phase = ""
 
     # --- small, cheap state queries -------------------------------------------------------------
 
@@ -316,11 +324,14 @@ class GraspSimulator:
             self._step(t, n_steps)
 
         if self.protocol.phases.closing == "kinematic":
+            self.phase = "kinematic"
             if not self.closer.close_kinematic(m, d, theta_open, theta_close).any():
                 t.theta = idx.theta(d)
                 return "no_contact"
+            self.phase = "close"
             self.closer.press(d, theta_close, n["close_settle_min_s"], n["close_settle_s"], step)
         else:
+            self.phase = "close"
             self.closer.close(d, theta_open, theta_close, n["close_ramp_s"], n["close_settle_s"], step)
         t.theta = idx.theta(d)
         t.n_contacts, t.touched, t.penetration = self._contacts()
@@ -341,6 +352,7 @@ class GraspSimulator:
         m.geom_condim[:] = self._condim
         d.eq_active[self.gm.fix_eq] = 0
         released = t.steps
+        self.phase = "release"
         if self._release_damping is not None:
             m.dof_damping[self._ov:self._ov + 6] = self._release_damping
         try:
@@ -354,6 +366,7 @@ class GraspSimulator:
         # 2b. settle, undamped and gravity still off: the object must come to rest in the hand; the
         # settled pose is the reference of the hold, the shake and the robust re-test
         if n["settle_max_s"] is not None:
+            self.phase = "settle"
             end = released + n["settle_max_s"]
             while True:
                 self._step(t, min(k, max(end - t.steps, 1)))
@@ -367,6 +380,7 @@ class GraspSimulator:
             mujoco.mj_getState(m, d, self._closure, self._state_kind)
         # 2c. hold under gravity until the object is at rest (after hold_min) or has fallen out
         m.opt.gravity[:] = self.gm.gravity
+        self.phase = "hold"
         start, end = t.steps, t.steps + n["hold_max_s"]
         while t.steps < end:
             self._step(t, min(k, end - t.steps))
@@ -375,6 +389,7 @@ class GraspSimulator:
             if t.steps - start >= n["hold_min_s"] and self._at_rest():
                 break
         # 3. shake: the mocap target follows the pulse train along the palm axes, one step at a time
+        self.phase = "shake"
         path = d.mocap_pos[idx.mocap_id] + self._shake @ d.xmat[idx.palm_body_id].reshape(3, 3).T
         mocap = d.mocap_pos[idx.mocap_id]
         last = len(path) - 1
@@ -395,6 +410,7 @@ class GraspSimulator:
         """From the settled state, hold under gravity along each direction in turn (``protocol.robust``),
         filling ``held``; stops at the first direction the object falls (or the physics fails) in."""
         m, d, k, n = self.model, self.data, self._k, self._n
+        self.phase = "robust"
         for i, gravity in self._robust:
             mujoco.mj_setState(m, d, self._closure, self._state_kind)
             d.eq_active[self.gm.fix_eq] = 0
