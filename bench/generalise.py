@@ -5,7 +5,7 @@ Usage::
     python bench/generalise.py [--sets tuning,report] [--points 16] [--depths 3] [--depth-step 0.03]
                                [--rotations 4] [--recheck 1000] [--shake-hazard 0] [--manifest FILE]
                                [--workspace DIR] [--set KEY=VALUE ...]
-                               [--sample-set KEY=VALUE ...]
+                               [--sample-set KEY=VALUE ...] [--warm-start mujoco|main]
 
 It builds the default object library (``objects_manifest.yaml``) with the real ``objects``
 stage, samples the chosen object sets with the real ``sample`` stage on one grid (default the
@@ -32,6 +32,8 @@ successes each extra shake pulse per axis loses (1 -> 2 .. 3 -> 4); throughput i
 the kinematic closing's ``mj_kinematics`` and ``mj_collision``), the robustness re-test's extra cost
 (its steps over the other steps), and where the engine's time goes: steps per candidate, and per
 protocol phase its steps, share of the engine's time, time per step and solver iterations per step.
+``bench/flip_motion.py`` re-runs the same draw of successes from a ``--dump``ed table, to see where
+the flips fall and whether a tighter motion bound would catch them.
 """
 
 from __future__ import annotations
@@ -73,17 +75,18 @@ PAPER_SHARE = {"parallel_extension": 24.8, "pen_pinch": 13.7, "palmar_pinch": 4.
 class EngineTimer:
     """Accumulates the time spent inside MuJoCo's engine calls while installed (a context manager):
     ``mj_step``, and the ``mj_kinematics`` + ``mj_collision`` of the kinematic closing. It splits that
-    time, the steps and the main solver's iterations by protocol phase (``phases``): ``kinematic`` (the
-    kinematic closing's ``mj_kinematics`` + ``mj_collision``: no steps), ``close`` (the press, the object
-    welded), ``release`` (release and settle, gravity off), ``hold``, ``shake`` (its steps are one call
-    each) and ``robust`` (the re-test).
+    time, the steps and the solver's iterations (``solver_niter``: Newton's and, with the no-slip on, the
+    no-slip's) by the protocol phase the simulator is in
+    (``GraspSimulator.phase``, ``PHASES``): ``kinematic`` (the kinematic closing: no steps), ``close``
+    (the press, the object welded), ``release`` and ``settle`` (gravity off), ``hold``, ``shake`` (its
+    steps are one call each) and ``robust`` (the re-test).
 
     Calls are timed with ``time.perf_counter`` (no system call: ``process_time`` costs ~5 us a call
     here, ~4 % of the stage), and the timer's own bookkeeping after each call is measured too
     (``bookkeeping``), so ``simulate`` can leave it out of the stage's time."""
 
     ENGINE = ("mj_step", "mj_kinematics", "mj_collision")
-    PHASES = ("kinematic", "close", "release", "hold", "shake", "robust")
+    PHASES = GraspSimulator.PHASES
 
     def __init__(self) -> None:
         self.seconds = 0.0
@@ -91,17 +94,8 @@ class EngineTimer:
         #: phase -> [steps, s, solver iterations summed over steps]
         self.phases = {name: [0, 0.0, 0] for name in self.PHASES}
         self._inner = {name: getattr(mujoco, name) for name in self.ENGINE}
-        self._methods = {name: getattr(GraspSimulator, name) for name in ("_run", "_robust_test")}
-        self._weld, self._robust = -1, False
-
-    def _phase(self, data: mujoco.MjData, model: mujoco.MjModel, nstep: int) -> str:
-        if self._robust:
-            return "robust"
-        if self._weld >= 0 and data.eq_active[self._weld]:
-            return "close"
-        if not model.opt.gravity.any():
-            return "release"
-        return "shake" if nstep == 1 else "hold"
+        self._simulate = GraspSimulator.simulate
+        self._sim: GraspSimulator | None = None  # the one simulating now
 
     def __enter__(self) -> EngineTimer:
         clock = time.perf_counter
@@ -112,11 +106,11 @@ class EngineTimer:
                 inner(*args, **kwargs)
                 t1 = clock()
                 self.seconds += t1 - t0
-                model, data = args[0], args[1]
+                data = args[1]
                 if name == "mj_step":
                     nstep = kwargs.get("nstep", args[2] if len(args) > 2 else 1)
-                    phase = self.phases[self._phase(data, model, nstep)]
-                else:
+                    phase = self.phases[self._sim.phase]
+                else:  # mj_kinematics + mj_collision: the kinematic closing's (and its re-centring's)
                     nstep, phase = 0, self.phases["kinematic"]
                 phase[0] += nstep
                 phase[1] += t1 - t0
@@ -124,27 +118,60 @@ class EngineTimer:
                 self.bookkeeping += clock() - t1
             return call
 
-        def run(sim, *args, **kwargs):
-            self._weld = sim.gm.fix_eq
-            return self._methods["_run"](sim, *args, **kwargs)
-
-        def robust_test(sim, *args, **kwargs):
-            self._robust = True
-            try:
-                return self._methods["_robust_test"](sim, *args, **kwargs)
-            finally:
-                self._robust = False
+        def simulate(sim, *args, **kwargs):
+            self._sim = sim
+            return self._simulate(sim, *args, **kwargs)
 
         for name, inner in self._inner.items():
             setattr(mujoco, name, timed(name, inner))
-        GraspSimulator._run, GraspSimulator._robust_test = run, robust_test
+        GraspSimulator.simulate = simulate
         return self
 
     def __exit__(self, *exc: object) -> None:
         for name, inner in self._inner.items():
             setattr(mujoco, name, inner)
-        for name, method in self._methods.items():
-            setattr(GraspSimulator, name, method)
+        GraspSimulator.simulate = self._simulate
+
+
+def keep_main_solution_as_warm_start() -> list[int]:
+    """An experiment (``--warm-start main``, session 12): replace ``mujoco.mj_step`` in this process by a
+    step that, while the no-slip post-solver is on, warm-starts the next step from the main solver's
+    own solution instead of the no-slip's corrected one. It runs the step's pieces: ``mj_step1``, the
+    actuation and smooth acceleration, the constraint pass once without the no-slip (the main solution,
+    kept), once with it from that solution, ``mj_sensorAcc``, ``mj_checkAcc``, the integrator (as
+    ``mj_step2`` picks it); then writes the kept solution back as the warm start. RK4 steps as before.
+    Returns [steps, main-solve iterations] of the steps it took, updated as they run (the engine timer
+    sees the second pass's iterations)."""
+    step, kept, counts = mujoco.mj_step, {}, [0, 0]
+    implicit = (mujoco.mjtIntegrator.mjINT_IMPLICIT, mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
+
+    def main_solution_step(model: mujoco.MjModel, data: mujoco.MjData, nstep: int = 1) -> None:
+        noslip = model.opt.noslip_iterations
+        if noslip == 0 or model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
+            return step(model, data, nstep=nstep)
+        integrate = mujoco.mj_implicit if model.opt.integrator in implicit else mujoco.mj_Euler
+        qacc = kept.get(id(data))
+        if qacc is None or len(qacc) != model.nv:  # written before it is read: only its size matters
+            qacc = kept[id(data)] = np.empty(model.nv)
+        for _ in range(nstep):
+            mujoco.mj_step1(model, data)
+            mujoco.mj_fwdActuation(model, data)
+            mujoco.mj_fwdAcceleration(model, data)
+            model.opt.noslip_iterations = 0
+            mujoco.mj_fwdConstraint(model, data)
+            qacc[:] = data.qacc
+            counts[0] += 1
+            counts[1] += int(data.solver_niter[0])
+            model.opt.noslip_iterations = noslip
+            data.qacc_warmstart[:] = qacc
+            mujoco.mj_fwdConstraint(model, data)
+            mujoco.mj_sensorAcc(model, data)
+            mujoco.mj_checkAcc(model, data)
+            integrate(model, data)
+            data.qacc_warmstart[:] = qacc
+
+    mujoco.mj_step = main_solution_step
+    return counts
 
 
 def object_sets(library: ObjectsReader) -> dict[str, list[str]]:
@@ -325,7 +352,11 @@ def main() -> None:
     ap.add_argument("--set", dest="overrides", action="append", default=[], help="simulate config KEY=VALUE")
     ap.add_argument("--sample-set", dest="sample_overrides", action="append", default=[],
                     help="sample config KEY=VALUE (e.g. rotation_reference=object)")
+    ap.add_argument("--warm-start", choices=("mujoco", "main"), default="mujoco",
+                    help="main: an experiment, the main solver's solution as the next step's warm start while the "
+                         "no-slip is on (keep_main_solution_as_warm_start); mujoco: MuJoCo's own step")
     args = ap.parse_args()
+    main_solve = keep_main_solution_as_warm_start() if args.warm_start == "main" else None
     hand = load_hand()
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
@@ -380,7 +411,11 @@ def main() -> None:
     print(f"efficiency: {engine / wall:.3f} (time inside MuJoCo (mj_step, mj_kinematics, mj_collision) / stage time; "
           f"stage {steps / cpu:,.0f} mj_step/s of process CPU)")
     print(f"robust re-test extra cost: {robust_steps / max(steps - robust_steps, 1):.3f} x the other steps")
-    print(f"steps per candidate: {steps / max(candidates, 1):.1f}; per phase:")
+    if main_solve:
+        print(f"--warm-start main: the main solve took {main_solve[1] / max(main_solve[0], 1):.2f} Newton iterations "
+              f"per step with the no-slip on (the table's are the second pass's: Newton's and the no-slip's)")
+    print(f"steps per candidate: {steps / max(candidates, 1):.1f}; per phase (solver iterations: MuJoCo's "
+          "solver_niter, Newton's and, from the release on, the no-slip's; bench/solver_iterations.py splits them):")
     for name, (n_steps, seconds, iterations) in phases.items():
         per_step = (f"  {1e6 * seconds / n_steps:6.1f} us/step  {iterations / n_steps:5.2f} solver iterations/step"
                     if n_steps else "")
