@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
+from generalise import seeded_manifest  # bench/generalise.py
 
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.executors import LocalExecutor
@@ -98,6 +99,8 @@ def main() -> None:
     ap.add_argument("--name", help="the set's name, which seeds the draw (default: the dump's file stem)")
     ap.add_argument("--n", type=int, default=1000, help="successes re-run (generalise.py's --recheck)")
     ap.add_argument("--manifest", type=Path, default=REPO / "objects_manifest.yaml")
+    ap.add_argument("--procedural-seed", type=int, help="the manifest's procedural objects drawn with this seed "
+                    "(as bench/generalise.py --procedural-seed made the dump)")
     ap.add_argument("--workspace", type=Path, help="reuse this workspace (the objects artifact is cached)")
     ap.add_argument("--robust", action="store_true",
                     help="keep the robust re-test on, and print the robust -> not robust flips too")
@@ -106,7 +109,9 @@ def main() -> None:
     name = args.name or args.dump.stem
     with tempfile.TemporaryDirectory() as tmp:
         ws = Workspace(args.workspace or Path(tmp) / "ws")
-        objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=args.manifest), ws, executor=LocalExecutor(2))
+        manifest = args.manifest if args.procedural_seed is None else seeded_manifest(
+            args.manifest, args.procedural_seed, Path(tmp))
+        objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=manifest), ws, executor=LocalExecutor(2))
         library = ObjectsReader(objects.artifact)
         # the draw of bench/generalise.py's recheck
         rng = np.random.default_rng(zlib.crc32(name.encode()))

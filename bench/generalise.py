@@ -4,7 +4,7 @@ Usage::
 
     python bench/generalise.py [--sets tuning,report] [--points 16] [--depths 3] [--depth-step 0.03]
                                [--rotations 4] [--recheck 1000] [--shake-hazard 0] [--manifest FILE]
-                               [--workspace DIR] [--set KEY=VALUE ...]
+                               [--procedural-seed N] [--workspace DIR] [--set KEY=VALUE ...]
                                [--sample-set KEY=VALUE ...] [--warm-start mujoco|main]
 
 It builds the default object library (``objects_manifest.yaml``) with the real ``objects``
@@ -50,6 +50,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pyarrow.parquet as pq
+import yaml
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -172,6 +173,19 @@ def keep_main_solution_as_warm_start() -> list[int]:
 
     mujoco.mj_step = main_solution_step
     return counts
+
+
+def seeded_manifest(manifest: Path, seed: int, out_dir: Path) -> Path:
+    """A copy of ``manifest`` in ``out_dir`` whose procedural objects are drawn with ``seed`` (objects
+    nobody has looked at: ``--procedural-seed``), its mesh paths made absolute so that it reads from there."""
+    data = yaml.safe_load(manifest.read_text())
+    for entry in data.get("objects") or []:
+        if "mesh" in entry:
+            entry["mesh"] = str((manifest.parent / entry["mesh"]).resolve())
+    data["procedural"]["seed"] = seed
+    out = out_dir / f"{manifest.stem}.seed{seed}.yaml"
+    out.write_text(yaml.safe_dump(data, sort_keys=False))
+    return out
 
 
 def object_sets(library: ObjectsReader) -> dict[str, list[str]]:
@@ -345,8 +359,11 @@ def main() -> None:
                          "(0: off)")
     ap.add_argument("--objects", default="", help="only these comma-separated object ids (overrides --sets)")
     ap.add_argument("--manifest", type=Path, default=REPO / "objects_manifest.yaml",
-                    help="objects manifest to build the library from (default the repository's; a copy with another "
-                         "procedural seed gives objects nobody has seen)")
+                    help="objects manifest to build the library from (default the repository's; --procedural-seed "
+                         "draws its procedural objects anew: objects nobody has seen)")
+    ap.add_argument("--procedural-seed", type=int,
+                    help="draw the manifest's procedural objects with this seed instead (1, 2: objects nobody has "
+                         "looked at)")
     ap.add_argument("--workspace", type=Path, help="reuse this workspace (objects/sample artifacts are cached)")
     ap.add_argument("--dump", type=Path, help="write each set's grasps table to DUMP/<set>.parquet")
     ap.add_argument("--set", dest="overrides", action="append", default=[], help="simulate config KEY=VALUE")
@@ -361,7 +378,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
         ws = Workspace(args.workspace or tmp / "ws")
-        objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=args.manifest), ws,
+        manifest = args.manifest if args.procedural_seed is None else seeded_manifest(
+            args.manifest, args.procedural_seed, tmp)
+        objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=manifest), ws,
                             executor=LocalExecutor(2)).artifact
         library = ObjectsReader(objects)
         lib = library.table.to_pydict()
