@@ -21,17 +21,17 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import tempfile
-import zlib
 from collections import Counter
+from functools import partial
 from pathlib import Path
 
 import numpy as np
 import pyarrow.parquet as pq
-from generalise import seeded_manifest  # bench/generalise.py
+from generalise import draw, resimulate, seeded_manifest, set_rng  # bench/generalise.py
 
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.executors import LocalExecutor
-from graspforge.hand import load_hand
+from graspforge.hand import HandSpec, load_hand
 from graspforge.runner import run_stage
 from graspforge.sim import GraspSimulator, Protocol, SimObject
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
@@ -45,40 +45,37 @@ MEASURED = ("release", "hold", "shake")  # the settle's checks count as the rele
 
 
 class MotionRecorder(GraspSimulator):
-    """A ``GraspSimulator`` that keeps, per phase, the largest (displacement m, rotation rad) its success
-    checks measured in the last ``simulate`` (``motion``); the robust re-test's are left out."""
+    """A ``GraspSimulator`` that appends to ``log``, per ``simulate``, the largest (displacement m,
+    rotation rad) its success checks measured in each phase of ``MEASURED``; the robust re-test's are
+    left out."""
+
+    def __init__(self, hand: HandSpec, obj: SimObject, protocol: Protocol, log: list[dict]) -> None:
+        super().__init__(hand, obj, protocol)
+        self.log = log
 
     def simulate(self, *args, **kwargs):
-        self.motion = {name: [0.0, 0.0] for name in MEASURED}
+        self.log.append({name: [0.0, 0.0] for name in MEASURED})
         return super().simulate(*args, **kwargs)
 
     def _fell(self, ref, scale=1.0, max_rot=None):
         if self.phase != "robust":
             disp, rot = self._moved(ref)
-            worst = self.motion["release" if self.phase == "settle" else self.phase]
+            worst = self.log[-1]["release" if self.phase == "settle" else self.phase]
             worst[0], worst[1] = max(worst[0], disp / scale), max(worst[1], rot / scale)
         return super()._fell(ref, scale, max_rot)
 
 
 def rerun(hand, library: ObjectsReader, protocol: Protocol, table: dict, rows: list[int]) -> dict[str, np.ndarray]:
-    """``rows`` of the grasps table re-run under ``protocol``: success, failure reason, and per phase
-    of ``MEASURED`` the largest displacement (m) and rotation (deg) the checks saw."""
-    sims: dict[str, MotionRecorder] = {}
-    out: dict[str, list] = {"success": [], "robust": [], "reason": []}
-    for i in rows:
-        oid = table["object_id"][i]
-        if oid not in sims:
-            sims[oid] = MotionRecorder(hand, SimObject.from_record(library.object(oid)), protocol)
-        sim = sims[oid]
-        r = sim.simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
-                         np.array(table["wrist_quat"][i], dtype=float))
-        out["success"].append(r.success)
-        out["robust"].append(r.robust)
-        out["reason"].append(r.failure_reason)
-        for name, (disp, rot) in sim.motion.items():
-            out.setdefault(f"{name}_m", []).append(disp)
-            out.setdefault(f"{name}_deg", []).append(np.degrees(rot))
-    return {k: np.array(v) for k, v in out.items()}
+    """``rows`` of the grasps table re-run under ``protocol``: success, robust, failure reason, and per
+    phase of ``MEASURED`` the largest displacement (m) and rotation (deg) the checks saw."""
+    log: list[dict] = []
+    results = resimulate(hand, library, protocol, table, rows, simulator=partial(MotionRecorder, log=log))
+    out = {"success": np.array([r.success for r in results]), "robust": np.array([r.robust for r in results]),
+           "reason": np.array([r.failure_reason for r in results])}
+    for name in MEASURED:
+        out[f"{name}_m"] = np.array([motion[name][0] for motion in log])
+        out[f"{name}_deg"] = np.degrees([motion[name][1] for motion in log])
+    return out
 
 
 def kept(run: dict[str, np.ndarray], disp_mm: float, rot_deg: float) -> np.ndarray:
@@ -113,9 +110,7 @@ def main() -> None:
             args.manifest, args.procedural_seed, Path(tmp))
         objects = run_stage(ObjectsStage(), ObjectsConfig(manifest=manifest), ws, executor=LocalExecutor(2))
         library = ObjectsReader(objects.artifact)
-        # the draw of bench/generalise.py's recheck
-        rng = np.random.default_rng(zlib.crc32(name.encode()))
-        rows = sorted(rng.permutation(np.flatnonzero(np.array(table["success"])))[:args.n])
+        rows = draw(np.array(table["success"]), args.n, set_rng(name))  # bench/generalise.py's recheck draw
         protocol = SimulateConfig().protocol
         if not args.robust:
             protocol = dataclasses.replace(protocol, robust=dataclasses.replace(protocol.robust, enabled=False))

@@ -45,6 +45,7 @@ import tempfile
 import time
 import zlib
 from collections import Counter, defaultdict
+from collections.abc import Callable
 from pathlib import Path
 
 import mujoco
@@ -58,7 +59,7 @@ from scipy.spatial import cKDTree
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.config import apply_overrides, config_from_dict, config_to_dict
 from graspforge.executors import LocalExecutor
-from graspforge.hand import load_hand
+from graspforge.hand import HandSpec, load_hand
 from graspforge.objectlib.procedural import GENERATORS
 from graspforge.runner import run_stage, unit_seed
 from graspforge.sim import GraspSimulator, Protocol, SimObject
@@ -143,7 +144,7 @@ def keep_main_solution_as_warm_start() -> list[int]:
     ``mj_step2`` picks it); then writes the kept solution back as the warm start. RK4 steps as before.
     Returns [steps, main-solve iterations] of the steps it took, updated as they run (the engine timer
     sees the second pass's iterations)."""
-    step, kept, counts = mujoco.mj_step, {}, [0, 0]
+    step, counts = mujoco.mj_step, [0, 0]
     implicit = (mujoco.mjtIntegrator.mjINT_IMPLICIT, mujoco.mjtIntegrator.mjINT_IMPLICITFAST)
 
     def main_solution_step(model: mujoco.MjModel, data: mujoco.MjData, nstep: int = 1) -> None:
@@ -151,9 +152,7 @@ def keep_main_solution_as_warm_start() -> list[int]:
         if noslip == 0 or model.opt.integrator == mujoco.mjtIntegrator.mjINT_RK4:
             return step(model, data, nstep=nstep)
         integrate = mujoco.mj_implicit if model.opt.integrator in implicit else mujoco.mj_Euler
-        qacc = kept.get(id(data))
-        if qacc is None or len(qacc) != model.nv:  # written before it is read: only its size matters
-            qacc = kept[id(data)] = np.empty(model.nv)
+        qacc = np.empty(model.nv)  # the main solution of the step running
         for _ in range(nstep):
             mujoco.mj_step1(model, data)
             mujoco.mj_fwdActuation(model, data)
@@ -224,15 +223,27 @@ def simulate(config: SimulateConfig, inputs: dict[str, Artifact], out: Path) -> 
     return table.to_pydict(), cpu, wall, engine
 
 
-def resimulate(hand, library: ObjectsReader, protocol: Protocol, table: dict, rows) -> list:
+def set_rng(name: str, offset: int = 0) -> np.random.Generator:
+    """The generator a set's re-runs are drawn with, from its own seed: a figure does not depend on the
+    sets run before it (``offset`` gives a check a draw of its own)."""
+    return np.random.default_rng(zlib.crc32(name.encode()) + offset)
+
+
+def draw(mask: np.ndarray, n: int, rng: np.random.Generator) -> list[int]:
+    """Up to ``n`` of the rows where ``mask`` holds, drawn with ``rng``, in row order."""
+    return sorted(rng.permutation(np.flatnonzero(mask))[:n])
+
+
+def resimulate(hand, library: ObjectsReader, protocol: Protocol, table: dict, rows,
+               simulator: Callable[[HandSpec, SimObject, Protocol], GraspSimulator] = GraspSimulator) -> list:
     """The grasps table's ``rows`` (its wrist poses and types) simulated again under ``protocol``, one
-    simulator per object: their ``GraspResult``s, in the order of ``rows``."""
+    ``simulator`` per object: their ``GraspResult``s, in the order of ``rows``."""
     sims: dict[str, GraspSimulator] = {}
     out = []
     for i in rows:
         oid = table["object_id"][i]
         if oid not in sims:
-            sims[oid] = GraspSimulator(hand, SimObject.from_record(library.object(oid)), protocol)
+            sims[oid] = simulator(hand, SimObject.from_record(library.object(oid)), protocol)
         out.append(sims[oid].simulate(table["grasp_type"][i], np.array(table["wrist_pos"][i], dtype=float),
                                       np.array(table["wrist_quat"][i], dtype=float)))
     return out
@@ -246,8 +257,8 @@ def recheck(hand, library: ObjectsReader, protocols: dict[str, Protocol], table:
     robust = np.array(table["robust"])
     simulated = np.array(table["failure_reason"]) != "pruned"
     picks = {
-        "success -> failure": sorted(rng.permutation(np.flatnonzero(success))[:n]),
-        "failure -> success": sorted(rng.permutation(np.flatnonzero(simulated & ~success))[:n]),
+        "success -> failure": draw(success, n, rng),
+        "failure -> success": draw(simulated & ~success, n, rng),
     }
     flips = {}
     for name, protocol in protocols.items():
@@ -268,7 +279,7 @@ def shake_hazard(hand, library: ObjectsReader, protocol: Protocol, table: dict, 
     """Up to ``n`` successes re-run with 1 .. ``max_cycles`` shake pulses per axis (robust re-test off):
     per c, (c, failed with c + 1 pulses, passed with c). A criterion whose labels do not depend on the
     shake's length loses none from one c to the next; a constant loss per pulse is a total that drifts."""
-    rows = sorted(rng.permutation(np.flatnonzero(np.array(table["success"])))[:n])
+    rows = draw(np.array(table["success"]), n, rng)
     base = dataclasses.replace(protocol, robust=dataclasses.replace(protocol.robust, enabled=False))
     ok = np.array([[r.success for r in resimulate(hand, library, dataclasses.replace(
         base, shake=dataclasses.replace(base.shake, cycles=c)), table, rows)] for c in range(1, max_cycles + 1)]).T
@@ -374,6 +385,7 @@ def main() -> None:
                          "no-slip is on (keep_main_solution_as_warm_start); mujoco: MuJoCo's own step")
     args = ap.parse_args()
     main_solve = keep_main_solution_as_warm_start() if args.warm_start == "main" else None
+    stage_main_solve = [0, 0]  # [steps, main-solve iterations] inside the stage, with --warm-start main
     hand = load_hand()
     with tempfile.TemporaryDirectory() as tmp_name:
         tmp = Path(tmp_name)
@@ -401,7 +413,11 @@ def main() -> None:
             grid = dataclasses.replace(sample_config, objects=objects.ref, object_ids=ids)
             sample = run_stage(SampleStage(), grid, ws, executor=LocalExecutor(2)).artifact
             inputs = {"candidates": sample, "objects": objects}
+            before = list(main_solve or ())
             table, set_cpu, set_wall, set_engine = simulate(config, inputs, tmp / name)
+            if main_solve:  # the stage's steps only, as the phase table: not the re-checks below
+                stage_main_solve = [total + now - then
+                                    for total, now, then in zip(stage_main_solve, main_solve, before)]
             if args.dump:
                 args.dump.mkdir(parents=True, exist_ok=True)
                 pq.write_table(pq.read_table(tmp / name / "grasps"), args.dump / f"{name}.parquet")
@@ -413,15 +429,12 @@ def main() -> None:
             robust_steps += int(np.sum(table["robust_steps"]))
             report(name, table, categories, hand)
             if args.recheck:
-                # each set draws its re-runs from its own seed: the figure does not depend on the sets run before it
-                rng = np.random.default_rng(zlib.crc32(name.encode()))
-                flips = recheck(hand, library, stability_protocols(config.protocol), table, args.recheck, rng)
+                flips = recheck(hand, library, stability_protocols(config.protocol), table, args.recheck, set_rng(name))
                 for check, counts in flips.items():
                     print(f"label stability ({check}):",
                           "; ".join(f"{k} {c}/{m} = {fraction(c, m).strip()}" for k, (c, m) in counts.items()))
             if args.shake_hazard:
-                rng = np.random.default_rng(zlib.crc32(name.encode()) + 1)
-                hazard = shake_hazard(hand, library, config.protocol, table, args.shake_hazard, rng)
+                hazard = shake_hazard(hand, library, config.protocol, table, args.shake_hazard, set_rng(name, 1))
                 print("shake length: successes lost by one more pulse per axis:", "; ".join(
                     f"{c} -> {c + 1} {lost}/{held} = {fraction(lost, held).strip()}" for c, lost, held in hazard))
     print(f"\nmujoco {mujoco.__version__}; grid {args.points} points x {args.depths} depths "
@@ -431,7 +444,8 @@ def main() -> None:
           f"stage {steps / cpu:,.0f} mj_step/s of process CPU)")
     print(f"robust re-test extra cost: {robust_steps / max(steps - robust_steps, 1):.3f} x the other steps")
     if main_solve:
-        print(f"--warm-start main: the main solve took {main_solve[1] / max(main_solve[0], 1):.2f} Newton iterations "
+        steps_main, iterations_main = stage_main_solve
+        print(f"--warm-start main: the main solve took {iterations_main / max(steps_main, 1):.2f} Newton iterations "
               f"per step with the no-slip on (the table's are the second pass's: Newton's and the no-slip's)")
     print(f"steps per candidate: {steps / max(candidates, 1):.1f}; per phase (solver iterations: MuJoCo's "
           "solver_niter, Newton's and, from the release on, the no-slip's; bench/solver_iterations.py splits them):")
