@@ -221,28 +221,27 @@ def test_shake_profile_is_smooth_and_bounded() -> None:
 def test_per_cycle_shake_bounds_the_motion_per_pulse_set(monkeypatch) -> None:
     """shake.per_cycle: the shake's checks measure from the pose the shake starts in, with the success
     thresholds times the pulses per axis (2 at duration_scale 2); the release, settle and hold keep them."""
-    calls: list[tuple[float, int]] = []  # (scale, id of the reference pose) per check
+    calls: list[tuple[str, float, int]] = []  # (phase, scale, id of the reference pose) per check
     fell = GraspSimulator._fell
 
     def spy(self: GraspSimulator, ref: tuple, scale: float = 1.0, max_rot: float | None = None) -> bool:
-        calls.append((scale, id(ref)))
+        calls.append((self.phase, scale, id(ref)))
         return fell(self, ref, scale, max_rot)
 
     monkeypatch.setattr(GraspSimulator, "_fell", spy)
-    shake_checks = -(-len(Protocol(duration_scale=2.0).shake_trajectory()) // Phases().check_steps)
     for per_cycle, scale in ((False, 2.0), (True, 2.0), (True, 1.0)):
-        p = Protocol(duration_scale=scale)  # no robust re-test: the shake's are the last checks
-        p = dataclasses.replace(p, shake=Shake(per_cycle=per_cycle),
-                                robust=dataclasses.replace(p.robust, enabled=False))
+        p = Protocol(duration_scale=scale)
+        p = dataclasses.replace(p, shake=Shake(per_cycle=per_cycle))
         calls.clear()
         assert GraspSimulator(HAND, cylinder(), p).simulate("medium_wrap", *wrap_pose(0.03)).success
-        scales = [c[0] for c in calls]
-        if per_cycle and scale == 2.0:
-            assert scales[-shake_checks:] == [2.0] * shake_checks and set(scales[:-shake_checks]) == {1.0}
-            # the shake's reference is its own, not the settled pose the hold measured from
-            assert calls[-1][1] != calls[-shake_checks - 1][1]
-        else:
-            assert set(scales) == {1.0}
+        shake = [c for c in calls if c[0] == "shake"]
+        others = [c for c in calls if c[0] != "shake"]
+        assert len(shake) == -(-len(p.shake_trajectory()) // p.phases.check_steps)
+        assert {c[1] for c in others} == {1.0}
+        assert {c[1] for c in shake} == {2.0 if per_cycle and scale == 2.0 else 1.0}
+        hold_ref = {c[2] for c in others if c[0] == "hold"}
+        # per_cycle: the shake measures from its own starting pose, not the settled pose the hold measured from
+        assert ({c[2] for c in shake} & hold_ref) == (set() if per_cycle else hold_ref)
 
 
 def degrees(pose: dict[str, list[float]]) -> np.ndarray:

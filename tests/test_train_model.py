@@ -44,10 +44,21 @@ def test_fps_and_shared_ball_query_equal_their_plain_forms():
             last = int(dist.argmax())
     np.testing.assert_array_equal(farthest_point_sample(xyz, 200).numpy(), reference)
     centres = xyz[:, :50]
+    points = xyz.numpy().astype(np.float64)
+    exact = np.linalg.norm(points[:, :50, None] - points[:, None], axis=-1)  # (2, 50, 3000), float64
+    order = np.sort(exact, axis=-1)
     for (radius, k), shared in zip([(0.02, 8), (0.05, 16), (0.1, 32)],
                                    ball_query(xyz, centres, (0.02, 0.05, 0.1), (8, 16, 32))):
-        d, i = torch.cdist(centres, xyz).topk(k, dim=-1, largest=False)
-        np.testing.assert_array_equal(shared.numpy(), torch.where(d > radius, i[..., :1], i).numpy())
+        # the plain form: each centre's k nearest within the radius, the missing ones the nearest (itself)
+        within = order[..., :k] <= radius
+        # a centre whose k-th and (k+1)-th neighbours tie, or with a point on the radius, has two right answers
+        # in float32; those are left out (a few of 100), every other centre must get exactly its own set
+        clear = (order[..., k] - order[..., k - 1] > 1e-6) & (np.abs(order[..., :k + 1] - radius) > 1e-6).all(-1)
+        assert clear.mean() > 0.9
+        want = np.where(within, np.argsort(exact, axis=-1, kind="stable")[..., :k], np.arange(50)[None, :, None])
+        got = shared.numpy()
+        for b, s in zip(*np.nonzero(clear)):
+            assert set(got[b, s]) == set(want[b, s]), (b, s, radius)
 
 
 def test_roc_auc_by_hand():
