@@ -15,20 +15,15 @@ from __future__ import annotations
 
 import dataclasses
 import enum
-import re
 import types
 import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
 from graspforge.errors import InvalidInputError
-from graspforge.yamlio import read_yaml
+from graspforge.yamlio import parse_value, read_yaml
 
 C = TypeVar("C")
-
-#: Numbers in exponent notation that YAML 1.1 leaves as strings (``1e-6``, ``2E5``, ``1.5e+3``).
-_EXPONENT_FLOAT = re.compile(r"[-+]?(\d+(\.\d*)?|\.\d+)[eE][-+]?\d+")
-
 
 def config_to_dict(config: Any) -> dict[str, Any]:
     """The fully resolved config as JSON-able data (enums as values, paths as strings)."""
@@ -125,8 +120,6 @@ def _coerce(value: Any, annotation: Any, where: str) -> Any:
             raise InvalidInputError(_at(where, f"expected an integer, got {value!r}"))
         return value
     if annotation is float:
-        if isinstance(value, str) and _EXPONENT_FLOAT.fullmatch(value.strip()):
-            return float(value)  # "1e-6": YAML 1.1 (PyYAML) reads an exponent without a dot or sign as a string
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise InvalidInputError(_at(where, f"expected a number, got {value!r}"))
         return float(value)
@@ -174,18 +167,13 @@ def load_yaml_as(cls: type[C], path: Path) -> C:
 
 
 def apply_overrides(data: dict[str, Any], overrides: list[str], where: str = "--set") -> dict[str, Any]:
-    """Apply ``key.sub=value`` overrides (values parsed as YAML) to a nested dict."""
-    import yaml
-
+    """Apply ``key.sub=value`` overrides (values parsed as YAML, as the config files are) to a nested dict."""
     out = dict(data)
     for item in overrides:
         if "=" not in item:
             raise InvalidInputError(f"{where} {item!r}: expected KEY=VALUE")
         key, raw = item.split("=", 1)
-        try:
-            value = yaml.safe_load(raw)
-        except yaml.YAMLError:
-            value = raw
+        value = parse_value(raw)
         node = out
         parts = key.split(".")
         for part in parts[:-1]:

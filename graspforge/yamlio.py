@@ -1,11 +1,14 @@
 """Strict YAML reading for every file users write (manifests, pipelines, configs, hand specs).
 
 PyYAML silently keeps the last of two equal keys; a duplicated key in a manifest is almost
-always a mistake (two ``mug:`` lines), so this loader rejects it.
+always a mistake (two ``mug:`` lines), so this loader rejects it. PyYAML also follows YAML 1.1,
+where ``1e-6`` (an exponent without a dot) is a string; this loader reads it as the float it is in
+YAML 1.2, everywhere (a config field, a free-form mapping, a ``--set`` value).
 """
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -15,7 +18,7 @@ from graspforge.errors import InvalidInputError
 
 
 class _StrictLoader(yaml.SafeLoader):
-    """A safe loader that refuses duplicate mapping keys."""
+    """A safe loader that refuses duplicate mapping keys and reads YAML 1.2 exponent floats."""
 
 
 def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
@@ -31,6 +34,18 @@ def _construct_mapping(loader: _StrictLoader, node: yaml.MappingNode, deep: bool
 
 
 _StrictLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+# YAML 1.2's exponent floats that YAML 1.1 leaves as strings: 1e-6, 2E5, +3e2, .5e-3 (1.0e-6 already is one)
+_StrictLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+
+def parse_value(text: str) -> Any:
+    """One YAML scalar or flow value (a ``--set`` value) read as the files are; malformed YAML: the text itself."""
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
+    except yaml.YAMLError:
+        return text
 
 
 def parse_yaml(text: str, source: Path | str) -> Any:

@@ -127,16 +127,20 @@ def test_bad_stage_config_file_names_the_file_and_key(tmp_path: Path) -> None:
 
 
 def test_exponent_numbers_read_as_floats_from_options_and_files(tmp_path: Path) -> None:
-    """PyYAML (YAML 1.1) reads ``1e-3`` as a string; a float field takes it as the number it is."""
-    from graspforge.config import config_from_dict
+    """PyYAML (YAML 1.1) reads ``1e-3`` as a string; graspforge's loader reads it as the YAML 1.2 float it is,
+    in ``--set`` values, typed config fields and free-form mappings alike."""
+    from graspforge.config import load_yaml_as
     from graspforge.sim.protocol import Protocol
+    from graspforge.yamlio import parse_yaml
 
     assert cli(tmp_path / "ws", "toy", "--set", "sleep_s=1e-3").exit_code == 0
     (artifact,) = Workspace(tmp_path / "ws").artifacts("toy")
     assert artifact.params["sleep_s"] == 0.001
-    data = {"physics": {"tolerance": "1e-6"}, "success": {"settle_max_rotation_deg": "3E1"}}
-    protocol = config_from_dict(Protocol, data)
+    file = tmp_path / "protocol.yaml"
+    file.write_text("physics: {tolerance: 1e-6}\nsuccess: {settle_max_rotation_deg: .3e+2}\n")
+    protocol = load_yaml_as(Protocol, file)
     assert protocol.physics.tolerance == 1e-6 and protocol.success.settle_max_rotation_deg == 30.0
+    assert parse_yaml("{a: 2E5, b: [-1e3], c: 1e}", "x") == {"a": 2e5, "b": [-1000.0], "c": "1e"}  # untyped too
     config = tmp_path / "toy.yaml"
     config.write_text("sleep_s: 1e\n")  # not a number: still refused, in one line
     result = cli(tmp_path / "ws", "toy", "--config", str(config))
