@@ -179,3 +179,43 @@ def test_repaired_mesh_is_cached_by_content(tmp_path: Path, monkeypatch) -> None
     assert second[0].faces.tobytes() == first[0].faces.tobytes()
     with pytest.raises(pytest.fail.Exception):  # another tolerance is another key
         build.load_mesh_file(ENTRIES["blocks_shared_edge"], RepairTolerance(0.003, 0.02), tmp_path)
+
+
+def test_a_scan_sized_mesh_is_decomposed_from_a_decimated_copy(monkeypatch) -> None:
+    """CoACD gets at most COACD_MAX_FACES faces (a 327k-face sphere took over 13 minutes whole); the parts still
+    cover the solid, and a mesh under the cap reaches CoACD as it is."""
+    import coacd
+
+    from graspforge.objectlib import build
+
+    seen: list[int] = []
+    run = coacd.run_coacd
+
+    def spy(mesh, **params):
+        seen.append(len(mesh.indices))
+        return run(mesh, **params)
+
+    monkeypatch.setattr(coacd, "run_coacd", spy)
+    def volume(parts: list[np.ndarray]) -> float:
+        return sum(trimesh.convex.convex_hull(p).volume for p in parts)
+
+    fine = trimesh.creation.icosphere(subdivisions=5, radius=0.04)  # 20,480 faces
+    coarse = trimesh.creation.icosphere(subdivisions=3, radius=0.04)  # 1,280: under the cap, decomposed whole
+    from_fine, from_coarse = build.convex_decomposition(fine, None), build.convex_decomposition(coarse, None)
+    assert len(fine.faces) > build.COACD_MAX_FACES >= seen[0] and seen[1] == len(coarse.faces)
+    # the parts' 64-vertex hulls hold ~86 % of a ball either way: the decimated copy loses nothing of it
+    assert volume(from_fine) == pytest.approx(volume(from_coarse), rel=0.02)
+
+
+def test_size_refusal_suggests_millimetres_and_off_files_import(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    box = trimesh.creation.box((60.0, 40.0, 100.0))  # a box in millimetres, read as metres
+    box.export(tmp_path / "box_mm.stl")
+    trimesh.creation.box((0.06, 0.04, 0.1)).export(tmp_path / "box.off")
+    entry = ENTRIES["can_no_cap"]
+    with pytest.raises(InvalidInputError, match=r"100000\.0 mm is outside 5 mm - 1 m \(after scale 1\); "
+                                                 r"a file in millimetres\? set scale: 0\.001$"):
+        validate_entry(replace(entry, mesh_path=tmp_path / "box_mm.stl", scale=1.0), TOL)
+    assert validate_entry(replace(entry, mesh_path=tmp_path / "box_mm.stl", scale=0.001), TOL).method == "none"
+    assert validate_entry(replace(entry, mesh_path=tmp_path / "box.off", scale=1.0), TOL).method == "none"

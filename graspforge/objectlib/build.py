@@ -22,7 +22,7 @@ import trimesh
 
 from graspforge.errors import InvalidInputError, StageFailedError
 from graspforge.objectlib.procedural import Shape, generate
-from graspforge.objectlib.repair import MIN_VOLUME_M3, REPAIR_VERSION, NotASolidError, make_solid
+from graspforge.objectlib.repair import MIN_VOLUME_M3, REPAIR_VERSION, NotASolidError, decimate, make_solid
 from graspforge.objectlib.types import AffordanceBox, ObjectEntry, ObjectRecord, Repair, RepairTolerance
 
 MIN_SIZE_M, MAX_SIZE_M = 0.005, 1.0  # allowed longest bounding-box side after scaling
@@ -30,6 +30,11 @@ AFFORDANCE_TOUCH_M = 0.001  # an affordance box must come this close to the surf
 UNION_ATTEMPTS = 4  # unions retried with parts grown by INFLATE_STEP (see _solid_union)
 INFLATE_STEP = 2e-4  # relative growth of a part per retry
 MAX_PARTS, MAX_PART_VERTICES = 32, 64  # limits on procedural convex parts (MuJoCo mesh geoms)
+#: CoACD decomposes a copy of a mesh file's solid with at most this many faces (libigl qslim): its time grows
+#: with the faces (a sphere of 20,000 faces: 27 s; of 327,680: over 13 min), while its parts (64 vertices at
+#: most, a 5 % concavity threshold) do not need them (the duck scan subdivided to 298k faces: 11 parts from
+#: 2,000 faces in 4.9 s, 11 from 10,000 in 15 s). The stored mesh keeps every face.
+COACD_MAX_FACES = 2000
 COACD_PARAMS: dict[str, object] = {
     "threshold": 0.05,
     "max_convex_hull": 16,
@@ -97,22 +102,25 @@ def _procedural_shape(entry: ObjectEntry) -> Shape:
 def _check_size(where: str, scale: float, extents: np.ndarray) -> None:
     size = float(np.max(extents))
     if not MIN_SIZE_M <= size <= MAX_SIZE_M:
+        # most CAD exports and many scans are in millimetres: say so when scale / 1000 would fit
+        in_mm = MIN_SIZE_M <= size / 1000 <= MAX_SIZE_M
+        hint = f"; a file in millimetres? set scale: {scale / 1000:g}" if in_mm else ""
         raise InvalidInputError(
             f"{where}: bounding box longest side {size * 1000:.1f} mm is outside "
-            f"{MIN_SIZE_M * 1000:.0f} mm - {MAX_SIZE_M:.0f} m (after scale {scale:g})"
+            f"{MIN_SIZE_M * 1000:.0f} mm - {MAX_SIZE_M:.0f} m (after scale {scale:g}){hint}"
         )
 
 
 def _text_problem(data: bytes, suffix: str) -> str | None:
     """Why ``data`` cannot be a text mesh file of ``suffix`` (None: it can, or the format is binary)."""
     binary_stl = suffix == ".stl" and len(data) >= 84 and len(data) == 84 + 50 * int.from_bytes(data[80:84], "little")
-    if suffix not in (".obj", ".stl") or binary_stl:
+    if suffix not in (".obj", ".stl", ".off") or binary_stl:
         return None
     try:
         data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        kind = ("text OBJ file" if suffix == ".obj"
-                else "binary STL (size does not match its triangle count) nor ASCII STL")
+        kind = {".obj": "text OBJ file", ".off": "text OFF file"}.get(
+            suffix, "binary STL (size does not match its triangle count) nor ASCII STL")
         return f"not a {kind} (byte {data[exc.start]:#04x} at offset {exc.start} is not UTF-8 text)"
     return None
 
@@ -234,21 +242,27 @@ def validate_entry(entry: ObjectEntry, tolerance: RepairTolerance, cache_dir: Pa
 
 
 def convex_decomposition(mesh: trimesh.Trimesh, cache_dir: Path | None) -> list[np.ndarray]:
-    """CoACD convex parts (vertex arrays (n_i, 3) float64, mesh frame) of ``mesh``, cached by content + params."""
+    """CoACD convex parts (vertex arrays (n_i, 3) float64, mesh frame) of ``mesh`` (decimated to
+    ``COACD_MAX_FACES`` first), cached by content + params."""
     import coacd
 
     key = hashlib.sha256()
     key.update(np.ascontiguousarray(mesh.vertices, dtype="<f8").tobytes())
     key.update(np.ascontiguousarray(mesh.faces, dtype="<i8").tobytes())
-    key.update(json.dumps({"coacd": metadata.version("coacd"), **COACD_PARAMS}, sort_keys=True).encode())
+    params = {"coacd": metadata.version("coacd"), **COACD_PARAMS}
+    if len(mesh.faces) > COACD_MAX_FACES:  # the keys of smaller meshes stay as they were
+        params["max_faces"] = COACD_MAX_FACES
+    key.update(json.dumps(params, sort_keys=True).encode())
     cache_file = None if cache_dir is None else cache_dir / f"coacd-{key.hexdigest()}.npz"
     if cache_file is not None and cache_file.is_file():
         with np.load(cache_file) as data:
             verts, offsets = data["part_vertices"], data["part_offsets"]
         return [verts[offsets[i] : offsets[i + 1]] for i in range(len(offsets) - 1)]
     coacd.set_log_level("error")
+    source = decimate(mesh, COACD_MAX_FACES)
     result = coacd.run_coacd(
-        coacd.Mesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int32)), **COACD_PARAMS
+        coacd.Mesh(np.asarray(source.vertices, dtype=np.float64), np.asarray(source.faces, dtype=np.int32)),
+        **COACD_PARAMS,
     )
     parts = [_hull(np.asarray(v, dtype=np.float64)).vertices for v, _ in result]
     if cache_file is not None:

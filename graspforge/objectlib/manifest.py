@@ -34,7 +34,7 @@ from graspforge.objectlib.types import AffordanceBox, ObjectEntry
 
 SPLITS = ("train", "test")
 ID_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_\-]*$")
-MESH_SUFFIXES = (".obj", ".stl", ".ply", ".glb")
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb")
 
 Vec3 = tuple[float, float, float]
 

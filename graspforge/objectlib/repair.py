@@ -218,12 +218,12 @@ def _marching_cubes(mesh: trimesh.Trimesh, pitch: float) -> trimesh.Trimesh:
     return trimesh.Trimesh(vertices, tris, process=True)
 
 
-def _decimate(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
-    """``mesh`` reduced to at most ``MAX_REMESH_FACES`` faces (libigl qslim), if that keeps it watertight."""
-    if len(mesh.faces) <= MAX_REMESH_FACES:
+def decimate(mesh: trimesh.Trimesh, max_faces: int = MAX_REMESH_FACES) -> trimesh.Trimesh:
+    """``mesh`` reduced to at most ``max_faces`` faces (libigl qslim), if that keeps it watertight."""
+    if len(mesh.faces) <= max_faces:
         return mesh
     vertices, faces, _, _ = igl.qslim(np.asfortranarray(mesh.vertices), np.asfortranarray(mesh.faces, dtype=np.int32),
-                                      MAX_REMESH_FACES)
+                                      max_faces)
     out = trimesh.Trimesh(vertices, faces, process=True)
     return out if out.is_watertight and out.is_winding_consistent else mesh
 
@@ -238,7 +238,7 @@ def _remesh(cleaned: trimesh.Trimesh, defects: str, tolerance_m: float) -> tuple
         if abs(volume) < MIN_VOLUME_M3 or not raw.is_watertight:
             raise NotASolidError(f"the surface encloses no volume ({defects}; generalized winding number nowhere "
                                  "above 1/2): an open sheet, not a solid")
-        result = _outward(_decimate(raw))
+        result = _outward(decimate(raw))
         deviation = surface_deviation(cleaned, result)
         finer = pitch / 2.0
         if deviation <= tolerance_m or size / finer > MAX_GRID_CELLS:

@@ -88,6 +88,9 @@ class ObjectsStage(Stage):
 
     name = "objects"
     schema_version = ObjectsReader.schema_version
+    #: 2: CoACD decomposes mesh files of over 2,000 faces decimated to 2,000 (``COACD_MAX_FACES``); every
+    #: smaller mesh, and so every object of the default library, gets the same parts as in 1.
+    code_version = 2
     config_type = ObjectsConfig
 
     def bind(self, config: ObjectsConfig, workspace: Workspace, input_ids: dict[str, str]) -> ObjectsConfig:
