@@ -51,7 +51,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 import pyarrow.parquet as pq
-import yaml
+import yaml  # writes the seeded copy
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -67,6 +67,7 @@ from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage
 from graspforge.store import Artifact, Workspace
+from graspforge.yamlio import read_yaml
 
 REPO = Path(__file__).resolve().parent.parent
 #: Paper Table I: share of all valid grasps per type (%).
@@ -177,7 +178,7 @@ def keep_main_solution_as_warm_start() -> list[int]:
 def seeded_manifest(manifest: Path, seed: int, out_dir: Path) -> Path:
     """A copy of ``manifest`` in ``out_dir`` whose procedural objects are drawn with ``seed`` (objects
     nobody has looked at: ``--procedural-seed``), its mesh paths made absolute so that it reads from there."""
-    data = yaml.safe_load(manifest.read_text())
+    data = read_yaml(manifest)  # as the objects stage reads it
     for entry in data.get("objects") or []:
         if "mesh" in entry:
             entry["mesh"] = str((manifest.parent / entry["mesh"]).resolve())
@@ -373,8 +374,8 @@ def main() -> None:
                     help="objects manifest to build the library from (default the repository's; --procedural-seed "
                          "draws its procedural objects anew: objects nobody has seen)")
     ap.add_argument("--procedural-seed", type=int,
-                    help="draw the manifest's procedural objects with this seed instead (1, 2: objects nobody has "
-                         "looked at)")
+                    help="draw the manifest's procedural objects with this seed instead (1-4, measured so far: "
+                         "objects nobody has looked at)")
     ap.add_argument("--workspace", type=Path, help="reuse this workspace (objects/sample artifacts are cached)")
     ap.add_argument("--dump", type=Path, help="write each set's grasps table to DUMP/<set>.parquet")
     ap.add_argument("--set", dest="overrides", action="append", default=[], help="simulate config KEY=VALUE")

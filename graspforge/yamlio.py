@@ -40,12 +40,6 @@ _StrictLoader.add_implicit_resolver(
     list("-+0123456789."))
 
 
-def parse_value(text: str) -> Any:
-    """One YAML scalar or flow value (a ``--set`` value) read as the files are; malformed YAML: the text itself."""
-    try:
-        return yaml.load(text, Loader=_StrictLoader)  # noqa: S506 (a SafeLoader subclass)
-    except yaml.YAMLError:
-        return text
 
 
 def parse_yaml(text: str, source: Path | str) -> Any:
@@ -57,6 +51,14 @@ def parse_yaml(text: str, source: Path | str) -> Any:
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc)
         raise InvalidInputError(f"{source}: malformed YAML{at}: {problem}") from None
+
+
+def parse_value(text: str) -> Any:
+    """One YAML scalar or flow value (a ``--set`` value) read as the files are; malformed YAML: the text itself."""
+    try:
+        return parse_yaml(text, "--set")
+    except InvalidInputError:
+        return text
 
 
 def read_yaml(path: Path) -> Any:

@@ -196,6 +196,7 @@ def test_a_scan_sized_mesh_is_decomposed_from_a_decimated_copy(monkeypatch) -> N
         return run(mesh, **params)
 
     monkeypatch.setattr(coacd, "run_coacd", spy)
+
     def volume(parts: list[np.ndarray]) -> float:
         return sum(trimesh.convex.convex_hull(p).volume for p in parts)
 
