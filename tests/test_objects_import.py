@@ -220,3 +220,27 @@ def test_size_refusal_suggests_millimetres_and_off_files_import(tmp_path: Path) 
         validate_entry(replace(entry, mesh_path=tmp_path / "box_mm.stl", scale=1.0), TOL)
     assert validate_entry(replace(entry, mesh_path=tmp_path / "box_mm.stl", scale=0.001), TOL).method == "none"
     assert validate_entry(replace(entry, mesh_path=tmp_path / "box.off", scale=1.0), TOL).method == "none"
+
+
+def test_gltf_with_separate_buffers_imports_and_its_buffers_are_hashed(tmp_path: Path) -> None:
+    files = trimesh.creation.box((0.06, 0.04, 0.1)).export(file_type="gltf")  # model.gltf + two .bin buffers
+    for name, data in files.items():
+        (tmp_path / name).write_bytes(data)
+    text = ("version: 1\nobjects:\n  - {id: box_gltf, mesh: model.gltf, category: box, split: train, "
+            "friction: 0.5, density: 500}\n")
+    manifest_path = tmp_path / "objects_manifest.yaml"
+    manifest_path.write_text(text)
+    manifest = load_manifest(manifest_path)
+    entry = manifest.entries[0]
+    buffers = sorted(tmp_path / n for n in files if n.endswith(".bin"))
+    assert sorted(entry.mesh_buffers) == buffers and len(buffers) == 2
+    assert set(manifest.input_files()) == {manifest_path, tmp_path / "model.gltf", *buffers}
+    assert validate_entry(entry, TOL).method == "none"
+
+    buffers[0].unlink()  # a buffer the .gltf names is missing: refused in one line when the manifest loads
+    with pytest.raises(InvalidInputError, match=r"^.*objects\[0\] \(id 'box_gltf'\): mesh 'model.gltf' keeps its "
+                                                r"geometry in 'gltf_buffer_\d.bin', which is not found$"):
+        load_manifest(manifest_path)
+    (tmp_path / "model.gltf").write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(64))  # not JSON
+    with pytest.raises(InvalidInputError, match=r"mesh 'model.gltf' is not a glTF JSON file \("):
+        load_manifest(manifest_path)

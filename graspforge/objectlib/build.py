@@ -114,12 +114,12 @@ def _check_size(where: str, scale: float, extents: np.ndarray) -> None:
 def _text_problem(data: bytes, suffix: str) -> str | None:
     """Why ``data`` cannot be a text mesh file of ``suffix`` (None: it can, or the format is binary)."""
     binary_stl = suffix == ".stl" and len(data) >= 84 and len(data) == 84 + 50 * int.from_bytes(data[80:84], "little")
-    if suffix not in (".obj", ".stl", ".off") or binary_stl:
+    if suffix not in (".obj", ".stl", ".off", ".gltf") or binary_stl:
         return None
     try:
         data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        kind = {".obj": "text OBJ file", ".off": "text OFF file"}.get(
+        kind = {".obj": "text OBJ file", ".off": "text OFF file", ".gltf": "glTF JSON file"}.get(
             suffix, "binary STL (size does not match its triangle count) nor ASCII STL")
         return f"not a {kind} (byte {data[exc.start]:#04x} at offset {exc.start} is not UTF-8 text)"
     return None

@@ -20,10 +20,12 @@ file, the object or key and the problem.
 
 from __future__ import annotations
 
+import json
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+from urllib.parse import unquote
 
 import numpy as np
 
@@ -34,7 +36,7 @@ from graspforge.objectlib.types import AffordanceBox, ObjectEntry
 
 SPLITS = ("train", "test")
 ID_PATTERN = re.compile(r"^[a-z0-9][a-z0-9_\-]*$")
-MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb")
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off", ".glb", ".gltf")
 
 Vec3 = tuple[float, float, float]
 
@@ -99,8 +101,12 @@ class ObjectManifest:
     entries: list[ObjectEntry]
 
     def input_files(self) -> list[Path]:
-        """The manifest file and every referenced mesh file (for content hashing)."""
-        return [self.path] + [e.mesh_path for e in self.entries if e.mesh_path is not None]
+        """The manifest file, every referenced mesh file and a glTF's buffer files (for content hashing)."""
+        files = [self.path]
+        for e in self.entries:
+            if e.mesh_path is not None:
+                files += [e.mesh_path, *e.mesh_buffers]
+        return files
 
 
 class _Ctx:
@@ -139,6 +145,28 @@ def _affordance(ctx: _Ctx, box: AffordanceFile, where: str) -> AffordanceBox:
     return AffordanceBox(center=center, extents=extents, rotation=rotation / norm)
 
 
+def _gltf_buffers(ctx: _Ctx, where: str, path: Path, rel: str) -> tuple[Path, ...]:
+    """The files a ``.gltf`` keeps its geometry in (``buffers[].uri``, relative to it; ``data:`` URIs are
+    inline), each checked to exist: they are hashed with the mesh, so a changed one rebuilds the object."""
+    try:
+        doc = json.loads(path.read_bytes())
+    except (OSError, UnicodeDecodeError, ValueError) as exc:
+        raise ctx.fail(where, f"mesh '{rel}' is not a glTF JSON file ({str(exc).splitlines()[0]})") from None
+    buffers = doc.get("buffers", []) if isinstance(doc, dict) else None
+    if not isinstance(buffers, list):
+        raise ctx.fail(where, f"mesh '{rel}' is not a glTF file (no 'buffers' list)")
+    out = []
+    for buffer in buffers:
+        uri = buffer.get("uri") if isinstance(buffer, dict) else None
+        if not isinstance(uri, str) or uri.startswith("data:"):
+            continue
+        file = path.parent / unquote(uri)
+        if not file.is_file():
+            raise ctx.fail(where, f"mesh '{rel}' keeps its geometry in '{uri}', which is not found")
+        out.append(file)
+    return tuple(out)
+
+
 def _file_entry(ctx: _Ctx, index: int, value: dict[str, Any]) -> ObjectEntry:
     where = f"objects[{index}]"
     if isinstance(value.get("id"), str):
@@ -151,6 +179,7 @@ def _file_entry(ctx: _Ctx, index: int, value: dict[str, Any]) -> ObjectEntry:
     mesh_path = ctx.path.parent / mesh_rel
     if not mesh_path.is_file():
         raise ctx.fail(where, f"mesh file '{mesh_rel}' not found")
+    buffers = _gltf_buffers(ctx, where, mesh_path, mesh_rel) if mesh_path.suffix.lower() == ".gltf" else ()
     split = _check_split(ctx, obj.split, where)
     if (obj.density is None) == (obj.mass is None):
         raise ctx.fail(where, "give exactly one of 'density' (kg/m^3) and 'mass' (kg)")
@@ -165,6 +194,7 @@ def _file_entry(ctx: _Ctx, index: int, value: dict[str, Any]) -> ObjectEntry:
         source=f"file:{mesh_rel}",
         has_affordance=box is not None,
         mesh_path=mesh_path,
+        mesh_buffers=buffers,
         scale=ctx.positive(obj.scale, where, "scale"),
         affordance=box,
     )

@@ -76,8 +76,8 @@ class ObjectEntry:
     """One object of a manifest, before it is built.
 
     ``source`` is ``file:<path relative to the manifest>`` or ``procedural:<generator>``.
-    File entries carry ``mesh_path`` and ``scale`` and, optionally, their ``affordance``
-    box in the mesh file's frame after scaling; procedural entries carry the ``generator``
+    File entries carry ``mesh_path`` (a ``.gltf`` also its ``mesh_buffers``), ``scale`` and, optionally,
+    their ``affordance`` box in the mesh file's frame after scaling; procedural entries carry the ``generator``
     name and its ``seed`` and compute their box when built. Exactly one of ``density``
     (kg/m^3) and ``mass`` (kg) is set.
     """
@@ -91,6 +91,7 @@ class ObjectEntry:
     source: str
     has_affordance: bool
     mesh_path: Path | None = None
+    mesh_buffers: tuple[Path, ...] = ()  # a .gltf's buffer files (hashed with it)
     scale: float = 1.0
     affordance: AffordanceBox | None = None
     generator: str | None = None
