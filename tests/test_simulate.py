@@ -69,8 +69,8 @@ def test_medium_wrap_around_cylinder_succeeds(cylinder_sim: GraspSimulator) -> N
     assert 0 <= r.penetration_m < 0.003
     # joint limits are soft (MuJoCo's default solref 0.02 s): the loaded thumb presses past its -6 deg stop, ~0.02 rad
     # after the ramp closing, 0.04 rad after the kinematic closing's press (code_version 7), whose targets jump
-    # to the close pose at once
-    assert r.theta.shape == (20,) and HAND.within_limits(r.theta, tol=0.045)
+    # to the close pose at once, 0.053 rad against a rigid wrist, which does not yield to the press (code_version 11)
+    assert r.theta.shape == (20,) and HAND.within_limits(r.theta, tol=0.06)
     assert r.robust and r.held == (True,) * 6  # held under gravity along each of +-x, +-y, +-z
     assert r.self_penetration_m <= Protocol().gates.max_self_penetration_m
     # the whole protocol ran: press (>= its minimum) + release + hold (>= hold_min) + the full shake
@@ -347,8 +347,9 @@ def test_squeeze_closing_stops_each_joint_a_margin_past_contact() -> None:
     plain, plain_gap = target_gap(ramp)
     squeezed, gap = target_gap(Protocol(phases=Phases(closing="ramp", squeeze_rad=0.1)))
     assert plain.success and squeezed.success
-    # a frozen joint still yields a little into the soft contact: 0.0215 rad with condim 3 while closing
-    assert plain_gap > 0.3 and gap <= 0.1 + 0.03
+    # a frozen joint still yields a little into the soft contact: 0.0215 rad with condim 3 while closing; the
+    # thumb's abduction 0.08 rad against a rigid wrist (0.02 with the welded one, which yields instead)
+    assert plain_gap > 0.3 and gap <= 0.1 + 0.09
 
 
 def test_release_damping_acts_only_while_the_weld_lets_go_without_gravity(monkeypatch) -> None:
@@ -465,3 +466,39 @@ def test_kinematic_recentring_refines_the_move_without_dynamics() -> None:
     missed = GraspSimulator(HAND, rod, dataclasses.replace(KINEMATIC, recentre=Recentre(trials=0))).simulate(
         "pen_pinch", *pose)
     assert missed.failure_reason == "missing_key_links" and not missed.wrist_shift.any()
+
+
+def test_shake_acceleration_moves_a_body_at_rest_through_the_trajectory() -> None:
+    """The rigid wrist's shake: semi-implicit Euler on the acceleration reproduces the pulse train."""
+    p = Protocol()
+    path, accel = p.shake_trajectory(), p.shake_acceleration()
+    dt = p.physics.timestep
+    assert accel.shape == path.shape
+    x, v, xs = np.zeros(3), np.zeros(3), []
+    for a in accel:  # MuJoCo's update: velocity first, then position with the new velocity
+        v = v + a * dt
+        x = x + v * dt
+        xs.append(x)
+    assert np.allclose(xs, path, atol=1e-12)
+    assert np.abs(accel).max() < 83.2 * p.shake.amplitude_m * p.shake.frequency_hz**2 * 1.01
+
+
+def test_rigid_wrist_drops_the_palm_dofs_and_the_weld_keeps_them() -> None:
+    """wrist rigid (the default): the palm is the mocap body's child, 6 fewer dofs and no weld rows;
+    wrist weld (code_version 10): a free palm welded to the mocap. Both hold the medium wrap."""
+    models = {}
+    for wrist in ("rigid", "weld"):
+        sim = GraspSimulator(HAND, cylinder(), dataclasses.replace(Protocol(), wrist=wrist))
+        pos, quat = wrap_pose(0.03)
+        sim.place(pos, quat, HAND.couple(HAND.grasp_type("medium_wrap").open))
+        mujoco.mj_kinematics(sim.model, sim.data)
+        palm = sim.gm.index.palm_body_id
+        assert np.allclose(sim.data.xpos[palm], pos) and np.allclose(sim.data.xquat[palm], quat)
+        r = sim.simulate("medium_wrap", *wrap_pose(0.03))
+        assert r.success and r.robust, wrist
+        models[wrist] = sim.model
+    rigid, weld = models["rigid"], models["weld"]
+    assert rigid.nv == weld.nv - 6 == len(HAND.joints) + 6  # the hand's joints and the object's free joint
+    assert weld.neq - rigid.neq == 1 and mujoco.mj_name2id(rigid, mujoco.mjtObj.mjOBJ_EQUALITY, "wrist_weld") == -1
+    with pytest.raises(ValueError, match="wrist must be weld or rigid"):
+        Protocol(wrist="loose")

@@ -1,9 +1,10 @@
 """The hand as parts of a ``mujoco.MjSpec``, and the index of the hand's elements in a compiled model.
 
 The palm is a free body welded to the mocap body ``hand_mocap`` (set ``data.mocap_pos/quat`` to
-move the wrist); every non-coupled joint has a position actuator; coupled joints follow their
-master through a joint equality. Hand bodies are gravity compensated (``gravcomp=1``) so the
-weld and the actuators do not fight the hand's own weight. Contact settings: docs/hand.md.
+move the wrist), or, with ``wrist="rigid"``, a child of it without a joint of its own. Every
+non-coupled joint has a position actuator; coupled joints follow their master through a joint
+equality. Hand bodies are gravity compensated (``gravcomp=1``) so the weld and the actuators do
+not fight the hand's own weight. Contact settings: docs/hand.md.
 Models that hold a hand are composed by ``graspforge.sim.builder.ModelBuilder``.
 """
 
@@ -65,6 +66,7 @@ def add_hand(
     friction: tuple[float, float, float] | None = None,
     solref: tuple[float, float] | None = None,
     solimp: tuple[float, ...] | None = None,
+    wrist: Literal["weld", "rigid"] = "weld",
 ) -> None:
     """Add the hand (mocap body, link tree, wrist weld, couplings, actuators) to ``spec``.
 
@@ -77,20 +79,29 @@ def add_hand(
             1/1: hand geoms contype 2, conaffinity 1 (no hand–hand pair matches) for False; for
             ``"thumb"`` the thumb's geoms add contype bit 4 and the other fingers' conaffinity bit 4.
         condim, friction, solref, solimp: override the spec's contact settings for hand geoms.
+        wrist: ``"weld"``, the palm is a free body held at the mocap by a soft weld (it yields to
+            contact forces, as a compliant arm would); ``"rigid"``, the palm is the mocap body's
+            child, where the mocap puts it: 6 fewer dofs and 6 fewer constraint rows a step.
     """
     c = hand.contact
     if self_collision not in (True, False, "thumb"):
         raise ValueError(f"self_collision must be True, False or 'thumb', got {self_collision!r}")
+    if wrist not in ("weld", "rigid"):
+        raise ValueError(f"wrist must be 'weld' or 'rigid', got {wrist!r}")
     world = spec.worldbody
-    world.add_body(name=MOCAP_BODY, mocap=True, pos=palm_pos, quat=palm_quat)
+    mocap = world.add_body(name=MOCAP_BODY, mocap=True, pos=palm_pos, quat=palm_quat)
     tips = {t.link: t for t in hand.tips}
     bodies: list[mujoco.MjsBody] = []
     for i, link in enumerate(hand.links):
-        parent = world if i == 0 else bodies[link.parent]
-        pos, quat = (palm_pos, palm_quat) if i == 0 else (link.pos, link.quat)
+        if i == 0 and wrist == "rigid":
+            parent, pos, quat = mocap, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0)
+        elif i == 0:
+            parent, pos, quat = world, palm_pos, palm_quat
+        else:
+            parent, pos, quat = bodies[link.parent], link.pos, link.quat
         body = parent.add_body(name=link.name, pos=pos, quat=quat, gravcomp=1.0)
         bodies.append(body)
-        if i == 0:
+        if i == 0 and wrist == "weld":
             body.add_freejoint(name=ROOT_JOINT)
         for j in link.joints:
             js = hand.joints[j]
@@ -106,8 +117,9 @@ def add_hand(
             _set_shape(geom, g)
         if i in tips:
             body.add_site(name=f"{tips[i].finger}_tip", pos=tips[i].pos, size=[0.003, 0.005, 0.005], group=3)
-    spec.add_equality(name=WRIST_WELD, type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
-                      name1=MOCAP_BODY, name2=hand.links[0].name, data=WELD_IDENTITY, solref=[0.005, 1.0])
+    if wrist == "weld":
+        spec.add_equality(name=WRIST_WELD, type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
+                          name1=MOCAP_BODY, name2=hand.links[0].name, data=WELD_IDENTITY, solref=[0.005, 1.0])
     for cp in hand.couplings:
         couple = spec.add_equality(name=f"couple_{hand.joints[cp.joint].name}", type=mujoco.mjtEq.mjEQ_JOINT,
                                    name1=hand.joints[cp.joint].name, name2=hand.joints[cp.master].name,
@@ -135,7 +147,7 @@ class HandIndex:
     actuator_joint: np.ndarray  # (A,) int, joint index (into theta) each actuator drives
     palm_body_id: int
     mocap_id: int
-    root_qpos_adr: int  # palm free joint: qpos[adr:adr+3] position, [adr+3:adr+7] quat (w, x, y, z)
+    root_qpos_adr: int  # palm free joint: qpos[adr:adr+3] position, [adr+3:adr+7] quat (w, x, y, z); -1: rigid wrist
     link_body_ids: np.ndarray
     geom_link: np.ndarray
     tip_site_ids: np.ndarray  # (n_fingers,) int
@@ -159,7 +171,7 @@ class HandIndex:
             actuator_joint=np.array([a.joint for a in hand.actuators]),
             palm_body_id=int(bodies[0]),
             mocap_id=int(model.body_mocapid[mocap_body]),
-            root_qpos_adr=int(model.jnt_qposadr[root]),
+            root_qpos_adr=int(model.jnt_qposadr[root]) if root >= 0 else -1,
             link_body_ids=bodies,
             geom_link=geom_link,
             tip_site_ids=np.array(
@@ -171,8 +183,9 @@ class HandIndex:
         """Place the hand: palm + mocap at the wrist pose (metres, (w, x, y, z)), joints and
         actuator targets at ``theta`` ((J,) radians)."""
         theta = np.asarray(theta, dtype=float)
-        data.qpos[self.root_qpos_adr:self.root_qpos_adr + 3] = wrist_pos
-        data.qpos[self.root_qpos_adr + 3:self.root_qpos_adr + 7] = wrist_quat
+        if self.root_qpos_adr >= 0:  # a welded wrist: the palm's own free joint
+            data.qpos[self.root_qpos_adr:self.root_qpos_adr + 3] = wrist_pos
+            data.qpos[self.root_qpos_adr + 3:self.root_qpos_adr + 7] = wrist_quat
         data.qpos[self.qpos_adr] = theta
         data.mocap_pos[self.mocap_id] = wrist_pos
         data.mocap_quat[self.mocap_id] = wrist_quat
@@ -202,7 +215,8 @@ class HandIndex:
         if not ncon:
             return np.zeros(0, dtype=int), np.zeros(0)
         c = data.contact
-        g1, g2 = c.geom1[:ncon], c.geom2[:ncon]
+        geom = c.geom[:ncon]
+        g1, g2 = geom[:, 0], geom[:, 1]
         t1, t2 = targets[g1], targets[g2]
         link, dist = self.geom_link[np.where(t1, g2, g1)], c.dist[:ncon]
         keep = (t1 ^ t2) & (link >= 0) & (dist < 0)

@@ -100,18 +100,19 @@ class ModelBuilder:
         spec.visual.global_.offwidth, spec.visual.global_.offheight = offscreen
 
     def add_hand(self, hand: HandSpec, *, self_collision: bool | Literal["thumb"] = True,
-                 light: bool = True) -> None:
+                 light: bool = True, wrist: Literal["weld", "rigid"] = "weld") -> None:
         """The hand at the origin (place it with ``HandIndex.set_hand``), with the builder's contact
-        settings (the hand spec's own when the builder has none); ``light``: a directional light."""
+        settings (the hand spec's own when the builder has none); ``light``: a directional light;
+        ``wrist``: how the palm follows the mocap body (``graspforge.hand.mjspec.add_hand``)."""
         if light:
             self.add_light(pos=(0.3, 0.3, 0.6), direction=(-0.5, -0.5, -1.0), name="hand_light")
         c = self.contact
         if c is None:
-            add_hand(self.spec, hand, self_collision=self_collision)
+            add_hand(self.spec, hand, self_collision=self_collision, wrist=wrist)
             return
         add_hand(self.spec, hand, self_collision=self_collision, condim=c.condim,
                  friction=(c.hand_friction, c.torsional_friction, c.rolling_friction), solref=c.solref,
-                 solimp=c.solimp)
+                 solimp=c.solimp, wrist=wrist)
 
     def add_object(self, obj: SimObject, *, name: str, pos: Sequence[float] = (0.0, 0.0, 0.0),
                    quat: Sequence[float] = (1.0, 0.0, 0.0, 0.0), free: bool = True,

@@ -30,7 +30,7 @@ def grasp_builder(hand: HandSpec, obj: SimObject, protocol: Protocol) -> ModelBu
     builder = ModelBuilder(f"grasp_{obj.id}", physics=protocol.physics, gravity=protocol.gravity,
                            contact=protocol.contact)
     builder.spec.option.noslip_iterations = protocol.noslip_iterations
-    builder.add_hand(hand, self_collision=protocol.hand_self_collision)
+    builder.add_hand(hand, self_collision=protocol.hand_self_collision, wrist=protocol.wrist)
     builder.add_object(obj, name=OBJECT_BODY, friction=protocol.object_friction, weld=OBJECT_FIX)
     return builder
 

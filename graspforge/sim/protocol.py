@@ -133,7 +133,8 @@ class Phases:
 
 @dataclass
 class Shake:
-    """The hand (its mocap target) shakes along its own x, y, z axes in turn.
+    """The hand shakes along its own x, y, z axes in turn: its mocap target moves (``wrist: weld``), or,
+    the hand fixed (``wrist: rigid``), the object's frame accelerates: gravity minus the hand's acceleration.
 
     Each axis gets ``cycles`` smooth bipolar pulses
     ``d(t) = A/1.299 (sin 2πft − ½ sin 4πft)``: peak ±A, zero velocity at both ends.
@@ -314,6 +315,12 @@ class Protocol:
         "them rests on them (tuning objects: valid 8.0 -> 9.4 %, medium wrap 7.8 -> 14.4 %), but those labels "
         "execute worse in cluttered scenes (cpu-mini oracle SR 60.0 -> 36.2 %), so it is not the default "
         "(docs/simulate.md, session 7); true: every non-adjacent link pair.")
+    wrist: Literal["weld", "rigid"] = knob("rigid",
+        "How the palm follows the wrist pose (the mocap body the shake moves). rigid (code_version 11): the palm "
+        "is the mocap's child, where the mocap puts it, as on a stiff arm; 6 fewer dofs and constraint rows, "
+        "each step after the release 0.6-0.8 x the weld's time. weld: a free palm held by a soft weld "
+        "(solref 5 ms), which yields a little to the fingers' and the object's forces (code_version 10). simulate "
+        "only: evaluate's hand moves through a scene and keeps the weld.")
     duration_scale: float = knob(1.0,
         "Multiplies every phase duration and the shake's cycle count (label-stability checks).")
 
@@ -324,6 +331,8 @@ class Protocol:
             raise ValueError(f"noslip_iterations must be >= 0, got {self.noslip_iterations}")
         if self.object_friction is not None and self.object_friction <= 0:
             raise ValueError(f"object_friction must be > 0, got {self.object_friction}")
+        if self.wrist not in ("weld", "rigid"):
+            raise ValueError(f"wrist must be weld or rigid, got {self.wrist!r}")
         if self.hand_self_collision not in (True, False, "thumb"):
             raise ValueError(f"hand_self_collision must be true, false or thumb, got {self.hand_self_collision!r}")
 
@@ -348,3 +357,11 @@ class Protocol:
         for axis in range(3):
             out[axis * n_axis:(axis + 1) * n_axis, axis] = d
         return out
+
+    def shake_acceleration(self) -> np.ndarray:
+        """(n, 3) float64, m/s^2, palm frame: the acceleration of each shake step that moves a body at rest
+        through ``shake_trajectory`` under MuJoCo's semi-implicit Euler update (its second difference from
+        rest). A rigid wrist shakes the object's frame instead of the hand: gravity minus this."""
+        path = self.shake_trajectory()
+        start = np.zeros((2, 3))
+        return np.diff(np.vstack([start, path]), n=2, axis=0) / self.physics.timestep**2

@@ -123,7 +123,10 @@ class GraspSimulator:
         self._closure = np.empty(mujoco.mj_stateSize(self.model, self._state_kind))
         self._self_pairs = _self_collision_pairs(hand, self.model, idx.geom_link)
         self.closer = FingerCloser(hand, self.model, idx, ph, self.gm.object_geoms)
+        self._group_geoms: dict[frozenset[int], list[int]] = {}  # a key-link group's hand geoms (_key_link_move)
+        self._object_geoms = self.gm.object_geoms.tolist()
         self._shake = protocol.shake_trajectory()
+        self._shake_accel = protocol.shake_acceleration()
         self._shake_cycles = protocol.shake_pulses() if protocol.shake.per_cycle else 0
         self._k = ph.check_steps
         self._oq = self.gm.object_qpos_adr
@@ -139,6 +142,7 @@ class GraspSimulator:
         # views into MjData, made once: the checks below run every few steps
         d = self.data
         self._warnings, self._qpos, self._qvel = d.warning.number, d.qpos, d.qvel
+        self._unstable_mask = np.isin(np.arange(len(self._warnings)), UNSTABLE_WARNINGS).astype(self._warnings.dtype)
         self._xpos, self._xmat = d.xpos, d.xmat
         self._palm, self._obj = self.gm.index.palm_body_id, self.gm.object_body
         #: The protocol phase running now (or run last), one of ``PHASES``: for diagnostics and
@@ -149,7 +153,7 @@ class GraspSimulator:
 
     def _check(self) -> None:
         # a NaN/inf anywhere in qpos makes the sum non-finite (so does a runaway, which is as unstable)
-        if self._warnings[UNSTABLE_WARNINGS].any() or not math.isfinite(self._qpos.sum()):
+        if self._warnings @ self._unstable_mask or not math.isfinite(self._qpos.sum()):
             raise _Unstable
 
     def _relative(self) -> tuple[np.ndarray, np.ndarray]:
@@ -162,12 +166,14 @@ class GraspSimulator:
         """Displacement (m) and rotation angle (rad) of the object relative to the palm since ``ref``."""
         pos, rot = self._relative()
         cos = (float(np.vdot(ref[1], rot)) - 1.0) / 2.0  # trace(ref^T rot) = sum(ref * rot)
-        return float(np.linalg.norm(pos - ref[0])), math.acos(min(1.0, max(-1.0, cos)))
+        move = pos - ref[0]
+        return math.sqrt(move @ move), math.acos(min(1.0, max(-1.0, cos)))  # sqrt of the dot: np.linalg.norm
 
     def _at_rest(self) -> bool:
         """Whether the object's speed and angular speed are below phases.rest_speed / rest_angular_speed."""
         v, ph = self._qvel[self._ov:self._ov + 6], self.protocol.phases
-        return bool(np.linalg.norm(v[:3]) < ph.rest_speed and np.linalg.norm(v[3:]) < ph.rest_angular_speed)
+        lin, ang = v[:3], v[3:]
+        return bool(math.sqrt(lin @ lin) < ph.rest_speed and math.sqrt(ang @ ang) < ph.rest_angular_speed)
 
     def _fell(self, ref: tuple[np.ndarray, np.ndarray], scale: float = 1.0, max_rot: float | None = None) -> bool:
         """Whether the object moved past the success thresholds (times ``scale``) since ``ref``; ``max_rot``
@@ -263,9 +269,12 @@ class GraspSimulator:
             if group & touched:
                 continue
             best, vector = self._REACH, None
-            for a in np.flatnonzero(np.isin(gm.index.geom_link, list(group))):
-                for b in gm.object_geoms:
-                    dist = mujoco.mj_geomDistance(m, d, int(a), int(b), self._REACH, fromto)
+            key = frozenset(group)
+            if key not in self._group_geoms:
+                self._group_geoms[key] = np.flatnonzero(np.isin(gm.index.geom_link, list(group))).tolist()
+            for a in self._group_geoms[key]:
+                for b in self._object_geoms:
+                    dist = mujoco.mj_geomDistance(m, d, a, b, self._REACH, fromto)
                     if dist < best:
                         best, vector = dist, fromto[3:] - fromto[:3]
             if vector is None:
@@ -388,22 +397,30 @@ class GraspSimulator:
                 return "fell_during_hold"
             if t.steps - start >= n["hold_min_s"] and self._at_rest():
                 break
-        # 3. shake: the mocap target follows the pulse train along the palm axes, one step at a time
+        # 3. shake along the palm axes, one step at a time: the mocap target follows the pulse train (a welded
+        # wrist), or, the hand rigid and still, the object's frame accelerates with it: gravity minus the
+        # hand's acceleration (exact for a translation; the hand's bodies are gravity compensated alike)
         self.phase = "shake"
-        path = d.mocap_pos[idx.mocap_id] + self._shake @ d.xmat[idx.palm_body_id].reshape(3, 3).T
-        mocap = d.mocap_pos[idx.mocap_id]
+        palm = d.xmat[idx.palm_body_id].reshape(3, 3)
+        rigid = self.protocol.wrist == "rigid"
+        path = (self.gm.gravity - self._shake_accel @ palm.T if rigid
+                else d.mocap_pos[idx.mocap_id] + self._shake @ palm.T)
+        target = m.opt.gravity if rigid else d.mocap_pos[idx.mocap_id]
         last = len(path) - 1
         scale = 1.0
         if self._shake_cycles:  # shake.per_cycle: the thresholds bound the motion per pulse set, from here
             ref, scale = self._relative(), self._shake_cycles
-        for i, target in enumerate(path):
-            mocap[:] = target
-            mujoco.mj_step(m, d)
-            t.steps += 1
-            if i % k == k - 1 or i == last:
-                self._check()
-                if self._fell(ref, scale):
-                    return "fell_during_shake"
+        try:
+            for i, value in enumerate(path):
+                target[:] = value
+                mujoco.mj_step(m, d)
+                t.steps += 1
+                if i % k == k - 1 or i == last:
+                    self._check()
+                    if self._fell(ref, scale):
+                        return "fell_during_shake"
+        finally:
+            m.opt.gravity[:] = self.gm.gravity
         return ""
 
     def _robust_test(self, t: _Trace, held: list[bool | None]) -> None:
@@ -468,9 +485,13 @@ class FingerCloser:
                 blocks[a, lj] = k == li
         self._blocks = blocks
         self._act_qpos = index.qpos_adr[index.actuator_joint]
-        self._couplings = (index.qpos_adr[[c.joint for c in hand.couplings]],
-                           index.qpos_adr[[c.master for c in hand.couplings]],
-                           np.array([c.ratio for c in hand.couplings], dtype=float))
+        # the kinematic closing's joints: the actuated ones, then the coupled ones (each the ratio times its
+        # master, an actuated joint: the index of its actuator)
+        actuator_of = {int(j): a for a, j in enumerate(index.actuator_joint)}
+        self._coupled_master = np.array([actuator_of[c.master] for c in hand.couplings], dtype=int)
+        self._coupled_ratio = np.array([c.ratio for c in hand.couplings], dtype=float)
+        self._closing_qpos = np.concatenate([self._act_qpos, index.qpos_adr[[c.joint for c in hand.couplings]]])
+        self._closing_actuator = np.concatenate([np.arange(len(self._act_qpos)), self._coupled_master])
 
     def close(self, data: mujoco.MjData, theta_open: np.ndarray, theta_close: np.ndarray, ramp_steps: int,
               settle_steps: int, step: Callable[[int], None]) -> None:
@@ -512,30 +533,35 @@ class FingerCloser:
         ctrl_open, span = theta_open[idx.actuator_joint], (theta_close - theta_open)[idx.actuator_joint]
         n = max(1, math.ceil(np.abs(span).max() / self.phases.kinematic_step_rad))
         at = np.zeros(len(span), dtype=int)  # steps done, per actuator (of n)
-        stride = np.full(len(span), min(self.COARSE, n))
-        active = np.ones(len(span), dtype=bool)
+        trial = np.empty_like(at)
+        stride = np.full(len(span), min(self.COARSE, n))  # 0 once an actuator has stopped
         touched = np.zeros(len(self.hand.links), dtype=bool)
-        coupled, master, ratio = self._couplings
+        blocks, object_mask = self._blocks, self.object_mask
+        contacts_with, kinematics, collision = self.index.contacts_with, mujoco.mj_kinematics, mujoco.mj_collision
+        # every joint's angle at each of the n + 1 steps, the coupled ones following their masters: (n + 1, A + C)
+        actuated = np.arange(n + 1)[:, None] * (span / n) + ctrl_open
+        table = np.hstack([actuated, self._coupled_ratio * actuated[:, self._coupled_master]])
+        adr, columns, source = self._closing_qpos, np.arange(table.shape[1]), self._closing_actuator
 
         def pose(steps: np.ndarray) -> None:  # the actuated joints ``steps`` of n along, the coupled ones following
-            qpos[self._act_qpos] = ctrl_open + steps * (span / n)
-            qpos[coupled] = ratio * qpos[master]
-            mujoco.mj_kinematics(model, data)
+            qpos[adr] = table[steps[source], columns]
+            kinematics(model, data)
 
-        while active.any():
-            trial = np.where(active, np.minimum(at + stride, n), at)
+        while np.count_nonzero(stride):
+            np.add(at, stride, out=trial)
+            np.minimum(trial, n, out=trial)
             pose(trial)
-            mujoco.mj_collision(model, data)
+            collision(model, data)
             if data.ncon:  # most steps touch nothing: no numpy work there
-                touching = self.touching_links(data)
-                touched |= touching
-                blocked = (self._blocks & touching).any(axis=1) & active
-                if blocked.any():
-                    trial[blocked] = at[blocked]  # back to the last pose before the touch
-                    active &= ~(blocked & (stride == 1))  # stopped one step short
-                    stride[blocked] = 1
-            at = trial
-            active &= at < n
+                links = contacts_with(data, object_mask)[0]
+                if len(links):
+                    touched[links] = True
+                    blocked = blocks[:, links].any(axis=1) & (stride > 0)
+                    if blocked.any():
+                        trial[blocked] = at[blocked]  # back to the last pose before the touch
+                        stride[blocked] = np.where(stride[blocked] == 1, 0, 1)  # 0: stopped one step short
+            at, trial = trial, at
+            stride[at >= n] = 0
         pose(at)
         return touched
 

@@ -88,7 +88,10 @@ class SimulateStage(Stage):
     #: 9: the release and settle bound the object's rotation by ``success.settle_max_rotation_deg`` (30 deg).
     #: 10: the robust re-test checks each direction for rest from its first check (``robust.hold_min_s``
     #: 0.02 s, was 0.1 s): the same ``success`` labels, and ``robust`` ones, in 2.7x fewer re-test steps.
-    code_version = 10
+    #: 11: a rigid wrist (``protocol.wrist``): the palm is the mocap body's child, not a free body welded to
+    #: it, and the shake accelerates the object's frame (gravity minus the hand's acceleration) instead of
+    #: moving the hand: 6 fewer dofs and constraint rows, each step after the release 0.6-0.8x the time.
+    code_version = 11
 
     def bind(self, config: SimulateConfig, workspace: Workspace, input_ids: dict[str, str]) -> SimulateConfig:
         return inherit_inputs(config, workspace, input_ids, (("objects", "candidates", "objects"),))
