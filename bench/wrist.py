@@ -33,8 +33,6 @@ from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.simulate import SimulateConfig
 from graspforge.store import Workspace
 
-REPO = Path(__file__).resolve().parent.parent
-
 
 class ShakeStart(GraspSimulator):
     """A ``GraspSimulator`` that keeps a copy of ``data`` as the shake starts (its first motion reference)."""

@@ -25,6 +25,7 @@ from graspforge.yamlio import parse_value, read_yaml
 
 C = TypeVar("C")
 
+
 def config_to_dict(config: Any) -> dict[str, Any]:
     """The fully resolved config as JSON-able data (enums as values, paths as strings)."""
 

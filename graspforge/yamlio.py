@@ -40,8 +40,6 @@ _StrictLoader.add_implicit_resolver(
     list("-+0123456789."))
 
 
-
-
 def parse_yaml(text: str, source: Path | str) -> Any:
     """Parse YAML text; malformed YAML or duplicate keys raise one line naming ``source`` and the line."""
     try:
