@@ -136,12 +136,16 @@ class Difference:
 
 
 def diff(a: Artifact, b: Artifact) -> list[Difference]:
-    """What differs between two artifacts: schema, parameters, inputs, input files and counts."""
+    """What differs between two artifacts: schema, content (results, not measurements), parameters, inputs,
+    input files and counts."""
     out = []
     if a.stage != b.stage:
         out.append(Difference("stage", "stage", a.stage, b.stage))
     if a.manifest["schema_version"] != b.manifest["schema_version"]:
         out.append(Difference("schema", "schema_version", a.manifest["schema_version"], b.manifest["schema_version"]))
+    if a.manifest.get("content_hash") != b.manifest.get("content_hash"):
+        out.append(Difference("content", "content_hash", a.manifest.get("content_hash"),
+                              b.manifest.get("content_hash")))
     sections = {
         "params": (a.params, b.params),
         "inputs": (a.inputs, b.inputs),

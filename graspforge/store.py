@@ -42,6 +42,10 @@ from graspforge.errors import ArtifactNotFoundError, InvalidInputError
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "graspforge.artifact/1"
 UNITS_DIR = ".units"
+#: An artifact's folder of what was measured about its run (timings, CPU seconds): listed and hashed in the
+#: manifest like any file, audited, but left out of the content hash, so two runs of the same inputs that
+#: took different times have equal content (docs/schemas.md "Measurements").
+MEASUREMENTS_DIR = "measurements"
 _HASH_CHUNK = 1 << 20
 
 
@@ -78,8 +82,14 @@ def artifact_id(stage: str, schema_version: int, params: dict[str, Any], inputs:
 
 
 def content_hash(files: dict[str, dict[str, Any]]) -> str:
-    """One hash over every data file's path and hash (the manifest itself excluded)."""
-    return hashlib.sha256(canonical_json({k: v["sha256"] for k, v in sorted(files.items())}).encode()).hexdigest()
+    """One hash over every result file's path and hash (the manifest and ``MEASUREMENTS_DIR`` excluded)."""
+    results = {k: v["sha256"] for k, v in sorted(files.items()) if not is_measurement(k)}
+    return hashlib.sha256(canonical_json(results).encode()).hexdigest()
+
+
+def is_measurement(relative_path: str) -> bool:
+    """Whether an artifact file (its path relative to the artifact folder) is a measurement, not a result."""
+    return relative_path.startswith(MEASUREMENTS_DIR + "/")
 
 
 def hash_tree(root: Path, known: dict[str, dict[str, Any]] | None = None) -> dict[str, dict[str, Any]]:

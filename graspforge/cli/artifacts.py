@@ -126,12 +126,12 @@ def audit_cmd(ref: RefArg) -> None:
 
 @artifacts_app.command("diff")
 def diff_cmd(a: RefArg, b: RefArg) -> None:
-    """What differs between two artifacts (parameters, inputs, counts)."""
+    """What differs between two artifacts (content, parameters, inputs, counts)."""
     ws = workspace()
     left, right = ws.resolve(a), ws.resolve(b)
     rows = diff(left, right)
     if not rows:
-        console.print(f"{left.ref} and {right.ref}: same parameters, inputs and counts")
+        console.print(f"{left.ref} and {right.ref}: identical (same content, parameters, inputs and counts)")
         return
     table = Table("section", "key", left.ref, right.ref, box=None)
     for d in rows:
