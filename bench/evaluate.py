@@ -21,7 +21,9 @@ os.environ.setdefault("EGL_PLATFORM", "surfaceless")
 
 import numpy as np
 
-from graspforge.stages.evaluate import EvaluateConfig, EvaluateStage, _oracle_grasps, _SceneRun
+from graspforge.evaluation.inputs import open_scene_run
+from graspforge.evaluation.methods import oracle_grasps
+from graspforge.stages.evaluate import EvaluateConfig, EvaluateStage
 from graspforge.store import Workspace
 
 
@@ -37,11 +39,11 @@ def main() -> None:
     inputs = {name: ws.resolve(ref) for name, ref in stage.input_refs(config).items()}
     attempt_s, capture_s, diagnose_s, points = [], [], [], []
     for unit in stage.units(config, inputs):
-        run = _SceneRun(config, inputs, unit, np.random.SeedSequence(0), ws.root)
+        run = open_scene_run(config, inputs, unit, np.random.SeedSequence(0), ws.root)
         everything = tuple(range(len(run.scene.objects)))
         run.executor(everything)
         for k in everything:
-            for c in _oracle_grasps(run.grasps, run.scene, k):
+            for c in oracle_grasps(run.source.grasps, run.scene, k):
                 name = run.hand.grasp_types[c.type_index].name
                 start = time.process_time()
                 run.executor(everything).attempt(k, name, c.wrist_pos, c.wrist_quat)

@@ -58,17 +58,18 @@ def write_report(path: Path, folder: Path, summary: dict[str, Any], attempts: pa
     parallel = {k: m for k, m in summary.items() if m["protocol"] == "parallel"}
     sequential = {k: m for k, m in summary.items() if m["protocol"] == "sequential"}
     lines = ["# Evaluation report", "",
-             "Simulated clutter benchmark (paper §VI-B/C). Rates in %, with the 95 % bootstrap interval over scenes.",
+             "Simulated clutter benchmark (paper §VI-B/C). Rates in %, with the 95 % bootstrap interval over scenes. "
+             "TC, the inference time, is a measurement of the run, not a result: `measurements/timings.json`.",
              ""]
     if parallel:
         lines += ["## Table II layout (parallel protocol)", "",
-                  "| method | Int (cm³) | SR % | CR % | SR(FG) % | CR(FG) % | TC (s) | attempts | scenes |",
-                  "|---|---|---|---|---|---|---|---|---|"]
+                  "| method | Int (cm³) | SR % | CR % | SR(FG) % | CR(FG) % | attempts | scenes |",
+                  "|---|---|---|---|---|---|---|---|"]
         for label, m in parallel.items():
             lines.append(f"| {label} | {_v(m['int_cm3'])} | {_pct(m['sr'])} | {_pct(m['cr'])} | {_pct(m['sr_fg'])} | "
-                         f"{_pct(m['cr_fg'])} | {m['tc_s']:.3f} ({m['device']}) | {m['attempts']} | {m['scenes']} |")
-        for label, (sr, cr, int_cm3, tc) in paper["II"].items():
-            lines.append(f"| {label} (published) | {int_cm3:.2f} | {sr:.1f} | {cr:.1f} | | | {tc:g} | | |")
+                         f"{_pct(m['cr_fg'])} | {m['attempts']} | {m['scenes']} |")
+        for label, (sr, cr, int_cm3, _) in paper["II"].items():
+            lines.append(f"| {label} (published) | {int_cm3:.2f} | {sr:.1f} | {cr:.1f} | | | | |")
         lines += ["", "## Table III layout (per grasp type, parallel protocol)", "",
                   "| variant | metric | " + " | ".join(type_names) + " |", "|---|---|" + "---|" * len(type_names)]
         for label, m in parallel.items():
@@ -87,15 +88,14 @@ def write_report(path: Path, folder: Path, summary: dict[str, Any], attempts: pa
         lines += ["", "## Table IV layout (sequential protocol)", "",
                   "Per scene: the best grasp, the lifted object removed, the view re-rendered, predict again, until "
                   "the scene is clear or the consecutive failures stop it (docs/evaluate.md).", "",
-                  "| method | SR % | CR % | SR(FG) % | CR(FG) % | attempts | scenes clear / failures / no grasp | "
-                  "TC (s) |", "|---|---|---|---|---|---|---|---|"]
+                  "| method | SR % | CR % | SR(FG) % | CR(FG) % | attempts | scenes clear / failures / no grasp |",
+                  "|---|---|---|---|---|---|---|"]
         for label, m in sequential.items():
             st = m["stops"]
             lines.append(f"| {label} | {_pct(m['sr'])} | {_pct(m['cr'])} | {_pct(m['sr_fg'])} | {_pct(m['cr_fg'])} | "
-                         f"{m['attempts']} | {st['clear']} / {st['failures']} / {st['no_grasp']} | "
-                         f"{m['tc_s']:.3f} ({m['device']}) |")
+                         f"{m['attempts']} | {st['clear']} / {st['failures']} / {st['no_grasp']} |")
         for label, (sr, cr, sr_fg, cr_fg) in paper["IV"].items():
-            lines.append(f"| {label} (published, real robot) | {sr:.1f} | {cr:.1f} | {sr_fg:.1f} | {cr_fg:.1f} | | | |")
+            lines.append(f"| {label} (published, real robot) | {sr:.1f} | {cr:.1f} | {sr_fg:.1f} | {cr_fg:.1f} | | |")
     compared = {k: m for k, m in summary.items() if "vs_random" in m}
     if compared:
         lines += ["", "## Against the random baseline (paired over scenes)", "",

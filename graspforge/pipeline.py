@@ -29,7 +29,7 @@ from typing import Any
 from graspforge.config import config_from_dict, load_yaml_as
 from graspforge.errors import GraspforgeError, InvalidInputError
 from graspforge.executors import Executor
-from graspforge.runner import Plan, RunResult, plan_stage, run_stage
+from graspforge.runner import Plan, RunResult, check_references, plan_stage, run_stage
 from graspforge.stages import STAGES, get_stage
 from graspforge.store import Workspace
 
@@ -155,6 +155,8 @@ def run_pipeline(pipeline: Pipeline, workspace: Workspace, executor: Executor, *
     for name in forced:
         pipeline.step(name)
     selected = select_steps(pipeline, from_step=from_step, until=until)
+    for step in selected:  # a reference that cannot resolve fails before any step runs
+        check_references(get_stage(step.stage), step.config, workspace)
     ids = upstream_ids(pipeline, selected[0], workspace)
     done: list[tuple[Step, RunResult]] = []
     for step in selected:

@@ -147,6 +147,7 @@ class Plan:
 def plan_stage(stage: Stage, config: Any, workspace: Workspace, input_ids: dict[str, str] | None = None) -> Plan:
     """Resolve inputs, hash input files and compute the artifact id (reads only)."""
     config = stage.bind(config, workspace, dict(input_ids or {}))
+    check_references(stage, config, workspace)
     refs = dict(stage.input_refs(config))
     refs.update(input_ids or {})
     inputs = {name: workspace.resolve(ref) for name, ref in refs.items()}
@@ -155,6 +156,12 @@ def plan_stage(stage: Stage, config: Any, workspace: Workspace, input_ids: dict[
                       {k: a.id for k, a in sorted(inputs.items())}, files)
     stage.validate(config, inputs)
     return Plan(stage, config, inputs, files, aid, stage.units(config, inputs))
+
+
+def check_references(stage: Stage, config: Any, workspace: Workspace) -> None:
+    """Resolve the stage's non-input references (``Stage.references``): ArtifactNotFoundError (exit 6) at once."""
+    for ref in stage.references(config):
+        workspace.resolve(ref)
 
 
 def hash_input_files(paths: list[Path]) -> dict[str, str]:

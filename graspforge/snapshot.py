@@ -59,3 +59,17 @@ def save_png(path: str | Path, rgb: np.ndarray) -> Path:
     except OSError as exc:
         raise InvalidInputError(f"{path}: cannot write PNG: {exc.strerror or exc}") from exc
     return path
+
+
+def save_captioned_png(path: str | Path, rgb: np.ndarray, caption: str) -> Path:
+    """Write an (H, W, 3) uint8 RGB array as a PNG with ``caption`` on a white band over its top (Pillow);
+    the folder is made when missing."""
+    from PIL import Image, ImageDraw
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    picture = Image.fromarray(np.ascontiguousarray(rgb, dtype=np.uint8))
+    draw = ImageDraw.Draw(picture)
+    draw.rectangle([0, 0, picture.width, 16], fill="white")
+    draw.text((4, 2), caption, fill="black")
+    return save_png(path, np.asarray(picture))

@@ -47,6 +47,11 @@ class Stage(ABC):
         """Artifact references this run reads, by input name (e.g. ``{"objects": "objects:latest"}``)."""
         return {}
 
+    def references(self, config: Any) -> list[str]:
+        """Artifact references the run reads that are not inputs (e.g. evaluate's ``--compare`` reference):
+        they must resolve before any work starts, but do not change the artifact."""
+        return []
+
     def input_files(self, config: Any) -> list[Path]:
         """Plain files this run reads; their content hashes are part of the artifact id."""
         return []
@@ -89,6 +94,11 @@ class Stage(ABC):
 
     def render_summary(self, manifest: dict[str, Any]) -> Any:
         """A rich renderable of the manifest's ``summary`` for ``artifacts show`` (None: nothing extra)."""
+        return None
+
+    def headline(self, manifest: dict[str, Any], path: Path) -> Any:
+        """A short rich renderable of the result a pipeline ending in this stage prints last (the artifact
+        at ``path``; None: nothing)."""
         return None
 
 

@@ -59,7 +59,7 @@ steps:
       grasps_per_view: 2
       device: cpu
   - stage: evaluate              # model (mu 0, 0.1, 0.5; with and without optimisation) vs random vs oracle
-    inputs: {grasps: collide, views: render, model: train}
+    inputs: {grasps: collide, views: render, labels: label, model: train}
     params:
       n_boot: 1000
       pictures: 2

@@ -42,5 +42,5 @@ steps:
     params:
       device: auto
   - stage: evaluate              # §VI-B/C: test scenes, two best grasps per object, lift 20 cm within 1,000 steps
-    inputs: {grasps: collide, views: render}
+    inputs: {grasps: collide, views: render, labels: label, model: train}
     params: {}

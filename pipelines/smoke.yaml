@@ -52,7 +52,7 @@ steps:
       affordance_points: 128
       grasps_per_view: 4
   - stage: evaluate             # oracle, random and the smoke model (barely trained: SR near 0 is expected)
-    inputs: {grasps: collide, views: render, model: train}
+    inputs: {grasps: collide, views: render, labels: label, model: train}
     params:
       n_boot: 200
       pictures: 2

@@ -18,10 +18,12 @@ from conftest import subprocess_env, tiny_scene_pipeline
 from graspforge.artifacts.evaluation import EvaluationReader
 from graspforge.artifacts.views import ViewsReader
 from graspforge.errors import RegressionError
+from graspforge.evaluation.summary import gate
 from graspforge.executors import LocalExecutor
 from graspforge.runner import run_stage
 from graspforge.stages.collide import CollideConfig, CollideStage
-from graspforge.stages.evaluate import EvaluateConfig, EvaluateStage, gate
+from graspforge.stages.evaluate import EvaluateConfig, EvaluateStage
+from graspforge.stages.label import LabelConfig, LabelStage
 from graspforge.stages.render import Camera, RenderConfig, RenderStage
 from graspforge.store import Workspace
 
@@ -48,19 +50,20 @@ def ws(tmp_path_factory) -> Workspace:
     run_stage(CollideStage(), CollideConfig(), ws, executor=one)
     run_stage(RenderStage(), RenderConfig(views=1, points=2000, camera=Camera(width=160, height=120)), ws,
               executor=one)
+    run_stage(LabelStage(), LabelConfig(), ws, executor=one)
     return ws
 
 
 @pytest.fixture(scope="module")
 def evaluation(ws: Workspace):
-    return run_stage(EvaluateStage(), EvaluateConfig(views="render:latest", n_boot=200, pictures=1,
-                                                     protocols=["parallel", "sequential"]), ws,
+    return run_stage(EvaluateStage(), EvaluateConfig(views="render:latest", labels="label:latest", n_boot=200,
+                                                     pictures=1, protocols=["parallel", "sequential"]), ws,
                      executor=LocalExecutor(1)).artifact
 
 
 def test_the_oracle_scores_high_and_random_lower(evaluation) -> None:
     summary = evaluation.manifest["summary"]["variants"]
-    assert set(summary) == {"oracle", "random", "seq oracle", "seq random"}
+    assert set(summary) == {"oracle", "labels", "random", "seq oracle", "seq labels", "seq random"}
     oracle, random = summary["oracle"], summary["random"]
     # the tiny scene keeps two robust grasps in three attempts: the mug's wrap lifts (once of its two attempts with
     # simulate code_version 7's labels); the can's parallel extension, re-centred by simulate, drops once its
@@ -94,7 +97,7 @@ def test_the_artifact_holds_every_attempt_a_summary_and_a_report(evaluation) -> 
 def test_random_grasps_lie_on_the_observed_points_of_their_object(ws: Workspace, evaluation) -> None:
     cloud = ViewsReader(ws.resolve("render:latest")).cloud("test_00000", 0)
     attempts = EvaluationReader(evaluation).attempts.to_pylist()
-    random = [a for a in attempts if a["method"] == "random"]
+    random = [a for a in attempts if a["method"] == "random" and a["round"] == 0]  # later rounds: re-rendered
     assert random
     for a in random:
         row = np.argmin(np.linalg.norm(cloud.points - np.array(a["point"]), axis=1))
@@ -125,8 +128,8 @@ def test_the_gate_passes_on_an_equal_reference_and_fails_on_a_better_one(ws: Wor
 def test_cli_exits_non_zero_when_the_reference_is_better(ws: Workspace, evaluation) -> None:
     """The same evaluation compared with itself passes (exit 0)."""
     cmd = [sys.executable, "-m", "graspforge", "--workspace", str(ws.root), "evaluate", "--views", "render:latest",
-           "--n-boot", "200", "--pictures", "1", "--protocols", "parallel", "--protocols", "sequential",
-           "--compare", evaluation.ref]
+           "--labels", "label:latest", "--n-boot", "200", "--pictures", "1", "--protocols", "parallel",
+           "--protocols", "sequential", "--compare", evaluation.ref]
     done = subprocess.run(cmd, env=subprocess_env(), capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
     assert "up to date" in done.stdout and "Table II layout" in done.stdout and "Table IV layout" in done.stdout
@@ -135,7 +138,7 @@ def test_cli_exits_non_zero_when_the_reference_is_better(ws: Workspace, evaluati
 def test_each_object_gets_its_two_best_grasps_by_the_object_its_point_lies_on() -> None:
     from types import SimpleNamespace
 
-    from graspforge.stages.evaluate import best_per_object
+    from graspforge.evaluation.methods import best_per_object
 
     def g(score: float) -> SimpleNamespace:
         return SimpleNamespace(score=score, type_index=1, point=np.zeros(3), wrist_pos=np.zeros(3),
@@ -143,7 +146,7 @@ def test_each_object_gets_its_two_best_grasps_by_the_object_its_point_lies_on() 
 
     grasps = [g(0.9), g(0.8), g(0.7), g(0.95), g(0.6), g(0.99)]
     owner = np.array([0, 0, 0, 1, 1, -1])  # the last lies on the table
-    chosen = best_per_object(grasps, owner, 2)
+    chosen = best_per_object(grasps, owner, 2, execute_theta=False)
     assert [(c.object_index, c.score) for c in chosen] == [(0, 0.9), (0, 0.8), (1, 0.95), (1, 0.6)]
 
 
@@ -184,12 +187,12 @@ def test_a_lifted_object_is_absent_from_the_re_rendered_view(ws: Workspace, eval
     """The sequential protocol's re-rendered view of the scene without one object: none of its points are
     left, the other objects keep theirs, the table shows where the object stood; re-rendering again
     gives the same cloud."""
-    from graspforge.stages.evaluate import _SceneRun
+    from graspforge.evaluation.inputs import open_scene_run
 
     stage, config = EvaluateStage(), EvaluateConfig(views="render:latest")
     config = stage.bind(config, ws, {})
     inputs = {name: ws.resolve(ref) for name, ref in stage.input_refs(config).items()}
-    run = _SceneRun(config, inputs, "test_00000", np.random.SeedSequence(0), ws.root)
+    run = open_scene_run(config, inputs, "test_00000", np.random.SeedSequence(0), ws.root)
     whole = run.observation((0, 1, 2))
     gone = int(np.bincount(whole.object_of(np.arange(len(whole.points))) + 1)[1:].argmax())  # the most visible
     rest = tuple(k for k in range(3) if k != gone)
@@ -199,22 +202,23 @@ def test_a_lifted_object_is_absent_from_the_re_rendered_view(ws: Workspace, eval
     for k in rest:
         assert (owner == k).sum() > 0.5 * (whole.object_of(np.arange(len(whole.points))) == k).sum()
     assert (seen.labels == 1).sum() > (whole.labels == 1).sum()  # the table where the object stood
-    again = _SceneRun(config, inputs, "test_00000", np.random.SeedSequence(0), ws.root).observation(rest)
+    again = open_scene_run(config, inputs, "test_00000", np.random.SeedSequence(0), ws.root).observation(rest)
     assert np.array_equal(again.points, seen.points) and np.array_equal(again.normals, seen.normals)
 
 
 def test_the_oracle_diagnosis_re_runs_a_grasp_on_its_object_alone(ws: Workspace) -> None:
     """A robust grasp of the tiny scene lifts its object alone too (a failure of it in the scene would be
     the neighbours'); moved 15 cm back along its approach it touches nothing in any re-run."""
-    from graspforge.stages.evaluate import _oracle_grasps, _SceneRun
+    from graspforge.evaluation.inputs import open_scene_run
+    from graspforge.evaluation.methods import oracle_grasps
     from graspforge.transforms import quat_to_matrix
 
     stage = EvaluateStage()
     config = stage.bind(EvaluateConfig(views="render:latest"), ws, {})
     inputs = {name: ws.resolve(ref) for name, ref in stage.input_refs(config).items()}
-    run = _SceneRun(config, inputs, "test_00000", np.random.SeedSequence(0), ws.root)
+    run = open_scene_run(config, inputs, "test_00000", np.random.SeedSequence(0), ws.root)
     everything = tuple(range(len(run.scene.objects)))
-    robust = [c for k in everything for c in _oracle_grasps(run.grasps, run.scene, k)]
+    robust = [c for k in everything for c in oracle_grasps(run.source.grasps, run.scene, k)]
     assert robust
     held = [c for c in robust if run.diagnose(c, everything, run.hand.grasp_types[c.type_index].name) == "neighbours"]
     assert held  # at least one of the scene's robust grasps lifts its object alone
@@ -222,3 +226,41 @@ def test_the_oracle_diagnosis_re_runs_a_grasp_on_its_object_alone(ws: Workspace)
     grasp_type = run.hand.grasp_types[choice.type_index].name
     back = dataclasses.replace(choice, wrist_pos=choice.wrist_pos - 0.15 * quat_to_matrix(choice.wrist_quat)[:, 0])
     assert run.diagnose(back, everything, grasp_type) == "table"
+
+
+def test_the_labels_method_decodes_the_label_targets_and_executes_them(ws: Workspace, evaluation) -> None:
+    """The labels method's grasps are the label artifact's targets of the view, decoded through the model's
+    decoder: each grasp's point is a positive (point, type) of the labels, its wrist the target's depth
+    and quaternion applied at that point; and they were executed like any method's."""
+    import torch
+
+    from graspforge.artifacts.labels import LabelsReader
+    from graspforge.hand import load_hand
+    from graspforge.model.losses import GraspGeometry
+
+    labels = LabelsReader(ws.resolve("label:latest")).view("test_00000", 0)
+    cloud = ViewsReader(ws.resolve("render:latest")).cloud("test_00000", 0)
+    rows = [a for a in EvaluationReader(evaluation).attempts.to_pylist() if a["variant"] == "labels"]
+    assert rows and len(labels.target_point)
+    geometry = GraspGeometry(load_hand("hit_dlr2"))
+    targets = {(int(p), int(t)): k for k, (p, t) in enumerate(zip(labels.target_point, labels.target_type))}
+    for a in rows:
+        row = int(np.argmin(np.linalg.norm(cloud.points - np.array(a["point"]), axis=1)))
+        k = targets[(row, a["type_index"])]
+        wrist = geometry.wrist_pos(torch.tensor(cloud.points[row][None]), torch.tensor(labels.depth_m[k:k + 1]),
+                                   torch.tensor(labels.quat[k:k + 1]), torch.tensor([a["type_index"]]))[0]
+        assert np.allclose(wrist.numpy(), a["wrist_pos"], atol=1e-5)
+        assert a["failure_reason"] in ("", "no_contact", "dropped", "slipped", "unstable_physics")
+    assert evaluation.manifest["summary"]["variants"]["labels"]["attempts"] == len(rows)
+
+
+def test_a_bad_compare_reference_fails_before_anything_runs(ws: Workspace, evaluation) -> None:
+    """``--compare`` resolves first: a reference that does not exist is one line and exit 6, and no new
+    evaluation is made (different parameters, so it would not be up to date)."""
+    before = len(ws.artifacts("evaluate"))
+    cmd = [sys.executable, "-m", "graspforge", "--workspace", str(ws.root), "evaluate", "--views", "render:latest",
+           "--n-boot", "100", "--compare", "evaluate:0badc0de"]
+    done = subprocess.run(cmd, env=subprocess_env(), capture_output=True, text=True, timeout=120)
+    assert done.returncode == 6, done.stderr
+    assert len((done.stdout + done.stderr).strip().splitlines()) == 1 and "0badc0de" in done.stderr
+    assert len(ws.artifacts("evaluate")) == before and not list((ws.root / ".staging").glob("evaluate/*"))

@@ -13,7 +13,7 @@ import trimesh
 from test_simulate import HAND, R_WRAP, wrap_pose
 
 from graspforge.sim import Protocol, SimObject
-from graspforge.sim.execute import Execution, PlacedObject, SceneExecutor
+from graspforge.sim.execute import MIN_JERK_PEAK, Execution, PlacedObject, SceneExecutor, min_jerk
 from graspforge.transforms import matrix_to_quat
 
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
@@ -125,3 +125,38 @@ def test_the_kinematic_closing_lifts_too_and_stops_the_fingers_at_the_table() ->
     d.qpos[idx.qpos_adr] = theta_open
     ex.closer.close_kinematic(m, d, theta_open, theta_close)  # the objects' closer: blind to the table
     assert into_table() > at_open + 0.01
+
+
+def test_the_hand_target_moves_every_step_within_its_acceleration_bound() -> None:
+    """The approach and the lift follow a minimum-jerk profile, one target per step: the target's
+    acceleration (its second difference) peaks at 5.77 L / T^2, under ``max_acceleration_m_s2`` for
+    the defaults; a lift too fast for the bound is refused."""
+    ex, dt = Execution(), Protocol().physics.timestep
+    for length, seconds in ((ex.pregrasp_m, ex.approach_s), (ex.lift_m, ex.lift_s)):
+        n = round(seconds / dt)
+        path = length * np.r_[0.0, 0.0, min_jerk(n), 1.0, 1.0]
+        acc = np.abs(np.diff(path, n=2)) / dt**2
+        assert acc.max() <= ex.max_acceleration_m_s2
+        assert acc.max() == pytest.approx(MIN_JERK_PEAK * length / seconds**2, rel=0.01)
+        assert np.all(np.diff(path) >= 0) and path[-1] == length
+    with pytest.raises(ValueError, match="lift peaks at"):
+        Execution(lift_s=0.5)
+
+
+def test_the_hand_reaches_the_approach_and_lift_targets_and_an_attempt_reproduces(executor: SceneExecutor) -> None:
+    """An approach into free space ends with the palm at the wrist pose, its measured peak acceleration the
+    profile's; a held object rises with the hand; two attempts from the restored scene are equal bit for bit."""
+    down = matrix_to_quat(np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]).T)  # palm +x = world -z
+    free = executor.attempt(1, "medium_wrap", np.array([-0.25, 0.25, 0.15]), down)
+    bound = Execution().max_acceleration_m_s2
+    assert free.approach_error_m < 0.001 and free.failure_reason == "no_contact"
+    assert 0.8 * MIN_JERK_PEAK * 0.05 / 0.4**2 < free.peak_hand_acc_m_s2 <= 1.05 * bound
+    pos, quat = wrap()
+    first = executor.attempt(0, "medium_wrap", pos, quat)
+    assert first.success
+    d, idx = executor.data, executor.index
+    assert first.lifted_m >= Execution().success_height_m
+    assert abs(d.mocap_pos[idx.mocap_id, 2] - d.xpos[idx.palm_body_id, 2]) < 0.005  # the palm follows its target
+    again = executor.attempt(0, "medium_wrap", pos, quat)
+    assert np.array_equal(again.contacts_object, first.contacts_object)
+    assert dataclasses.replace(again, contacts_object=None) == dataclasses.replace(first, contacts_object=None)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pyarrow as pa
 import pytest
 
-from graspforge.metrics import difference, summarise
+from graspforge.evaluation.metrics import difference, summarise
 
 # scene, object, type, success, in_affordance, has_affordance, failure, Int (cm^3)
 ROWS = [

@@ -16,6 +16,8 @@ from graspforge.errors import IntegrityError
 from graspforge.executors import describe, make_executor
 from graspforge.pipeline import Step, StepPlan, load_pipeline, plan_pipeline, run_pipeline, select_steps
 from graspforge.runner import RunResult, RunStatus
+from graspforge.stages import get_stage
+from graspforge.store import Workspace
 
 
 @app.command("run")
@@ -49,6 +51,18 @@ def run_cmd(
             if not report.ok:
                 raise IntegrityError(f"{report.artifact.ref}: {len(report.problems)} problem(s) found")
             console.print(f"  audit {report.artifact.ref}: OK ({report.files_checked} files)")
+    _print_headline(ws, done)
+
+
+def _print_headline(ws: Workspace, done: list[tuple[Step, RunResult]]) -> None:
+    """The last step's result, when its stage says one (evaluate: SR and CR per method, the report's path)."""
+    if not done:
+        return
+    step, result = done[-1]
+    artifact = ws.find(step.stage, result.artifact_id)
+    shown = get_stage(step.stage).headline(artifact.manifest, artifact.path) if artifact is not None else None
+    if shown is not None:
+        console.print(shown)
 
 
 def _print_step(step: Step, result: RunResult) -> None:

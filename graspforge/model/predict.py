@@ -22,6 +22,7 @@ from scipy.spatial import cKDTree
 from graspforge.artifacts.model import ModelReader
 from graspforge.errors import InvalidInputError
 from graspforge.hand import load_hand
+from graspforge.labeling import POSITIVE, PointLabels
 from graspforge.model.losses import GraspGeometry, LossWeights, NearestSearch
 from graspforge.model.net import GraspNet, NetConfig, centre_points
 from graspforge.model.pointnet2 import torch_threads
@@ -49,6 +50,47 @@ class PredictedGrasp:
     point_row: int
 
 
+@dataclass
+class GraspField:
+    """Per-point, per-type grasp predictions of one view of N points and T types, the network's decoded
+    output or a label artifact's targets (the ``labels`` evaluation method): ``affordance`` (N,) and
+    ``graspness`` (N, T) scores in [0, 1], ``depth_m`` (N, T) m, ``quat`` (N, T, 4) unit wxyz world frame,
+    ``theta`` (N, T, J) normalised (``graspforge.labeling.normalise_theta``); ``eligible`` (N, T) bool or
+    None: the pairs that may be chosen (None: every pair)."""
+
+    affordance: torch.Tensor
+    graspness: torch.Tensor
+    depth_m: torch.Tensor
+    quat: torch.Tensor
+    theta: torch.Tensor
+    eligible: torch.Tensor | None = None
+
+    #: The labels' scores carry a seeded tie-break below this, so equal labels are ranked at random.
+    TIE_BREAK = 1e-3
+
+    @classmethod
+    def from_labels(cls, labels: PointLabels, rng: np.random.Generator) -> GraspField:
+        """A view's labels (``graspforge.labeling.PointLabels`` of N points, T types) as a field: graspness
+        and affordance 1 where positive, the regression targets at the positive pairs (the only eligible
+        ones); ties among equal scores are broken by ``rng``."""
+        n, n_types = labels.graspness.shape
+        rows, types = labels.target_point.astype(np.int64), labels.target_type.astype(np.int64)
+        graspness = np.zeros((n, n_types), dtype=np.float32)
+        graspness[rows, types] = 1.0 - cls.TIE_BREAK * rng.uniform(size=len(rows))
+        depth = np.zeros((n, n_types), dtype=np.float32)
+        depth[rows, types] = labels.depth_m
+        quat = np.zeros((n, n_types, 4), dtype=np.float32)
+        quat[..., 0] = 1.0
+        quat[rows, types] = labels.quat / np.linalg.norm(labels.quat, axis=-1, keepdims=True)
+        theta = np.zeros((n, n_types, labels.theta.shape[1]), dtype=np.float32)
+        theta[rows, types] = labels.theta
+        eligible = np.zeros((n, n_types), dtype=bool)
+        eligible[rows, types] = True
+        return cls(affordance=torch.from_numpy((labels.affordance == POSITIVE).astype(np.float32)),
+                   graspness=torch.from_numpy(graspness), depth_m=torch.from_numpy(depth),
+                   quat=torch.from_numpy(quat), theta=torch.from_numpy(theta), eligible=torch.from_numpy(eligible))
+
+
 def estimate_normals(points: np.ndarray, viewpoint: np.ndarray, rows: np.ndarray, k: int = 16,
                      tree: cKDTree | None = None) -> np.ndarray:
     """(len(rows), 3) unit normals of ``points[rows]`` (points (N, 3)): the smallest principal axis of each
@@ -67,14 +109,15 @@ def estimate_normals(points: np.ndarray, viewpoint: np.ndarray, rows: np.ndarray
 class Predictor:
     """A trained network and the hand geometry, on ``device``."""
 
-    def __init__(self, net: GraspNet, geometry: GraspGeometry, device: str = "cpu", optimise_threads: int = 1
+    def __init__(self, net: GraspNet | None, geometry: GraspGeometry, device: str = "cpu", optimise_threads: int = 1
                  ) -> None:
-        """``optimise_threads``: torch's CPU threads during the test-time optimisation (at most the process's
+        """``net`` None: a decoder only (``decode`` of a label artifact's targets; ``predict`` needs a net).
+        ``optimise_threads``: torch's CPU threads during the test-time optimisation (at most the process's
         setting): its many small kernels gain little from a second thread and lose much when the other core
         is busy (docs/train.md "Timing")."""
         self.device = torch.device(device)
         self.optimise_threads = optimise_threads
-        self.net = net.to(self.device).eval()
+        self.net = None if net is None else net.to(self.device).eval()
         self.geometry = geometry.to(self.device)
         self.weights = LossWeights()
         self.timing: dict[str, dict[str, float]] = {}
@@ -108,20 +151,46 @@ class Predictor:
         self.timing = {}
         with self._timed("network"), torch.inference_mode():
             x = torch.from_numpy(points).to(self.device)
-            out = {k: v[0] for k, v in self.net(centre_points(x[None])[0]).items()}
-            s_f = out["affordance"].softmax(-1)[:, 1]
-            s_g = out["graspness"].softmax(-1)[..., 1]
-            score = mu * s_f[:, None] + (1 - mu) * s_g  # (N, T)
-            count = min(candidates, score.numel())
-            rows, types, quat, wrist, theta = self._candidates(x, out, score, count)
-        score = score.clone()
+            field = self.field(x)
+        return self.decode(points, field, cam_to_world, mu=mu, top_k=top_k, optimise=optimise,
+                           candidates=candidates, steps=steps, local_points=local_points)
+
+    def field(self, x: torch.Tensor) -> GraspField:
+        """The network's per-point predictions on ``x`` (N, 3) m world (softmax scores, depth in metres)."""
+        if self.net is None:
+            raise ValueError("this Predictor is a decoder only: it has no network")
+        out = {k: v[0] for k, v in self.net(centre_points(x[None])[0]).items()}
+        return GraspField(affordance=out["affordance"].softmax(-1)[:, 1],
+                          graspness=out["graspness"].softmax(-1)[..., 1],
+                          depth_m=out["depth"] * self.net.config.depth_scale_m, quat=out["quat"], theta=out["theta"])
+
+    def decode(self, points: np.ndarray, field: GraspField, cam_to_world: np.ndarray, *, mu: float = 0.1,
+               top_k: int = 50, optimise: bool = False, candidates: int = 1024, steps: int = 10,
+               local_points: int = 512) -> list[PredictedGrasp]:
+        """Grasps from per-point predictions ``field`` on ``points`` (N, 3) float32 m world (see ``predict``):
+        scores s = μ·s_f + (1 − μ)·s_g, the best ``candidates`` eligible pairs' wrist poses, pose-NMS to
+        ``top_k``, then the optional optimisation. A label artifact's targets go through here unchanged,
+        so they are ranked and posed exactly as the network's outputs."""
+        with self._timed("network"), torch.inference_mode():
+            x = torch.from_numpy(np.asarray(points, dtype=np.float32)).to(self.device)
+            score = mu * field.affordance[:, None] + (1 - mu) * field.graspness  # (N, T)
+            order = score.flatten()
+            limit = score.numel()
+            if field.eligible is not None:  # ineligible pairs rank after every eligible one and are never taken
+                eligible = field.eligible.flatten()
+                limit = int(eligible.sum())
+                order = torch.where(eligible, order, order - 2.0)
+            count = min(candidates, limit)
+            rows, types, quat, wrist, theta = self._candidates(x, field, order, count)
         with self._timed("nms"):
-            while True:
+            while count:
                 keep = pose_nms(wrist.cpu().numpy(), quat.cpu().numpy(), types.cpu().numpy(), top_k)
-                if len(keep) >= top_k or count == score.numel():
+                if len(keep) >= top_k or count == limit:
                     break
-                count = min(4 * count, score.numel())
-                rows, types, quat, wrist, theta = self._candidates(x, out, score, count)
+                count = min(4 * count, limit)
+                rows, types, quat, wrist, theta = self._candidates(x, field, order, count)
+            else:
+                keep = np.zeros(0, dtype=np.int64)
             rows, types, quat, wrist, theta = rows[keep], types[keep], quat[keep], wrist[keep], theta[keep]
             chosen_score = score[rows, types]
         with self._timed("optimise"), torch_threads(self.optimise_threads):
@@ -135,19 +204,18 @@ class Predictor:
                                              theta.cpu().numpy().astype(np.float64), types.cpu().numpy(),
                                              chosen_score.cpu().numpy())]
 
-    def _candidates(self, x: torch.Tensor, out: dict[str, torch.Tensor], score: torch.Tensor, count: int
+    def _candidates(self, x: torch.Tensor, field: GraspField, order: torch.Tensor, count: int
                     ) -> tuple[torch.Tensor, ...]:
-        """The best ``count`` (point, type) pairs by ``score`` (N, T), best first, as (rows, types, quat (C, 4),
-        wrist (C, 3), θ (C, J) clamped to the limits) from the network's per-point outputs ``out`` on ``x``
-        (N, 3); computed under ``inference_mode``, returned as plain tensors."""
+        """The best ``count`` (point, type) pairs by ``order`` ((N·T,) ranking scores), best first, as (rows,
+        types, quat (C, 4), wrist (C, 3), θ (C, J) clamped to the limits) from ``field`` on ``x`` (N, 3);
+        computed under ``inference_mode``, returned as plain tensors."""
         with torch.inference_mode():
-            n_types = score.shape[1]
-            best = score.flatten().topk(count).indices
+            n_types = field.graspness.shape[1]
+            best = order.topk(count).indices
             rows, types = best // n_types, best % n_types
-            quat = out["quat"][rows, types]
-            depth_m = out["depth"][rows, types] * self.net.config.depth_scale_m
-            wrist = self.geometry.wrist_pos(x[rows], depth_m, quat, types)
-            theta = self.geometry.theta_rad(out["theta"][rows, types], types)
+            quat = field.quat[rows, types]
+            wrist = self.geometry.wrist_pos(x[rows], field.depth_m[rows, types], quat, types)
+            theta = self.geometry.theta_rad(field.theta[rows, types], types)
             theta = torch.minimum(torch.maximum(theta, self.geometry.lower), self.geometry.upper)
         return tuple(t.clone() for t in (rows, types, quat, wrist, theta))
 
@@ -160,7 +228,9 @@ class Predictor:
         finally:
             if self.device.type == "cuda":
                 torch.cuda.synchronize(self.device)
-            self.timing[stage] = {"wall_s": time.perf_counter() - wall, "cpu_s": time.process_time() - cpu}
+            spent = self.timing.setdefault(stage, {"wall_s": 0.0, "cpu_s": 0.0})
+            spent["wall_s"] += time.perf_counter() - wall
+            spent["cpu_s"] += time.process_time() - cpu
 
     def optimisation_loss(self, wrist: torch.Tensor, quat: torch.Tensor, theta: torch.Tensor, types: torch.Tensor,
                           scene: torch.Tensor, normals: torch.Tensor, search: NearestSearch | None = None

@@ -5,17 +5,20 @@ object free, and the hand (palm on a free joint welded to a mocap target, so it 
 table and the objects). ``attempt`` runs one grasp from a fresh copy of the scene:
 
 1. the open hand (its type's open pose) at a pre-grasp pose backed off ``pregrasp_m`` along the
-   approach (palm +x), the mocap target then moves straight to the wrist pose over ``approach_s``;
+   approach (palm +x); the mocap target then moves to the wrist pose along a minimum-jerk profile,
+   one target per physics step, over ``approach_s``;
 2. the fingers close with simulate's closing control (``graspforge.sim.run.FingerCloser``,
-   ``execution.closing``): ramp (the default), any object's contact blocks a finger; kinematic,
-   each finger stops one step short of any object or the table, then presses;
-3. the mocap target rises ``lift_m`` over ``lift_s`` and holds; success = the target object's centre
-   of mass at least ``success_height_m`` above its start within ``lift_steps`` steps of the lift;
-   a failed lift is ``slipped`` when the hand still touches the object at the window's end, else
-   ``dropped``.
+   ``execution.closing``): kinematic, each finger stops one step short of any object or the table,
+   then presses; ramp, the targets ramp and any object's contact blocks a finger. With a predicted
+   ``theta`` the fingers close toward it, then press toward the type's close pose;
+3. the mocap target rises ``lift_m`` along a minimum-jerk profile over ``lift_s`` and holds; success =
+   the target object's centre of mass at least ``success_height_m`` above its start within
+   ``lift_steps`` steps of the lift; a failed lift is ``slipped`` when the hand still touches the
+   object at the window's end, else ``dropped``.
 
 At closure the hand–scene interpenetration volume (``interpenetration_cm3``) is measured on a voxel
-grid. World frame: metres, z up, table top at z = 0; quaternions (w, x, y, z).
+grid; during the approach and the lift the hand's and the object's peak accelerations are recorded.
+World frame: metres, z up, table top at z = 0; quaternions (w, x, y, z).
 """
 
 from __future__ import annotations
@@ -44,31 +47,50 @@ TARGET_RGBA = (0.95, 0.55, 0.1, 1.0)
 ATTEMPT_FAILURES = ("no_contact", "dropped", "slipped", "unstable_physics")
 
 
+#: Peak of the minimum-jerk profile's second derivative: a move of L metres over T seconds peaks at
+#: ``MIN_JERK_PEAK * L / T**2`` m/s^2 (at a quarter and three quarters of the way).
+MIN_JERK_PEAK = 10.0 / math.sqrt(3.0)
+
+
+def min_jerk(n: int) -> np.ndarray:
+    """(n,) float64 in (0, 1]: the minimum-jerk profile s(tau) = 10 tau^3 - 15 tau^4 + 6 tau^5 at
+    tau = k / n, k = 1 .. n: zero velocity and acceleration at both ends (the target of step k)."""
+    tau = np.arange(1, n + 1, dtype=float) / n
+    return tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)
+
+
 @dataclass
 class Execution:
     """Constants of one grasp attempt in a scene (the closing's timing is ``Protocol.phases``')."""
 
     pregrasp_m: float = knob(0.05, "The open hand starts this far back along the approach from the wrist pose (m).")
-    approach_s: float = knob(0.3, "Time the hand takes from the pre-grasp pose to the wrist pose (s).")
-    lift_m: float = knob(0.22, "The hand's mocap target rises this much after closing (m); 2 cm over the "
-                               "success height, as the palm follows through a soft weld and the object "
-                               "sits in soft contacts.")
-    lift_s: float = knob(1.5, "Time the target takes to rise (s), then it holds; a faster lift jerks held objects "
-                              "out (smoke scene: oracle SR 25 % at 0.8 s, 75 % at 1.5 s).")
+    approach_s: float = knob(0.4, "Time the hand takes from the pre-grasp pose to the wrist pose (s), "
+                                  "along a minimum-jerk profile.")
+    lift_m: float = knob(0.22, "The hand's mocap target rises this much after closing (m), 2 cm over the "
+                               "success height.")
+    lift_s: float = knob(1.5, "Time the target takes to rise (s), along a minimum-jerk profile; then it holds.")
     lift_steps: int = knob(1000, "Success must come within this many simulation steps of the lift's start.")
     success_height_m: float = knob(0.20, "Success: the object's centre of mass this far above its start (m).")
+    max_acceleration_m_s2: float = knob(2.0,
+        "Bound on the hand target's acceleration: approach and lift must be slow enough for it "
+        "(a minimum-jerk move of L m over T s peaks at 5.77 L / T^2 m/s^2).")
     voxel_m: float = knob(0.005, "Pitch of the voxel grid the interpenetration volume is counted on (m).")
-    closing: Literal["ramp", "kinematic"] = knob("ramp",
-        "How the fingers close on the loose object: ramp, the targets ramp over protocol.phases.close_ramp_s "
-        "and the objects' contacts stop the fingers; kinematic, simulate's labelling closing "
-        "(protocol.phases.closing), each finger stopping one step short of any object or the table, then the "
-        "press. protocol.phases.closing itself is simulate's.")
+    closing: Literal["ramp", "kinematic"] = knob("kinematic",
+        "How the fingers close on the free object: kinematic, simulate's labelling closing "
+        "(each finger stops one step short of any object or the table, then the press); ramp, the "
+        "targets ramp over protocol.phases.close_ramp_s and the objects' contacts stop the fingers.")
 
     def __post_init__(self) -> None:
         if min(self.approach_s, self.lift_s, self.lift_m, self.success_height_m, self.voxel_m) <= 0:
             raise ValueError("execution: approach_s, lift_s, lift_m, success_height_m and voxel_m must be > 0")
         if self.pregrasp_m < 0 or self.lift_steps < 1:
             raise ValueError("execution: pregrasp_m >= 0 and lift_steps >= 1 required")
+        for name, length, seconds in (("approach", self.pregrasp_m, self.approach_s),
+                                      ("lift", self.lift_m, self.lift_s)):
+            peak = MIN_JERK_PEAK * length / seconds**2
+            if peak > self.max_acceleration_m_s2:
+                raise ValueError(f"execution: the {name} peaks at {peak:.2f} m/s^2, over max_acceleration_m_s2 "
+                                 f"{self.max_acceleration_m_s2:g}: lengthen its time")
 
 
 @dataclass(frozen=True)
@@ -90,7 +112,10 @@ class AttemptResult:
     how far the target's centre of mass is from its settled position when the approach ended / the
     fingers closed (the grasp's pose was computed for the settled pose); ``contacts_object`` (C, 3)
     m: hand–target contact points at closure in the target's object frame;
-    ``interpenetration_cm3``: hand–scene overlap at closure; ``steps``: mj_step calls.
+    ``interpenetration_cm3``: hand–scene overlap at closure; ``steps``: mj_step calls;
+    ``peak_hand_acc_m_s2`` / ``peak_object_acc_m_s2``: the largest linear acceleration of the palm
+    during the approach and the lift, and of the target object during the lift (m/s^2, each the mean
+    over a window of ``phases.check_steps`` steps).
     """
 
     success: bool
@@ -103,6 +128,8 @@ class AttemptResult:
     contacts_object: np.ndarray
     interpenetration_cm3: float
     steps: int
+    peak_hand_acc_m_s2: float = 0.0
+    peak_object_acc_m_s2: float = 0.0
 
 
 class _Unstable(Exception):
@@ -142,17 +169,24 @@ class SceneExecutor:
         scene_geoms = np.flatnonzero(self.index.geom_link < 0)
         self._scene_closer = FingerCloser(hand, m, self.index, protocol.phases, scene_geoms)
         self._types = {g.name: (hand.couple(g.open), hand.couple(g.close)) for g in hand.grasp_types}
+        # linear velocity addresses (qvel) of the palm's and every object's free joint, for the peak accelerations
+        self._palm_dof = int(m.jnt_dofadr[m.body_jntadr[self.index.palm_body_id]])
+        self._object_dof = {int(b): int(m.jnt_dofadr[m.body_jntadr[b]]) for b in self.object_bodies}
+        self._peaks = np.zeros(2)
         self.steps = 0
 
     # --- one attempt ---------------------------------------------------------------------------
 
     def attempt(self, target: int, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray, *,
-                until_closure: bool = False, hold_target: bool = False) -> AttemptResult:
+                theta: np.ndarray | None = None, until_closure: bool = False,
+                hold_target: bool = False) -> AttemptResult:
         """Execute one grasp on object ``target`` (index into the scene's objects); wrist pose in the
         world frame (``wrist_pos`` (3,) m, ``wrist_quat`` (4,) wxyz, palm +x = approach);
-        ``until_closure``: stop once the fingers have closed (the state ``picture`` shows);
-        ``hold_target`` (an executor with ``welds``): the target is welded where it settled through
-        the approach and the closing, as simulate holds its object, and released for the lift."""
+        ``theta`` (J,) rad: the fingers close toward these joint angles, then press toward the type's
+        close pose (None: they close toward the close pose); ``until_closure``: stop once the fingers
+        have closed (the state ``picture`` shows); ``hold_target`` (an executor with ``welds``): the
+        target is welded where it settled through the approach and the closing, as simulate holds its
+        object, and released for the lift."""
         m, d, ex, idx = self.model, self.data, self.execution, self.index
         theta_open, theta_close = self._types[grasp_type]
         wrist_pos = np.asarray(wrist_pos, dtype=float)
@@ -168,22 +202,15 @@ class SceneExecutor:
         idx.set_hand(m, d, pregrasp, wrist_quat, theta_open)
         mujoco.mj_forward(m, d)
         self.steps = 0
+        self._peaks = np.zeros(2)
         body = self.object_bodies[target]
         start = d.xpos[body].copy()
-        z0 = float(start[2])
         out = AttemptResult(False, "unstable_physics", 0.0, 0.0, 0.0, 0.0, 0, np.zeros((0, 3)), 0.0, 0)
         try:
-            self._approach(pregrasp, wrist_pos)
+            self._move(pregrasp, wrist_pos, self.protocol.steps(ex.approach_s), body=None)
             out.approach_error_m = float(np.linalg.norm(d.xpos[idx.palm_body_id] - wrist_pos))
             out.moved_approach_m = float(np.linalg.norm(d.xpos[body] - start))
-            ph, steps = self.protocol.phases, self.protocol.steps
-            if ex.closing == "kinematic":  # the loose object does not move while the fingers close to it
-                self._scene_closer.close_kinematic(m, d, theta_open, theta_close)
-                d.qvel[idx.dof_adr] = 0.0
-                self.closer.press(d, theta_close, steps(ph.close_settle_min_s), steps(ph.close_settle_s), self._step)
-            else:
-                self.closer.close(d, theta_open, theta_close, steps(ph.close_ramp_s), steps(ph.close_settle_s),
-                                  self._step)
+            self._close(theta_open, theta_close if theta is None else np.asarray(theta, dtype=float), theta_close)
             out.moved_closure_m = float(np.linalg.norm(d.xpos[body] - start))
             if hold_target:
                 d.eq_active[self._welds[target]] = 0
@@ -197,20 +224,35 @@ class SceneExecutor:
             elif not len(contacts):
                 out.failure_reason = "no_contact"
             else:
-                out.lifted_m = self._lift(body, z0)
+                out.lifted_m = self._lift(body, float(start[2]))
                 out.success = out.lifted_m >= ex.success_height_m
                 held = len(self._target_contacts(target)) > 0
                 out.failure_reason = "" if out.success else "slipped" if held else "dropped"
         except _Unstable:
             out.success, out.failure_reason = False, "unstable_physics"
         out.steps = self.steps
+        out.peak_hand_acc_m_s2, out.peak_object_acc_m_s2 = (float(v) for v in self._peaks)
         return out
 
+    def _close(self, theta_open: np.ndarray, theta_goal: np.ndarray, theta_close: np.ndarray) -> None:
+        """The fingers close from ``theta_open`` toward ``theta_goal`` ((J,) rad) with ``execution.closing``,
+        then press toward ``theta_close`` when the goal is another pose (a predicted θ)."""
+        m, d, idx = self.model, self.data, self.index
+        ph, steps = self.protocol.phases, self.protocol.steps
+        if self.execution.closing == "kinematic":  # the loose object does not move while the fingers close to it
+            self._scene_closer.close_kinematic(m, d, theta_open, theta_goal)
+            d.qvel[idx.dof_adr] = 0.0
+            self.closer.press(d, theta_close, steps(ph.close_settle_min_s), steps(ph.close_settle_s), self._step)
+            return
+        self.closer.close(d, theta_open, theta_goal, steps(ph.close_ramp_s), steps(ph.close_settle_s), self._step)
+        if theta_goal is not theta_close:
+            self.closer.press(d, theta_close, steps(ph.close_settle_min_s), steps(ph.close_settle_s), self._step)
+
     def picture(self, target: int, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray, *,
-                size: tuple[int, int] = (480, 360)) -> np.ndarray:
-        """(H, W, 3) uint8: the scene rendered at the grasp's closure, looking at the target object,
-        drawn in ``TARGET_RGBA`` (``size`` (width, height) px; MuJoCo's offscreen renderer)."""
-        self.attempt(target, grasp_type, wrist_pos, wrist_quat, until_closure=True)
+                theta: np.ndarray | None = None, size: tuple[int, int] = (480, 360)) -> np.ndarray:
+        """(H, W, 3) uint8: the scene rendered at the grasp's closure (``attempt``'s arguments), looking at
+        the target object, drawn in ``TARGET_RGBA`` (``size`` (width, height) px; MuJoCo's offscreen renderer)."""
+        self.attempt(target, grasp_type, wrist_pos, wrist_quat, theta=theta, until_closure=True)
         camera = mujoco.MjvCamera()
         camera.lookat[:] = self.data.xpos[self.object_bodies[target]]
         camera.distance, camera.azimuth, camera.elevation = 0.55, 135.0, -35.0
@@ -228,36 +270,50 @@ class SceneExecutor:
     def _step(self, n: int) -> None:
         self.steps += n
         mujoco.mj_step(self.model, self.data, nstep=n)
+        self._check()
+
+    def _check(self) -> None:
         if self.data.warning.number[UNSTABLE_WARNINGS].any() or not math.isfinite(self.data.qpos.sum()):
             raise _Unstable
 
-    def _approach(self, start: np.ndarray, end: np.ndarray) -> None:
-        """The mocap target moves straight from ``start`` to ``end`` (world, m) over ``approach_s``."""
-        n, k = self.protocol.steps(self.execution.approach_s), self.protocol.phases.check_steps
-        mocap = self.data.mocap_pos[self.index.mocap_id]
-        done = 0
-        while done < n:
-            step = min(k, n - done)
-            done += step
-            mocap[:] = start + done / n * (end - start)
-            self._step(step)
+    def _move(self, start: np.ndarray, end: np.ndarray, n: int, *, body: int | None = None, z0: float = 0.0,
+              done: float | None = None) -> float:
+        """Move the mocap target from ``start`` to ``end`` (world, m) along ``min_jerk(n)``, one target per
+        physics step. Without ``done`` that is all; with it (the lift) the target then holds until
+        ``lift_steps`` steps have run, or until ``body`` (an object's body id) rose ``done`` m above ``z0``.
+        Updates the peak accelerations (the object's only with ``body``); returns the largest rise (m) of
+        ``body`` above ``z0``, checked every ``phases.check_steps`` (0 without ``body``)."""
+        m, d, k = self.model, self.data, self.protocol.phases.check_steps
+        mocap = d.mocap_pos[self.index.mocap_id]
+        path = start + min_jerk(n)[:, None] * (end - start)
+        total = n if done is None else self.execution.lift_steps
+        dofs = [self._palm_dof] + ([] if body is None else [self._object_dof[body]])
+        before = [d.qvel[a:a + 3].copy() for a in dofs]
+        dt, best, last = m.opt.timestep, 0.0, -1
+        for i in range(total):
+            mocap[:] = path[min(i, n - 1)]
+            mujoco.mj_step(m, d)
+            self.steps += 1
+            if i % k == k - 1 or i == total - 1:
+                self._check()
+                for j, a in enumerate(dofs):  # the mean acceleration over the window: contact chatter averages out
+                    v = d.qvel[a:a + 3]
+                    self._peaks[j] = max(self._peaks[j], math.dist(v, before[j]) / ((i - last) * dt))
+                    before[j][:] = v
+                last = i
+                if body is not None:
+                    best = max(best, float(d.xpos[body, 2]) - z0)
+                    if done is not None and best >= done:
+                        break
+        return best
 
     def _lift(self, body: int, z0: float) -> float:
-        """Raise the mocap target; the largest rise of ``body`` (m) until success or ``lift_steps``."""
-        ex, k = self.execution, self.protocol.phases.check_steps
-        n_rise = self.protocol.steps(ex.lift_s)
-        mocap = self.data.mocap_pos[self.index.mocap_id]
-        z_start = float(mocap[2])
-        best, done = 0.0, 0
-        while done < ex.lift_steps:
-            step = min(k, ex.lift_steps - done)
-            done += step
-            mocap[2] = z_start + min(1.0, done / n_rise) * ex.lift_m
-            self._step(step)
-            best = max(best, float(self.data.xpos[body, 2]) - z0)
-            if best >= ex.success_height_m:
-                break
-        return best
+        """Raise the mocap target ``lift_m``; the largest rise (m) of ``body`` above ``z0`` until success or
+        ``lift_steps``."""
+        ex = self.execution
+        start = self.data.mocap_pos[self.index.mocap_id].copy()
+        return self._move(start, start + np.array([0.0, 0.0, ex.lift_m]), self.protocol.steps(ex.lift_s),
+                          body=body, z0=z0, done=ex.success_height_m)
 
     def _target_contacts(self, target: int) -> np.ndarray:
         """(C, 3) m world: positions of the hand–``target`` contacts that penetrate (distance < 0)."""
