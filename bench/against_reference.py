@@ -1,6 +1,6 @@
 """The simulate stage's candidates/s/core beside the code the throughput bar was set on, at the same time (not a test).
 
-This machine's speed moves by up to ±25 % within minutes (BENCHMARKS.md, "Session 13"), so a throughput is
+This machine's speed moves by up to ±25 % within minutes (BENCHMARKS.md, top), so a throughput is
 comparable only with one measured at the same time. This script checks a reference commit out into a
 temporary git worktree (default 4242828: simulate code_version 1, 98.0 candidates/s/core on 2026-12-12, the
 figure issue 9's "still ≥ 60" was written against). While the current code's benchmark runs on one core, that
@@ -14,8 +14,8 @@ and the current rate at the reference's recorded speed (ratio × ``--reference-r
 
 ``--alone`` runs them one at a time instead, the reference before and after the current run, as the
 reference's own figure was measured. Two runs side by side on this machine's two virtual cores slow each
-other: the five objects read 48.5 beside the reference and 66.0 alone minutes later (BENCHMARKS.md,
-"Session 14").
+other: the five objects read 48.5 beside the reference and 66.0 alone minutes later (CHANGELOG.md,
+simulate 10).
 
 ``--bench five`` is the issue's grid on five tuning objects (``bench/generalise.py --objects
 can_000,mug_001,pan_000,box_000,pen_000 --recheck 0``); ``tuning`` and ``report`` the issue's grid on the

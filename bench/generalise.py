@@ -137,7 +137,7 @@ class EngineTimer:
 
 
 def keep_main_solution_as_warm_start() -> list[int]:
-    """An experiment (``--warm-start main``, session 12): replace ``mujoco.mj_step`` in this process by a
+    """An experiment (``--warm-start main``): replace ``mujoco.mj_step`` in this process by a
     step that, while the no-slip post-solver is on, warm-starts the next step from the main solver's
     own solution instead of the no-slip's corrected one. It runs the step's pieces: ``mj_step1``, the
     actuation and smooth acceleration, the constraint pass once without the no-slip (the main solution,

@@ -14,7 +14,7 @@ the top, normal within 25.8 degrees of +z), builds their candidates with the sam
 reason, successes per grasp type, and each success's depth (metres, the sample stage's definition)
 and angle (degrees) of the fingers (palm +z) from the radial outward direction at the point,
 counter-clockwise seen from above: 180 points the fingers at the object's axis, 90 along the rim.
-This is the evidence behind BENCHMARKS.md "Why bowls stay below 2 %".
+Its figures for two wide bowls: CHANGELOG.md, simulate 7 ("Bowls").
 """
 
 from __future__ import annotations

@@ -62,9 +62,8 @@ def test_the_oracle_scores_high_and_random_lower(evaluation) -> None:
     summary = evaluation.manifest["summary"]["variants"]
     assert set(summary) == {"oracle", "random", "seq oracle", "seq random"}
     oracle, random = summary["oracle"], summary["random"]
-    # the tiny scene keeps two robust grasps in three attempts: the mug's wrap lifts (once of its two attempts with
-    # simulate code_version 7's labels); the can's parallel extension, re-centred by simulate, drops once its
-    # object is loose (docs/simulate.md, "Re-centring")
+    # the tiny scene keeps few robust grasps: whether the mug's wrap lifts moves with the labels, and the can's
+    # parallel extension, re-centred by simulate, drops once its object is loose (docs/simulate.md, "Re-centring")
     assert oracle["attempts"] >= 1 and oracle["sr"]["value"] > 0
     assert random["sr"]["value"] < oracle["sr"]["value"]
     assert oracle["sr"]["ci95"][0] <= oracle["sr"]["value"] <= oracle["sr"]["ci95"][1]
@@ -156,8 +155,8 @@ def test_the_sequential_oracle_clears_what_it_can_and_random_no_more(evaluation)
     seq = [a for a in attempts if a["variant"] == "seq oracle"]
     assert seq and oracle["protocol"] == "sequential"
     # the oracle tries its robust labels in a random order, and in this clutter about one in three lifts (the
-    # parallel test): within the three tries before the scene stops it lifts one or none (none with simulate
-    # code_version 8's labels, one with 7's), so on one tiny scene only "not worse than random" is a property;
+    # parallel test): within the three tries before the scene stops it lifts one or none, as the labels fall, so
+    # on one tiny scene only "not worse than random" is a property;
     # that it lifts more is the cpu-mini benchmark's figure (README)
     assert oracle["sr"]["value"] >= random["sr"]["value"] and oracle["cr"]["value"] >= random["cr"]["value"]
     assert oracle["cr"]["ci95"][0] <= oracle["cr"]["value"] <= oracle["cr"]["ci95"][1]
