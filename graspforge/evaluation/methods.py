@@ -47,15 +47,13 @@ class Choice:
 class Observation:
     """What the methods see of a scene: ``points`` (N, 3) float32 m and ``normals`` (N, 3) world frame,
     ``labels`` (N,) segmentation labels, ``cam_to_world`` (4, 4) of the view (None: the objects'
-    surface samples posed in the scene, without views), ``instances`` (O,) each object's label;
-    ``whole``: the scene's own rendered view (its rows are the label artifact's)."""
+    surface samples posed in the scene, without views), ``instances`` (O,) each object's label."""
 
     points: np.ndarray
     normals: np.ndarray
     labels: np.ndarray
     cam_to_world: np.ndarray | None
     instances: np.ndarray
-    whole: bool = False
 
     def object_of(self, rows: np.ndarray) -> np.ndarray:
         """(n,) int: the object index of each point row, -1 for table and background."""

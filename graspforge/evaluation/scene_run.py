@@ -171,8 +171,6 @@ class SceneRun:
         if variant.method != "labels":
             return predictor.predict(seen.points.astype(np.float32), seen.cam_to_world, mu=variant.mu,
                                      top_k=s.top_k, optimise=variant.go)
-        if not seen.whole:  # a re-rendered view has no labels: its rows are not the label artifact's
-            return []
         from graspforge.model.predict import GraspField
 
         field = GraspField.from_labels(self.source.labels.view(self.scene.scene_id, s.view), rng)
@@ -200,7 +198,7 @@ class SceneRun:
                 cloud = views.cloud(self.scene.scene_id, self.settings.view)
                 self._seen[present] = Observation(cloud.points, cloud.normals, cloud.labels.astype(int),
                                                   views.cam_to_world(self.scene.scene_id, self.settings.view),
-                                                  self.instances, whole=True)
+                                                  self.instances)
             else:
                 self._seen[present] = self._recapture(present)
         return self._seen[present]

@@ -130,8 +130,10 @@ class EvaluateConfig:
         if "model" in self.methods and self.model:
             out += [(f"{'model+go' if go else 'model'} mu={mu:g}", "model+go" if go else "model", mu, go)
                     for go in self.optimise for mu in self.mu]
+        # the labels are the rendered view's: a sequential round's re-rendered view has none
         return [Variant(label if p == "parallel" else f"seq {label}", method, mu, go, p)
-                for p in PROTOCOLS if p in self.protocols for label, method, mu, go in out]
+                for p in PROTOCOLS if p in self.protocols for label, method, mu, go in out
+                if p == "parallel" or method != "labels"]
 
     def run_settings(self) -> RunSettings:
         return RunSettings(view=self.view, device=self.device, per_object=self.per_object, top_k=self.top_k,
