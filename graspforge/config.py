@@ -67,36 +67,19 @@ def _key(where: str, key: str) -> str:
 
 
 def _coerce(value: Any, annotation: Any, where: str) -> Any:
+    """``value`` (parsed YAML) checked against and converted to type ``annotation``; one-line errors."""
     origin = typing.get_origin(annotation)
     args = typing.get_args(annotation)
     if annotation is Any:
         return value
     if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        errors = []
-        for arg in args:
-            if arg is type(None):
-                continue
-            try:
-                return _coerce(value, arg, where)
-            except InvalidInputError as exc:
-                errors.append(str(exc))
-        raise InvalidInputError(errors[0] if errors else _at(where, f"invalid value {value!r}"))
+        return _coerce_union(value, args, where)
     if origin is typing.Literal:
         if value not in args:
             raise InvalidInputError(_at(where, f"{value!r} is not one of {', '.join(map(repr, args))}"))
         return value
     if origin in (list, tuple):
-        if not isinstance(value, (list, tuple)):
-            raise InvalidInputError(_at(where, f"expected a list, got {type(value).__name__}"))
-        if origin is tuple and args and args[-1] is not Ellipsis:
-            if len(value) != len(args):
-                raise InvalidInputError(_at(where, f"expected {len(args)} values, got {len(value)}"))
-            return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
-        item = args[0] if args else Any
-        seq = [_coerce(v, item, f"{where}[{i}]") for i, v in enumerate(value)]
-        return tuple(seq) if origin is tuple else seq
+        return _coerce_sequence(value, origin, args, where)
     if origin is dict:
         if not isinstance(value, dict):
             raise InvalidInputError(_at(where, f"expected a mapping, got {type(value).__name__}"))
@@ -112,6 +95,39 @@ def _coerce(value: Any, annotation: Any, where: str) -> Any:
         except ValueError:
             choices = ", ".join(repr(m.value) for m in annotation)
             raise InvalidInputError(_at(where, f"{value!r} is not one of {choices}")) from None
+    return _coerce_scalar(value, annotation, where)
+
+
+def _coerce_union(value: Any, args: tuple[Any, ...], where: str) -> Any:
+    """``value`` as the first of the union's members ``args`` it fits (None if allowed and given)."""
+    if value is None and type(None) in args:
+        return None
+    errors = []
+    for arg in args:
+        if arg is type(None):
+            continue
+        try:
+            return _coerce(value, arg, where)
+        except InvalidInputError as exc:
+            errors.append(str(exc))
+    raise InvalidInputError(errors[0] if errors else _at(where, f"invalid value {value!r}"))
+
+
+def _coerce_sequence(value: Any, origin: type, args: tuple[Any, ...], where: str) -> list[Any] | tuple[Any, ...]:
+    """``value`` as ``list[args[0]]``, ``tuple[args[0], ...]`` or the fixed-length ``tuple[*args]``."""
+    if not isinstance(value, (list, tuple)):
+        raise InvalidInputError(_at(where, f"expected a list, got {type(value).__name__}"))
+    if origin is tuple and args and args[-1] is not Ellipsis:
+        if len(value) != len(args):
+            raise InvalidInputError(_at(where, f"expected {len(args)} values, got {len(value)}"))
+        return tuple(_coerce(v, a, f"{where}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    item = args[0] if args else Any
+    seq = [_coerce(v, item, f"{where}[{i}]") for i, v in enumerate(value)]
+    return tuple(seq) if origin is tuple else seq
+
+
+def _coerce_scalar(value: Any, annotation: Any, where: str) -> Any:
+    """``value`` as a bool, int, float (an int is accepted), str or Path; any other type passes as is."""
     if annotation is bool:
         if not isinstance(value, bool):
             raise InvalidInputError(_at(where, f"expected true/false, got {value!r}"))

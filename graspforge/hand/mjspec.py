@@ -11,12 +11,12 @@ Models that hold a hand are composed by ``graspforge.sim.builder.ModelBuilder``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import mujoco
 import numpy as np
 
-from graspforge.hand.spec import GeomSpec, HandSpec, LinkSpec
+from graspforge.hand.spec import GeomSpec, HandSpec, LinkSpec, TipSpec
 
 MOCAP_BODY = "hand_mocap"
 ROOT_JOINT = "hand_root"
@@ -83,43 +83,50 @@ def add_hand(
             contact forces, as a compliant arm would); ``"rigid"``, the palm is the mocap body's
             child, where the mocap puts it: 6 fewer dofs and 6 fewer constraint rows a step.
     """
-    c = hand.contact
     if self_collision not in (True, False, "thumb"):
         raise ValueError(f"self_collision must be True, False or 'thumb', got {self_collision!r}")
     if wrist not in ("weld", "rigid"):
         raise ValueError(f"wrist must be 'weld' or 'rigid', got {wrist!r}")
-    world = spec.worldbody
-    mocap = world.add_body(name=MOCAP_BODY, mocap=True, pos=palm_pos, quat=palm_quat)
+    c = hand.contact
+    contact = dict(condim=condim or c.condim, friction=friction or c.friction, solref=solref or c.solref,
+                   solimp=solimp or c.solimp, margin=c.margin)
+    mocap = spec.worldbody.add_body(name=MOCAP_BODY, mocap=True, pos=palm_pos, quat=palm_quat)
     tips = {t.link: t for t in hand.tips}
     bodies: list[mujoco.MjsBody] = []
     for i, link in enumerate(hand.links):
         if i == 0 and wrist == "rigid":
-            parent, pos, quat = mocap, (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0)
+            body = mocap.add_body(name=link.name, pos=(0.0, 0.0, 0.0), quat=(1.0, 0.0, 0.0, 0.0), gravcomp=1.0)
         elif i == 0:
-            parent, pos, quat = world, palm_pos, palm_quat
-        else:
-            parent, pos, quat = bodies[link.parent], link.pos, link.quat
-        body = parent.add_body(name=link.name, pos=pos, quat=quat, gravcomp=1.0)
-        bodies.append(body)
-        if i == 0 and wrist == "weld":
+            body = spec.worldbody.add_body(name=link.name, pos=palm_pos, quat=palm_quat, gravcomp=1.0)
             body.add_freejoint(name=ROOT_JOINT)
-        for j in link.joints:
-            js = hand.joints[j]
-            body.add_joint(name=js.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=js.axis, range=[js.lower, js.upper],
-                           limited=mujoco.mjtLimited.mjLIMITED_TRUE, damping=js.damping, armature=js.armature)
-        contype, conaffinity = _contact_bits(hand, link, self_collision)
-        for k, g in enumerate(link.geoms):
-            geom = body.add_geom(
-                name=geom_name(link.name, k), contype=contype, conaffinity=conaffinity, condim=condim or c.condim,
-                friction=friction or c.friction, solref=solref or c.solref, solimp=solimp or c.solimp,
-                margin=c.margin, rgba=HAND_RGBA, group=1, mass=max(g.mass, 0.0),
-            )
-            _set_shape(geom, g)
-        if i in tips:
-            body.add_site(name=f"{tips[i].finger}_tip", pos=tips[i].pos, size=[0.003, 0.005, 0.005], group=3)
+        else:
+            body = bodies[link.parent].add_body(name=link.name, pos=link.pos, quat=link.quat, gravcomp=1.0)
+        bodies.append(body)
+        _fill_link(body, hand, link, _contact_bits(hand, link, self_collision), contact, tips.get(i))
     if wrist == "weld":
         spec.add_equality(name=WRIST_WELD, type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
                           name1=MOCAP_BODY, name2=hand.links[0].name, data=WELD_IDENTITY, solref=[0.005, 1.0])
+    _add_drive(spec, hand)
+
+
+def _fill_link(body: mujoco.MjsBody, hand: HandSpec, link: LinkSpec, bits: tuple[int, int],
+               contact: dict[str, Any], tip: TipSpec | None) -> None:
+    """Give ``link``'s body its hinge joints, its geoms (contype/conaffinity ``bits``, ``contact``
+    settings: condim, friction, solref, solimp, margin) and its fingertip site if it has one."""
+    for j in link.joints:
+        js = hand.joints[j]
+        body.add_joint(name=js.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=js.axis, range=[js.lower, js.upper],
+                       limited=mujoco.mjtLimited.mjLIMITED_TRUE, damping=js.damping, armature=js.armature)
+    for k, g in enumerate(link.geoms):
+        geom = body.add_geom(name=geom_name(link.name, k), contype=bits[0], conaffinity=bits[1], **contact,
+                             rgba=HAND_RGBA, group=1, mass=max(g.mass, 0.0))
+        _set_shape(geom, g)
+    if tip is not None:
+        body.add_site(name=f"{tip.finger}_tip", pos=tip.pos, size=[0.003, 0.005, 0.005], group=3)
+
+
+def _add_drive(spec: mujoco.MjSpec, hand: HandSpec) -> None:
+    """Add the coupling equalities (joint = ratio * master) and one position actuator per actuated joint."""
     for cp in hand.couplings:
         couple = spec.add_equality(name=f"couple_{hand.joints[cp.joint].name}", type=mujoco.mjtEq.mjEQ_JOINT,
                                    name1=hand.joints[cp.joint].name, name2=hand.joints[cp.master].name,

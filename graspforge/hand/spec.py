@@ -64,9 +64,7 @@ class GeomSpec:
     @property
     def rotation(self) -> np.ndarray:
         """(3, 3) float64: the primitive's local frame in the link frame (capsule axis = local z)."""
-        if self.type != "capsule":
-            return np.eye(3)
-        return rotation_z_to(np.subtract(self.end, self.start))
+        return rotation_z_to(np.subtract(self.end, self.start)) if self.type == "capsule" else np.eye(3)
 
 
 @dataclass(frozen=True)
@@ -392,22 +390,45 @@ def _lookup(table: dict[str, int], name: str, what: str) -> int:
     return table[name]
 
 
-def _build(data: HandFile, source: str) -> HandSpec:
-    links: list[LinkSpec] = [
-        LinkSpec(name=data.palm.name, parent=-1, pos=(0.0, 0.0, 0.0), quat=(1.0, 0.0, 0.0, 0.0), joints=(),
-                 geoms=tuple(data.palm.geoms), finger="")
-    ]
-    joints: list[JointSpec] = []
-    couplings: list[CouplingSpec] = []
-    actuators: list[ActuatorSpec] = []
-    tips: list[TipSpec] = []
-    fingers: list[str] = []
-    for finger in data.fingers:
-        fname = finger.name
-        if finger.module not in data.modules:
-            raise ValueError(f"fingers ({fname}).module: unknown module {finger.module!r}")
-        module = data.modules[finger.module]
-        fingers.append(fname)
+@dataclass
+class _Tree:
+    """The flat kinematic tree a spec file expands into, filled finger by finger (palm = link 0)."""
+
+    links: list[LinkSpec]
+    joints: list[JointSpec] = field(default_factory=list)
+    couplings: list[CouplingSpec] = field(default_factory=list)
+    actuators: list[ActuatorSpec] = field(default_factory=list)
+    tips: list[TipSpec] = field(default_factory=list)
+
+    def add_finger(self, finger: FingerFile, module: ModuleFile) -> None:
+        """Append ``finger``, an instance of ``module``: its joints, links, couplings, actuators and tip."""
+        fname, where = finger.name, f"modules.{finger.module}"
+        jindex = self._add_joints(finger, module)
+        lindex: dict[str, int] = {}
+        for i, link in enumerate(module.links):
+            if i == 0:  # the finger base, in the palm
+                parent, pos, quat = 0, finger.pos, tuple(rpy_to_quat(finger.rpy).tolist())
+            else:
+                parent = _lookup(lindex, link.parent or module.links[i - 1].name, f"{where}.links[{i}].parent")
+                pos, quat = link.pos, tuple(rpy_to_quat(link.rpy).tolist())
+            lindex[link.name] = len(self.links)
+            self.links.append(LinkSpec(
+                name=f"{fname}_{link.name}", parent=parent, pos=pos, quat=quat,
+                joints=tuple(_lookup(jindex, j, f"{where}.links[{i}].joints") for j in link.joints),
+                geoms=tuple(link.geoms), finger=fname,
+            ))
+        for i, c in enumerate(module.couplings):
+            self.couplings.append(CouplingSpec(joint=_lookup(jindex, c.joint, f"{where}.couplings[{i}].joint"),
+                                               master=_lookup(jindex, c.master, f"{where}.couplings[{i}].master"),
+                                               ratio=c.ratio))
+        for jname, a in module.actuators.items():
+            self.actuators.append(ActuatorSpec(name=f"{fname}_{jname}", kp=a.kp, force_limit=a.force_limit,
+                                               joint=_lookup(jindex, jname, f"{where}.actuators")))
+        self.tips.append(TipSpec(finger=fname, link=_lookup(lindex, module.tip.link, f"{where}.tip.link"),
+                                 pos=module.tip.pos))
+
+    def _add_joints(self, finger: FingerFile, module: ModuleFile) -> dict[str, int]:
+        """Append the module's joints with the finger's overrides (radians, unit axes); name -> joint index."""
         jindex: dict[str, int] = {}
         for jname, j in module.joints.items():
             if jname in finger.joint_overrides:
@@ -415,59 +436,49 @@ def _build(data: HandFile, source: str) -> HandSpec:
                 j = dataclasses.replace(j, **{k: v for k, v in given.items() if v is not None})
             lo, hi = np.deg2rad(j.range_deg)
             if lo >= hi:
-                raise ValueError(f"joint {fname}_{jname}: empty range {list(j.range_deg)}")
+                raise ValueError(f"joint {finger.name}_{jname}: empty range {list(j.range_deg)}")
             axis = np.asarray(j.axis)
-            jindex[jname] = len(joints)
-            joints.append(JointSpec(
-                name=f"{fname}_{jname}", axis=tuple(axis / np.linalg.norm(axis)), lower=float(lo), upper=float(hi),
-                damping=j.damping, armature=j.armature,
+            jindex[jname] = len(self.joints)
+            self.joints.append(JointSpec(
+                name=f"{finger.name}_{jname}", axis=tuple(axis / np.linalg.norm(axis)), lower=float(lo),
+                upper=float(hi), damping=j.damping, armature=j.armature,
             ))
         unknown = set(finger.joint_overrides) - set(module.joints)
         if unknown:
-            raise ValueError(f"fingers ({fname}).joint_overrides: unknown joint {sorted(unknown)[0]!r}")
-        lindex: dict[str, int] = {}
-        where = f"modules.{finger.module}"
-        for i, link in enumerate(module.links):
-            if i == 0:
-                parent, pos, quat = 0, finger.pos, tuple(rpy_to_quat(finger.rpy).tolist())
-            else:
-                parent = _lookup(lindex, link.parent or module.links[i - 1].name, f"{where}.links[{i}].parent")
-                pos, quat = link.pos, tuple(rpy_to_quat(link.rpy).tolist())
-            lindex[link.name] = len(links)
-            links.append(LinkSpec(
-                name=f"{fname}_{link.name}", parent=parent, pos=pos, quat=quat,
-                joints=tuple(_lookup(jindex, j, f"{where}.links[{i}].joints") for j in link.joints),
-                geoms=tuple(link.geoms), finger=fname,
-            ))
-        for i, c in enumerate(module.couplings):
-            couplings.append(CouplingSpec(joint=_lookup(jindex, c.joint, f"{where}.couplings[{i}].joint"),
-                                          master=_lookup(jindex, c.master, f"{where}.couplings[{i}].master"),
-                                          ratio=c.ratio))
-        for jname, a in module.actuators.items():
-            actuators.append(ActuatorSpec(name=f"{fname}_{jname}", joint=_lookup(jindex, jname, f"{where}.actuators"),
-                                          kp=a.kp, force_limit=a.force_limit))
-        tips.append(TipSpec(finger=fname, link=_lookup(lindex, module.tip.link, f"{where}.tip.link"),
-                            pos=module.tip.pos))
+            raise ValueError(f"fingers ({finger.name}).joint_overrides: unknown joint {sorted(unknown)[0]!r}")
+        return jindex
 
-    link_names = {link.name for link in links}
-    grasp_types = []
-    for gname, g in data.grasp_types.items():
+    def grasp_type(self, name: str, g: GraspTypeFile, fingers: list[str], default_centre: Vec3) -> GraspType:
+        """Grasp type ``name``: its per-finger poses (degrees, in ``fingers`` order) and links checked."""
         poses = []
         for key, pose in (("open", g.open), ("close", g.close)):
             if set(pose) != set(fingers):
-                raise ValueError(f"grasp_types.{gname}.{key}: give the fingers {', '.join(fingers)}")
+                raise ValueError(f"grasp_types.{name}.{key}: give the fingers {', '.join(fingers)}")
             theta = [v for fname in fingers for v in pose[fname]]
-            if len(theta) != len(joints):
-                raise ValueError(f"grasp_types.{gname}.{key}: {len(theta)} angles for {len(joints)} joints")
+            if len(theta) != len(self.joints):
+                raise ValueError(f"grasp_types.{name}.{key}: {len(theta)} angles for {len(self.joints)} joints")
             poses.append(np.deg2rad(np.asarray(theta, dtype=float)))
         key_links = tuple((k,) if isinstance(k, str) else tuple(k) for k in g.key_links)
+        link_names = {link.name for link in self.links}
         for kind, names in (("contact", set(g.contact_links)), ("key", {n for k in key_links for n in k})):
             if names - link_names:
-                raise ValueError(f"grasp_types.{gname}: unknown {kind} links {sorted(names - link_names)}")
-        grasp_types.append(GraspType(name=gname, open=poses[0], close=poses[1], contact_links=tuple(g.contact_links),
-                                     grasp_centre=g.grasp_centre or data.grasp_centre, key_links=key_links))
+                raise ValueError(f"grasp_types.{name}: unknown {kind} links {sorted(names - link_names)}")
+        return GraspType(name=name, open=poses[0], close=poses[1], contact_links=tuple(g.contact_links),
+                         grasp_centre=g.grasp_centre or default_centre, key_links=key_links)
+
+
+def _build(data: HandFile, source: str) -> HandSpec:
+    """Expand a spec file into a HandSpec: the palm, each finger's module, then the grasp types."""
+    tree = _Tree(links=[LinkSpec(name=data.palm.name, parent=-1, pos=(0.0, 0.0, 0.0), quat=(1.0, 0.0, 0.0, 0.0),
+                                 joints=(), geoms=tuple(data.palm.geoms), finger="")])
+    for finger in data.fingers:
+        if finger.module not in data.modules:
+            raise ValueError(f"fingers ({finger.name}).module: unknown module {finger.module!r}")
+        tree.add_finger(finger, data.modules[finger.module])
+    fingers = [finger.name for finger in data.fingers]
+    grasp_types = tuple(tree.grasp_type(name, g, fingers, data.grasp_centre) for name, g in data.grasp_types.items())
     return HandSpec(
-        name=data.name, links=tuple(links), joints=tuple(joints), couplings=tuple(couplings),
-        actuators=tuple(actuators), grasp_types=tuple(grasp_types), tips=tuple(tips), fingers=tuple(fingers),
+        name=data.name, links=tuple(tree.links), joints=tuple(tree.joints), couplings=tuple(tree.couplings),
+        actuators=tuple(tree.actuators), grasp_types=grasp_types, tips=tuple(tree.tips), fingers=tuple(fingers),
         contact=data.contact, palm_face_offset=data.palm_face_offset, grasp_centre=data.grasp_centre, source=source,
     )
