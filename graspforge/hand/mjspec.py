@@ -16,7 +16,8 @@ from typing import Any, Literal
 import mujoco
 import numpy as np
 
-from graspforge.hand.spec import GeomSpec, HandSpec, LinkSpec, TipSpec
+from graspforge.hand.parts import GeomSpec, LinkSpec, TipSpec
+from graspforge.hand.spec import HandSpec
 
 MOCAP_BODY = "hand_mocap"
 ROOT_JOINT = "hand_root"
