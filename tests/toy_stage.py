@@ -31,6 +31,8 @@ class ToyConfig:
 
 
 class ToyStage(Stage):
+    """Write random values, one table per unit (a test stage)."""
+
     name = "toy"
     schema_version = 1
     config_type = ToyConfig

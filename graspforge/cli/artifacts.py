@@ -158,7 +158,7 @@ def commit_cmd(ref: Annotated[str, typer.Argument(help="STAGE:ID of a run whose 
 
 @artifacts_app.command("status")
 def status_cmd() -> None:
-    """Unpublished runs: units done, failed and missing, and which shards to resubmit."""
+    """List unpublished runs: units done, failed and missing, and which shards to resubmit."""
     rows = staging_status(workspace())
     if not rows:
         console.print("no unpublished runs")
@@ -174,4 +174,4 @@ def status_cmd() -> None:
             console.print(f"  {s.stage}:{s.artifact_id} failed unit {unit}: {err}")
 
 
-app.command("status", help="Unpublished runs and missing or failed shards (same as artifacts status).")(status_cmd)
+app.command("status", help="List unpublished runs and their missing or failed shards (artifacts status).")(status_cmd)

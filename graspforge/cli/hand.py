@@ -13,7 +13,7 @@ from graspforge.cli.app import app
 from graspforge.console import console
 from graspforge.errors import InvalidInputError
 
-hand_app = typer.Typer(help="The hand model: joints, grasp types, MJCF export, renders.", no_args_is_help=True)
+hand_app = typer.Typer(help="Inspect the hand model: joints, grasp types, MJCF export, renders.", no_args_is_help=True)
 app.add_typer(hand_app, name="hand")
 
 HandOpt = Annotated[str, typer.Option("--hand", help="Hand spec name or YAML path.")]

@@ -11,8 +11,7 @@ from graspforge.cli.common import workspace
 from graspforge.cli.stages import stage_group
 from graspforge.console import console
 
-objects_app = stage_group("objects", "Build the validated object library from objects_manifest.yaml "
-                                     "(or show one object).")
+objects_app = stage_group("objects")
 
 
 @objects_app.command("show")

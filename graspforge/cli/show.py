@@ -12,7 +12,7 @@ from graspforge.cli.common import workspace
 from graspforge.console import console
 from graspforge.errors import InvalidInputError
 
-show_app = typer.Typer(help="Pictures of artifacts.", no_args_is_help=True)
+show_app = typer.Typer(help="Draw pictures of artifacts: a scene view's image, depth and cloud.", no_args_is_help=True)
 app.add_typer(show_app, name="show")
 
 
@@ -28,7 +28,7 @@ def scene_cmd(
     labels: Annotated[str, typer.Option("--labels", help="Label artifact (for affordance, graspness).")
                       ] = "label:latest",
 ) -> None:
-    """One view of a rendered scene: the RGB image, the depth and the point cloud coloured by object or label."""
+    """Draw one view of a rendered scene: its RGB image, depth and point cloud coloured by object or label."""
     from graspforge.artifacts.views import ViewsReader
     from graspforge.scene.camera import Intrinsics
     from graspforge.scene.picture import cloud_image, write_view_picture

@@ -4,8 +4,9 @@ A stage in ``graspforge.stages.STAGES`` gets ``graspforge <name>`` with no CLI c
 top-level config field of a plain type (int, float, str, bool, path, enum, list of those) is an
 option ``--field-name`` whose help text and optional short flag come from the field's metadata
 (``field(default=..., metadata={"help": "...", "short": "-p"})``) and whose shown default is
-the dataclass's own; nested dataclasses (e.g. ``protocol``) are set with ``--set a.b=V``. The
-common options are defined once here. An option given on the command line overrides the
+the dataclass's own (a bool is ``--x/--no-x``); nested dataclasses (e.g. ``protocol``) are set
+with ``--set a.b=V``. Its help is the stage's ``SUMMARIES`` line. The common options are defined
+once here. An option given on the command line overrides the
 ``--config`` file, and ``--set`` overrides both.
 """
 
@@ -21,7 +22,7 @@ from typing import Annotated, Any
 
 import click
 import typer
-from typer.core import TyperGroup
+from typer.core import TyperGroup, TyperOption
 
 from graspforge.cli.common import (
     ConfigOpt,
@@ -39,7 +40,7 @@ from graspforge.errors import InvalidInputError
 from graspforge.executors import describe, make_executor
 from graspforge.runner import RunResult, RunStatus, Shard, run_stage
 from graspforge.stage import Stage
-from graspforge.stages import STAGES, get_stage
+from graspforge.stages import STAGES, SUMMARIES, get_stage
 
 _SCALARS = (int, float, str, bool, Path)
 
@@ -100,7 +101,8 @@ def config_options(config_type: type) -> list[inspect.Parameter]:
         typ = _option_type(hints[f.name])
         if typ is None:
             continue
-        decls = [f"--{f.name.replace('_', '-')}"]
+        flag = f.name.replace("_", "-")
+        decls = [f"--{flag}/--no-{flag}" if typ is bool else f"--{flag}"]
         short = f.metadata.get("short")
         if short:
             if short in taken:
@@ -150,17 +152,37 @@ def stage_command(name: str) -> typer.models.CommandFunctionType:
 
 
 def stage_help(stage: Stage) -> str:
-    """The command's help: the stage class's docstring (else its module's first line)."""
+    """The command's help: the stage's summary (else its class docstring's first paragraph), then how
+    nested parameters are set when its config has any."""
     doc = inspect.getdoc(type(stage))
-    if doc and doc != inspect.getdoc(Stage):
-        return doc
-    module = inspect.getmodule(type(stage))
-    return (inspect.getdoc(module) or stage.name).split("\n\n")[0]
+    summary = SUMMARIES.get(stage.name) or (doc if doc and doc != inspect.getdoc(Stage) else stage.name)
+    summary = summary.split("\n\n")[0]
+    example = _nested_example(stage.config_type)
+    return summary if example is None else f"{summary}\n\nNested parameters are set with --set, e.g. --set {example}."
 
 
-def stage_group(name: str, help_: str) -> typer.Typer:
+def _nested_example(config_type: type, prefix: str = "") -> str | None:
+    """``a.b=V`` for the first scalar field inside the first nested dataclass of ``config_type`` (V its default)."""
+    for f in dataclasses.fields(config_type):
+        value = _default(f)
+        if dataclasses.is_dataclass(value):
+            return _first_scalar(type(value), f"{prefix}{f.name}.")
+    return None
+
+
+def _first_scalar(config_type: type, prefix: str) -> str | None:
+    for f in dataclasses.fields(config_type):
+        value = _default(f)
+        if dataclasses.is_dataclass(value):
+            return _first_scalar(type(value), f"{prefix}{f.name}.")
+        if isinstance(value, _SCALARS) and not isinstance(value, Path):
+            return f"{prefix}{f.name}={_shown(value) or value}"
+    return None
+
+
+def stage_group(name: str) -> typer.Typer:
     """A group for stage ``name`` whose own invocation runs the stage; add subcommands to it."""
-    group = typer.Typer(name=name, help=help_, invoke_without_command=True, add_completion=False)
+    group = typer.Typer(name=name, invoke_without_command=True, add_completion=False)
     STAGE_GROUPS[name] = group
     return group
 
@@ -173,7 +195,7 @@ def stage_click_command(name: str) -> click.Command:
         single = typer.Typer(add_completion=False)
         single.command(name)(command)
         return typer.main.get_command(single)
-    group.callback()(command)
+    group.callback(help=command.__doc__)(command)
     return typer.main.get_command(group)
 
 
@@ -221,4 +243,26 @@ class StageCommands(TyperGroup):
     def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
         if cmd_name in STAGES and cmd_name not in self.commands:
             self.add_command(stage_click_command(cmd_name), cmd_name)
-        return super().get_command(ctx, cmd_name)
+        command = super().get_command(ctx, cmd_name)
+        if command is not None:
+            show_flags_as_flags(command, ctx)
+        return command
+
+    def get_params(self, ctx: click.Context) -> list[click.Parameter]:
+        params = super().get_params(ctx)
+        _no_value_shown(params)
+        return params
+
+
+def show_flags_as_flags(command: click.Command, ctx: click.Context) -> None:
+    """Make ``--help`` show no value type (``<bool>``, ``<int>``) beside a flag or a counted option,
+    in ``command`` and every subcommand (typer's help shows one for every option)."""
+    _no_value_shown([*command.params, command.get_help_option(ctx)])
+    for sub in getattr(command, "commands", {}).values():
+        show_flags_as_flags(sub, ctx)
+
+
+def _no_value_shown(params: list[click.Parameter | None]) -> None:
+    for param in params:
+        if isinstance(param, TyperOption) and (param.is_flag or param.count):
+            param.metavar = ""

@@ -20,6 +20,19 @@ STAGES: dict[str, str] = {
     "evaluate": "graspforge.stages.evaluate:EvaluateStage",
 }
 
+#: Stage name -> what its command makes, in plain words (its line in ``graspforge --help``).
+SUMMARIES: dict[str, str] = {
+    "objects": "Build the object library: watertight meshes, convex parts, mass and surface samples.",
+    "sample": "Sample grasp candidates on every object; drop those whose open hand penetrates it.",
+    "simulate": "Label every grasp candidate by closing, holding and shaking the hand in MuJoCo.",
+    "scene-build": "Build cluttered scenes: objects dropped and settled on a table in MuJoCo.",
+    "render": "Render RGB-D views of every scene and their labelled point clouds.",
+    "collide": "Move each object's valid grasps into the scenes; drop those that collide.",
+    "label": "Label every view's points: graspness per grasp type, affordance, pose targets.",
+    "train": "Train the grasp network on the labelled views of the train scenes.",
+    "evaluate": "Run the simulated clutter benchmark: success and clearance rates per method.",
+}
+
 
 def get_stage(name: str) -> Stage:
     """The stage called ``name`` (InvalidInputError if there is none)."""
