@@ -87,8 +87,28 @@ def test_predict_command_reads_a_cloud_file(labelled: Workspace, tmp_path: Path)
     grasps = json.loads((tmp_path / "g.json").read_text())
     assert 0 < len(grasps) <= 3 and len(grasps[0]["theta"]) == 20
     (tmp_path / "bad.npy").write_bytes(b"not an array")
-    bad = subprocess.run([*base, str(tmp_path / "bad.npy")], env=subprocess_env(), capture_output=True, text=True)
-    assert bad.returncode == 3 and "bad.npy" in bad.stderr and "Traceback" not in bad.stderr
+    (tmp_path / "bad.ply").write_text("solid cube\nendsolid cube\n")  # an ASCII STL, not a PLY
+    for name in ("bad.npy", "bad.ply"):
+        bad = subprocess.run([*base, str(tmp_path / name)], env=subprocess_env(), capture_output=True, text=True)
+        assert bad.returncode == 3 and name in bad.stderr, bad.stderr
+        assert "internal error" not in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+    negative = subprocess.run([*base, str(tmp_path / "cloud.npy"), "--top-k", "-3"], env=subprocess_env(),
+                              capture_output=True, text=True)
+    assert negative.returncode == 2 and "--top-k" in negative.stderr and "grasps" not in negative.stdout
+
+
+def test_predict_names_damaged_weights_and_exits_5(labelled: Workspace, tmp_path: Path) -> None:
+    if not list(labelled.root.glob("train/*/manifest.json")):
+        run_stage(TrainStage(), TrainConfig(**TINY), labelled, executor=LocalExecutor(1))
+    shutil.copytree(labelled.root, tmp_path / "ws", ignore=shutil.ignore_patterns(".cache"))
+    weights = ModelReader(Workspace(tmp_path / "ws").resolve("train:latest")).weights_path
+    weights.write_bytes(weights.read_bytes()[:1000])
+    np.save(tmp_path / "cloud.npy", np.random.default_rng(0).uniform(-0.1, 0.1, (500, 3)))
+    done = subprocess.run([sys.executable, "-m", "graspforge", "-w", str(tmp_path / "ws"), "predict", "train:latest",
+                           str(tmp_path / "cloud.npy")], env=subprocess_env(), capture_output=True, text=True)
+    assert done.returncode == 5, done.stderr
+    assert "weights.safetensors" in done.stderr and "graspforge artifacts audit" in done.stderr
+    assert "internal error" not in done.stderr and "Traceback" not in done.stderr
 
 
 def test_a_killed_training_resumes_to_the_same_weights(labelled: Workspace, tmp_path: Path) -> None:

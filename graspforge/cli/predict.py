@@ -22,16 +22,24 @@ def read_cloud_file(path: Path) -> np.ndarray:
         if path.suffix == ".npy":
             points = np.load(path, allow_pickle=False)
         elif path.suffix == ".ply":
-            import trimesh
-
-            points = np.asarray(trimesh.load(path, process=False).vertices)
+            points = _ply_vertices(path)
         else:
             raise InvalidInputError(f"{path}: expected a .npy or .ply point cloud")
-    except (OSError, ValueError, AttributeError) as exc:
-        raise InvalidInputError(f"{path}: cannot read a point cloud ({exc})") from None
+    except (OSError, ValueError, AttributeError, IndexError, KeyError) as exc:
+        raise InvalidInputError(f"{path}: cannot read a point cloud ({type(exc).__name__}: {exc})") from None
     if points.ndim != 2 or points.shape[1] != 3:
         raise InvalidInputError(f"{path}: expected (N, 3) points, got shape {points.shape}")
     return points.astype(np.float32)
+
+
+def _ply_vertices(path: Path) -> np.ndarray:
+    """(N, 3) vertices of a PLY file (InvalidInputError when it does not start with the ``ply`` magic line)."""
+    import trimesh
+
+    with path.open("rb") as f:
+        if f.readline().strip() != b"ply":
+            raise InvalidInputError(f"{path}: not a PLY file (its first line is not 'ply')")
+    return np.asarray(trimesh.load(path, process=False).vertices)
 
 
 @app.command("predict")
@@ -44,7 +52,7 @@ def predict_cmd(
     cam_to_world: Annotated[Path | None, typer.Option(
         "--cam-to-world", help="A .npy (4, 4) camera-to-world transform of the file (default identity).")] = None,
     mu: Annotated[float, typer.Option("--mu", help="Score weight of affordance: s = μ·s_f + (1 − μ)·s_g.")] = 0.1,
-    top_k: Annotated[int, typer.Option("--top-k", "-k", help="Grasps returned after pose-NMS.")] = 50,
+    top_k: Annotated[int, typer.Option("--top-k", "-k", min=1, help="Grasps returned after pose-NMS.")] = 50,
     optimise: Annotated[bool, typer.Option("--optimise", help="Test-time contact + collision optimisation.")] = False,
     device: Annotated[str, typer.Option("--device", help="cpu | cuda.")] = "cpu",
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the grasps as JSON here.")] = None,

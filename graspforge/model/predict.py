@@ -16,11 +16,12 @@ from dataclasses import dataclass
 
 import numpy as np
 import torch
+from safetensors import SafetensorError
 from safetensors.torch import load_file
 from scipy.spatial import cKDTree
 
 from graspforge.artifacts.model import ModelReader
-from graspforge.errors import InvalidInputError
+from graspforge.errors import IntegrityError, InvalidInputError
 from graspforge.hand import load_hand
 from graspforge.labeling import POSITIVE, PointLabels
 from graspforge.model.losses import GraspGeometry, LossWeights, NearestSearch
@@ -130,8 +131,9 @@ class Predictor:
         net = GraspNet(NetConfig.from_json(config["net"]))
         try:
             net.load_state_dict(load_file(reader.weights_path))
-        except (OSError, RuntimeError) as exc:
-            raise InvalidInputError(f"{reader.ref}: cannot load its weights ({exc})") from None
+        except (OSError, RuntimeError, SafetensorError) as exc:
+            raise IntegrityError(f"{reader.weights_path}: the weights of {reader.ref} are damaged ({exc}); "
+                                 f"check the artifact with graspforge artifacts audit {reader.ref}") from None
         return cls(net, GraspGeometry(load_hand(config["hand"])), device, optimise_threads)
 
     def predict(self, points_world: np.ndarray, cam_to_world: np.ndarray, *, mu: float = 0.1, top_k: int = 50,
