@@ -61,6 +61,9 @@ def test_train_writes_a_model_the_predictor_loads(labelled: Workspace) -> None:
     assert model.counts["train_views"] == 2 and model.counts["val_views"] == 1  # 3 scenes, split by scene
     steps, epochs = reader.steps(), reader.epochs()
     assert steps.num_rows == 2 and epochs.num_rows == 2  # one batch of the 2 training views per epoch
+    seconds = reader.epoch_seconds()  # measured, apart from the results
+    assert "seconds" not in epochs.column_names and seconds.column("epoch").to_pylist() == [0, 1]
+    assert all(s > 0 for s in seconds.column("seconds").to_pylist())
     assert np.all(np.isfinite(steps.column("total").to_numpy()))
     assert (model.path / "metrics/loss_curve.png").read_bytes()[:4] == b"\x89PNG"
     timing = json.loads((model.path / "manifest.json").read_text())["summary"]["timing"]
@@ -133,6 +136,9 @@ def test_a_killed_training_resumes_to_the_same_weights(labelled: Workspace, tmp_
     interrupted = ModelReader(Workspace(tmp_path / "b").resolve("train:latest"))
     straight = ModelReader(Workspace(tmp_path / "a").resolve("train:latest"))
     assert interrupted.artifact.id == straight.artifact.id
+    # equal results: the measured epoch times differ and sit under measurements/, out of the content hash
+    assert interrupted.artifact.manifest["content_hash"] == straight.artifact.manifest["content_hash"]
+    assert interrupted.epoch_seconds().num_rows == straight.epoch_seconds().num_rows == 4
     a, b = load_file(straight.weights_path), load_file(interrupted.weights_path)
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
 

@@ -3,25 +3,29 @@
 Layout: ``model/weights.safetensors`` (the network's state dict; loading never unpickles),
 ``model/config.json`` (``NetConfig``, hand spec name, normalisation constants, training settings),
 ``metrics/steps.parquet`` and ``metrics/epochs.parquet`` (``STEPS_TABLE``, ``EPOCHS_TABLE``) and
-``metrics/loss_curve.png``.
+``metrics/loss_curve.png``: results, the same for the same inputs and seed. What was measured about the
+run, left out of the content hash: ``measurements/epochs.parquet`` (``EPOCH_SECONDS_TABLE``).
 """
 
 from __future__ import annotations
 
 import json
 from functools import cached_property
+from pathlib import Path
 from typing import Any
 
 import pyarrow as pa
 
-from graspforge.artifacts.base import ArtifactReader, read_table, versioned
+from graspforge.artifacts.base import ArtifactReader, read_table, versioned, write_table
 from graspforge.errors import InvalidInputError
+from graspforge.store import MEASUREMENTS_DIR, canonical_json
 
 WEIGHTS_FILE = "model/weights.safetensors"
 CONFIG_FILE = "model/config.json"
 STEPS_FILE = "metrics/steps.parquet"
 EPOCHS_FILE = "metrics/epochs.parquet"
 CURVE_FILE = "metrics/loss_curve.png"
+EPOCH_SECONDS_FILE = f"{MEASUREMENTS_DIR}/epochs.parquet"
 LOSS_TERMS = ("seg_affordance", "seg_graspness", "rec_depth", "rec_quat", "rec_theta", "contact", "collision",
               "total")
 
@@ -34,13 +38,18 @@ STEPS_TABLE = versioned("train_steps", 1, [
 ])
 
 #: One row per epoch: mean training terms and the validation split's ROC AUCs (NaN: a class missing).
-EPOCHS_TABLE = versioned("train_epochs", 1, [
+EPOCHS_TABLE = versioned("train_epochs", 2, [
     pa.field("epoch", pa.int32(), nullable=False),
     pa.field("lr", pa.float64(), nullable=False),
     *[pa.field(t, pa.float64(), nullable=False) for t in LOSS_TERMS],
     pa.field("val_auc_affordance", pa.float64(), nullable=False),
     *[pa.field(f"val_auc_graspness_{c}", pa.float64(), nullable=False) for c in range(5)],  # per grasp type
-    pa.field("seconds", pa.float64(), nullable=False),  # wall time of the epoch
+])
+
+#: A measurement: one row per epoch, its wall time.
+EPOCH_SECONDS_TABLE = versioned("train_epoch_seconds", 1, [
+    pa.field("epoch", pa.int32(), nullable=False),
+    pa.field("seconds", pa.float64(), nullable=False),
 ])
 
 
@@ -49,7 +58,7 @@ class ModelReader(ArtifactReader):
 
     stage = "train"
     schema_version = 1
-    tables = (STEPS_TABLE, EPOCHS_TABLE)
+    tables = (STEPS_TABLE, EPOCHS_TABLE, EPOCH_SECONDS_TABLE)
 
     @cached_property
     def config(self) -> dict[str, Any]:
@@ -69,3 +78,22 @@ class ModelReader(ArtifactReader):
 
     def epochs(self) -> pa.Table:
         return read_table(self.root / EPOCHS_FILE, EPOCHS_TABLE, ref=self.ref)
+
+    def epoch_seconds(self) -> pa.Table:
+        """The measured wall seconds of each epoch (``EPOCH_SECONDS_TABLE``)."""
+        return read_table(self.root / EPOCH_SECONDS_FILE, EPOCH_SECONDS_TABLE, ref=self.ref)
+
+
+def write_model(out: Path, weights: dict[str, Any], meta: dict[str, Any], steps: list[dict[str, Any]],
+                epochs: list[dict[str, Any]], seconds: list[float]) -> None:
+    """The artifact's files but the loss curve: ``weights`` (name -> CPU tensor), ``meta`` (``config.json``),
+    the steps' and epochs' rows (results) and each epoch's measured ``seconds``."""
+    from safetensors.torch import save_file
+
+    (out / WEIGHTS_FILE).parent.mkdir(parents=True, exist_ok=True)
+    save_file(weights, out / WEIGHTS_FILE)
+    (out / CONFIG_FILE).write_text(canonical_json(meta) + "\n")
+    for path, rows, schema in ((STEPS_FILE, steps, STEPS_TABLE), (EPOCHS_FILE, epochs, EPOCHS_TABLE)):
+        write_table(out / path, {f.name: [r[f.name] for r in rows] for f in schema}, schema)
+    write_table(out / EPOCH_SECONDS_FILE, {"epoch": [e["epoch"] for e in epochs], "seconds": seconds},
+                EPOCH_SECONDS_TABLE)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 import numpy as np
 import torch
@@ -113,3 +114,37 @@ def collate(views: list[ViewSample]) -> dict[str, torch.Tensor]:
     for name in ("target_point", "target_type", "segmentation", "affordance", "graspness"):
         out[name] = out[name].long()
     return out
+
+
+def scene_surface(placed: Sequence[tuple[np.ndarray, Any]], n_object: int, n_affordance: int,
+                  rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Surface points and normals of a scene's objects for the contact and collision losses, world frame,
+    (n_object + n_affordance, 3) float32 each: ``n_object`` drawn from every object's surface samples, then
+    ``n_affordance`` from those inside affordance boxes (from all of them when no object has a box).
+
+    ``placed``: (the object's (4, 4) object-to-world pose, its ``ObjectRecord``) per object."""
+    pts, nrm, inside = [], [], []
+    for matrix, record in placed:
+        rot, pos = matrix[:3, :3], matrix[:3, 3]
+        pts.append(record.surface_points @ rot.T + pos)
+        nrm.append(record.surface_normals @ rot.T)
+        inside.append(record.affordance.contains(record.surface_points) if record.affordance is not None
+                      else np.zeros(len(record.surface_points), dtype=bool))
+    p, n, a = np.concatenate(pts), np.concatenate(nrm), np.concatenate(inside)
+    rows = rng.choice(len(p), n_object, replace=len(p) < n_object)
+    pool = np.flatnonzero(a)
+    extra = (rng.choice(pool, n_affordance, replace=len(pool) < n_affordance) if len(pool)
+             else rng.choice(len(p), n_affordance, replace=len(p) < n_affordance))
+    rows = np.concatenate([rows, extra])
+    return p[rows].astype(np.float32), n[rows].astype(np.float32)
+
+
+def split_by_scene(views: list[tuple[str, int]], val_fraction: float, seed: int
+                   ) -> tuple[list[tuple[str, int]], list[tuple[str, int]]]:
+    """(train, validation) (scene id, view) keys: the scenes (sorted) are permuted with ``seed`` and the first
+    ``val_fraction`` of them (at least one of two or more) validate."""
+    ids = sorted({s for s, _ in views})
+    n_val = min(len(ids) - 1, max(1, round(val_fraction * len(ids)))) if val_fraction > 0 else 0
+    order = np.random.default_rng(seed).permutation(len(ids))
+    val = {ids[i] for i in order[:max(n_val, 0)]}
+    return [v for v in views if v[0] not in val], [v for v in views if v[0] in val]

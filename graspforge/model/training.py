@@ -1,17 +1,25 @@
-"""One training step's losses, the epoch loop, validation AUCs and checkpoints (safetensors + JSON, no pickle)."""
+"""One training step's losses, the epoch loop (``fit``), validation AUCs and checkpoints (safetensors + JSON,
+no pickle)."""
 
 from __future__ import annotations
 
 import json
+import logging
+import math
+import time
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
 from scipy.stats import rankdata
 
+from graspforge.console import ProgressReporter
+from graspforge.errors import InvalidInputError
+from graspforge.model.data import ViewDataset, collate
 from graspforge.model.losses import (
     GraspGeometry,
     LossWeights,
@@ -20,6 +28,8 @@ from graspforge.model.losses import (
     table_negatives,
 )
 from graspforge.model.net import GraspNet, centre_points
+
+log = logging.getLogger(__name__)
 
 #: Logged loss terms, in order; L_grasp is their sum.
 TERMS = ("seg_affordance", "seg_graspness", "rec_depth", "rec_quat", "rec_theta", "contact", "collision")
@@ -168,3 +178,91 @@ def train_epoch(net: GraspNet, geometry: GraspGeometry, batches: Iterable[dict[s
         optimiser.step()
         rows.append({**{k: v.item() for k, v in losses.items()}, "total": total.item()})
     return rows
+
+
+def torch_device(name: str) -> torch.device:
+    """``auto`` (CUDA when torch sees a device, else the CPU), ``cpu`` or ``cuda``."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name == "cuda" and not torch.cuda.is_available():
+        raise InvalidInputError("train: --device cuda, but torch sees no CUDA device")
+    return torch.device(name)
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """The epoch loop: ``epochs`` in all, Adam's ``lr`` halved every ``lr_halve_every`` epochs, batches of
+    ``batch_size`` views loaded by ``loader_workers`` processes, every draw seeded by ``seed``."""
+
+    epochs: int
+    lr: float
+    lr_halve_every: int
+    batch_size: int
+    seed: int
+    loader_workers: int = 0
+
+
+@dataclass
+class History:
+    """What a run logged. Results: ``steps`` (per optimiser step: epoch, step, lr and every term) and
+    ``epochs`` (per epoch: lr, mean terms, validation AUCs). Measurements: ``seconds`` (wall seconds of
+    each epoch) and ``timing`` (wall and process CPU seconds of the epochs this process ran, their count,
+    torch's thread count)."""
+
+    steps: list[dict[str, Any]] = field(default_factory=list)
+    epochs: list[dict[str, Any]] = field(default_factory=list)
+    seconds: list[float] = field(default_factory=list)
+    timing: dict[str, Any] = field(default_factory=dict)
+
+
+def fit(net: GraspNet, geometry: GraspGeometry, train_data: ViewDataset, val_data: ViewDataset,
+        settings: LossSettings, schedule: Schedule, checkpoint: Path, device: torch.device) -> History:
+    """Train ``net`` for ``schedule.epochs`` epochs, resuming from ``checkpoint`` when it holds finished ones
+    and saving it after every epoch; the same seed gives the same weights however often it was resumed."""
+    loader_gen = torch.Generator()
+    loader = torch.utils.data.DataLoader(train_data, batch_size=schedule.batch_size, shuffle=True,
+                                         collate_fn=collate, num_workers=schedule.loader_workers, generator=loader_gen)
+    val_loader = torch.utils.data.DataLoader(val_data, batch_size=schedule.batch_size, collate_fn=collate,
+                                             num_workers=schedule.loader_workers)
+    optimiser = torch.optim.Adam(net.parameters(), lr=schedule.lr)
+    history, start = History(), 0
+    if (checkpoint / "state.json").exists():
+        state = load_checkpoint(checkpoint, net, optimiser)
+        start = state["epoch"] + 1
+        history = History(state["steps"], state["epochs"], state["seconds"])
+    wall0, cpu0 = time.perf_counter(), time.process_time()
+    with ProgressReporter("train: epochs", schedule.epochs - start) as bar:
+        for epoch in range(start, schedule.epochs):
+            began = time.perf_counter()
+            lr = learning_rate(schedule.lr, epoch, schedule.lr_halve_every)
+            for group in optimiser.param_groups:
+                group["lr"] = lr
+            train_data.epoch = epoch
+            loader_gen.manual_seed(int(np.random.SeedSequence((schedule.seed, epoch, 7)).generate_state(1)[0]))
+            rows = train_epoch(net, geometry, loader, optimiser, settings, step_generator(schedule.seed, epoch), device)
+            history.steps += [{"epoch": epoch, "step": len(history.steps) + i, "lr": lr, **row}
+                              for i, row in enumerate(rows)]
+            history.epochs.append({"epoch": epoch, "lr": lr, **_epoch_means(rows),
+                                   **_validation(net, val_loader, net.config.n_types, device, len(val_data) > 0)})
+            history.seconds.append(time.perf_counter() - began)
+            save_checkpoint(checkpoint, net, optimiser, epoch,
+                            {"steps": history.steps, "epochs": history.epochs, "seconds": history.seconds})
+            mean = history.epochs[-1]
+            log.info("train: epoch %d L_grasp %.4f (L_seg %.4f)", epoch, mean["total"],
+                     mean["seg_affordance"] + mean["seg_graspness"])
+            bar.advance()
+    history.timing = {"wall_s": time.perf_counter() - wall0, "cpu_s": time.process_time() - cpu0,
+                      "epochs_timed": schedule.epochs - start, "torch_threads": torch.get_num_threads()}
+    return history
+
+
+def _epoch_means(rows: list[dict[str, float]]) -> dict[str, float]:
+    return {t: float(np.mean([r[t] for r in rows])) for t in (*TERMS, "total")}
+
+
+def _validation(net: GraspNet, batches: Iterable[dict[str, torch.Tensor]], n_types: int, device: torch.device,
+                any_views: bool) -> dict[str, float]:
+    """``val_auc_affordance`` and ``val_auc_graspness_<type>`` (NaN without validation views)."""
+    auc = validation_auc(net, ({k: v.to(device) for k, v in b.items()} for b in batches), n_types) if any_views else {}
+    return {"val_auc_affordance": auc.get("auc_affordance", math.nan),
+            **{f"val_auc_graspness_{c}": auc.get(f"auc_graspness_{c}", math.nan) for c in range(n_types)}}

@@ -13,56 +13,42 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import logging
 import math
 import shutil
-import time
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyarrow as pa
 import torch
 
 from graspforge import tracking
-from graspforge.artifacts.base import table_version, write_table
+from graspforge.artifacts.base import table_version
 from graspforge.artifacts.labels import LabelsReader
 from graspforge.artifacts.model import (
-    CONFIG_FILE,
     CURVE_FILE,
+    EPOCH_SECONDS_FILE,
+    EPOCH_SECONDS_TABLE,
     EPOCHS_FILE,
     EPOCHS_TABLE,
     LOSS_TERMS,
-    STEPS_FILE,
     STEPS_TABLE,
-    WEIGHTS_FILE,
+    write_model,
 )
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import ViewsReader
 from graspforge.config import identity_dict
-from graspforge.console import ProgressReporter
 from graspforge.errors import InvalidInputError
 from graspforge.hand import load_hand
 from graspforge.model.curves import loss_curve_png
-from graspforge.model.data import ViewDataset, ViewSample, collate
+from graspforge.model.data import ViewDataset, ViewSample, scene_surface, split_by_scene
 from graspforge.model.losses import GraspGeometry, LossWeights
 from graspforge.model.net import GraspNet, NetConfig
-from graspforge.model.training import (
-    LossSettings,
-    learning_rate,
-    load_checkpoint,
-    save_checkpoint,
-    step_generator,
-    train_epoch,
-    validation_auc,
-)
+from graspforge.model.training import LossSettings, Schedule, fit, torch_device
 from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
 from graspforge.store import UnitRecord, Workspace, canonical_json
-
-log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -128,6 +114,7 @@ class TrainConfig:
 class TrainStage(Stage):
     name = "train"
     schema_version = 1
+    code_version = 2
     config_type = TrainConfig
 
     def bind(self, config: TrainConfig, workspace: Workspace, input_ids: dict[str, str]) -> TrainConfig:
@@ -169,65 +156,35 @@ class TrainStage(Stage):
     def run_unit(self, config: TrainConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,
                  out: Path) -> dict[str, Any]:
         hand = load_hand(config.hand)
-        device = torch.device("cuda" if config.device == "auto" and torch.cuda.is_available()
-                              else "cpu" if config.device == "auto" else config.device)
-        if device.type == "cuda" and not torch.cuda.is_available():
-            raise InvalidInputError("train: --device cuda, but torch sees no CUDA device")
-        labels, scenes = LabelsReader(inputs["labels"]), ScenesReader(inputs["scenes"])
-        train_keys, val_keys = split_views(labels, scenes, config)
-        source = LabelledViews(inputs, config, len(hand.grasp_types))
+        device = torch_device(config.device)
+        train_keys, val_keys = split_views(LabelsReader(inputs["labels"]), ScenesReader(inputs["scenes"]), config)
+        source = LabelledViews(inputs, config)
         train_data = ViewDataset(train_keys, source.load, config.num_points, seed=config.seed, augment=config.augment,
                                  jitter_m=config.jitter_m)
         val_data = ViewDataset(val_keys, source.load, config.num_points, seed=config.seed + 1, augment=False)
-        loader_gen = torch.Generator()
-        loader = torch.utils.data.DataLoader(train_data, batch_size=config.batch_size, shuffle=True, collate_fn=collate,
-                                             num_workers=config.loader_workers, generator=loader_gen)
-        val_loader = torch.utils.data.DataLoader(val_data, batch_size=config.batch_size, collate_fn=collate,
-                                                 num_workers=config.loader_workers)
         torch.manual_seed(config.seed)
         net_config = config.net_config(len(hand.grasp_types), hand.n_joints)
         net = GraspNet(net_config).to(device)
-        geometry = GraspGeometry(hand).to(device)
-        optimiser = torch.optim.Adam(net.parameters(), lr=config.lr)
-        settings = LossSettings(weights=LossWeights(), grasps_per_view=config.grasps_per_view)
+        schedule = Schedule(epochs=config.epochs, lr=config.lr, lr_halve_every=config.lr_halve_every,
+                            batch_size=config.batch_size, seed=config.seed, loader_workers=config.loader_workers)
         ckpt = checkpoint_folder(config, inputs)
-        steps: list[dict[str, Any]] = []
-        epochs: list[dict[str, Any]] = []
-        start = 0
-        if (ckpt / "state.json").exists():
-            state = load_checkpoint(ckpt, net, optimiser)
-            start, steps, epochs = state["epoch"] + 1, state["steps"], state["epochs"]
-        wall0, cpu0 = time.perf_counter(), time.process_time()
-        with ProgressReporter("train: epochs", config.epochs - start) as bar:
-            for epoch in range(start, config.epochs):
-                began = time.perf_counter()
-                lr = learning_rate(config.lr, epoch, config.lr_halve_every)
-                for group in optimiser.param_groups:
-                    group["lr"] = lr
-                train_data.epoch = epoch
-                loader_gen.manual_seed(int(np.random.SeedSequence((config.seed, epoch, 7)).generate_state(1)[0]))
-                rows = train_epoch(net, geometry, loader, optimiser, settings, step_generator(config.seed, epoch),
-                                   device)
-                for row in rows:
-                    steps.append({"epoch": epoch, "step": len(steps), "lr": lr, **row})
-                auc = validation_auc(net, ({k: v.to(device) for k, v in b.items()} for b in val_loader),
-                                     len(hand.grasp_types)) if val_keys else {}
-                mean = {t: float(np.mean([r[t] for r in rows])) for t in LOSS_TERMS}
-                epochs.append({"epoch": epoch, "lr": lr, **mean,
-                               "val_auc_affordance": auc.get("auc_affordance", math.nan),
-                               **{f"val_auc_graspness_{c}": auc.get(f"auc_graspness_{c}", math.nan) for c in range(5)},
-                               "seconds": time.perf_counter() - began})
-                save_checkpoint(ckpt, net, optimiser, epoch, {"steps": steps, "epochs": epochs})
-                log.info("train: epoch %d L_grasp %.4f (L_seg %.4f)", epoch, mean["total"],
-                         mean["seg_affordance"] + mean["seg_graspness"])
-                bar.advance()
-        timing = {"wall_s": time.perf_counter() - wall0, "cpu_s": time.process_time() - cpu0,
-                  "epochs_timed": config.epochs - start, "torch_threads": torch.get_num_threads()}
-        write_model(out, net, net_config, config, config.hand, steps, epochs)
+        history = fit(net, GraspGeometry(hand).to(device), train_data, val_data,
+                      LossSettings(weights=LossWeights(), grasps_per_view=config.grasps_per_view), schedule, ckpt,
+                      device)
+        meta = {"net": net_config.to_json(), "hand": config.hand,
+                "normalisation": {"points": "minus the cloud's mean", "depth_scale_m": net_config.depth_scale_m,
+                                  "theta": "graspforge.labeling.normalise_theta"},
+                "training": identity_dict(config)}
+        write_model(out, {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}, meta,
+                    history.steps, history.epochs, history.seconds)
+        col = {k: np.array([e[k] for e in history.epochs]) for k in history.epochs[0]}
+        aucs = {f"graspness: {t.name}": col[f"val_auc_graspness_{c}"] for c, t in enumerate(hand.grasp_types)}
+        loss_curve_png(out / CURVE_FILE, col["epoch"], {t: col[t] for t in LOSS_TERMS},
+                       {"affordance": col["val_auc_affordance"], **aucs})
         shutil.rmtree(ckpt, ignore_errors=True)
-        last = epochs[-1]
-        return {"epochs": config.epochs, "steps": len(steps), "train_views": len(train_keys),
-                "val_views": len(val_keys), "device": device.type, "timing": timing,
+        last = history.epochs[-1]
+        return {"epochs": config.epochs, "steps": len(history.steps), "train_views": len(train_keys),
+                "val_views": len(val_keys), "device": device.type, "timing": history.timing,
                 "final": {k: last[k] if math.isfinite(last[k]) else None  # JSON: an undefined AUC is null
                           for k in ("total", "seg_affordance", "seg_graspness", "val_auc_affordance")}}
 
@@ -236,36 +193,32 @@ class TrainStage(Stage):
         if config.mlflow:
             import pyarrow.parquet as pq
 
-            epochs = pq.read_table(out / EPOCHS_FILE).drop_columns(["epoch"]).to_pylist()
+            epochs = pq.read_table(out / EPOCHS_FILE).join(pq.read_table(out / EPOCH_SECONDS_FILE), "epoch")
             tracking.log_run(config.mlflow, self.name, out.name, identity_dict(config),
-                             {f"timing.{k}": v for k, v in result["timing"].items()}, epochs)
+                             {f"timing.{k}": v for k, v in result["timing"].items()},
+                             epochs.sort_by("epoch").drop_columns(["epoch"]).to_pylist())
         return FinalizeResult(counts={k: result[k] for k in ("epochs", "steps", "train_views", "val_views")},
                               summary={"device": result["device"], "final": result["final"],
                                        "timing": result["timing"]},
                               tables={"train_steps": table_version(STEPS_TABLE),
-                                      "train_epochs": table_version(EPOCHS_TABLE)})
+                                      "train_epochs": table_version(EPOCHS_TABLE),
+                                      "train_epoch_seconds": table_version(EPOCH_SECONDS_TABLE)})
 
 
 def split_views(labels: LabelsReader, scenes: ScenesReader, config: TrainConfig
                 ) -> tuple[list[tuple[str, int]], list[tuple[str, int]]]:
-    """(train views, validation views) of the train-split scenes: the scenes (sorted) are permuted with the
-    seed and the first ``val_fraction`` of them (at least one of two or more) validate."""
+    """(train views, validation views) of the labelled views of train-split scenes (``split_by_scene``)."""
     train_scenes = set(scenes.scene_ids("train"))
-    views = [v for v in labels.views() if v[0] in train_scenes]
-    ids = sorted({s for s, _ in views})
-    n_val = min(len(ids) - 1, max(1, round(config.val_fraction * len(ids)))) if config.val_fraction > 0 else 0
-    order = np.random.default_rng(config.seed).permutation(len(ids))
-    val = {ids[i] for i in order[:max(n_val, 0)]}
-    return [v for v in views if v[0] not in val], [v for v in views if v[0] in val]
+    return split_by_scene([v for v in labels.views() if v[0] in train_scenes], config.val_fraction, config.seed)
 
 
 class LabelledViews:
     """Loads one labelled view as a ``ViewSample`` (scene surface points drawn once per scene, seeded)."""
 
-    def __init__(self, inputs: Inputs, config: TrainConfig, n_types: int) -> None:
+    def __init__(self, inputs: Inputs, config: TrainConfig) -> None:
         self.labels, self.views = LabelsReader(inputs["labels"]), ViewsReader(inputs["render"])
         self.scenes, self.objects = ScenesReader(inputs["scenes"]), ObjectsReader(inputs["objects"])
-        self.config, self.n_types = config, n_types
+        self.config = config
         self.scene_surface = lru_cache(maxsize=64)(self._scene_surface)
 
     def load(self, key: tuple[str, int]) -> ViewSample:
@@ -281,54 +234,17 @@ class LabelledViews:
                           scene_points=points, scene_normals=normals)
 
     def _scene_surface(self, scene_id: str) -> tuple[np.ndarray, np.ndarray]:
-        """N_o surface points of the scene's objects and N_f of them inside affordance boxes (fewer when the
-        scene has none: then N_o + N_f surface points), world frame, with normals; (N_o + N_f, 3) each."""
+        """``scene_surface`` of the scene's objects, drawn from (seed, scene id)."""
         c = self.config
         rng = np.random.default_rng((c.seed, int(hashlib.sha256(scene_id.encode()).hexdigest()[:8], 16)))
-        pts, nrm, inside = [], [], []
-        for placement in self.scenes.scene(scene_id).objects:
-            record = self.objects.object(placement.object_id)
-            rot, pos = placement.matrix[:3, :3], placement.matrix[:3, 3]
-            pts.append(record.surface_points @ rot.T + pos)
-            nrm.append(record.surface_normals @ rot.T)
-            inside.append(record.affordance.contains(record.surface_points) if record.affordance is not None
-                          else np.zeros(len(record.surface_points), dtype=bool))
-        if not pts:
+        placed = [(p.matrix, self.objects.object(p.object_id)) for p in self.scenes.scene(scene_id).objects]
+        if not placed:
             raise InvalidInputError(f"{self.scenes.ref}: scene {scene_id} has no objects")
-        p, n, a = np.concatenate(pts), np.concatenate(nrm), np.concatenate(inside)
-        rows = rng.choice(len(p), c.object_points, replace=len(p) < c.object_points)
-        pool = np.flatnonzero(a)
-        extra = (rng.choice(pool, c.affordance_points, replace=len(pool) < c.affordance_points) if len(pool)
-                 else rng.choice(len(p), c.affordance_points, replace=len(p) < c.affordance_points))
-        rows = np.concatenate([rows, extra])
-        return p[rows].astype(np.float32), n[rows].astype(np.float32)
+        return scene_surface(placed, c.object_points, c.affordance_points, rng)
 
 
 def checkpoint_folder(config: TrainConfig, inputs: Inputs) -> Path:
-    """The run's checkpoint folder: named by the hash of its identity parameters and input ids."""
-    key = canonical_json({"params": identity_dict(config), "inputs": {k: a.id for k, a in sorted(inputs.items())}})
+    """The run's checkpoint folder: named by the hash of its identity parameters, input ids and code version."""
+    key = canonical_json({"params": identity_dict(config), "inputs": {k: a.id for k, a in sorted(inputs.items())},
+                          "code_version": TrainStage.code_version})
     return Path(config.checkpoint_dir) / hashlib.sha256(key.encode()).hexdigest()[:24]
-
-
-def write_model(out: Path, net: GraspNet, net_config: NetConfig, config: TrainConfig, hand: str,
-                steps: list[dict[str, Any]], epochs: list[dict[str, Any]]) -> None:
-    """The artifact's files (``graspforge.artifacts.model``)."""
-    from safetensors.torch import save_file
-
-    (out / WEIGHTS_FILE).parent.mkdir(parents=True, exist_ok=True)
-    save_file({k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}, out / WEIGHTS_FILE)
-    meta = {"net": net_config.to_json(), "hand": hand,
-            "normalisation": {"points": "minus the cloud's mean", "depth_scale_m": net_config.depth_scale_m,
-                              "theta": "graspforge.labeling.normalise_theta"},
-            "training": {k: v for k, v in dataclasses.asdict(config).items()
-                         if k not in ("checkpoint_dir", "labels", "render", "scenes", "objects")}}
-    (out / CONFIG_FILE).write_text(canonical_json(meta) + "\n")
-    write_table(out / STEPS_FILE, _columns(steps, STEPS_TABLE), STEPS_TABLE)
-    write_table(out / EPOCHS_FILE, _columns(epochs, EPOCHS_TABLE), EPOCHS_TABLE)
-    x = np.array([e["epoch"] for e in epochs], dtype=float)
-    loss_curve_png(out / CURVE_FILE, x, {t: np.array([e[t] for e in epochs]) for t in LOSS_TERMS},
-                   {k: np.array([e[k] for e in epochs]) for k in EPOCHS_TABLE.names if k.startswith("val_auc")})
-
-
-def _columns(rows: list[dict[str, Any]], schema: pa.Schema) -> dict[str, Any]:
-    return {f.name: [r[f.name] for r in rows] for f in schema}
