@@ -1,4 +1,4 @@
-"""The evaluate stage's Markdown report and its PNG plots (drawn with Pillow; docs/evaluate.md)."""
+"""The evaluate stage's Markdown report and its PNG plots (matplotlib, Agg; docs/evaluate.md)."""
 
 from __future__ import annotations
 
@@ -9,14 +9,11 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 import pyarrow.compute as pc
+from matplotlib import colormaps
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
 
 from graspforge.sim.execute import ATTEMPT_FAILURES as FAILURES
-
-#: Bar colours of the variants, in order (RGB; matplotlib's tab20, dark then light shades).
-COLOURS = [(31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40), (148, 103, 189), (140, 86, 75),
-           (227, 119, 194), (127, 127, 127), (188, 189, 34), (23, 190, 207), (174, 199, 232), (255, 187, 120),
-           (152, 223, 138), (255, 152, 150), (197, 176, 213), (196, 156, 148), (247, 182, 210), (199, 199, 199),
-           (219, 219, 141), (158, 218, 229)]
 
 
 def interval_text(m: dict[str, Any], spec: str = ".1f", ci_spec: str = ".1f", sep: str = ", ") -> str:
@@ -62,52 +59,10 @@ def write_report(path: Path, folder: Path, summary: dict[str, Any], attempts: pa
              "TC, the inference time, is a measurement of the run, not a result: `measurements/timings.json`.",
              ""]
     if parallel:
-        lines += ["## Table II layout (parallel protocol)", "",
-                  "| method | Int (cm³) | SR % | CR % | SR(FG) % | CR(FG) % | attempts | scenes |",
-                  "|---|---|---|---|---|---|---|---|"]
-        for label, m in parallel.items():
-            lines.append(f"| {label} | {_v(m['int_cm3'])} | {_pct(m['sr'])} | {_pct(m['cr'])} | {_pct(m['sr_fg'])} | "
-                         f"{_pct(m['cr_fg'])} | {m['attempts']} | {m['scenes']} |")
-        for label, (sr, cr, int_cm3, _) in paper["II"].items():
-            lines.append(f"| {label} (published) | {int_cm3:.2f} | {sr:.1f} | {cr:.1f} | | | | |")
-        lines += ["", "## Table III layout (per grasp type, parallel protocol)", "",
-                  "| variant | metric | " + " | ".join(type_names) + " |", "|---|---|" + "---|" * len(type_names)]
-        for label, m in parallel.items():
-            per = m["per_type"]
-            lines.append(f"| {label} | Int (cm³) | " + " | ".join(_v(per[n]["int_cm3"]) for n in type_names) + " |")
-            for metric in ("sr", "cr"):
-                lines.append(f"| | {metric.upper()} % | " + " | ".join(
-                    _pct({"value": per[n][metric], "ci95": per[n].get(f"{metric}_ci95")}) for n in type_names) + " |")
-            lines.append("| | attempts | " + " | ".join(str(per[n]["attempts"]) for n in type_names) + " |")
-        for label, rows in paper["III"].items():
-            if all(len(r) == len(type_names) for r in rows):
-                for metric, values in zip(("Int (cm³)", "SR %", "CR %"), rows):
-                    first = f"{label} (published)" if metric.startswith("Int") else ""
-                    lines.append(f"| {first} | {metric} | " + " | ".join(f"{x:g}" for x in values) + " |")
+        lines += table_ii(parallel, paper["II"]) + table_iii(parallel, type_names, paper["III"])
     if sequential:
-        lines += ["", "## Table IV layout (sequential protocol)", "",
-                  "Per scene: the best grasp, the lifted object removed, the view re-rendered, predict again, until "
-                  "the scene is clear or the consecutive failures stop it (docs/evaluate.md).", "",
-                  "| method | SR % | CR % | SR(FG) % | CR(FG) % | attempts | scenes clear / failures / no grasp |",
-                  "|---|---|---|---|---|---|---|"]
-        for label, m in sequential.items():
-            st = m["stops"]
-            lines.append(f"| {label} | {_pct(m['sr'])} | {_pct(m['cr'])} | {_pct(m['sr_fg'])} | {_pct(m['cr_fg'])} | "
-                         f"{m['attempts']} | {st['clear']} / {st['failures']} / {st['no_grasp']} |")
-        for label, (sr, cr, sr_fg, cr_fg) in paper["IV"].items():
-            lines.append(f"| {label} (published, real robot) | {sr:.1f} | {cr:.1f} | {sr_fg:.1f} | {cr_fg:.1f} | | |")
-    compared = {k: m for k, m in summary.items() if "vs_random" in m}
-    if compared:
-        lines += ["", "## Against the random baseline (paired over scenes)", "",
-                  "Each variant minus the random baseline of its protocol, on the same scenes: the 95 % interval "
-                  "resamples the scenes once for both, and P(not better) is the share of resamples where the "
-                  "variant does not beat random.", "",
-                  "| variant | protocol | ΔSR (points) | P(not better) | ΔCR (points) | P(not better) |",
-                  "|---|---|---|---|---|---|"]
-        for label, m in compared.items():
-            d = m["vs_random"]
-            cells = (delta_text(d["sr"]), p_text(d["sr"]), delta_text(d["cr"]), p_text(d["cr"]))
-            lines.append(f"| {label} | {m['protocol']} | " + " | ".join(cells) + " |")
+        lines += table_iv(sequential, paper["IV"])
+    lines += against_random(summary)
     lines += ["", "## Failures per reason", "", "| variant | " + " | ".join(FAILURES) + " |",
               "|---|" + "---|" * len(FAILURES)]
     for label, m in summary.items():
@@ -120,6 +75,72 @@ def write_report(path: Path, folder: Path, summary: dict[str, Any], attempts: pa
         lines.append(f"{kind}: " + (" ".join(f"![{p}]({rel}/{p})" for p in pictures) if pictures else "none"))
         lines.append("")
     path.write_text("\n".join(lines) + "\n")
+
+
+def table_ii(parallel: dict[str, Any], paper: dict[str, tuple]) -> list[str]:
+    """Markdown lines: the parallel variants in the layout of the paper's Table II, then its published rows."""
+    lines = ["## Table II layout (parallel protocol)", "",
+             "| method | Int (cm³) | SR % | CR % | SR(FG) % | CR(FG) % | attempts | scenes |",
+             "|---|---|---|---|---|---|---|---|"]
+    for label, m in parallel.items():
+        lines.append(f"| {label} | {_v(m['int_cm3'])} | {_pct(m['sr'])} | {_pct(m['cr'])} | {_pct(m['sr_fg'])} | "
+                     f"{_pct(m['cr_fg'])} | {m['attempts']} | {m['scenes']} |")
+    for label, (sr, cr, int_cm3, _) in paper.items():
+        lines.append(f"| {label} (published) | {int_cm3:.2f} | {sr:.1f} | {cr:.1f} | | | | |")
+    return lines
+
+
+def table_iii(parallel: dict[str, Any], type_names: Sequence[str], paper: dict[str, tuple]) -> list[str]:
+    """Markdown lines: Int, SR and CR per grasp type of the parallel variants (the paper's Table III)."""
+    lines = ["", "## Table III layout (per grasp type, parallel protocol)", "",
+             "| variant | metric | " + " | ".join(type_names) + " |", "|---|---|" + "---|" * len(type_names)]
+    for label, m in parallel.items():
+        per = m["per_type"]
+        lines.append(f"| {label} | Int (cm³) | " + " | ".join(_v(per[n]["int_cm3"]) for n in type_names) + " |")
+        for metric in ("sr", "cr"):
+            lines.append(f"| | {metric.upper()} % | " + " | ".join(
+                _pct({"value": per[n][metric], "ci95": per[n].get(f"{metric}_ci95")}) for n in type_names) + " |")
+        lines.append("| | attempts | " + " | ".join(str(per[n]["attempts"]) for n in type_names) + " |")
+    for label, rows in paper.items():
+        if all(len(r) == len(type_names) for r in rows):
+            for metric, values in zip(("Int (cm³)", "SR %", "CR %"), rows):
+                first = f"{label} (published)" if metric.startswith("Int") else ""
+                lines.append(f"| {first} | {metric} | " + " | ".join(f"{x:g}" for x in values) + " |")
+    return lines
+
+
+def table_iv(sequential: dict[str, Any], paper: dict[str, tuple]) -> list[str]:
+    """Markdown lines: the sequential variants in the layout of the paper's Table IV (real robot)."""
+    lines = ["", "## Table IV layout (sequential protocol)", "",
+             "Per scene: the best grasp, the lifted object removed, the view re-rendered, predict again, until "
+             "the scene is clear or the consecutive failures stop it (docs/evaluate.md).", "",
+             "| method | SR % | CR % | SR(FG) % | CR(FG) % | attempts | scenes clear / failures / no grasp |",
+             "|---|---|---|---|---|---|---|"]
+    for label, m in sequential.items():
+        st = m["stops"]
+        lines.append(f"| {label} | {_pct(m['sr'])} | {_pct(m['cr'])} | {_pct(m['sr_fg'])} | {_pct(m['cr_fg'])} | "
+                     f"{m['attempts']} | {st['clear']} / {st['failures']} / {st['no_grasp']} |")
+    for label, (sr, cr, sr_fg, cr_fg) in paper.items():
+        lines.append(f"| {label} (published, real robot) | {sr:.1f} | {cr:.1f} | {sr_fg:.1f} | {cr_fg:.1f} | | |")
+    return lines
+
+
+def against_random(summary: dict[str, Any]) -> list[str]:
+    """Markdown lines: each variant's paired difference from the random baseline (none without one)."""
+    compared = {k: m for k, m in summary.items() if "vs_random" in m}
+    if not compared:
+        return []
+    lines = ["", "## Against the random baseline (paired over scenes)", "",
+             "Each variant minus the random baseline of its protocol, on the same scenes: the 95 % interval "
+             "resamples the scenes once for both, and P(not better) is the share of resamples where the "
+             "variant does not beat random.", "",
+             "| variant | protocol | ΔSR (points) | P(not better) | ΔCR (points) | P(not better) |",
+             "|---|---|---|---|---|---|"]
+    for label, m in compared.items():
+        d = m["vs_random"]
+        cells = (delta_text(d["sr"]), p_text(d["sr"]), delta_text(d["cr"]), p_text(d["cr"]))
+        lines.append(f"| {label} | {m['protocol']} | " + " | ".join(cells) + " |")
+    return lines
 
 
 def oracle_failures(attempts: pa.Table) -> list[str]:
@@ -142,60 +163,53 @@ def oracle_failures(attempts: pa.Table) -> list[str]:
     return lines
 
 
-def _canvas(width: int, height: int) -> tuple[Any, Any]:
-    from PIL import Image, ImageDraw
-
-    image = Image.new("RGB", (width, height), "white")
-    return image, ImageDraw.Draw(image)
-
-
-def _axes(draw: Any, box: tuple[int, int, int, int], y_label: str) -> None:
-    x0, y0, x1, y1 = box
-    draw.line([(x0, y0), (x0, y1), (x1, y1)], fill="black")
-    for frac in (0.0, 0.25, 0.5, 0.75, 1.0):
-        y = y1 - frac * (y1 - y0)
-        draw.line([(x0 - 4, y), (x0, y)], fill="black")
-        draw.text((x0 - 34, y - 6), f"{100 * frac:.0f}", fill="black")
-    draw.text((4, y0 - 18), y_label, fill="black")
+def _figure(width_in: float, height_in: float) -> tuple[Figure, Any]:
+    """A headless figure (Agg canvas) with one axes."""
+    fig = Figure(figsize=(width_in, height_in), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots()
 
 
-def _legend(draw: Any, labels: Sequence[str], x: int, y: int) -> None:
-    for i, label in enumerate(labels):
-        c = COLOURS[i % len(COLOURS)]
-        draw.rectangle([x, y + 14 * i, x + 10, y + 14 * i + 10], fill=c)
-        draw.text((x + 14, y + 14 * i - 1), label, fill="black")
+def _colour(i: int) -> Any:
+    return colormaps["tab20"]((2 * i) % 20 + (i // 10) % 2)  # the dark shades first, then the light ones
+
+
+def _legend(ax: Any) -> None:
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", title="variant")
 
 
 def sr_per_type(path: Path, summary: dict[str, Any], type_names: Sequence[str]) -> None:
-    """Grouped bars: SR per grasp type, one bar per variant (no bar: no attempt of that type; a stub: SR 0)."""
-    width, height = 160 + 130 * len(type_names), 360
-    image, draw = _canvas(width, height)
-    box = (50, 30, width - 150, height - 50)
-    _axes(draw, box, "SR %")
+    """Grouped bars: SR per grasp type, one bar per variant with its 95 % interval (no bar: no attempt of
+    that type; a stub: SR 0)."""
     labels = list(summary)
-    group = (box[2] - box[0]) / max(len(type_names), 1)
-    bar = group * 0.8 / max(len(labels), 1)
-    for t, name in enumerate(type_names):
-        gx = box[0] + t * group + group * 0.1
-        for i, label in enumerate(labels):
-            sr = summary[label]["per_type"][name]["sr"]
-            if sr is None:
+    fig, ax = _figure(max(7.5, 2.0 + 1.3 * len(type_names) + 0.08 * len(labels) * len(type_names)), 4.5)
+    group = np.arange(len(type_names), dtype=float)
+    width = 0.8 / max(len(labels), 1)
+    for i, label in enumerate(labels):
+        per = summary[label]["per_type"]
+        x, sr, lo, hi = [], [], [], []
+        for t, name in enumerate(type_names):
+            if per[name]["sr"] is None:
                 continue
-            top = min(box[3] - sr * (box[3] - box[1]), box[3] - 2)  # SR 0: a 2-pixel stub, unlike no attempt
-            draw.rectangle([gx + i * bar, top, gx + (i + 1) * bar - 2, box[3]], fill=COLOURS[i % len(COLOURS)])
-        draw.text((gx, box[3] + 8), name.replace("_", " "), fill="black")
-    _legend(draw, labels, box[2] + 10, box[1])
-    image.save(path)
+            value, ci = 100 * per[name]["sr"], per[name].get("sr_ci95")
+            x.append(group[t] - 0.4 + (i + 0.5) * width)
+            sr.append(value)
+            lo.append(value - 100 * ci[0] if ci else 0.0)
+            hi.append(100 * ci[1] - value if ci else 0.0)
+        ax.bar(x, [max(v, 0.8) for v in sr], width * 0.9, color=_colour(i), label=label,
+               yerr=[lo, hi], error_kw={"elinewidth": 0.8, "capsize": 2, "ecolor": "0.3"})
+    ax.set_xticks(group, [name.replace("_", " ") for name in type_names])
+    ax.set(title="Success rate per grasp type (error bars: 95 % interval over scenes)",
+           xlabel="grasp type (no bar: no attempt of that type; a stub: SR 0)", ylabel="SR %", ylim=(0, 100))
+    ax.grid(True, axis="y", alpha=0.3)
+    _legend(ax)
+    fig.savefig(path, format="png", dpi=100, metadata={"Software": None})
 
 
 def score_vs_success(path: Path, attempts: pa.Table, labels: Sequence[str], bins: int = 5) -> None:
-    """Per variant, the success rate of its attempts in ``bins`` equal-count score bins (x: bin's mean
-    score rank from low to high), drawn as connected points; a variant with one score is one point."""
-    width, height = 520, 360
-    image, draw = _canvas(width, height)
-    box = (50, 30, width - 150, height - 50)
-    _axes(draw, box, "success %")
-    draw.text((box[0], box[3] + 8), "score quantile: low -> high", fill="black")
+    """Per variant, the success rate of its attempts in ``bins`` equal-count score bins, lowest scores
+    first, drawn as connected points; a variant whose attempts share one score is one point."""
+    fig, ax = _figure(9.5, 4.5)
     for i, label in enumerate(labels):
         a = attempts.filter(pc.equal(attempts.column("variant"), label))
         if a.num_rows == 0:
@@ -205,13 +219,14 @@ def score_vs_success(path: Path, attempts: pa.Table, labels: Sequence[str], bins
         order = np.argsort(score, kind="stable")
         n_bins = 1 if np.ptp(score) == 0 else min(bins, len(order))  # one score (the oracle's): one point
         parts = [p for p in np.array_split(order, n_bins) if len(p)]
-        xs = np.linspace(0.1, 0.9, len(parts)) if len(parts) > 1 else np.array([0.5])
-        points = [(box[0] + x * (box[2] - box[0]), box[3] - success[p].mean() * (box[3] - box[1]))
-                  for x, p in zip(xs, parts)]
-        c = COLOURS[i % len(COLOURS)]
-        if len(points) > 1:
-            draw.line(points, fill=c, width=2)
-        for x, y in points:
-            draw.ellipse([x - 4, y - 4, x + 4, y + 4], fill=c)
-    _legend(draw, labels, box[2] + 10, box[1])
-    image.save(path)
+        x = np.arange(1, len(parts) + 1) if len(parts) > 1 else np.array([(bins + 1) / 2])
+        ax.plot(x, [100 * success[p].mean() for p in parts], marker="o", color=_colour(i),
+                label=f"{label} ({a.num_rows} attempts)")
+    ax.set_xticks(np.arange(1, bins + 1), [f"{k}\n{'lowest' if k == 1 else 'highest' if k == bins else ''}"
+                                           for k in range(1, bins + 1)])
+    ax.set(title=f"Success rate against score ({bins} equal-count score bins per variant)",
+           xlabel="score bin (a variant with one score: one point in the middle)", ylabel="success %",
+           ylim=(-3, 103), xlim=(0.5, bins + 0.5))
+    ax.grid(True, alpha=0.3)
+    _legend(ax)
+    fig.savefig(path, format="png", dpi=100, metadata={"Software": None})

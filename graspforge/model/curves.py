@@ -1,49 +1,47 @@
-"""The loss-curve PNG of a training run, drawn with Pillow: one panel of the loss terms per epoch (log scale)
-and one of the validation ROC AUCs."""
+"""The loss-curve PNG of a training run (matplotlib, Agg): the loss terms per epoch on a log scale above the
+validation ROC AUCs."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, ImageDraw
-
-_COLOURS = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#000000", "#7f7f7f",
-            "#bcbd22", "#17becf"]
-
-
-def _panel(draw: ImageDraw.ImageDraw, box: tuple[int, int, int, int], x: np.ndarray, series: dict[str, np.ndarray],
-           title: str, log: bool) -> None:
-    left, top, right, bottom = box
-    draw.rectangle(box, outline="#000000")
-    draw.text((left + 4, top - 14), title, fill="#000000")
-    values = np.concatenate([v[np.isfinite(v)] for v in series.values()] or [np.zeros(0)])
-    if log:
-        values = np.abs(values[values != 0])
-    if not len(values):  # nothing finite to draw (e.g. every AUC undefined): a unit range
-        values = np.array([1.0, 10.0]) if log else np.array([0.0, 1.0])
-    lo, hi = (np.log10(values.min()), np.log10(values.max())) if log else (values.min(), values.max())
-    hi = hi if hi > lo else lo + 1.0
-    draw.text((left - 46, top), f"{10**hi if log else hi:.3g}", fill="#000000")
-    draw.text((left - 46, bottom - 10), f"{10**lo if log else lo:.3g}", fill="#000000")
-    span_x = max(float(x.max() - x.min()), 1.0) if len(x) else 1.0
-    for i, (name, v) in enumerate(series.items()):
-        colour = _COLOURS[i % len(_COLOURS)]
-        y = np.log10(np.clip(np.abs(v), 10**lo, None)) if log else v
-        pts = [(left + (xi - x.min()) / span_x * (right - left), bottom - (yi - lo) / (hi - lo) * (bottom - top))
-               for xi, yi in zip(x, y) if np.isfinite(yi)]
-        if len(pts) > 1:
-            draw.line(pts, fill=colour, width=2)
-        elif pts:
-            draw.ellipse([pts[0][0] - 2, pts[0][1] - 2, pts[0][0] + 2, pts[0][1] + 2], fill=colour)
-        draw.text((right + 8, top + 14 * i), name + (" (|value|)" if log and np.any(v < 0) else ""), fill=colour)
-    draw.text(((left + right) // 2 - 15, bottom + 4), "epoch", fill="#000000")
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from matplotlib.ticker import FormatStrFormatter, MaxNLocator, NullFormatter
 
 
 def loss_curve_png(path: Path, epochs: np.ndarray, losses: dict[str, np.ndarray], aucs: dict[str, np.ndarray]) -> None:
-    """Write ``path``: loss terms (log scale; negative terms drawn by magnitude) and AUCs against epoch."""
-    image = Image.new("RGB", (900, 640), "white")
-    draw = ImageDraw.Draw(image)
-    _panel(draw, (60, 30, 640, 300), epochs, losses, "training loss terms per epoch (log scale)", log=True)
-    _panel(draw, (60, 350, 640, 600), epochs, aucs, "validation ROC AUC", log=False)
-    image.save(path, format="PNG", optimize=False)
+    """Write ``path``: each loss term against epoch (log scale; a term with negative values drawn by its
+    magnitude, marked in the legend) and each validation AUC (undefined epochs left out)."""
+    fig = Figure(figsize=(9, 7.5), layout="constrained")
+    FigureCanvasAgg(fig)
+    top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
+    marker = "o" if len(epochs) < 30 else None
+    for name, values in losses.items():
+        shown = np.abs(values).astype(float)
+        shown[shown == 0] = np.nan  # nothing to draw at zero on a log axis
+        note = " (0, not drawn)" if not np.isfinite(shown).any() else " (magnitude)" if np.any(values < 0) else ""
+        top.plot(epochs, shown, marker=marker, markersize=3, lw=2 if name == "total" else 1.2,
+                 color="black" if name == "total" else None, label=name + note)
+    drawn = np.concatenate([np.abs(v)[np.isfinite(v) & (v != 0)] for v in losses.values()] or [np.zeros(0)])
+    if len(drawn):
+        top.set_yscale("log")
+        top.yaxis.set_major_formatter(FormatStrFormatter("%g"))
+        # less than two decades: label the minor ticks too, else the axis may show one number
+        top.yaxis.set_minor_formatter(FormatStrFormatter("%g") if drawn.max() < 100 * drawn.min() else NullFormatter())
+    top.set(title="Training loss terms (mean per epoch)", ylabel="loss")
+    top.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="small")
+    top.grid(True, which="major", alpha=0.3)
+    for name, values in aucs.items():
+        undefined = not np.isfinite(values).any()
+        bottom.plot(epochs, values, marker=marker, markersize=3, label=name + (" (undefined)" if undefined else ""))
+    if not any(np.isfinite(v).any() for v in aucs.values()):
+        bottom.text(0.5, 0.25, "no AUC defined: a validation class is missing", transform=bottom.transAxes,
+                    ha="center", color="grey")
+    bottom.axhline(0.5, color="grey", lw=0.8, ls="--", label="chance (0.5)")
+    bottom.set(title="Validation ROC AUC", xlabel="epoch", ylabel="AUC", ylim=(0.0, 1.0))
+    bottom.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="small")
+    bottom.grid(True, alpha=0.3)
+    bottom.xaxis.set_major_locator(MaxNLocator(integer=True))
+    fig.savefig(path, format="png", dpi=100, metadata={"Software": None})
