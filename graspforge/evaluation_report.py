@@ -207,8 +207,9 @@ def sr_per_type(path: Path, summary: dict[str, Any], type_names: Sequence[str]) 
 
 
 def score_vs_success(path: Path, attempts: pa.Table, labels: Sequence[str], bins: int = 5) -> None:
-    """Per variant, the success rate of its attempts in ``bins`` equal-count score bins, lowest scores
-    first, drawn as connected points; a variant whose attempts share one score is one point."""
+    """Per variant, the success rate of its attempts in ``bins`` equal-count score bins (fewer attempts: one
+    bin each), each drawn at its middle score rank from 0 (lowest) to 1, as connected points; a variant
+    whose attempts share one score is one point."""
     fig, ax = _figure(9.5, 4.5)
     for i, label in enumerate(labels):
         a = attempts.filter(pc.equal(attempts.column("variant"), label))
@@ -219,14 +220,12 @@ def score_vs_success(path: Path, attempts: pa.Table, labels: Sequence[str], bins
         order = np.argsort(score, kind="stable")
         n_bins = 1 if np.ptp(score) == 0 else min(bins, len(order))  # one score (the oracle's): one point
         parts = [p for p in np.array_split(order, n_bins) if len(p)]
-        x = np.arange(1, len(parts) + 1) if len(parts) > 1 else np.array([(bins + 1) / 2])
+        x = (np.arange(len(parts)) + 0.5) / len(parts)  # each bin at its middle score rank, 0 (lowest) to 1
         ax.plot(x, [100 * success[p].mean() for p in parts], marker="o", color=_colour(i),
                 label=f"{label} ({a.num_rows} attempts)")
-    ax.set_xticks(np.arange(1, bins + 1), [f"{k}\n{'lowest' if k == 1 else 'highest' if k == bins else ''}"
-                                           for k in range(1, bins + 1)])
-    ax.set(title=f"Success rate against score ({bins} equal-count score bins per variant)",
-           xlabel="score bin (a variant with one score: one point in the middle)", ylabel="success %",
-           ylim=(-3, 103), xlim=(0.5, bins + 0.5))
+    ax.set(title=f"Success rate against score (up to {bins} equal-count score bins per variant)",
+           xlabel="score rank within the variant (0: lowest, 1: highest; one score: one point at 0.5)",
+           ylabel="success %", ylim=(-3, 103), xlim=(0, 1))
     ax.grid(True, alpha=0.3)
     _legend(ax)
     fig.savefig(path, format="png", dpi=100, metadata={"Software": None})
