@@ -61,6 +61,9 @@ def test_train_writes_a_model_the_predictor_loads(labelled: Workspace) -> None:
     assert model.counts["train_views"] == 2 and model.counts["val_views"] == 1  # 3 scenes, split by scene
     steps, epochs = reader.steps(), reader.epochs()
     assert steps.num_rows == 2 and epochs.num_rows == 2  # one batch of the 2 training views per epoch
+    seconds = reader.epoch_seconds()  # measured, apart from the results
+    assert "seconds" not in epochs.column_names and seconds.column("epoch").to_pylist() == [0, 1]
+    assert all(s > 0 for s in seconds.column("seconds").to_pylist())
     assert np.all(np.isfinite(steps.column("total").to_numpy()))
     assert (model.path / "metrics/loss_curve.png").read_bytes()[:4] == b"\x89PNG"
     timing = json.loads((model.path / "manifest.json").read_text())["summary"]["timing"]
@@ -87,8 +90,28 @@ def test_predict_command_reads_a_cloud_file(labelled: Workspace, tmp_path: Path)
     grasps = json.loads((tmp_path / "g.json").read_text())
     assert 0 < len(grasps) <= 3 and len(grasps[0]["theta"]) == 20
     (tmp_path / "bad.npy").write_bytes(b"not an array")
-    bad = subprocess.run([*base, str(tmp_path / "bad.npy")], env=subprocess_env(), capture_output=True, text=True)
-    assert bad.returncode == 3 and "bad.npy" in bad.stderr and "Traceback" not in bad.stderr
+    (tmp_path / "bad.ply").write_text("solid cube\nendsolid cube\n")  # an ASCII STL, not a PLY
+    for name in ("bad.npy", "bad.ply"):
+        bad = subprocess.run([*base, str(tmp_path / name)], env=subprocess_env(), capture_output=True, text=True)
+        assert bad.returncode == 3 and name in bad.stderr, bad.stderr
+        assert "internal error" not in bad.stderr and len(bad.stderr.strip().splitlines()) == 1
+    negative = subprocess.run([*base, str(tmp_path / "cloud.npy"), "--top-k", "-3"], env=subprocess_env(),
+                              capture_output=True, text=True)
+    assert negative.returncode == 2 and "--top-k" in negative.stderr and "grasps" not in negative.stdout
+
+
+def test_predict_names_damaged_weights_and_exits_5(labelled: Workspace, tmp_path: Path) -> None:
+    if not list(labelled.root.glob("train/*/manifest.json")):
+        run_stage(TrainStage(), TrainConfig(**TINY), labelled, executor=LocalExecutor(1))
+    shutil.copytree(labelled.root, tmp_path / "ws", ignore=shutil.ignore_patterns(".cache"))
+    weights = ModelReader(Workspace(tmp_path / "ws").resolve("train:latest")).weights_path
+    weights.write_bytes(weights.read_bytes()[:1000])
+    np.save(tmp_path / "cloud.npy", np.random.default_rng(0).uniform(-0.1, 0.1, (500, 3)))
+    done = subprocess.run([sys.executable, "-m", "graspforge", "-w", str(tmp_path / "ws"), "predict", "train:latest",
+                           str(tmp_path / "cloud.npy")], env=subprocess_env(), capture_output=True, text=True)
+    assert done.returncode == 5, done.stderr
+    assert "weights.safetensors" in done.stderr and "graspforge artifacts audit" in done.stderr
+    assert "internal error" not in done.stderr and "Traceback" not in done.stderr
 
 
 def test_a_killed_training_resumes_to_the_same_weights(labelled: Workspace, tmp_path: Path) -> None:
@@ -113,6 +136,9 @@ def test_a_killed_training_resumes_to_the_same_weights(labelled: Workspace, tmp_
     interrupted = ModelReader(Workspace(tmp_path / "b").resolve("train:latest"))
     straight = ModelReader(Workspace(tmp_path / "a").resolve("train:latest"))
     assert interrupted.artifact.id == straight.artifact.id
+    # equal results: the measured epoch times differ and sit under measurements/, out of the content hash
+    assert interrupted.artifact.manifest["content_hash"] == straight.artifact.manifest["content_hash"]
+    assert interrupted.epoch_seconds().num_rows == straight.epoch_seconds().num_rows == 4
     a, b = load_file(straight.weights_path), load_file(interrupted.weights_path)
     assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
 
