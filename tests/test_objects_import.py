@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import manifold3d
 import numpy as np
 import pyarrow.parquet as pq
 import pytest
@@ -142,6 +143,9 @@ def test_skip_invalid_builds_the_rest_and_lists_the_refused(tmp_path: Path, smal
     assert 0 < rows["can_no_cap"]["repair_max_deviation_m"] <= TOL.bound_m(0.115)
     assert reader.object("jar_two_shells").repair.method == "united"
     assert reader.artifact.counts["refused"] == 2
+    repaired = reader.artifact.manifest["summary"]["repaired"]
+    assert repaired["can_no_cap"] == {"method": "remeshed",
+                                      "max_deviation_mm": round(1000 * rows["can_no_cap"]["repair_max_deviation_m"], 3)}
 
 
 def test_an_open_sheet_is_refused_as_enclosing_nothing() -> None:
@@ -244,3 +248,65 @@ def test_gltf_with_separate_buffers_imports_and_its_buffers_are_hashed(tmp_path:
     (tmp_path / "model.gltf").write_bytes(b"\x89PNG\r\n\x1a\n" + bytes(64))  # not JSON
     with pytest.raises(InvalidInputError, match=r"mesh 'model.gltf' is not a glTF JSON file \("):
         load_manifest(manifest_path)
+
+
+def _mesh(solid: manifold3d.Manifold) -> trimesh.Trimesh:
+    out = solid.to_mesh()
+    return trimesh.Trimesh(np.asarray(out.vert_properties, dtype=np.float64)[:, :3], out.tri_verts, process=True)
+
+
+def _without(mesh: trimesh.Trimesh, drop: np.ndarray) -> trimesh.Trimesh:
+    return trimesh.Trimesh(mesh.vertices, mesh.faces[~drop], process=True)
+
+
+def _lidless_can() -> tuple[trimesh.Trimesh, float]:
+    """An 85 x 50 mm can without its lid (64 open edges) and the closed can's volume, m^3."""
+    can = _mesh(manifold3d.Manifold.cylinder(0.05, 0.0425, 0.0425, 64))
+    return _without(can, (can.face_normals[:, 2] > 1 - 1e-9) & (can.triangles_center[:, 2] > 0.049)), can.volume
+
+
+def _open_mug() -> tuple[trimesh.Trimesh, float]:
+    """A 120 mm mug with 2 mm walls and a handle whose rim is missing (the wall open between its inner and outer
+    side: two loops, 96 open edges) and the volume of the mug with its rim, m^3."""
+    cylinder = manifold3d.Manifold.cylinder
+    ring = cylinder(0.012, 0.035, 0.035, 32, center=True) - cylinder(0.014, 0.027, 0.027, 32, center=True)
+    handle = ring.rotate((90.0, 0.0, 0.0)).translate((0.045, 0.0, 0.06)) - cylinder(0.12, 0.039, 0.039, 48)
+    mug = _mesh(cylinder(0.12, 0.04, 0.04, 48) - cylinder(0.12, 0.038, 0.038, 48).translate((0, 0, 0.002)) + handle)
+    return _without(mug, (mug.face_normals[:, 2] > 1 - 1e-9) & (mug.triangles_center[:, 2] > 0.1199)), mug.volume
+
+
+def _brick_missing_face() -> tuple[trimesh.Trimesh, float]:
+    """A 64 x 32 mm toy brick with eight studs, its -y side (subdivided: 8 open edges) missing, and its volume."""
+    studs = [manifold3d.Manifold.cylinder(0.0034, 0.0048, 0.0048, 16).translate((0.008 + 0.016 * i, 0.008 + 0.016 * j,
+                                                                                 0.0192))
+             for i in range(4) for j in range(2)]
+    body = manifold3d.Manifold.cube((0.064, 0.032, 0.0192))
+    brick = _mesh(manifold3d.Manifold.batch_boolean([body, *studs], manifold3d.OpType.Add)).subdivide()
+    return _without(brick, brick.face_normals[:, 1] < -1 + 1e-9), brick.volume
+
+
+@pytest.mark.parametrize("shape", [_lidless_can, _open_mug, _brick_missing_face])
+def test_an_open_mesh_with_a_solid_reading_is_closed_within_the_bound(shape) -> None:
+    mesh, volume = shape()
+    bound = TOL.bound_m(float(np.max(mesh.extents)))
+    solid, repair = make_solid(mesh, bound)
+    assert repair.method == "remeshed" and "open edges" in repair.defects
+    assert 0 < repair.max_deviation_m <= bound
+    assert solid.is_watertight and solid.body_count == 1
+    assert solid.volume == pytest.approx(volume, rel=0.1)  # the hole is closed: no thickened shell, no filled cavity
+
+
+def test_a_sheet_without_a_solid_reading_is_refused_in_one_line(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    x, y = np.meshgrid(np.linspace(0, 0.1, 21), np.linspace(0, 0.1, 21))
+    vertices = np.stack([x.ravel(), y.ravel(), 0.01 * np.sin(2 * np.pi * x.ravel() / 0.05)], axis=1)
+    corners = [i * 21 + j for i in range(20) for j in range(20)]
+    faces = [[a, a + 1, a + 22] for a in corners] + [[a, a + 22, a + 21] for a in corners]
+    trimesh.Trimesh(vertices, faces).export(tmp_path / "corrugated.stl")  # closed by a fan: pockets wound both ways
+    entry = replace(ENTRIES["can_no_cap"], mesh_path=tmp_path / "corrugated.stl", scale=1.0)
+    with pytest.raises(InvalidInputError) as info:
+        validate_entry(entry, TOL)
+    assert str(info.value) == (f"{tmp_path / 'corrugated.stl'}: object 'can_no_cap': closing its open edges (80 open "
+                               "edges) leaves regions wound inside out (generalized winding number below -1/2): "
+                               "no clear solid")

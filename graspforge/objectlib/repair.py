@@ -10,17 +10,20 @@ surface moved (metres, the mesh file's frame after scaling):
 2. ``cleaned``: zero-area and duplicate faces are dropped, 3- and 4-edge holes filled and the
    winding made consistent per shell (trimesh); the result is used when that closes every shell.
 3. ``united``: closed but overlapping shells are united with manifold3d (exact booleans).
-4. ``remeshed``: anything else becomes the zero level of a signed distance on a grid (libigl; inside
-   where the generalized winding number exceeds 1/2, which closes a hole with the surface spanning
-   it) extracted by marching cubes and decimated (libigl ``qslim``). The grid is refined until the
-   deviation is within the tolerance or the grid would exceed ``MAX_GRID_CELLS`` cells a side.
+4. ``remeshed``: anything else has each loop of open edges closed by a fan wound against the loop
+   (a missing lid becomes a lid, a wall open between its two sides gets its rim back) and becomes
+   the zero level of a signed distance on a grid (libigl; inside where the generalized winding
+   number of the closed surface exceeds 1/2) extracted by marching cubes and decimated (libigl
+   ``qslim``). The grid is refined until the deviation is within the tolerance or the grid would
+   exceed ``MAX_GRID_CELLS`` cells a side.
 
 The deviation is a symmetric Hausdorff distance measured on vertices and ``DEVIATION_SAMPLES``
-seeded surface samples of each mesh: between the result and the cleaned input closed by a fan over
-each hole. Input surface inside the solid (winding number above 3/4, e.g. the walls of overlapping
-shells) bounds nothing and is not compared. A mesh that cannot be a solid (all vertices in one
-plane, or no enclosed volume) or whose repair deviates more than the tolerance is refused with a
-:class:`NotASolidError` saying why.
+seeded surface samples of each mesh: between the result and the cleaned input closed by those
+fans. Input surface inside the solid (winding number above 3/4, e.g. the walls of overlapping
+shells) bounds nothing and is not compared, nor are fans that cancel each other. A mesh that
+cannot be a solid (all vertices in one plane, no enclosed volume, or regions wound inside out
+once its holes are closed, such as a corrugated sheet) or whose repair deviates more than the
+tolerance is refused with a :class:`NotASolidError` saying why.
 """
 
 from __future__ import annotations
@@ -34,7 +37,7 @@ from scipy.sparse.csgraph import connected_components
 
 from graspforge.objectlib.types import Repair
 
-REPAIR_VERSION = 1  # bump when make_solid's output changes for the same input (keys the repair cache)
+REPAIR_VERSION = 2  # bump when make_solid's output changes for the same input (keys the repair cache)
 FLAT_RELATIVE = 1e-6  # a mesh thinner than this fraction of its size is a surface, not a solid
 MIN_VOLUME_M3 = 1e-9  # 1 mm^3: below this a mesh encloses no volume
 INTERIOR_WINDING = 0.75  # input surface with a winding number above this lies inside the solid
@@ -167,8 +170,9 @@ def _winding(vertices: np.ndarray, faces: np.ndarray, points: np.ndarray) -> np.
 
 
 def _grid_inside(vertices: np.ndarray, faces: np.ndarray, nodes: np.ndarray, distance: np.ndarray,
-                 pitch: float) -> np.ndarray:
-    """Inside mask of grid ``nodes`` (nx, ny, nz, 3) m with unsigned ``distance`` (nx, ny, nz) m to the surface.
+                 pitch: float) -> tuple[np.ndarray, bool]:
+    """Inside mask of grid ``nodes`` (nx, ny, nz, 3) m with unsigned ``distance`` (nx, ny, nz) m to the surface, and
+    whether a winding number computed was below -1/2 (a region wound inside out).
 
     Winding numbers are exact on every ``COARSE_STRIDE``-th node; halving the stride, a new node takes
     the side of its coarse cell when all 8 corners agree and the node is farther from the surface than
@@ -178,8 +182,9 @@ def _grid_inside(vertices: np.ndarray, faces: np.ndarray, nodes: np.ndarray, dis
     known = np.zeros(distance.shape, dtype=bool)
     s = COARSE_STRIDE
     coarse = (slice(None, None, s),) * 3
-    inside[coarse] = _winding(vertices, faces, nodes[coarse].reshape(-1, 3)).reshape(inside[coarse].shape) > 0.5
-    known[coarse] = True
+    winding = _winding(vertices, faces, nodes[coarse].reshape(-1, 3))
+    inside[coarse], known[coarse] = winding.reshape(inside[coarse].shape) > 0.5, True
+    inverted = bool((winding < -0.5).any())
     while s > 1:
         half = s // 2
         fine = (slice(None, None, half),) * 3
@@ -194,14 +199,16 @@ def _grid_inside(vertices: np.ndarray, faces: np.ndarray, nodes: np.ndarray, dis
         inherit = ~sub_known & uniform[ci, cj, ck] & far
         compute = ~sub_known & ~inherit
         sub_inside[inherit] = side[ci, cj, ck][inherit]
-        sub_inside[compute] = _winding(vertices, faces, nodes[fine][compute]) > 0.5
+        winding = _winding(vertices, faces, nodes[fine][compute])
+        sub_inside[compute], inverted = winding > 0.5, inverted or bool((winding < -0.5).any())
         inside[fine], known[fine] = sub_inside, True
         s = half
-    return inside
+    return inside, inverted
 
 
-def _marching_cubes(mesh: trimesh.Trimesh, pitch: float) -> trimesh.Trimesh:
-    """The zero level of the winding-number-signed distance to ``mesh`` on a grid of ``pitch`` m."""
+def _marching_cubes(mesh: trimesh.Trimesh, pitch: float) -> tuple[trimesh.Trimesh, bool]:
+    """The zero level of the winding-number-signed distance to ``mesh`` on a grid of ``pitch`` m, and whether a
+    region of the grid is wound inside out (see :func:`_grid_inside`)."""
     pad = (2.0 + GRID_SHIFT) * pitch
     lo = mesh.bounds[0] - pad
     cells = np.ceil((mesh.bounds[1] + pad - lo) / pitch / COARSE_STRIDE).astype(int) * COARSE_STRIDE
@@ -210,12 +217,12 @@ def _marching_cubes(mesh: trimesh.Trimesh, pitch: float) -> trimesh.Trimesh:
     faces = np.asarray(mesh.faces, dtype=np.int64)
     squared, _, _ = igl.point_mesh_squared_distance(nodes.reshape(-1, 3), mesh.vertices, faces)
     distance = np.sqrt(squared).reshape(nodes.shape[:3])
-    inside = _grid_inside(mesh.vertices, faces, nodes, distance, pitch)
+    inside, inverted = _grid_inside(mesh.vertices, faces, nodes, distance, pitch)
     signed = np.where(inside, -distance, distance)
     grid = np.stack([nodes[..., i].ravel(order="F") for i in range(3)], axis=1)  # libigl: index x + nx * (y + ny * z)
     nx, ny, nz = (int(n) for n in signed.shape)
     vertices, tris, _ = igl.marching_cubes(signed.ravel(order="F"), grid, nx, ny, nz, 0.0)
-    return trimesh.Trimesh(vertices, tris, process=True)
+    return trimesh.Trimesh(vertices, tris, process=True), inverted
 
 
 def decimate(mesh: trimesh.Trimesh, max_faces: int = MAX_REMESH_FACES) -> trimesh.Trimesh:
@@ -231,8 +238,12 @@ def decimate(mesh: trimesh.Trimesh, max_faces: int = MAX_REMESH_FACES) -> trimes
 def _remesh(cleaned: trimesh.Trimesh, defects: str, tolerance_m: float) -> tuple[trimesh.Trimesh, Repair]:
     size = float(np.max(cleaned.extents))
     pitch = max(min(tolerance_m, size / GRID_CELLS), size / MAX_GRID_CELLS)
+    closed, _ = _close(cleaned)
     while True:
-        raw = _marching_cubes(cleaned, pitch)
+        raw, inverted = _marching_cubes(closed, pitch)
+        if inverted:
+            raise NotASolidError(f"closing its open edges ({defects}) leaves regions wound inside out (generalized "
+                                 "winding number below -1/2): no clear solid")
         with np.errstate(invalid="ignore", divide="ignore"):
             volume = float(raw.volume) if len(raw.faces) else 0.0
         if abs(volume) < MIN_VOLUME_M3 or not raw.is_watertight:
@@ -255,24 +266,40 @@ def _check_tolerance(deviation: float, tolerance_m: float, how: str) -> None:
                              "repair_tolerance_fraction)")
 
 
-def _hole_fans(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
-    """``mesh`` plus, for each loop of open edges, a fan of triangles from the loop's centroid."""
-    edges = mesh.edges_sorted[trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)]
-    if len(edges) == 0:
-        return mesh
-    n = len(mesh.vertices)
-    graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    _, label = connected_components(graph, directed=False)
-    loops = np.unique(label[edges[:, 0]], return_inverse=True)[1]
-    centroids = np.stack([mesh.vertices[np.unique(edges[loops == k])].mean(axis=0) for k in range(loops.max() + 1)])
-    fans = np.column_stack([edges, n + loops])
-    return trimesh.Trimesh(np.vstack([mesh.vertices, centroids]), np.vstack([mesh.faces, fans]), process=False)
+def _close(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, int]:
+    """``mesh`` with each loop of open edges closed by a fan from the loop's centroid, and its face count.
+
+    Each fan triangle runs its open edge against the face that edge bounds, so every edge of the
+    result bounds faces in both directions and its generalized winding number is 1 inside and 0
+    outside, even where fans overlap or cross the surface (the two rim circles of a wall open
+    between its inner and outer side: their fans cancel over the cavity). The whole is inverted if
+    it encloses negative volume. The fans follow the ``len(mesh.faces)`` faces of ``mesh``.
+    """
+    count = len(mesh.faces)
+    open_rows = trimesh.grouping.group_rows(mesh.edges_sorted, require_count=1)
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    if len(open_rows):
+        edges = np.asarray(mesh.edges, dtype=np.int64)[open_rows]  # directed as in their faces
+        n = len(vertices)
+        graph = coo_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
+        _, label = connected_components(graph, directed=False)
+        loops = np.unique(label[edges[:, 0]], return_inverse=True)[1]
+        centroids = np.stack([vertices[np.unique(edges[loops == k])].mean(axis=0) for k in range(loops.max() + 1)])
+        vertices = np.vstack([vertices, centroids])
+        faces = np.vstack([faces, np.column_stack([edges[:, 1], edges[:, 0], n + loops])])
+    triangles = vertices[faces]
+    if np.einsum("ij,ij->i", triangles[:, 0], np.cross(triangles[:, 1], triangles[:, 2])).sum() < 0:
+        faces = faces[:, ::-1]
+    return trimesh.Trimesh(vertices, faces, process=False), count
 
 
-def _points(mesh: trimesh.Trimesh) -> np.ndarray:
-    """Vertices and ``DEVIATION_SAMPLES`` seeded surface samples of ``mesh``, (N, 3) m."""
-    samples, _ = trimesh.sample.sample_surface(mesh, DEVIATION_SAMPLES, seed=0)
-    return np.vstack([mesh.vertices, samples])
+def _points(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices and ``DEVIATION_SAMPLES`` seeded surface samples of ``mesh``, (N, 3) m, and a face of each (N,)."""
+    samples, face = trimesh.sample.sample_surface(mesh, DEVIATION_SAMPLES, seed=0)
+    vertex_face = np.full(len(mesh.vertices), len(mesh.faces), dtype=np.int64)  # unreferenced: past the last face
+    np.minimum.at(vertex_face, np.asarray(mesh.faces).ravel(), np.repeat(np.arange(len(mesh.faces)), 3))
+    return np.vstack([mesh.vertices, samples]), np.concatenate([vertex_face, face])
 
 
 def _distances(points: np.ndarray, mesh: trimesh.Trimesh) -> np.ndarray:
@@ -281,14 +308,17 @@ def _distances(points: np.ndarray, mesh: trimesh.Trimesh) -> np.ndarray:
 
 
 def surface_deviation(source: trimesh.Trimesh, result: trimesh.Trimesh) -> float:
-    """Symmetric Hausdorff distance (m, on vertices and samples) between ``result`` and ``source``, holes fanned.
+    """Symmetric Hausdorff distance (m, on vertices and samples) between ``result`` and ``source`` closed by fans.
 
-    ``source`` points whose winding number w.r.t. the fanned source exceeds ``INTERIOR_WINDING``
-    lie inside the solid and are left out.
+    Points of the closed source (see :func:`_close`) are compared where they bound its solid: source
+    points whose winding number exceeds ``INTERIOR_WINDING`` lie inside and are left out, and so are
+    fan points with a winding number outside (1 - ``INTERIOR_WINDING``, ``INTERIOR_WINDING``] (fans
+    that cancel each other).
     """
-    reference = _hole_fans(source)
-    ref_points = _points(reference)
-    boundary = _winding(reference.vertices, np.asarray(reference.faces, dtype=np.int64), ref_points) <= INTERIOR_WINDING
-    forward = _distances(ref_points[boundary], result)
-    backward = _distances(_points(result), reference)
+    reference, count = _close(source)
+    ref_points, face = _points(reference)
+    winding = _winding(reference.vertices, np.asarray(reference.faces, dtype=np.int64), ref_points)
+    bounding = (winding <= INTERIOR_WINDING) & ((face < count) | (winding > 1.0 - INTERIOR_WINDING))
+    forward = _distances(ref_points[bounding], result)
+    backward = _distances(_points(result)[0], reference)
     return float(max(forward.max(initial=0.0), backward.max(initial=0.0)))

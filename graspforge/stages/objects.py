@@ -88,9 +88,7 @@ class ObjectsStage(Stage):
 
     name = "objects"
     schema_version = ObjectsReader.schema_version
-    #: 2: CoACD decomposes mesh files of over 2,000 faces decimated to 2,000 (``COACD_MAX_FACES``); every
-    #: smaller mesh, and so every object of the default library, gets the same parts as in 1.
-    code_version = 2
+    code_version = 3
     config_type = ObjectsConfig
 
     def bind(self, config: ObjectsConfig, workspace: Workspace, input_ids: dict[str, str]) -> ObjectsConfig:
@@ -147,7 +145,11 @@ class ObjectsStage(Stage):
             "repaired": sum(1 for r in rows if r["repair_method"] != "none"),
             "refused": len(refused),
         }
-        summary = {"per_category": dict(sorted(categories.items())), "refused": {e.id: reason for e, reason in refused}}
+        repaired = {r["id"]: {"method": r["repair_method"],
+                              "max_deviation_mm": round(1000 * r["repair_max_deviation_m"], 3)}
+                    for r in rows if r["repair_method"] != "none"}
+        summary = {"per_category": dict(sorted(categories.items())), "repaired": repaired,
+                   "refused": {e.id: reason for e, reason in refused}}
         tables = {"objects": table_version(OBJECTS_TABLE), "objects_refused": table_version(REFUSED_TABLE)}
         return FinalizeResult(counts=counts, summary=summary, tables=tables)
 
