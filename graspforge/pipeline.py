@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from graspforge.config import config_from_dict, load_yaml_as
+from graspforge.console import log
 from graspforge.errors import GraspforgeError, InvalidInputError
 from graspforge.executors import Executor
 from graspforge.runner import Plan, RunResult, check_references, plan_stage, run_stage
@@ -191,7 +192,8 @@ class StepPlan:
     units_total: int | None = None
     work_items: int | None = None  # still to do; None when it cannot be told
     estimated: bool = False  # units/work items are estimates (the step waits for inputs)
-    seconds_per_item: float | None = None  # per core, from the newest measured run of the stage
+    seconds_per_item: float | None = None  # per core: the newest measured run of the stage, else the reference
+    rate_source: str | None = None  # "workspace" or "reference" (REFERENCE_RATES); None: no rate known
 
 
 def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | None = None,
@@ -206,7 +208,7 @@ def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | 
     estimates: dict[str, tuple[int, int]] = {}  # step name -> (units, work items) still to do
     out: list[StepPlan] = []
     for step in selected:
-        rate = seconds_per_item(workspace, step.stage)
+        rate, source = step_rate(workspace, step.stage)
         try:
             plan = plan_step(step, workspace, ids)
         except GraspforgeError:
@@ -217,7 +219,7 @@ def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | 
                 continue
             estimates[step.name] = guess
             out.append(StepPlan(step, StepState.WAITS, units_todo=guess[0], units_total=guess[0],
-                                work_items=guess[1], estimated=True, seconds_per_item=rate))
+                                work_items=guess[1], estimated=True, seconds_per_item=rate, rate_source=source))
             continue
         ids[step.name] = plan.artifact_id
         built = workspace.find(step.stage, plan.artifact_id) is not None
@@ -228,7 +230,9 @@ def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | 
         all_items = plan.stage.work_items(plan.config, plan.inputs, plan.units)
         estimates[step.name] = (len(plan.units), all_items) if state is StepState.TO_RUN else (0, 0)
         out.append(StepPlan(step, state, plan.artifact_id, len(todo), len(plan.units), items,
-                            seconds_per_item=rate))
+                            seconds_per_item=rate, rate_source=source))
+    for line in describe_rates(out):
+        log.info("%s", line)
     return out
 
 
@@ -239,3 +243,57 @@ def seconds_per_item(workspace: Workspace, stage: str) -> float | None:
         return None
     m = past[-1].manifest
     return m["unit_seconds"] / m["work_items"]
+
+
+REFERENCE_RATES = Path(__file__).with_name("reference_rates.yaml")
+
+
+@dataclass
+class ReferenceRate:
+    """A stage's core-seconds per work item measured with the project: on which machine, when, at which commit."""
+
+    stage: str
+    seconds_per_item: float
+    item: str
+    machine: str
+    date: str
+    commit: str
+    command: str
+
+
+@dataclass
+class ReferenceRates:
+    """The file of shipped reference rates (``REFERENCE_RATES``)."""
+
+    rates: list[ReferenceRate]
+
+
+def reference_rates() -> dict[str, ReferenceRate]:
+    """The shipped reference rates by stage name."""
+    return {r.stage: r for r in load_yaml_as(ReferenceRates, REFERENCE_RATES).rates}
+
+
+def step_rate(workspace: Workspace, stage: str) -> tuple[float | None, str | None]:
+    """Core-seconds per work item of ``stage`` and where it comes from: the workspace's newest measured run
+    (``"workspace"``), else the shipped reference (``"reference"``); ``(None, None)`` when neither has one."""
+    measured = seconds_per_item(workspace, stage)
+    if measured is not None:
+        return measured, "workspace"
+    reference = reference_rates().get(stage)
+    return (None, None) if reference is None else (reference.seconds_per_item, "reference")
+
+
+def describe_rates(plans: list[StepPlan]) -> list[str]:
+    """Lines saying which rate each step's core-hours use: measured in the workspace or the shipped reference
+    (with its machine, date and commit)."""
+    lines = []
+    measured = [p.step.name for p in plans if p.rate_source == "workspace"]
+    if measured:
+        lines.append(f"rates measured in this workspace: {', '.join(measured)}")
+    references = reference_rates()
+    for p in plans:
+        if p.rate_source == "reference":
+            r = references[p.step.stage]
+            lines.append(f"rate of {p.step.name}: shipped reference {1 / r.seconds_per_item:,.3g} {r.item}s/s/core "
+                         f"({r.machine}; {r.date}, commit {r.commit}: {r.command})")
+    return lines
