@@ -31,10 +31,10 @@ from graspforge.artifacts.objects import ObjectsReader
 from graspforge.executors import LocalExecutor
 from graspforge.hand import load_hand
 from graspforge.runner import run_stage
-from graspforge.sampling import REFERENCE_SWITCH, farthest_point_sampling
+from graspforge.sampling import REFERENCE_SWITCH, farthest_point_sampling, sample_object
 from graspforge.sim import GraspSimulator, Protocol, SimObject
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
-from graspforge.stages.sample import SampleConfig, sample_object
+from graspforge.stages.sample import SampleConfig
 from graspforge.store import Workspace
 from graspforge.transforms import quat_to_matrix
 
@@ -66,7 +66,7 @@ def probe(record, args) -> None:
     idx = rim_points(points, normals, args.points)
     config = SampleConfig(num_points=len(idx), depths=args.depths, depth_step_m=args.depth_step,
                           rotations=args.rotations)
-    c = sample_object(hand, config, points[idx], normals[idx], record.parts, 0)
+    c = sample_object(hand, config.grid, points[idx], normals[idx], record.parts, 0)
     k, d, r, t = len(c.points), len(c.depths), len(c.angles), len(c.type_indices)
     pruned = c.pruned.reshape(k, d, r, t)
     jobs, where = [], []

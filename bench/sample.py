@@ -20,12 +20,13 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from graspforge.artifacts.base import write_table  # noqa: E402
-from graspforge.artifacts.candidates import CANDIDATES_TABLE  # noqa: E402
+from graspforge.artifacts.candidates import CANDIDATES_TABLE, candidate_columns  # noqa: E402
 from graspforge.hand import load_hand  # noqa: E402
 from graspforge.objectlib.build import build_object  # noqa: E402
 from graspforge.objectlib.manifest import load_manifest  # noqa: E402
 from graspforge.objectlib.types import RepairTolerance  # noqa: E402
-from graspforge.stages.sample import SampleConfig, candidate_columns, sample_object  # noqa: E402
+from graspforge.sampling import sample_object  # noqa: E402
+from graspforge.stages.sample import SampleConfig  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 LIBRARY_OBJECTS = 179
@@ -50,7 +51,8 @@ def main() -> None:
             record = build_object(entries[object_id], surface_samples=2048, seed=0, cache_dir=None,
                                   tolerance=RepairTolerance())
             cpu, wall = time.process_time(), time.perf_counter()
-            c = sample_object(hand, config, record.surface_points, record.surface_normals, record.parts, start=0)
+            c = sample_object(hand, config.grid, record.surface_points, record.surface_normals, record.parts,
+                              start=0)
             cpu, wall = time.process_time() - cpu, time.perf_counter() - wall
             write = time.process_time()
             path = Path(tmp) / f"{object_id}.parquet"

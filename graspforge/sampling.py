@@ -1,5 +1,6 @@
-"""Pure functions of grasp-candidate sampling (paper §IV-A): grasp points, approach frames,
-wrist poses and the open-hand penetration pre-filter. No stage code; see docs/sample.md.
+"""Grasp-candidate sampling (paper §IV-A): grasp points, approach frames, wrist poses, the open-hand
+penetration pre-filter and one object's candidate grid (:func:`sample_object`). No stage code; see
+docs/sample.md.
 
 Frames and units: everything is in the object frame (origin at the centre of mass), metres,
 radians; quaternions are unit (w, x, y, z) with w >= 0. The palm frame is the hand's root
@@ -33,11 +34,14 @@ from scipy.spatial import cKDTree
 from graspforge.hand.collision import fcl_geometry
 from graspforge.hand.kinematics import forward_kinematics
 from graspforge.hand.spec import HandSpec
+from graspforge.transforms import matrix_to_quat
 
 #: Above this |a . z| the rotation reference is built from object +x instead of +z.
 REFERENCE_SWITCH = 0.9
 #: Candidates per vectorised broad-phase block (bounds memory to ~ block * G * P * 3 floats).
 BLOCK = 2048
+#: Why a candidate is pruned: its hand, in the type's open pose, already penetrates the object.
+PRUNE_OPEN_HAND = "open_hand_penetrates"
 
 
 def farthest_point_sampling(points: np.ndarray, k: int, start: int) -> np.ndarray:
@@ -274,3 +278,97 @@ def open_hand_penetration(hand: OpenHand, parts: ConvexParts, wrist_pos: np.ndar
                 if depth > out[lo + n]:
                     out[lo + n] = depth
     return out
+
+
+@dataclass(frozen=True)
+class SampleGrid:
+    """The candidate grid of an object: ``num_points`` grasp points x ``depths`` (``depth_start_m`` + i *
+    ``depth_step_m``, m) x ``rotations`` (360 / rotations degrees apart) x ``grasp_types``; rotation 0 from
+    ``rotation_reference`` (``object`` or ``curvature``: surface samples within ``curvature_radius_m`` m whose
+    normals' tangential RMS reaches ``curvature_min_spread``); an open hand deeper than
+    ``penetration_tolerance_m`` m in the object is pruned. The sample stage's config gives it (``SampleConfig.grid``).
+    """
+
+    num_points: int
+    depths: int
+    depth_step_m: float
+    depth_start_m: float
+    rotations: int
+    grasp_types: tuple[str, ...]
+    rotation_reference: str
+    curvature_radius_m: float
+    curvature_min_spread: float
+    penetration_tolerance_m: float
+
+
+@dataclass(frozen=True)
+class ObjectCandidates:
+    """The candidate grid of one object, in candidate order (K points, D depths, R rotations, T types).
+
+    ``point_indices`` (K,) into the surface samples; ``points``/``normals`` (K, 3) float64
+    object frame; ``depths`` (D,) m; ``angles`` (R,) rad; ``type_indices`` (T,) into
+    ``hand.grasp_type_names``, ascending; ``wrist_pos`` (K, D, R, T, 3) m (each type's own grasp centre); ``wrist_quat``
+    (K, R, T, 4) wxyz (each type's own frames); ``penetration`` (K*D*R*T,) m and ``pruned`` (K*D*R*T,) bool.
+    """
+
+    point_indices: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    depths: np.ndarray
+    angles: np.ndarray
+    type_indices: np.ndarray
+    wrist_pos: np.ndarray
+    wrist_quat: np.ndarray
+    penetration: np.ndarray
+    pruned: np.ndarray
+
+
+def sample_object(hand: HandSpec, config: SampleGrid, surface_points: np.ndarray, surface_normals: np.ndarray,
+                  parts: list[np.ndarray], start: int) -> ObjectCandidates:
+    """Candidates of one object on the grid ``config`` from its surface samples (S, 3) and normals (S, 3), object
+    frame, and convex parts; ``start`` is the farthest-point-sampling start index."""
+    idx = farthest_point_sampling(surface_points, config.num_points, start)
+    points = np.asarray(surface_points, dtype=np.float64)[idx]
+    normals = np.asarray(surface_normals, dtype=np.float64)[idx]
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    angles = rotation_angles(config.rotations)
+    depths = depth_values(config.depths, config.depth_step_m, config.depth_start_m)
+    type_indices = np.array(sorted(hand.grasp_type_names.index(t) for t in config.grasp_types), dtype=np.int64)
+    names = [hand.grasp_type_names[t] for t in type_indices]
+    directions = None
+    if config.rotation_reference == "curvature":
+        directions = curvature_directions(points, normals, surface_points, surface_normals,
+                                          config.curvature_radius_m, config.curvature_min_spread)
+    # per type: palm orientations (K, R, 3, 3), and the key under which types share an open-hand check
+    rots, ref_keys = [], []
+    for name in names:
+        reference = None
+        if directions is not None:
+            reference = opposition_references(directions, normals, opposition_angle(hand, name))
+        rots.append(approach_frames(normals, angles, reference))
+        ref_keys.append(b"" if reference is None else reference.tobytes())
+    centres = [np.asarray(hand.grasp_types[t].grasp_centre, dtype=np.float64) for t in type_indices]
+    # (K, D, R, T, 3)
+    pos = np.stack([wrist_positions(points, rot, depths, g) for rot, g in zip(rots, centres)], axis=3)
+    k, d, r = pos.shape[:3]
+    convex = ConvexParts.build(parts)
+    by_pose: dict[bytes, np.ndarray] = {}  # types sharing open pose, grasp centre and frames share one check
+    columns = []
+    for i, t in enumerate(type_indices):
+        theta = hand.grasp_types[t].open
+        key = theta.tobytes() + centres[i].tobytes() + ref_keys[i]
+        if key not in by_pose:
+            flat_rot = np.broadcast_to(rots[i][:, None], (k, d, r, 3, 3)).reshape(-1, 3, 3)
+            by_pose[key] = open_hand_penetration(OpenHand.build(hand, theta), convex, pos[:, :, :, i].reshape(-1, 3),
+                                                 flat_rot, stop_above=config.penetration_tolerance_m)
+        columns.append(by_pose[key])
+    penetration = np.stack(columns, axis=1).reshape(-1)
+    quats = np.stack([matrix_to_quat(rot) for rot in rots], axis=2)  # (K, R, T, 4)
+    return ObjectCandidates(idx, points, normals, depths, angles, type_indices, pos, quats,
+                            penetration, penetration > config.penetration_tolerance_m)
+
+
+def candidate_ids(k: int, d: int, r: int, type_indices: np.ndarray, n_types: int) -> np.ndarray:
+    """(k*d*r*T,) int64 ids ``((point * d + depth) * r + rotation) * n_types + type``, in row order."""
+    grid = np.arange(k * d * r, dtype=np.int64)[:, None] * n_types + np.asarray(type_indices, dtype=np.int64)[None, :]
+    return grid.reshape(-1)

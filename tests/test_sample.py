@@ -14,15 +14,17 @@ from graspforge.sampling import (
     ConvexParts,
     OpenHand,
     approach_frames,
+    candidate_ids,
     curvature_directions,
     farthest_point_sampling,
     open_hand_penetration,
     opposition_angle,
     opposition_references,
     rotation_angles,
+    sample_object,
     wrist_positions,
 )
-from graspforge.stages.sample import SampleConfig, candidate_ids, sample_object
+from graspforge.stages.sample import SampleConfig
 from graspforge.transforms import matrix_to_quat, quat_to_matrix
 
 HAND = load_hand()
@@ -133,10 +135,10 @@ def test_opposition_references_put_each_types_thumb_to_finger_axis_along_the_dir
 def test_curvature_reference_turns_each_types_frames_and_keeps_the_grid() -> None:
     pts, normals = cylinder_samples(2000, 0.03, 0.15)
     parts = [trimesh.creation.cylinder(radius=0.03, height=0.15, sections=32).vertices]
-    plain = sample_object(HAND, SampleConfig(num_points=6, depths=2, rotations=4, rotation_reference="object"),
-                          pts, normals, parts, start=3)
-    turned = sample_object(HAND, SampleConfig(num_points=6, depths=2, rotations=4, rotation_reference="curvature"),
-                           pts, normals, parts, start=3)
+    grid = SampleConfig(num_points=6, depths=2, rotations=4, rotation_reference="object").grid
+    plain = sample_object(HAND, grid, pts, normals, parts, start=3)
+    turned = sample_object(HAND, dataclasses.replace(grid, rotation_reference="curvature"), pts, normals, parts,
+                           start=3)
     assert turned.wrist_quat.shape == (6, 4, 5, 4) and turned.pruned.shape == plain.pruned.shape
     assert np.array_equal(turned.points, plain.points) and np.array_equal(turned.depths, plain.depths)
     assert np.allclose(plain.wrist_quat[:, :, 0], plain.wrist_quat[:, :, 1])  # one frame for every type
@@ -150,7 +152,7 @@ def test_curvature_reference_turns_each_types_frames_and_keeps_the_grid() -> Non
 def test_candidate_grid_counts_and_ids() -> None:
     pts, normals = sphere_samples(300, 0.035)
     config = SampleConfig(num_points=12, depths=3, rotations=4, grasp_types=["medium_wrap", "pen_pinch"])
-    c = sample_object(HAND, config, pts, normals, box_parts(0.05), start=5)
+    c = sample_object(HAND, config.grid, pts, normals, box_parts(0.05), start=5)
     assert c.pruned.shape == (12 * 3 * 4 * 2,) and c.point_indices[0] == 5
     assert c.type_indices.tolist() == [1, 4]  # hand order, whatever the config order
     ids = candidate_ids(12, 3, 4, c.type_indices, 5)
@@ -158,8 +160,8 @@ def test_candidate_grid_counts_and_ids() -> None:
     k, d, r, t = np.unravel_index(np.arange(len(ids)), (12, 3, 4, 2))
     assert np.array_equal(ids, ((k * 3 + d) * 4 + r) * 5 + c.type_indices[t])
     # ids do not depend on which types were sampled
-    alone = sample_object(HAND, SampleConfig(num_points=12, depths=3, rotations=4, grasp_types=["pen_pinch"]),
-                          pts, normals, box_parts(0.05), start=5)
+    alone = sample_object(HAND, dataclasses.replace(config.grid, grasp_types=("pen_pinch",)), pts, normals,
+                          box_parts(0.05), start=5)
     assert set(candidate_ids(12, 3, 4, alone.type_indices, 5)) <= set(ids.tolist())
     assert np.array_equal(c.pruned.reshape(-1, 2)[:, 0], alone.pruned)
 
@@ -167,7 +169,7 @@ def test_candidate_grid_counts_and_ids() -> None:
 def test_each_type_uses_its_own_grasp_centre() -> None:
     pts, normals = sphere_samples(300, 0.035)
     config = SampleConfig(num_points=4, depths=3, rotations=4)
-    c = sample_object(HAND, config, pts, normals, box_parts(0.05), start=5)
+    c = sample_object(HAND, config.grid, pts, normals, box_parts(0.05), start=5)
     assert c.wrist_pos.shape == (4, 3, 4, 5, 3)
     rot = quat_to_matrix(c.wrist_quat)  # (K, R, T, 3, 3)
     for ti, t in enumerate(c.type_indices):
@@ -176,7 +178,7 @@ def test_each_type_uses_its_own_grasp_centre() -> None:
         assert np.allclose(centre, c.points[:, None, None] - c.depths[None, :, None, None] * c.normals[:, None, None],
                            atol=1e-12)
         alone = sample_object(HAND, SampleConfig(num_points=4, depths=3, rotations=4,
-                                                 grasp_types=[HAND.grasp_type_names[t]]),
+                                                 grasp_types=[HAND.grasp_type_names[t]]).grid,
                               pts, normals, box_parts(0.05), start=5)
         assert np.array_equal(alone.wrist_pos[:, :, :, 0], c.wrist_pos[:, :, :, ti])
         assert np.array_equal(alone.pruned, c.pruned.reshape(-1, 5)[:, ti])
@@ -185,10 +187,10 @@ def test_each_type_uses_its_own_grasp_centre() -> None:
 def test_open_hand_deep_in_a_big_box_is_pruned_and_far_outside_is_kept() -> None:
     config = SampleConfig(num_points=1, depths=1, rotations=1, depth_start_m=0.15, grasp_types=["medium_wrap"])
     top = np.array([[0.0, 0.0, 0.2]]), np.array([[0.0, 0.0, 1.0]])
-    deep = sample_object(HAND, config, *top, box_parts(0.4), start=0)  # grasp centre 15 cm inside
+    deep = sample_object(HAND, config.grid, *top, box_parts(0.4), start=0)  # grasp centre 15 cm inside
     assert deep.pruned.tolist() == [True] and deep.penetration[0] > 0.05
     config.depth_start_m = -0.2  # palm face 22 cm above the top face (wrap centre g_x = 0.03)
-    far = sample_object(HAND, config, *top, box_parts(0.4), start=0)
+    far = sample_object(HAND, config.grid, *top, box_parts(0.4), start=0)
     assert far.pruned.tolist() == [False] and far.penetration[0] == 0.0
 
 

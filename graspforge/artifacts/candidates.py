@@ -3,11 +3,15 @@
 from __future__ import annotations
 
 from functools import cached_property
+from typing import Any
 
+import numpy as np
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
 from graspforge.errors import ArtifactNotFoundError
+from graspforge.hand import HandSpec
+from graspforge.sampling import PRUNE_OPEN_HAND, ObjectCandidates, candidate_ids
 
 CANDIDATES_DIR = "candidates"
 
@@ -90,3 +94,36 @@ class CandidatesReader(ArtifactReader):
         if object_id not in self.object_ids:
             raise ArtifactNotFoundError(f"{self.ref}: no candidates of object '{object_id}'")
         return self.root / candidates_file(object_id)
+
+
+def _vectors(values: np.ndarray, n: int) -> pa.FixedSizeListArray:
+    return pa.FixedSizeListArray.from_arrays(pa.array(np.ascontiguousarray(values, dtype=np.float32).reshape(-1)), n)
+
+
+def candidate_columns(object_id: str, hand: HandSpec, c: ObjectCandidates) -> dict[str, Any]:
+    """The ``CANDIDATES_TABLE`` columns of one object's candidates."""
+    k, d, r, t = len(c.points), len(c.depths), len(c.angles), len(c.type_indices)
+    rows = k * d * r * t
+    grid = np.indices((k, d, r, t)).reshape(4, -1)
+    ki, di, ri, ti = grid
+    names = pa.array([hand.grasp_type_names[i] for i in c.type_indices])
+    reasons = pa.array(["", PRUNE_OPEN_HAND])
+    return {
+        "object_id": pa.array([object_id]).take(np.zeros(rows, dtype=np.int64)),
+        "candidate": candidate_ids(k, d, r, c.type_indices, len(hand.grasp_types)),
+        "point_index": ki.astype(np.int32),
+        "sample_index": c.point_indices[ki].astype(np.int32),
+        "depth_index": di.astype(np.int16),
+        "rotation_index": ri.astype(np.int16),
+        "type_index": c.type_indices[ti].astype(np.int8),
+        "grasp_type": names.take(ti),
+        "point": _vectors(c.points[ki], 3),
+        "normal": _vectors(c.normals[ki], 3),
+        "depth_m": c.depths[di].astype(np.float32),
+        "rotation_rad": c.angles[ri].astype(np.float32),
+        "wrist_pos": _vectors(c.wrist_pos[ki, di, ri, ti], 3),
+        "wrist_quat": _vectors(c.wrist_quat[ki, ri, ti], 4),
+        "pruned": c.pruned,
+        "prune_reason": reasons.take(c.pruned.astype(np.int64)),
+        "open_penetration_m": c.penetration.astype(np.float32),
+    }

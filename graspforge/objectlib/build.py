@@ -21,7 +21,8 @@ import numpy as np
 import trimesh
 
 from graspforge.errors import InvalidInputError, StageFailedError
-from graspforge.objectlib.procedural import Shape, generate
+from graspforge.objectlib.primitives import Shape
+from graspforge.objectlib.procedural import generate
 from graspforge.objectlib.repair import MIN_VOLUME_M3, REPAIR_VERSION, NotASolidError, decimate, make_solid
 from graspforge.objectlib.types import AffordanceBox, ObjectEntry, ObjectRecord, Repair, RepairTolerance
 

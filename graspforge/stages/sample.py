@@ -15,33 +15,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pyarrow as pa
 
 from graspforge.artifacts.base import table_version, write_table
-from graspforge.artifacts.candidates import CANDIDATES_TABLE, CandidatesReader, candidates_file
+from graspforge.artifacts.candidates import CANDIDATES_TABLE, CandidatesReader, candidate_columns, candidates_file
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.errors import InvalidInputError
-from graspforge.hand import HandSpec, load_hand
+from graspforge.hand import load_hand
 from graspforge.objectlib.manifest import SPLITS
-from graspforge.sampling import (
-    ConvexParts,
-    OpenHand,
-    approach_frames,
-    curvature_directions,
-    depth_values,
-    farthest_point_sampling,
-    open_hand_penetration,
-    opposition_angle,
-    opposition_references,
-    rotation_angles,
-    wrist_positions,
-)
+from graspforge.sampling import PRUNE_OPEN_HAND, SampleGrid, depth_values, sample_object
 from graspforge.stage import FinalizeResult, Inputs, Stage
 from graspforge.store import UnitRecord
-from graspforge.transforms import matrix_to_quat
 
 GRASP_TYPES = ("parallel_extension", "pen_pinch", "palmar_pinch", "precision_sphere", "medium_wrap")
-PRUNE_OPEN_HAND = "open_hand_penetrates"
 ROTATION_REFERENCES = ("object", "curvature")
 
 
@@ -110,6 +95,13 @@ class SampleConfig:
         if self.split is not None and self.split not in SPLITS:
             raise InvalidInputError(f"sample config: split {self.split!r} is not one of {', '.join(SPLITS)}")
 
+    @property
+    def grid(self) -> SampleGrid:
+        """The candidate grid these parameters describe."""
+        return SampleGrid(self.num_points, self.depths, self.depth_step_m, self.depth_start_m, self.rotations,
+                          tuple(self.grasp_types), self.rotation_reference, self.curvature_radius_m,
+                          self.curvature_min_spread, self.penetration_tolerance_m)
+
 
 class SampleStage(Stage):
     """Sample grasp candidates (points x depths x rotations x grasp types) on every object and prune
@@ -168,7 +160,8 @@ class SampleStage(Stage):
         record = ObjectsReader(inputs["objects"]).object(unit)
         hand = load_hand(config.hand)
         start = int(np.random.default_rng(seed).integers(len(record.surface_points)))
-        candidates = sample_object(hand, config, record.surface_points, record.surface_normals, record.parts, start)
+        candidates = sample_object(hand, config.grid, record.surface_points, record.surface_normals, record.parts,
+                                   start)
         n = write_table(out / candidates_file(unit), candidate_columns(unit, hand, candidates),
                         CANDIDATES_TABLE)
         names = [hand.grasp_type_names[t] for t in candidates.type_indices]
@@ -223,109 +216,3 @@ def _selected(config: SampleConfig, library: ObjectsReader) -> list[str]:
         wanted = set(config.object_ids)
         ids = [i for i in ids if i in wanted]
     return ids
-
-
-@dataclass(frozen=True)
-class ObjectCandidates:
-    """The candidate grid of one object, in candidate order (K points, D depths, R rotations, T types).
-
-    ``point_indices`` (K,) into the surface samples; ``points``/``normals`` (K, 3) float64
-    object frame; ``depths`` (D,) m; ``angles`` (R,) rad; ``type_indices`` (T,) into
-    ``hand.grasp_type_names``, ascending; ``wrist_pos`` (K, D, R, T, 3) m (each type's own grasp centre); ``wrist_quat``
-    (K, R, T, 4) wxyz (each type's own frames); ``penetration`` (K*D*R*T,) m and ``pruned`` (K*D*R*T,) bool.
-    """
-
-    point_indices: np.ndarray
-    points: np.ndarray
-    normals: np.ndarray
-    depths: np.ndarray
-    angles: np.ndarray
-    type_indices: np.ndarray
-    wrist_pos: np.ndarray
-    wrist_quat: np.ndarray
-    penetration: np.ndarray
-    pruned: np.ndarray
-
-
-def sample_object(hand: HandSpec, config: SampleConfig, surface_points: np.ndarray, surface_normals: np.ndarray,
-                  parts: list[np.ndarray], start: int) -> ObjectCandidates:
-    """Candidates of one object from its surface samples (S, 3) and normals (S, 3), object frame,
-    and convex parts; ``start`` is the farthest-point-sampling start index."""
-    idx = farthest_point_sampling(surface_points, config.num_points, start)
-    points = np.asarray(surface_points, dtype=np.float64)[idx]
-    normals = np.asarray(surface_normals, dtype=np.float64)[idx]
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
-    angles = rotation_angles(config.rotations)
-    depths = depth_values(config.depths, config.depth_step_m, config.depth_start_m)
-    type_indices = np.array(sorted(hand.grasp_type_names.index(t) for t in config.grasp_types), dtype=np.int64)
-    names = [hand.grasp_type_names[t] for t in type_indices]
-    directions = None
-    if config.rotation_reference == "curvature":
-        directions = curvature_directions(points, normals, surface_points, surface_normals,
-                                          config.curvature_radius_m, config.curvature_min_spread)
-    # per type: palm orientations (K, R, 3, 3), and the key under which types share an open-hand check
-    rots, ref_keys = [], []
-    for name in names:
-        reference = None
-        if directions is not None:
-            reference = opposition_references(directions, normals, opposition_angle(hand, name))
-        rots.append(approach_frames(normals, angles, reference))
-        ref_keys.append(b"" if reference is None else reference.tobytes())
-    centres = [np.asarray(hand.grasp_types[t].grasp_centre, dtype=np.float64) for t in type_indices]
-    # (K, D, R, T, 3)
-    pos = np.stack([wrist_positions(points, rot, depths, g) for rot, g in zip(rots, centres)], axis=3)
-    k, d, r = pos.shape[:3]
-    convex = ConvexParts.build(parts)
-    by_pose: dict[bytes, np.ndarray] = {}  # types sharing open pose, grasp centre and frames share one check
-    columns = []
-    for i, t in enumerate(type_indices):
-        theta = hand.grasp_types[t].open
-        key = theta.tobytes() + centres[i].tobytes() + ref_keys[i]
-        if key not in by_pose:
-            flat_rot = np.broadcast_to(rots[i][:, None], (k, d, r, 3, 3)).reshape(-1, 3, 3)
-            by_pose[key] = open_hand_penetration(OpenHand.build(hand, theta), convex, pos[:, :, :, i].reshape(-1, 3),
-                                                 flat_rot, stop_above=config.penetration_tolerance_m)
-        columns.append(by_pose[key])
-    penetration = np.stack(columns, axis=1).reshape(-1)
-    quats = np.stack([matrix_to_quat(rot) for rot in rots], axis=2)  # (K, R, T, 4)
-    return ObjectCandidates(idx, points, normals, depths, angles, type_indices, pos, quats,
-                            penetration, penetration > config.penetration_tolerance_m)
-
-
-def candidate_ids(k: int, d: int, r: int, type_indices: np.ndarray, n_types: int) -> np.ndarray:
-    """(k*d*r*T,) int64 ids ``((point * d + depth) * r + rotation) * n_types + type``, in row order."""
-    grid = np.arange(k * d * r, dtype=np.int64)[:, None] * n_types + np.asarray(type_indices, dtype=np.int64)[None, :]
-    return grid.reshape(-1)
-
-
-def _vectors(values: np.ndarray, n: int) -> pa.FixedSizeListArray:
-    return pa.FixedSizeListArray.from_arrays(pa.array(np.ascontiguousarray(values, dtype=np.float32).reshape(-1)), n)
-
-
-def candidate_columns(object_id: str, hand: HandSpec, c: ObjectCandidates) -> dict[str, Any]:
-    """The ``CANDIDATES_TABLE`` columns of one object's candidates."""
-    k, d, r, t = len(c.points), len(c.depths), len(c.angles), len(c.type_indices)
-    rows = k * d * r * t
-    grid = np.indices((k, d, r, t)).reshape(4, -1)
-    ki, di, ri, ti = grid
-    names = pa.array([hand.grasp_type_names[i] for i in c.type_indices])
-    reasons = pa.array(["", PRUNE_OPEN_HAND])
-    return {
-        "object_id": pa.array([object_id]).take(np.zeros(rows, dtype=np.int64)),
-        "candidate": candidate_ids(k, d, r, c.type_indices, len(hand.grasp_types)),
-        "point_index": ki.astype(np.int32),
-        "sample_index": c.point_indices[ki].astype(np.int32),
-        "depth_index": di.astype(np.int16),
-        "rotation_index": ri.astype(np.int16),
-        "type_index": c.type_indices[ti].astype(np.int8),
-        "grasp_type": names.take(ti),
-        "point": _vectors(c.points[ki], 3),
-        "normal": _vectors(c.normals[ki], 3),
-        "depth_m": c.depths[di].astype(np.float32),
-        "rotation_rad": c.angles[ri].astype(np.float32),
-        "wrist_pos": _vectors(c.wrist_pos[ki, di, ri, ti], 3),
-        "wrist_quat": _vectors(c.wrist_quat[ki, ri, ti], 4),
-        "pruned": c.pruned,
-        "prune_reason": reasons.take(c.pruned.astype(np.int64)),
-        "open_penetration_m": c.penetration.astype(np.float32),
-    }
