@@ -166,16 +166,14 @@ def test_too_small_and_too_big(tmp_path):
     assert "outside 5 mm - 1 m" in _mesh_error(_entry(tmp_path, scale=100))
 
 
-def test_open_tube_is_closed_by_remeshing_within_the_bound(tmp_path):
+def test_open_tube_is_closed_by_its_fans_exactly(tmp_path):
     tube = trimesh.creation.cylinder(radius=0.02, height=0.08, sections=16)
     keep = np.abs(tube.face_normals[:, 2]) < 0.5  # drop both caps: two 16-gon holes
     open_tube = trimesh.Trimesh(tube.vertices, tube.faces[keep])
-    repair = validate_entry(_entry(tmp_path, mesh=open_tube, name="tube.stl"), TOL)
-    assert (repair.method, repair.defects) == ("remeshed", "32 open edges")
-    assert 0 < repair.max_deviation_m <= TOL.bound_m(0.08)
     strict = RepairTolerance(absolute_m=1e-5, fraction=0.0)
-    msg = _mesh_error(_entry(tmp_path, mesh=open_tube, name="tube2.stl"), strict)
-    assert "moves the surface by up to" in msg and "more than the 0.01 mm allowed" in msg
+    repair = validate_entry(_entry(tmp_path, mesh=open_tube, name="tube.stl"), strict)
+    assert (repair.method, repair.defects) == ("filled", "32 open edges")
+    assert repair.max_deviation_m <= 1e-9  # the caps are the fans: the input's surface is kept
 
 
 def test_small_hole_is_filled_exactly(tmp_path):

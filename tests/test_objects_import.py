@@ -26,8 +26,8 @@ TOL = RepairTolerance()
 IMPORTED = REPO / "assets" / "imported_manifest.yaml"
 ENTRIES = {e.id: e for e in load_manifest(IMPORTED).entries}
 REPAIRED = {  # id -> (method, defects)
-    "mug_rim_hole": ("remeshed", "16 open edges"),
-    "can_no_cap": ("remeshed", "80 open edges"),
+    "mug_rim_hole": ("filled", "16 open edges"),
+    "can_no_cap": ("filled", "80 open edges"),
     "brick_crack": ("remeshed", "6 open edges"),
     "bottle_messy": ("cleaned", "10 open edges, 57 non-manifold edges, 17 duplicate faces, 12 zero-area faces, "
                                 "inconsistent winding"),
@@ -139,12 +139,12 @@ def test_skip_invalid_builds_the_rest_and_lists_the_refused(tmp_path: Path, smal
     assert [r["id"] for r in refused] == ["coaster_plane", "garbage"]
     assert "a surface, not a solid" in refused[0]["reason"] and "cannot read mesh file" in refused[1]["reason"]
     rows = {r["id"]: r for r in pq.read_table(reader.root / "objects.parquet").to_pylist()}
-    assert rows["can_no_cap"]["repair_method"] == "remeshed"
-    assert 0 < rows["can_no_cap"]["repair_max_deviation_m"] <= TOL.bound_m(0.115)
+    assert rows["can_no_cap"]["repair_method"] == "filled"
+    assert 0 <= rows["can_no_cap"]["repair_max_deviation_m"] <= TOL.bound_m(0.115)
     assert reader.object("jar_two_shells").repair.method == "united"
     assert reader.artifact.counts["refused"] == 2
     repaired = reader.artifact.manifest["summary"]["repaired"]
-    assert repaired["can_no_cap"] == {"method": "remeshed",
+    assert repaired["can_no_cap"] == {"method": "filled",
                                       "max_deviation_mm": round(1000 * rows["can_no_cap"]["repair_max_deviation_m"], 3)}
 
 
@@ -285,13 +285,14 @@ def _brick_missing_face() -> tuple[trimesh.Trimesh, float]:
     return _without(brick, brick.face_normals[:, 1] < -1 + 1e-9), brick.volume
 
 
-@pytest.mark.parametrize("shape", [_lidless_can, _open_mug, _brick_missing_face])
-def test_an_open_mesh_with_a_solid_reading_is_closed_within_the_bound(shape) -> None:
+@pytest.mark.parametrize("shape, method", [(_lidless_can, "filled"), (_open_mug, "remeshed"),
+                                           (_brick_missing_face, "filled")])
+def test_an_open_mesh_with_a_solid_reading_is_closed_within_the_bound(shape, method: str) -> None:
     mesh, volume = shape()
     bound = TOL.bound_m(float(np.max(mesh.extents)))
     solid, repair = make_solid(mesh, bound)
-    assert repair.method == "remeshed" and "open edges" in repair.defects
-    assert 0 < repair.max_deviation_m <= bound
+    assert repair.method == method and "open edges" in repair.defects
+    assert repair.max_deviation_m <= (bound if method == "remeshed" else 1e-9)
     assert solid.is_watertight and solid.body_count == 1
     assert solid.volume == pytest.approx(volume, rel=0.1)  # the hole is closed: no thickened shell, no filled cavity
 

@@ -62,7 +62,7 @@ OBJECTS_TABLE = versioned("objects", 2, [
     pa.field("affordance_center_m", _vec64(3), nullable=True),  # object frame; null: unknown
     pa.field("affordance_extents_m", _vec64(3), nullable=True),  # full edge lengths
     pa.field("affordance_rotation_wxyz", _vec64(4), nullable=True),  # unit quaternion, box axes -> object frame
-    pa.field("repair_method", pa.string(), nullable=False),  # none | cleaned | united | remeshed
+    pa.field("repair_method", pa.string(), nullable=False),  # none | cleaned | united | filled | remeshed
     pa.field("repair_defects", pa.string(), nullable=False),  # what the input mesh had, e.g. "80 open edges"; "" none
     pa.field("repair_max_deviation_m", pa.float64(), nullable=False),  # symmetric Hausdorff, stored vs input surface
 ])

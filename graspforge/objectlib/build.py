@@ -208,6 +208,7 @@ _DONE = {
     "none": "kept its surface",
     "cleaned": "dropped bad faces, filled small holes and fixed the winding",
     "united": "united its shells",
+    "filled": "closed its holes with fans",
     "remeshed": "remeshed its winding-number signed distance",
 }
 

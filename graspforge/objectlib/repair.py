@@ -1,4 +1,5 @@
-"""Making imported meshes solid: diagnose the defects, clean, unite shells or remesh, measure the deviation.
+"""Making imported meshes solid: diagnose the defects, clean, unite shells, close holes or remesh, measure the
+deviation.
 
 Scans and CAD exports arrive with open holes, non-manifold edges, duplicate or zero-area faces,
 inconsistent winding and several shells. :func:`make_solid` returns a watertight mesh and a
@@ -10,12 +11,13 @@ surface moved (metres, the mesh file's frame after scaling):
 2. ``cleaned``: zero-area and duplicate faces are dropped, 3- and 4-edge holes filled and the
    winding made consistent per shell (trimesh); the result is used when that closes every shell.
 3. ``united``: closed but overlapping shells are united with manifold3d (exact booleans).
-4. ``remeshed``: anything else has each loop of open edges closed by a fan wound against the loop
-   (a missing lid becomes a lid, a wall open between its two sides gets its rim back) and becomes
-   the zero level of a signed distance on a grid (libigl; inside where the generalized winding
-   number of the closed surface exceeds 1/2) extracted by marching cubes and decimated (libigl
-   ``qslim``). The grid is refined until the deviation is within the tolerance or the grid would
-   exceed ``MAX_GRID_CELLS`` cells a side.
+4. ``filled``: each loop of open edges is closed by a fan wound against the loop (a missing lid
+   becomes a lid); the result is used when it is one closed shell that no fan crosses.
+5. ``remeshed``: anything else, closed by those fans (where they overlap they add up: a wall open
+   between its two sides gets its rim back), becomes the zero level of a signed distance on a grid
+   (libigl; inside where the generalized winding number of the closed surface exceeds 1/2)
+   extracted by marching cubes and decimated (libigl ``qslim``). The grid is refined until the
+   deviation is within the tolerance or the grid would exceed ``MAX_GRID_CELLS`` cells a side.
 
 The deviation is a symmetric Hausdorff distance measured on vertices and ``DEVIATION_SAMPLES``
 seeded surface samples of each mesh: between the result and the cleaned input closed by those
@@ -48,6 +50,8 @@ MAX_REMESH_FACES = 2000  # marching-cubes output is decimated to at most this ma
 COARSE_STRIDE = 8  # winding numbers are computed exactly on every 8th node, then refined near the surface
 EXACT_WINDING_FACES = 1000  # below this many faces the exact winding number is faster than the fast one
 GRID_SHIFT = 0.37  # grid origin offset (cells) so that axis-aligned faces never pass through nodes
+PROBE_RELATIVE = 1e-5  # fan-closed surfaces are probed this fraction of their size off each sample
+MAX_PROBE_MISSES = 1e-3  # share of probes allowed on the wrong side (samples beside a concave edge)
 
 
 class NotASolidError(ValueError):
@@ -71,6 +75,8 @@ def make_solid(mesh: trimesh.Trimesh, tolerance_m: float) -> tuple[trimesh.Trime
         result, method = _outward(cleaned), "cleaned"
     elif closed and _shells_closed(cleaned):
         result, method = _unite(cleaned), "united"
+    elif (filled := _filled(cleaned)) is not None:
+        result, method = filled, "filled"
     else:
         return _remesh(cleaned, defects.describe(), tolerance_m)
     deviation = surface_deviation(cleaned, result)
@@ -130,6 +136,28 @@ def _clean(mesh: trimesh.Trimesh) -> trimesh.Trimesh:
     trimesh.repair.fill_holes(out)
     trimesh.repair.fix_normals(out, multibody=True)
     return out
+
+
+def _filled(mesh: trimesh.Trimesh) -> trimesh.Trimesh | None:
+    """``mesh`` closed by fans (:func:`_close`) if that is a solid as it stands, else None.
+
+    It is when the result is one watertight, consistently wound shell whose ``DEVIATION_SAMPLES``
+    surface samples have winding number 1 just inside and 0 just outside (``PROBE_RELATIVE`` of the
+    size off the surface; all but ``MAX_PROBE_MISSES`` of them): no fan crosses the surface or
+    another fan.
+    """
+    closed, count = _close(mesh)
+    if len(closed.faces) == count:
+        return None
+    out = trimesh.Trimesh(closed.vertices, closed.faces, process=True)
+    if not (out.is_watertight and out.is_winding_consistent and out.body_count == 1):
+        return None
+    samples, face = trimesh.sample.sample_surface(out, DEVIATION_SAMPLES, seed=0)
+    step = PROBE_RELATIVE * float(np.max(out.extents)) * out.face_normals[face]
+    winding = _winding(out.vertices, np.asarray(out.faces, dtype=np.int64), np.vstack([samples - step, samples + step]))
+    inside, outside = winding[:len(samples)], winding[len(samples):]
+    misses = (np.abs(inside - 1.0) > 0.25) | (np.abs(outside) > 0.25)
+    return out if misses.mean() <= MAX_PROBE_MISSES else None
 
 
 def _shells_closed(mesh: trimesh.Trimesh) -> bool:

@@ -48,7 +48,8 @@ class AffordanceBox:
 class Repair:
     """What making an imported mesh solid did (``graspforge.objectlib.repair``).
 
-    ``method`` is ``none`` (kept; procedural objects too), ``cleaned``, ``united`` or ``remeshed``;
+    ``method`` is ``none`` (kept; procedural objects too), ``cleaned``, ``united``, ``filled`` or
+    ``remeshed``;
     ``defects`` lists what was wrong (``""``: nothing); ``max_deviation_m`` is the symmetric
     Hausdorff distance between the stored surface and the input's (0 for ``none``).
     """
