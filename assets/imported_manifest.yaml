@@ -1,5 +1,5 @@
 # Imperfect "third-party" household meshes (made by assets/make_imported.py): each has a defect that
-# real scans and CAD exports have. The objects stage repairs the first six (docs/objects_manifest.md,
+# real scans and CAD exports have. The objects stage repairs the first nine (docs/objects_manifest.md,
 # "Imported meshes"); the plane and the garbage file cannot be solids and are refused, so build with
 #     graspforge objects --manifest assets/imported_manifest.yaml --skip-invalid
 version: 1
@@ -44,6 +44,28 @@ objects:
     density: 500.0
     friction: 0.8
     category: box
+    split: test
+  - id: tin_no_lid                   # a wide, short tin exported without its lid: 64 open edges; millimetres
+    mesh: imported/tin_no_lid.stl
+    scale: 0.001
+    density: 500.0
+    friction: 0.8
+    category: can
+    split: test
+  - id: mug_open_rim                 # 2 mm walls, rim missing: the wall open between its two sides
+    mesh: imported/mug_open_rim.obj
+    density: 500.0
+    friction: 0.8
+    category: mug
+    split: test
+    affordance:                      # the ring handle at +x
+      center: [0.06, 0.0, 0.06]
+      extents: [0.03, 0.014, 0.07]
+  - id: brick_open_side              # a toy brick with one side face missing
+    mesh: imported/brick_open_side.ply
+    density: 500.0
+    friction: 0.8
+    category: toy
     split: test
   - id: coaster_plane                # a single plane: no volume, refused
     mesh: imported/coaster_plane.obj

@@ -12,6 +12,10 @@ rewrites identical bytes.
 - ``bottle_messy.obj``: a bottle with duplicated and zero-area faces and half its faces flipped.
 - ``jar_two_shells.obj``: a jar body and its lid as two overlapping closed shells (a CAD assembly).
 - ``blocks_shared_edge.stl``: two toy blocks that touch along one edge (non-manifold edges).
+- ``tin_no_lid.stl``: a wide, short food tin exported without its lid (64 open edges), millimetres.
+- ``mug_open_rim.obj``: a mug with 2 mm walls whose rim is missing: the wall is open between its
+  inner and outer side (two loops, 96 open edges).
+- ``brick_open_side.ply``: a toy brick with studs, one side face missing (8 open edges).
 - ``coaster_plane.obj``: a flat coaster modelled as a single plane (no volume; must be refused).
 - ``garbage.obj``: random bytes with a mesh suffix (not a mesh; must be refused).
 """
@@ -112,6 +116,32 @@ def blocks_shared_edge() -> trimesh.Trimesh:
     return trimesh.util.concatenate([a, b])
 
 
+def tin_no_lid() -> trimesh.Trimesh:
+    """An 85 x 50 mm tin (millimetres), 64 sides, without its lid."""
+    mesh = _trimesh(m3.Manifold.cylinder(50.0, 42.5, 42.5, 64))
+    return _drop_faces(mesh, ~((mesh.face_normals[:, 2] > 1.0 - 1e-9) & (mesh.triangles_center[:, 2] > 49.0)))
+
+
+def mug_open_rim() -> trimesh.Trimesh:
+    """A 12 cm mug (metres) with 2 mm walls and a handle, without the faces of its rim."""
+    ring = m3.Manifold.cylinder(0.012, 0.035, 0.035, 32, center=True) - m3.Manifold.cylinder(0.014, 0.027, 0.027, 32,
+                                                                                             center=True)
+    handle = ring.rotate((90.0, 0.0, 0.0)).translate((0.045, 0.0, 0.06)) - m3.Manifold.cylinder(0.12, 0.039, 0.039, 48)
+    cavity = m3.Manifold.cylinder(0.12, 0.038, 0.038, 48).translate((0.0, 0.0, 0.002))
+    mesh = _trimesh(m3.Manifold.cylinder(0.12, 0.04, 0.04, 48) - cavity + handle)
+    return _drop_faces(mesh, ~((mesh.face_normals[:, 2] > 1.0 - 1e-9) & (mesh.triangles_center[:, 2] > 0.1199)))
+
+
+def brick_open_side() -> trimesh.Trimesh:
+    """A 64 x 32 mm toy brick with eight studs (metres), subdivided once, without its -y side."""
+    body = m3.Manifold.cube((0.064, 0.032, 0.0192))
+    studs = [m3.Manifold.cylinder(0.0034, 0.0048, 0.0048, 16).translate((0.008 + 0.016 * i, 0.008 + 0.016 * j, 0.0192))
+             for i in range(4) for j in range(2)]
+    mesh = _trimesh(m3.Manifold.batch_boolean([body, *studs], m3.OpType.Add))
+    mesh = _canonical(mesh).subdivide()
+    return _drop_faces(mesh, mesh.face_normals[:, 1] > -1.0 + 1e-9)
+
+
 def coaster_plane() -> trimesh.Trimesh:
     """A 10 cm square coaster as a single plane (two triangles, metres)."""
     vertices = np.array([[0, 0, 0], [0.1, 0, 0], [0.1, 0.1, 0], [0, 0.1, 0]], dtype=np.float64)
@@ -131,6 +161,9 @@ def main() -> None:
     _canonical(bottle_messy()).export(OUT / "bottle_messy.obj")
     _canonical(jar_two_shells()).export(OUT / "jar_two_shells.obj")
     _canonical(blocks_shared_edge()).export(OUT / "blocks_shared_edge.stl")
+    _canonical(tin_no_lid()).export(OUT / "tin_no_lid.stl")
+    _canonical(mug_open_rim()).export(OUT / "mug_open_rim.obj")
+    _canonical(brick_open_side()).export(OUT / "brick_open_side.ply")
     _canonical(coaster_plane()).export(OUT / "coaster_plane.obj")
     (OUT / "garbage.obj").write_bytes(garbage())
 

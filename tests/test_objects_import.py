@@ -33,6 +33,9 @@ REPAIRED = {  # id -> (method, defects)
                                 "inconsistent winding"),
     "jar_two_shells": ("united", "2 shells"),
     "blocks_shared_edge": ("remeshed", "1 non-manifold edge"),
+    "tin_no_lid": ("filled", "64 open edges"),
+    "mug_open_rim": ("remeshed", "96 open edges, 2 shells"),
+    "brick_open_side": ("filled", "8 open edges"),
 }
 
 

@@ -21,8 +21,8 @@ surface moved (metres, the mesh file's frame after scaling):
 
 The deviation is a symmetric Hausdorff distance measured on vertices and ``DEVIATION_SAMPLES``
 seeded surface samples of each mesh: between the result and the cleaned input closed by those
-fans. Input surface inside the solid (winding number above 3/4, e.g. the walls of overlapping
-shells) bounds nothing and is not compared, nor are fans that cancel each other. A mesh that
+fans. Input surface with the solid on both sides (e.g. the walls of overlapping shells) bounds
+nothing and is not compared, nor are fans that cancel each other. A mesh that
 cannot be a solid (all vertices in one plane, no enclosed volume, or regions wound inside out
 once its holes are closed, such as a corrugated sheet) or whose repair deviates more than the
 tolerance is refused with a :class:`NotASolidError` saying why.
@@ -42,7 +42,6 @@ from graspforge.objectlib.types import Repair
 REPAIR_VERSION = 2  # bump when make_solid's output changes for the same input (keys the repair cache)
 FLAT_RELATIVE = 1e-6  # a mesh thinner than this fraction of its size is a surface, not a solid
 MIN_VOLUME_M3 = 1e-9  # 1 mm^3: below this a mesh encloses no volume
-INTERIOR_WINDING = 0.75  # input surface with a winding number above this lies inside the solid
 DEVIATION_SAMPLES = 20000  # surface samples per mesh for the Hausdorff distance
 GRID_CELLS = 64  # first remesh grid: cells along the longest side (at least; finer when the tolerance asks)
 MAX_GRID_CELLS = 128  # finest remesh grid tried (2M nodes for a cube-shaped object)
@@ -322,12 +321,14 @@ def _close(mesh: trimesh.Trimesh) -> tuple[trimesh.Trimesh, int]:
     return trimesh.Trimesh(vertices, faces, process=False), count
 
 
-def _points(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices and ``DEVIATION_SAMPLES`` seeded surface samples of ``mesh``, (N, 3) m, and a face of each (N,)."""
+def _points(mesh: trimesh.Trimesh) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Vertices and ``DEVIATION_SAMPLES`` seeded surface samples of ``mesh``, (N, 3) m, a face of each (N,) and
+    their unit normals (N, 3) (a vertex's: trimesh's vertex normal)."""
     samples, face = trimesh.sample.sample_surface(mesh, DEVIATION_SAMPLES, seed=0)
     vertex_face = np.full(len(mesh.vertices), len(mesh.faces), dtype=np.int64)  # unreferenced: past the last face
     np.minimum.at(vertex_face, np.asarray(mesh.faces).ravel(), np.repeat(np.arange(len(mesh.faces)), 3))
-    return np.vstack([mesh.vertices, samples]), np.concatenate([vertex_face, face])
+    normals = np.vstack([mesh.vertex_normals, mesh.face_normals[face]])
+    return np.vstack([mesh.vertices, samples]), np.concatenate([vertex_face, face]), normals
 
 
 def _distances(points: np.ndarray, mesh: trimesh.Trimesh) -> np.ndarray:
@@ -338,15 +339,18 @@ def _distances(points: np.ndarray, mesh: trimesh.Trimesh) -> np.ndarray:
 def surface_deviation(source: trimesh.Trimesh, result: trimesh.Trimesh) -> float:
     """Symmetric Hausdorff distance (m, on vertices and samples) between ``result`` and ``source`` closed by fans.
 
-    Points of the closed source (see :func:`_close`) are compared where they bound its solid: source
-    points whose winding number exceeds ``INTERIOR_WINDING`` lie inside and are left out, and so are
-    fan points with a winding number outside (1 - ``INTERIOR_WINDING``, ``INTERIOR_WINDING``] (fans
-    that cancel each other).
+    Points of the closed source (see :func:`_close`) are compared where they bound its solid, told by
+    the winding number ``PROBE_RELATIVE`` of the size off each point on either side: source points
+    with the solid on both sides (the walls of overlapping shells) are left out, and so are fan
+    points without the solid on exactly one side (fans that cancel each other).
     """
     reference, count = _close(source)
-    ref_points, face = _points(reference)
-    winding = _winding(reference.vertices, np.asarray(reference.faces, dtype=np.int64), ref_points)
-    bounding = (winding <= INTERIOR_WINDING) & ((face < count) | (winding > 1.0 - INTERIOR_WINDING))
+    ref_points, face, normals = _points(reference)
+    step = PROBE_RELATIVE * float(np.max(reference.extents)) * normals
+    faces = np.asarray(reference.faces, dtype=np.int64)
+    inner = _winding(reference.vertices, faces, ref_points - step) > 0.5
+    outer = _winding(reference.vertices, faces, ref_points + step) > 0.5
+    bounding = np.where(face < count, ~(inner & outer), inner != outer)
     forward = _distances(ref_points[bounding], result)
     backward = _distances(_points(result)[0], reference)
     return float(max(forward.max(initial=0.0), backward.max(initial=0.0)))
