@@ -60,7 +60,7 @@ class NotASolidError(ValueError):
 def make_solid(mesh: trimesh.Trimesh, tolerance_m: float) -> tuple[trimesh.Trimesh, Repair]:
     """A watertight, outward-wound version of ``mesh`` (float64 m) and what repair did.
 
-    ``tolerance_m`` bounds the deviation of a cleaned, united or remeshed result.
+    ``tolerance_m`` bounds the deviation of a cleaned, united, filled or remeshed result.
     """
     _check_not_flat(mesh)
     defects = _Defects(mesh)
