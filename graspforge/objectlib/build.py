@@ -21,7 +21,8 @@ import numpy as np
 import trimesh
 
 from graspforge.errors import InvalidInputError, StageFailedError
-from graspforge.objectlib.procedural import Shape, generate
+from graspforge.objectlib.primitives import Shape
+from graspforge.objectlib.procedural import generate
 from graspforge.objectlib.repair import MIN_VOLUME_M3, REPAIR_VERSION, NotASolidError, decimate, make_solid
 from graspforge.objectlib.types import AffordanceBox, ObjectEntry, ObjectRecord, Repair, RepairTolerance
 
@@ -207,6 +208,7 @@ _DONE = {
     "none": "kept its surface",
     "cleaned": "dropped bad faces, filled small holes and fixed the winding",
     "united": "united its shells",
+    "filled": "closed its holes with fans",
     "remeshed": "remeshed its winding-number signed distance",
 }
 
