@@ -16,10 +16,8 @@ FUNCTION_LINES = 60
 #: Modules (relative to graspforge/) over a limit today and being shrunk: exempt from every limit until they
 #: are under; remove each as it gets there (``test_shrinking_lists_only_modules_still_over`` says when).
 SHRINKING = frozenset({
-    "objectlib/procedural.py",
     "sim/run.py",
     "stages/collide.py",
-    "stages/sample.py",
     "stages/simulate.py",
 })
 

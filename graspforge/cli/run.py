@@ -75,20 +75,22 @@ def _print_step(step: Step, result: RunResult) -> None:
 
 
 def _print_plan(name: str, plans: list[StepPlan]) -> None:
-    """Per step: its artifact, whether it is up to date, units to do and estimated core-hours
-    ("~": estimated from its inputs' estimates, as its inputs are not built yet)."""
-    table = Table("step", "stage", "artifact", "state", "units", "work items", "core-hours @ items/s/core",
+    """Per step: its artifact, whether it is up to date, units to do, estimated core-hours ("~": estimated
+    from its inputs' estimates, as its inputs are not built yet) and where its rate comes from (this
+    workspace's newest run of the stage, or the reference rates shipped with graspforge)."""
+    table = Table("step", "stage", "artifact", "state", "units", "work items", "core-hours @ items/s/core", "rate",
                   title=f"pipeline {name}", title_justify="left", box=None)
     for p in plans:
         aid = p.artifact_id[:12] if p.artifact_id else "—"
+        source = p.rate_source or "—"
         if p.work_items is None:
-            table.add_row(p.step.name, p.step.stage, aid, p.state.value, "—", "—", "—")
+            table.add_row(p.step.name, p.step.stage, aid, p.state.value, "—", "—", "—", source)
         elif p.estimated:
             table.add_row(p.step.name, p.step.stage, aid, p.state.value, f"~{p.units_todo:,}", f"~{p.work_items:,}",
-                          "~" + _core_hours(p))
+                          "~" + _core_hours(p), source)
         else:
             table.add_row(p.step.name, p.step.stage, aid, p.state.value, f"{p.units_todo:,}/{p.units_total:,}",
-                          f"{p.work_items:,}", _core_hours(p))
+                          f"{p.work_items:,}", _core_hours(p), source)
     console.print(table)
 
 
@@ -96,5 +98,5 @@ def _core_hours(p: StepPlan) -> str:
     if p.work_items == 0:
         return "0"
     if p.seconds_per_item is None:
-        return "unknown (no measured run yet)"
-    return f"{p.work_items * p.seconds_per_item / 3600:.3g} @ {1 / p.seconds_per_item:,.0f}/s"
+        return "unknown (no measured rate)"
+    return f"{p.work_items * p.seconds_per_item / 3600:.3g} @ {1 / p.seconds_per_item:,.3g}/s"

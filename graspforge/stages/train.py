@@ -1,13 +1,10 @@
 """Stage ``train``: the grasp network trained on labelled views (paper §V, §VI-A; docs/train.md).
 
-Input: a ``label`` artifact; its ``render`` artifact (point clouds), that one's ``scene-build`` artifact
-(scene objects and splits) and the ``objects`` artifact (surface points and affordance boxes for the
-contact and collision losses) are found through the manifests. Training uses the views of train-split
-scenes only, split by scene into training and validation; test-split scenes are never read, and a
-train scene holding a test-split object is refused. One unit (``model``) trains; it saves a
-checkpoint (safetensors + JSON) after every epoch under the workspace cache, so a killed run resumes
-from its last finished epoch to the same weights. Outputs: ``graspforge.artifacts.model``.
-"""
+Input: a ``label`` artifact; its ``render`` (point clouds), ``scene-build`` (objects, splits) and
+``objects`` artifacts (surfaces and affordance boxes for the contact and collision losses) through the
+manifests. Only train-split scenes' views are read, split by scene into training and validation; a
+train scene holding a test-split object is refused. One unit (``model``) trains, checkpointing every
+epoch under the workspace cache, so a killed run resumes to the same weights (``model.training.fit``)."""
 
 from __future__ import annotations
 
@@ -149,6 +146,9 @@ class TrainStage(Stage):
             leaked = sorted(test_objects & {p.object_id for p in scenes.scene(scene_id).objects})
             if leaked:
                 raise InvalidInputError(f"{scenes.ref}: train scene {scene_id} holds test-split object {leaked[0]}")
+
+    def estimate_work(self, config: TrainConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int]:
+        return 1, 1  # one model
 
     def units(self, config: TrainConfig, inputs: Inputs) -> list[str]:
         return ["model"]
