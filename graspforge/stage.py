@@ -11,9 +11,11 @@ from __future__ import annotations
 
 import dataclasses
 from abc import ABC, abstractmethod
+from collections import OrderedDict
+from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 
@@ -21,6 +23,7 @@ from graspforge.errors import InvalidInputError
 from graspforge.store import Artifact, UnitRecord, Workspace
 
 Inputs = dict[str, Artifact]
+V = TypeVar("V")
 
 
 class Stage(ABC):
@@ -109,6 +112,35 @@ class FinalizeResult:
     counts: dict[str, Any]
     summary: dict[str, Any] = field(default_factory=dict)
     tables: dict[str, int] = field(default_factory=dict)
+
+
+class WorkerCache(Generic[V]):
+    """What the units of a stage share in one worker process: values that do not change from unit to unit
+    (readers, prebuilt geometry), made on a unit's first use and kept for the process's next units.
+
+    A stage holds one as a class attribute (instances travel to workers pickled; the class does not). Keys
+    name everything the value depends on (``artifact_key`` for inputs: an id names immutable content);
+    the ``size`` most recently used values are kept.
+    """
+
+    def __init__(self, size: int = 1) -> None:
+        self.size = size
+        self._values: OrderedDict[Hashable, V] = OrderedDict()
+
+    def get(self, key: Hashable, make: Callable[[], V]) -> V:
+        """The value of ``key``, made with ``make()`` when this process has none."""
+        if key in self._values:
+            self._values.move_to_end(key)
+        else:
+            self._values[key] = make()
+            while len(self._values) > self.size:
+                self._values.popitem(last=False)
+        return self._values[key]
+
+
+def artifact_key(*artifacts: Artifact) -> tuple[tuple[str, str], ...]:
+    """A ``WorkerCache`` key part for input artifacts: each one's id and folder."""
+    return tuple((a.id, str(a.path)) for a in artifacts)
 
 
 def inherit_inputs(config: Any, workspace: Workspace, input_ids: dict[str, str],

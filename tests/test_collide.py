@@ -13,19 +13,19 @@ import trimesh
 from conftest import tiny_scene_pipeline
 from test_simulate import HAND, R_WRAP, wrap_pose
 
-from graspforge.artifacts.grasps import GraspsReader
+from graspforge.artifacts.grasps import Criterion, GraspsReader
 from graspforge.artifacts.labels import LabelsReader
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scene_grasps import REMOVAL_REASONS, SceneGraspsReader
-from graspforge.artifacts.scenes import Placement, Scene, ScenesReader
+from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import ViewsReader
 from graspforge.errors import InvalidInputError
 from graspforge.executors import LocalExecutor
-from graspforge.hand.scene_collision import ConvexObject
+from graspforge.hand.scene_collision import ConvexObject, FilteredScene, ObjectGrasps, PlacedObject, SceneGraspFilter
 from graspforge.labeling import NEGATIVE, POSITIVE, UNKNOWN, denormalise_theta
 from graspforge.runner import run_stage
 from graspforge.scene.rgbd import Camera
-from graspforge.stages.collide import CollideConfig, CollideStage, collide_scene
+from graspforge.stages.collide import CollideConfig, CollideStage
 from graspforge.stages.label import LabelConfig, LabelStage, affordance_masks
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.render import RenderConfig, RenderStage
@@ -39,72 +39,78 @@ RZ180 = np.diag([-1.0, -1.0, 1.0])
 WRAP = HAND.grasp_type_names.index("medium_wrap")
 
 
-class SceneObjects:
-    """The two objects of the scene and the cylinder's three grasps, as ``collide_scene`` reads them."""
-
-    def __init__(self) -> None:
-        self.hand = HAND
-        self.open_theta = np.array([HAND.couple(g.open) for g in HAND.grasp_types])
-        wrist0, _ = wrap_pose(0.03)
-        below = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]).T  # palm +x (approach) = object +z
-        rotations = [R_WRAP, RZ180 @ R_WRAP, below]  # blocked by the neighbour, its free mirror, from below
-        positions = [wrist0, RZ180 @ wrist0, np.array([0.0, 0.0, -0.12])]
-        close = HAND.couple(HAND.grasp_type("medium_wrap").close)
-        self.grasps = {
-            "point_index_all": np.array([0, 1, 2]), "type_index_all": np.full(3, WRAP),
-            "points": np.array([[0.03, 0.0, 0.0], [-0.03, 0.0, 0.0], [0.0, 0.0, -0.075]]),
-            "candidate": np.array([4, 9, 14]), "point_index": np.array([0, 1, 2]), "type_index": np.full(3, WRAP),
-            "depth_m": np.zeros(3), "robust": np.ones(3, dtype=bool), "wrist_pos": np.array(positions),
-            "wrist_quat": np.array([matrix_to_quat(r) for r in rotations]), "theta": np.tile(close, (3, 1)),
-        }
-        self.grasps["point"] = self.grasps["points"][self.grasps["point_index"]]
-
-    def shapes(self, object_id: str) -> ConvexObject:
-        return ConvexObject.from_parts([(CYL if object_id == "cyl" else BLOCK).vertices])
-
-    def get(self, object_id: str):
-        return self.grasps if object_id == "cyl" else None
+def _grasps() -> ObjectGrasps:
+    """The cylinder's three grasps: blocked by the neighbour, its free mirror, from below (through the table)."""
+    wrist0, _ = wrap_pose(0.03)
+    below = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]).T  # palm +x (approach) = object +z
+    rotations = np.array([R_WRAP, RZ180 @ R_WRAP, below])
+    points = np.array([[0.03, 0.0, 0.0], [-0.03, 0.0, 0.0], [0.0, 0.0, -0.075]])
+    close = HAND.couple(HAND.grasp_type("medium_wrap").close)
+    return ObjectGrasps(
+        point_index_all=np.array([0, 1, 2]), type_index_all=np.full(3, WRAP), points=points,
+        candidate=np.array([4, 9, 14]), point_index=np.array([0, 1, 2]), type_index=np.full(3, WRAP),
+        robust=np.ones(3, dtype=bool), depth_m=np.zeros(3), point=points,
+        wrist_pos=np.array([wrist0, RZ180 @ wrist0, [0.0, 0.0, -0.12]]),
+        wrist_quat=np.array([matrix_to_quat(r) for r in rotations]), wrist_rot=rotations, theta=np.tile(close, (3, 1)))
 
 
-def _scene(block_x: float) -> Scene:
-    identity = np.array([1.0, 0.0, 0.0, 0.0])
-    return Scene("train_00000", "train", 0, np.array([0.8, 0.8, 0.04]), (
-        Placement(2, "cyl", np.array([0.0, 0.0, 0.075]), identity),
-        Placement(3, "block", np.array([block_x, 0.0, 0.075]), identity)))
+def _scene(block_x: float) -> list[PlacedObject]:
+    """The cylinder (with its grasps) and a block without grasps at ``block_x``, both on the table."""
+    cyl, block = np.eye(4), np.eye(4)
+    cyl[:3, 3], block[:3, 3] = [0.0, 0.0, 0.075], [block_x, 0.0, 0.075]
+    return [PlacedObject(2, "cyl", cyl, ConvexObject.from_parts([CYL.vertices]), _grasps()),
+            PlacedObject(3, "block", block, ConvexObject.from_parts([BLOCK.vertices]), None)]
+
+
+def collide_scene(objects: list[PlacedObject], margin_m: float = 0.002, pregrasp_m: float = 0.05) -> FilteredScene:
+    return SceneGraspFilter(HAND, margin=margin_m, pregrasp=pregrasp_m)(objects, (0.8, 0.8))
 
 
 def test_neighbour_blocks_one_grasp_and_not_its_mirror_and_the_table_blocks_one_from_below() -> None:
-    grasps, points, counts, checks = collide_scene(_scene(block_x=0.13), SceneObjects(), CollideConfig())
+    found = collide_scene(_scene(block_x=0.13))
+    grasps, points, counts = found.grasps, found.points, found.counts
     assert list(grasps["candidate"]) == [9]  # only the mirror on the free side survives
     assert grasps["grasp_type"] == ["medium_wrap"] and grasps["instance"].tolist() == [2]
     np.testing.assert_allclose(grasps["point"][0], [-0.03, 0.0, 0.075])  # moved by the object's pose
     np.testing.assert_allclose(grasps["wrist_pos"][0], RZ180 @ wrap_pose(0.03)[0] + [0.0, 0.0, 0.075])
-    removed = {k: v[0] for k, v in counts.items() if k.endswith(("_table", "_object"))}
-    assert removed["pregrasp_table"] + removed["open_table"] + removed["grasp_table"] == 1
-    assert removed["pregrasp_object"] + removed["open_object"] + removed["grasp_object"] == 1
-    assert counts["grasps_in"] == [3] and counts["kept"] == [1] and counts["objects_without_grasps"] == [1]
+    assert counts["pregrasp_table"] + counts["open_table"] + counts["grasp_table"] == 1
+    assert counts["pregrasp_object"] + counts["open_object"] + counts["grasp_object"] == 1
+    assert counts["grasps_in"] == 3 and counts["kept"] == 1 and counts["objects_without_grasps"] == 1
     assert points["kept"].tolist() == [0, 1, 0] and points["valid"].tolist() == [1, 1, 1]
-    assert 3 <= checks <= 7  # each grasp checked until its first hit
+    assert 3 <= found.checks <= 7  # each grasp checked until its first hit
 
 
 def test_without_the_neighbour_both_side_grasps_stay() -> None:
-    grasps, _, counts, _ = collide_scene(_scene(block_x=0.35), SceneObjects(), CollideConfig())
-    assert sorted(grasps["candidate"]) == [4, 9] and counts["kept"] == [2]
+    found = collide_scene(_scene(block_x=0.35))
+    assert sorted(found.grasps["candidate"]) == [4, 9] and found.counts["kept"] == 2
 
 
 def test_the_pre_grasp_back_off_is_what_the_neighbour_blocks() -> None:
     """At the wrist pose the open hand clears the neighbour; backed off 5 cm along the approach it does not."""
-    at_wrist = collide_scene(_scene(block_x=0.13), SceneObjects(), CollideConfig(pregrasp_m=0.0, margin_m=0.0))
-    backed_off = collide_scene(_scene(block_x=0.13), SceneObjects(), CollideConfig(pregrasp_m=0.05, margin_m=0.0))
-    assert 4 in at_wrist[0]["candidate"] and 4 not in backed_off[0]["candidate"]
-    assert backed_off[2]["pregrasp_object"] == [1]
+    at_wrist = collide_scene(_scene(block_x=0.13), margin_m=0.0, pregrasp_m=0.0)
+    backed_off = collide_scene(_scene(block_x=0.13), margin_m=0.0, pregrasp_m=0.05)
+    assert 4 in at_wrist.grasps["candidate"] and 4 not in backed_off.grasps["candidate"]
+    assert backed_off.counts["pregrasp_object"] == 1
 
 
 def test_margin_removes_a_near_miss() -> None:
     """Moving the neighbour out until the grasp is just free; a 1 cm margin then removes it again."""
     x = next(x for x in np.arange(0.13, 0.40, 0.0025)
-             if 4 in collide_scene(_scene(x), SceneObjects(), CollideConfig(margin_m=0.0))[0]["candidate"])
-    assert 4 not in collide_scene(_scene(x), SceneObjects(), CollideConfig(margin_m=0.01))[0]["candidate"]
+             if 4 in collide_scene(_scene(x), margin_m=0.0).grasps["candidate"])
+    assert 4 not in collide_scene(_scene(x), margin_m=0.01).grasps["candidate"]
+
+
+def test_a_re_centred_grasp_keeps_its_point_index_and_moves_its_point_and_depth() -> None:
+    """The shift's part along the approach deepens the grasp, the rest moves its point."""
+    quat = matrix_to_quat(np.eye(3))[None]  # approach = +x
+    candidates = {"point_index": np.array([0, 0]), "type_index": np.array([1, 2]), "depth_m": np.array([0.01, 0.02]),
+                  "point": np.array([[0.1, 0.0, 0.0], [0.1, 0.0, 0.0]])}
+    simulated = {"candidate": np.array([1]), "robust": np.array([True]), "wrist_pos": np.zeros((1, 3)),
+                 "wrist_quat": quat, "theta": np.zeros((1, 20)), "wrist_shift": np.array([[0.003, 0.004, 0.0]])}
+    g = ObjectGrasps.from_simulated(candidates, np.array([False, True]), simulated)
+    assert g.point_index.tolist() == [0] and g.type_index.tolist() == [2] and g.type_index_all.tolist() == [1, 2]
+    np.testing.assert_allclose(g.depth_m, [0.023])
+    np.testing.assert_allclose(g.point, [[0.1, 0.004, 0.0]])
 
 
 MANIFEST = """
@@ -145,7 +151,7 @@ def test_stage_output_adds_up_and_is_the_same_on_any_executor(pipeline_ws: Works
         kept = reader.grasps(row["scene_id"])
         assert kept.num_rows == row["kept"]
         for object_id, candidate in zip(kept.column("object_id").to_pylist(), kept.column("candidate").to_pylist()):
-            assert grasps.valid_mask(object_id, "success")[candidate]  # provenance: a valid simulated grasp
+            assert grasps.valid_mask(object_id, Criterion.SUCCESS)[candidate]  # provenance: a valid simulated grasp
         # point and depth give the simulated wrist, re-centred grasps (simulate's wrist_shift) included
         rot = quat_to_matrix(np.array(kept.column("wrist_quat").to_pylist(), dtype=float).reshape(-1, 4))
         centre = np.array([HAND.grasp_centre_of(t) for t in kept.column("grasp_type").to_pylist()]).reshape(-1, 3)

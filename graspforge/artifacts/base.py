@@ -15,6 +15,7 @@ import pkgutil
 from pathlib import Path
 from typing import Any, ClassVar
 
+import numpy as np
 import pyarrow as pa
 
 from graspforge.errors import InvalidInputError
@@ -79,6 +80,14 @@ def read_table(path: Path, schema: pa.Schema, columns: list[str] | None = None, 
         return pq.read_table(path, columns=columns)
     except (OSError, ValueError) as exc:
         raise InvalidInputError(f"{where}: cannot read table {name} ({exc})") from None
+
+
+def column_array(table: pa.Table, name: str) -> np.ndarray:
+    """Column ``name`` of ``table`` as an array; fixed-size list columns as (rows, width)."""
+    column = table.column(name).combine_chunks()
+    if hasattr(column.type, "list_size"):
+        return column.flatten().to_numpy(zero_copy_only=False).reshape(len(column), column.type.list_size)
+    return column.to_numpy(zero_copy_only=False)
 
 
 class ArtifactReader:

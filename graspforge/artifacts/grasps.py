@@ -6,6 +6,7 @@ one row per candidate, pruned ones included.
 
 from __future__ import annotations
 
+import enum
 from functools import cached_property
 
 import numpy as np
@@ -23,8 +24,24 @@ def _vec(n: int) -> pa.DataType:
 
 #: Column suffixes of the robustness re-test's gravity directions (+x, -x, +y, -y, +z, -z of the object frame).
 GRAVITY_COLUMNS = ("px", "nx", "py", "ny", "pz", "nz")
-#: The labels a consumer may count as a valid grasp (``SimulateConfig.valid_criterion``).
-VALID_CRITERIA = ("robust", "success")
+
+
+class Criterion(enum.StrEnum):
+    """The label a consumer counts as a valid grasp (``SimulateConfig.valid_criterion``): a column of
+    ``GRASPS_TABLE``. ``robust``: a success that also held under gravity along ±x, ±y, ±z; ``success``."""
+
+    ROBUST = "robust"
+    SUCCESS = "success"
+
+    @classmethod
+    def of(cls, value: str, where: str) -> Criterion:
+        """``value`` as a criterion; an unknown one is an ``InvalidInputError`` naming ``where``."""
+        try:
+            return cls(value)
+        except ValueError:
+            raise InvalidInputError(f"{where}: unknown valid criterion {value!r} "
+                                    f"(known: {', '.join(c.value for c in cls)})") from None
+
 
 #: One row per candidate, always (grasps/<object_id>/<chunk>.parquet).
 #: Version 2: the physical-validity gates' failure reasons, ``self_penetration_m``, the robustness
@@ -99,15 +116,16 @@ class GraspsReader(ArtifactReader):
                                  for rel in self._chunks[object_id]])
 
     @property
-    def valid_criterion(self) -> str:
-        """The label the simulate run declared valid for downstream stages (``robust`` or ``success``)."""
-        return str(self.artifact.manifest.get("summary", {}).get("valid_criterion", "robust"))
+    def valid_criterion(self) -> Criterion:
+        """The label the simulate run declared valid for downstream stages (manifest ``summary.valid_criterion``)."""
+        value = self.artifact.manifest.get("summary", {}).get("valid_criterion")
+        if value is None:
+            raise InvalidInputError(f"{self.ref}: the manifest names no valid criterion (summary.valid_criterion); "
+                                    "rebuild the simulate artifact")
+        return Criterion.of(value, self.ref)
 
-    def valid_mask(self, object_id: str, criterion: str | None = None) -> np.ndarray:
-        """(N,) bool in candidate order: the object's valid grasps under ``criterion`` (``robust`` or
-        ``success``; None = the artifact's ``valid_criterion``)."""
-        criterion = criterion or self.valid_criterion
-        if criterion not in VALID_CRITERIA:
-            raise InvalidInputError(f"{self.ref}: unknown valid criterion {criterion!r} "
-                                    f"(known: {', '.join(VALID_CRITERIA)})")
-        return self.grasps(object_id, columns=[criterion]).column(criterion).to_numpy(zero_copy_only=False)
+    def valid_mask(self, object_id: str, criterion: Criterion | None = None) -> np.ndarray:
+        """(N,) bool in candidate order: the object's valid grasps under ``criterion`` (None: the artifact's
+        ``valid_criterion``)."""
+        column = self.valid_criterion if criterion is None else Criterion.of(criterion, self.ref)
+        return self.grasps(object_id, columns=[column.value]).column(column.value).to_numpy(zero_copy_only=False)

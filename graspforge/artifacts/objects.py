@@ -126,6 +126,14 @@ class ObjectsReader(ArtifactReader):
         return AffordanceBox(center=np.array(r["affordance_center_m"]), extents=np.array(r["affordance_extents_m"]),
                              rotation=np.array(r["affordance_rotation_wxyz"]))
 
+    def parts(self, object_id: str) -> list[np.ndarray]:
+        """The object's convex parts, each (n_i, 3) float32 m, object frame (``ObjectRecord.parts``); reads
+        only the part arrays."""
+        self.row(object_id)
+        group = self._zarr[object_id]
+        vertices, offsets = group["part_vertices"][...], group["part_offsets"][...]
+        return [vertices[offsets[i]:offsets[i + 1]] for i in range(len(offsets) - 1)]
+
     def object(self, object_id: str) -> ObjectRecord:
         """The object ``object_id``, its arrays read from Zarr now."""
         r = self.row(object_id)

@@ -21,13 +21,11 @@ import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
 from graspforge.errors import ArtifactNotFoundError
+from graspforge.hand.scene_collision import REMOVAL_REASONS
 
 SCENE_GRASPS_DIR = "scene_grasps"
 GRASP_POINTS_DIR = "grasp_points"
 COLLIDE_SCENES_DIR = "collide_scenes"
-#: Checks in the order they run; a removed grasp is counted under the first that hit (docs/collide.md).
-POSES = ("pregrasp", "open", "grasp")
-REMOVAL_REASONS = tuple(f"{pose}_{hit}" for pose in POSES for hit in ("table", "object"))
 
 
 def _vec(n: int) -> pa.DataType:

@@ -6,6 +6,8 @@ The same chain as the MJCF and the torch layer: link i's frame is
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from graspforge.hand.spec import HandSpec
@@ -43,10 +45,7 @@ def forward_kinematics(
     root[..., 3, 3] = 1.0
     frames = [root]
     for link in hand.links[1:]:
-        local = np.eye(4)
-        local[:3, :3] = quat_to_matrix(np.asarray(link.quat))
-        local[:3, 3] = link.pos
-        t = frames[link.parent] @ local
+        t = frames[link.parent] @ _link_transform(tuple(link.pos), tuple(link.quat))
         for j in link.joints:
             rot = np.zeros(batch + (4, 4))
             rot[..., :3, :3] = axis_angle_matrix(np.asarray(hand.joints[j].axis), theta[..., j])
@@ -54,6 +53,16 @@ def forward_kinematics(
             t = t @ rot
         frames.append(np.broadcast_to(t, batch + (4, 4)))
     return np.stack(frames, axis=-3)
+
+
+@functools.lru_cache(maxsize=256)
+def _link_transform(pos: tuple[float, ...], quat: tuple[float, ...]) -> np.ndarray:
+    """(4, 4) read-only: a link's fixed transform in its parent's frame (``pos`` m, ``quat`` wxyz)."""
+    local = np.eye(4)
+    local[:3, :3] = quat_to_matrix(np.asarray(quat))
+    local[:3, 3] = pos
+    local.flags.writeable = False
+    return local
 
 
 def tip_positions(hand: HandSpec, frames: np.ndarray) -> np.ndarray:

@@ -17,13 +17,13 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
 from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.candidates import CandidatesReader
-from graspforge.artifacts.grasps import GRASPS_TABLE, GRAVITY_COLUMNS, GraspsReader, grasps_file
+from graspforge.artifacts.grasps import GRASPS_TABLE, GRAVITY_COLUMNS, Criterion, GraspsReader, grasps_file
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.errors import InvalidInputError
 from graspforge.hand import HandSpec, load_hand
@@ -55,7 +55,7 @@ class SimulateConfig:
         "help": "The hand: a spec name under graspforge/hand/specs or a YAML path (the sample's own)."})
     chunk_size: int = field(default=2048, metadata={
         "help": "Candidates per unit of work (one object's candidates are split into chunks of this size)."})
-    valid_criterion: Literal["robust", "success"] = field(default="robust", metadata={
+    valid_criterion: Criterion = field(default=Criterion.ROBUST, metadata={
         "help": "The label downstream stages count as a valid grasp (manifest summary.valid_criterion): "
                 "robust (also held under gravity along +-x, +-y, +-z) or success (the paper's test and the gates)."})
     protocol: Protocol = field(default_factory=Protocol, metadata={
@@ -202,7 +202,7 @@ class SimulateStage(Stage):
                 "recentred": {"moved": c["moved"], "valid": c["moved_success"], "robust": c["moved_robust"]},
             })
         summary = {
-            "valid_criterion": config.valid_criterion,
+            "valid_criterion": Criterion(config.valid_criterion).value,
             "table_i": table,
             "failures": {r: failures.get(r, 0) for r in FAILURE_REASONS},
             "gates": {g: failures.get(g, 0) for g in GATE_REASONS},
