@@ -33,16 +33,10 @@ from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import ViewsReader
 from graspforge.executors import LocalExecutor
 from graspforge.hand import load_hand
-from graspforge.labeling import SceneLabeler  # noqa: E402
+from graspforge.labeling import SceneLabeler, affordance_masks  # noqa: E402
 from graspforge.runner import run_stage  # noqa: E402
 from graspforge.stages.collide import CollideConfig, CollideStage  # noqa: E402
-from graspforge.stages.label import (
-    LabelConfig,
-    LabelStage,
-    affordance_masks,
-    scene_grasp_points,
-    scene_grasps,
-)  # noqa: E402
+from graspforge.stages.label import LabelConfig, LabelStage, scene_grasp_points, scene_grasps  # noqa: E402
 from graspforge.stages.render import RenderConfig, RenderStage  # noqa: E402
 from graspforge.store import Workspace  # noqa: E402
 
@@ -93,9 +87,10 @@ def labelling_alone(config: LabelConfig, inputs: dict) -> tuple[int, float]:
             pc.equal(views.table.column("scene_id"), scene_id))))]
         c = time.process_time()
         labeler = SceneLabeler(grasp_points, grasps, hand, radius=config.radius_m)
+        boxes = [(p.instance, p.matrix, objects.affordance(p.object_id)) for p in scene.objects]
         for cloud in clouds:
             xyz = cloud.points.astype(float)
-            labeler.label(xyz, cloud.labels, affordance_masks(scene, objects, xyz))
+            labeler.label(xyz, cloud.labels, affordance_masks(boxes, xyz))
             points += len(xyz)
         cpu += time.process_time() - c
     return points, cpu

@@ -25,12 +25,14 @@ carry the object's label as a fourth coordinate, so a point only meets grasp poi
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from graspforge.hand.spec import HandSpec
+from graspforge.objectlib.types import AffordanceBox
 
 POSITIVE, NEGATIVE, UNKNOWN = 1, 0, -1
 BACKGROUND, TABLE = 0, 1  # segmentation labels; objects are 2, 3, ...
@@ -193,6 +195,18 @@ def label_points(points: np.ndarray, instance: np.ndarray, grasp_points: SceneGr
                  affordance: dict[int, np.ndarray | None] | None = None) -> PointLabels:
     """``SceneLabeler(grasp_points, grasps, hand, radius=radius).label(points, instance, affordance)``."""
     return SceneLabeler(grasp_points, grasps, hand, radius=radius).label(points, instance, affordance)
+
+
+def affordance_masks(boxes: Sequence[tuple[int, np.ndarray, AffordanceBox | None]],
+                     points: np.ndarray) -> dict[int, np.ndarray | None]:
+    """Per scene object (its segmentation label, its pose (4, 4) object → world, its affordance box in the
+    object frame or None when its affordance is unknown): the (N,) mask of ``points`` (N, 3) m world inside
+    the box, or None."""
+    out: dict[int, np.ndarray | None] = {}
+    for instance, pose, box in boxes:
+        local = None if box is None else (np.asarray(points, dtype=float) - pose[:3, 3]) @ pose[:3, :3]
+        out[instance] = None if box is None else box.contains(local)
+    return out
 
 
 def _affordance(instance: np.ndarray, boxes: dict[int, np.ndarray | None]) -> np.ndarray:

@@ -4,6 +4,7 @@ every label follows its rule and traces back to its grasp)."""
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 from pathlib import Path
 
@@ -22,11 +23,11 @@ from graspforge.artifacts.views import ViewsReader
 from graspforge.errors import InvalidInputError
 from graspforge.executors import LocalExecutor
 from graspforge.hand.scene_collision import ConvexObject, FilteredScene, ObjectGrasps, PlacedObject, SceneGraspFilter
-from graspforge.labeling import NEGATIVE, POSITIVE, UNKNOWN, denormalise_theta
+from graspforge.labeling import NEGATIVE, POSITIVE, UNKNOWN, affordance_masks, denormalise_theta
 from graspforge.runner import run_stage
 from graspforge.scene.rgbd import Camera
 from graspforge.stages.collide import CollideConfig, CollideStage
-from graspforge.stages.label import LabelConfig, LabelStage, affordance_masks
+from graspforge.stages.label import LabelConfig, LabelStage
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.render import RenderConfig, RenderStage
 from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
@@ -197,7 +198,8 @@ def test_labels_follow_the_rules_on_every_view(labelled) -> None:
         cloud, lab = views.cloud(scene_id, view), labels.view(scene_id, view)
         assert lab.graspness.shape == (len(cloud.points), 5) and lab.affordance.shape == (len(cloud.points),)
         scene = scenes.scene(scene_id)
-        boxes = affordance_masks(scene, objects, cloud.points.astype(float))
+        boxes = affordance_masks([(p.instance, p.matrix, objects.affordance(p.object_id)) for p in scene.objects],
+                                 cloud.points.astype(float))
         for instance, inside in boxes.items():
             mine = cloud.labels == instance
             if inside is None:  # unknown affordance: no negatives, no positives
@@ -232,3 +234,23 @@ def test_labels_follow_the_rules_on_every_view(labelled) -> None:
             assert near and min(near) <= 0.005 + 1e-6
         positives += len(lab.target_point)
     assert positives > 0 and labels.artifact.counts["targets"] == positives
+
+
+def test_robust_criterion_moves_only_robust_grasps(pipeline_ws: Workspace) -> None:
+    art = run_stage(CollideStage(), CollideConfig(criterion=Criterion.ROBUST, scenes_per_unit=3), pipeline_ws,
+                    executor=LocalExecutor(1)).artifact
+    reader = SceneGraspsReader(art)
+    assert art.manifest["summary"]["criterion"] == "robust"
+    assert all(all(reader.grasps(s).column("robust").to_pylist()) for s in reader.scene_ids())
+
+
+def test_a_simulate_manifest_without_its_valid_criterion_is_invalid_input(pipeline_ws: Workspace) -> None:
+    simulated = pipeline_ws.resolve("simulate:latest")
+    assert GraspsReader(simulated).valid_criterion is Criterion.SUCCESS
+    stripped = dataclasses.replace(simulated, manifest={**simulated.manifest, "summary": {}})
+    with pytest.raises(InvalidInputError, match="names no valid criterion"):
+        GraspsReader(stripped).valid_criterion
+    with pytest.raises(InvalidInputError, match="unknown valid criterion 'held'"):
+        GraspsReader(simulated).valid_mask("any", "held")
+    with pytest.raises(ValueError, match="held"):
+        CollideConfig(criterion="held")

@@ -24,6 +24,7 @@ import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
 from graspforge.errors import ArtifactNotFoundError, InvalidInputError
+from graspforge.zarrio import read_arrays
 
 VIEWS_DIR = "views"
 IMAGES_DIR = "images"
@@ -153,8 +154,8 @@ class ViewsReader(ArtifactReader):
 
     def cloud(self, scene_id: str, view: int) -> Cloud:
         """The view's point cloud, read from Zarr now."""
-        import zarr
+        return Cloud(**self.cloud_arrays(scene_id, view, tuple(CLOUD_ARRAYS)))
 
-        group = zarr.open_group(store=zarr.storage.LocalStore(self.root / self.view(scene_id, view)["cloud"],
-                                                              read_only=True), mode="r")
-        return Cloud(**{name: group[name][...] for name in CLOUD_ARRAYS})
+    def cloud_arrays(self, scene_id: str, view: int, names: tuple[str, ...]) -> dict[str, np.ndarray]:
+        """Arrays ``names`` of the view's point cloud (fields of ``Cloud``), read from Zarr now."""
+        return read_arrays(self.root / self.view(scene_id, view)["cloud"], names)

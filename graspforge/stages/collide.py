@@ -216,8 +216,8 @@ class SceneLibrary:
 
     def _load(self, object_id: str) -> ObjectGrasps:
         cand = self.candidates.candidates(object_id, ["candidate", "point_index", "type_index", "depth_m", "point"])
-        sim = self.grasps.grasps(object_id, [self.criterion.value, "candidate", "robust", "wrist_pos", "wrist_quat",
-                                             "theta", "wrist_shift"])
+        columns = ["candidate", "robust", "wrist_pos", "wrist_quat", "theta", "wrist_shift"]
+        sim = self.grasps.grasps(object_id, list(dict.fromkeys([self.criterion.value, *columns])))
         if sim.num_rows != cand.num_rows:
             raise InvalidInputError(f"{self.grasps.ref}: {sim.num_rows} grasps of {object_id}, "
                                     f"but {cand.num_rows} candidates in {self.candidates.ref}")

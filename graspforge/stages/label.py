@@ -5,7 +5,8 @@ Inputs: a ``render`` artifact (``render``: the views' point clouds with segmenta
 scene-build artifact; that artifact (``scenes``: object poses) and its ``objects`` artifact
 (affordance boxes) are found through the manifests. Per view, ``graspforge.labeling.SceneLabeler``
 gives graspness per type, affordance and regression targets (rules: docs/collide.md). Units are
-blocks of scenes; outputs: ``graspforge.artifacts.labels``.
+blocks of scenes; a worker opens the inputs once for all its units (``LabelInputs``); outputs:
+``graspforge.artifacts.labels``.
 """
 
 from __future__ import annotations
@@ -14,11 +15,11 @@ import math
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
-from graspforge.artifacts.base import table_version, write_table
+from graspforge.artifacts.base import column_array, table_version, write_table
 from graspforge.artifacts.labels import LABEL_ARRAYS, LABEL_VIEWS_DIR, LABEL_VIEWS_TABLE, LABELS_ZARR, view_group
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scene_grasps import SceneGraspsReader
@@ -26,8 +27,17 @@ from graspforge.artifacts.scenes import Scene, ScenesReader
 from graspforge.artifacts.views import ViewsReader
 from graspforge.errors import InvalidInputError
 from graspforge.hand import load_hand
-from graspforge.labeling import NEGATIVE, POSITIVE, UNKNOWN, SceneGraspPoints, SceneGrasps, SceneLabeler
-from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
+from graspforge.labeling import (
+    NEGATIVE,
+    POSITIVE,
+    UNKNOWN,
+    SceneGraspPoints,
+    SceneGrasps,
+    SceneLabeler,
+    affordance_masks,
+)
+from graspforge.objectlib.types import AffordanceBox
+from graspforge.stage import FinalizeResult, Inputs, Stage, WorkerCache, artifact_key, inherit_inputs
 from graspforge.store import UnitRecord, Workspace
 from graspforge.zarrio import write_arrays, write_root_group
 
@@ -61,6 +71,7 @@ class LabelStage(Stage):
     schema_version = 1
     config_type = LabelConfig
     shardable = True
+    _inputs: ClassVar[WorkerCache[LabelInputs]] = WorkerCache()
 
     def bind(self, config: LabelConfig, workspace: Workspace, input_ids: dict[str, str]) -> LabelConfig:
         return inherit_inputs(config, workspace, input_ids, (("scenes", "render", "scene-build"),
@@ -83,17 +94,19 @@ class LabelStage(Stage):
         if ScenesReader(inputs["scenes"]).objects_id != inputs["objects"].id:
             raise InvalidInputError(f"{inputs['scenes'].ref}: not built from the given {inputs['objects'].ref}")
 
-    def _scene_ids(self, inputs: Inputs) -> list[str]:
-        return list(dict.fromkeys(ViewsReader(inputs["render"]).table.column("scene_id").to_pylist()))
+    def opened(self, inputs: Inputs) -> LabelInputs:
+        """This process's ``LabelInputs`` of ``inputs`` (made on first use)."""
+        names = ("render", "collide", "scenes", "objects")
+        return self._inputs.get(artifact_key(*(inputs[n] for n in names)), lambda: LabelInputs(inputs))
 
     def units(self, config: LabelConfig, inputs: Inputs) -> list[str]:
-        return [f"{b:05d}" for b in range(math.ceil(len(self._scene_ids(inputs)) / config.scenes_per_unit))]
+        n = len(self.opened(inputs).scene_views)
+        return [f"{b:05d}" for b in range(math.ceil(n / config.scenes_per_unit))]
 
     def work_items(self, config: LabelConfig, inputs: Inputs, units: list[str]) -> int:
         """Views labelled in ``units``."""
-        scene_ids = ViewsReader(inputs["render"]).table.column("scene_id").to_pylist()
-        wanted = {s for u in units for s in self._unit_scenes(config, inputs, u)}
-        return sum(s in wanted for s in scene_ids)
+        opened = self.opened(inputs)
+        return sum(len(opened.scene_views[s]) for u in units for s in opened.unit_scenes(u, config.scenes_per_unit))
 
     def estimate_work(self, config: LabelConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int] | None:
         if "render" not in upstream or "collide" not in upstream:
@@ -101,33 +114,25 @@ class LabelStage(Stage):
         scenes, views = upstream["collide"][1], upstream["render"][1]  # collide's work items are scenes
         return math.ceil(scenes / config.scenes_per_unit), views
 
-    def _unit_scenes(self, config: LabelConfig, inputs: Inputs, unit: str) -> list[str]:
-        start = int(unit) * config.scenes_per_unit
-        return self._scene_ids(inputs)[start:start + config.scenes_per_unit]
-
     def run_unit(self, config: LabelConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,
                  out: Path) -> dict[str, Any]:
-        hand = load_hand(config.hand)
-        views, collide = ViewsReader(inputs["render"]), SceneGraspsReader(inputs["collide"])
-        scenes, objects = ScenesReader(inputs["scenes"]), ObjectsReader(inputs["objects"])
+        hand, opened = load_hand(config.hand), self.opened(inputs)
         rows: list[dict[str, Any]] = []
         totals: Counter = Counter()
-        scene_views: dict[str, list[int]] = {}
-        for r in views.table.select(["scene_id", "view"]).to_pylist():
-            scene_views.setdefault(r["scene_id"], []).append(r["view"])
-        for scene_id in self._unit_scenes(config, inputs, unit):
-            scene = scenes.scene(scene_id)
-            labeler = SceneLabeler(scene_grasp_points(collide, scene_id), scene_grasps(collide, scene_id), hand,
-                                   radius=config.radius_m)
-            for view in sorted(scene_views[scene_id]):
-                cloud = views.cloud(scene_id, view)
-                points = cloud.points.astype(float)
-                labels = labeler.label(points, cloud.labels, affordance_masks(scene, objects, points))
+        scene_ids = opened.unit_scenes(unit, config.scenes_per_unit)
+        for scene_id in scene_ids:
+            labeler = SceneLabeler(scene_grasp_points(opened.collide, scene_id), scene_grasps(opened.collide, scene_id),
+                                   hand, radius=config.radius_m)
+            boxes = opened.affordance_boxes(opened.scenes.scene(scene_id))
+            for view in sorted(opened.scene_views[scene_id]):
+                cloud = opened.views.cloud_arrays(scene_id, view, ("points", "labels"))
+                points = cloud["points"].astype(float)
+                labels = labeler.label(points, cloud["labels"], affordance_masks(boxes, points))
                 write_arrays(out / view_group(scene_id, view),
                              {name: getattr(labels, name).astype(dtype) for name, dtype in LABEL_ARRAYS.items()})
                 rows.append(_view_row(scene_id, view, labels))
                 totals["views"] += 1
-                totals["points"] += len(cloud.points)
+                totals["points"] += len(points)
                 totals["targets"] += len(labels.target_point)
                 totals["graspness_positive"] += int((labels.graspness == POSITIVE).any(axis=1).sum())
                 totals["affordance_positive"] += int((labels.affordance == POSITIVE).sum())
@@ -136,7 +141,7 @@ class LabelStage(Stage):
         per_type = np.zeros((3, len(hand.grasp_types)), dtype=np.int64)
         for r in rows:
             per_type += np.array([r["graspness_positive"], r["graspness_negative"], r["graspness_unknown"]])
-        return {**totals, "per_type": per_type.tolist(), "scenes": len(self._unit_scenes(config, inputs, unit))}
+        return {**totals, "per_type": per_type.tolist(), "scenes": len(scene_ids)}
 
     def finalize(self, config: LabelConfig, inputs: Inputs, units: dict[str, UnitRecord],
                  out: Path) -> FinalizeResult:
@@ -173,38 +178,37 @@ class LabelStage(Stage):
         return table
 
 
-def affordance_masks(scene: Scene, objects: ObjectsReader, points: np.ndarray) -> dict[int, np.ndarray | None]:
-    """Per scene object label: the (N,) mask of ``points`` (world frame) inside its affordance box,
-    or None where the object's affordance is unknown."""
-    out: dict[int, np.ndarray | None] = {}
-    for p in scene.objects:
-        box = objects.affordance(p.object_id)
-        if box is None:
-            out[p.instance] = None
-            continue
-        local = (np.asarray(points, dtype=float) - p.matrix[:3, 3]) @ p.matrix[:3, :3]  # world -> object frame
-        out[p.instance] = box.contains(local)
-    return out
+class LabelInputs:
+    """The inputs a worker's units share: the readers, and each scene's views (render artifact order)."""
 
+    def __init__(self, inputs: Inputs) -> None:
+        self.views, self.collide = ViewsReader(inputs["render"]), SceneGraspsReader(inputs["collide"])
+        self.scenes, self.objects = ScenesReader(inputs["scenes"]), ObjectsReader(inputs["objects"])
+        self.scene_views: dict[str, list[int]] = {}
+        for r in self.views.table.select(["scene_id", "view"]).to_pylist():
+            self.scene_views.setdefault(r["scene_id"], []).append(r["view"])
 
-def _column(table: Any, name: str) -> np.ndarray:
-    column = table.column(name).combine_chunks()
-    if hasattr(column.type, "list_size"):
-        return column.flatten().to_numpy(zero_copy_only=False).reshape(len(column), column.type.list_size)
-    return column.to_numpy(zero_copy_only=False)
+    def unit_scenes(self, unit: str, scenes_per_unit: int) -> list[str]:
+        """The scenes of ``unit``."""
+        start = int(unit) * scenes_per_unit
+        return list(self.scene_views)[start:start + scenes_per_unit]
+
+    def affordance_boxes(self, scene: Scene) -> list[tuple[int, np.ndarray, AffordanceBox | None]]:
+        """Per scene object: its label, its pose (4, 4) object → world and its affordance box (object frame)."""
+        return [(p.instance, p.matrix, self.objects.affordance(p.object_id)) for p in scene.objects]
 
 
 def scene_grasp_points(collide: SceneGraspsReader, scene_id: str) -> SceneGraspPoints:
     """The scene's grasp points as ``SceneLabeler`` takes them."""
     t = collide.grasp_points(scene_id)
-    return SceneGraspPoints(**{name: _column(t, name) for name in
+    return SceneGraspPoints(**{name: column_array(t, name) for name in
                                ("instance", "type_index", "point", "kept", "candidates", "point_index")})
 
 
 def scene_grasps(collide: SceneGraspsReader, scene_id: str) -> SceneGrasps:
     """The scene's surviving grasps as ``SceneLabeler`` takes them."""
     t = collide.grasps(scene_id)
-    return SceneGrasps(**{name: _column(t, name) for name in
+    return SceneGrasps(**{name: column_array(t, name) for name in
                           ("instance", "point_index", "type_index", "candidate", "robust", "depth_m", "wrist_quat",
                            "theta")})
 
