@@ -90,7 +90,7 @@ def labelling_alone(config: LabelConfig, inputs: dict) -> tuple[int, float]:
         boxes = [(p.instance, p.matrix, objects.affordance(p.object_id)) for p in scene.objects]
         for cloud in clouds:
             xyz = cloud.points.astype(float)
-            labeler.label(xyz, cloud.labels, affordance_masks(boxes, xyz))
+            labeler.label(xyz, cloud.labels, affordance_masks(boxes, xyz, cloud.labels))
             points += len(xyz)
         cpu += time.process_time() - c
     return points, cpu

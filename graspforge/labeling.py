@@ -197,15 +197,19 @@ def label_points(points: np.ndarray, instance: np.ndarray, grasp_points: SceneGr
     return SceneLabeler(grasp_points, grasps, hand, radius=radius).label(points, instance, affordance)
 
 
-def affordance_masks(boxes: Sequence[tuple[int, np.ndarray, AffordanceBox | None]],
-                     points: np.ndarray) -> dict[int, np.ndarray | None]:
+def affordance_masks(boxes: Sequence[tuple[int, np.ndarray, AffordanceBox | None]], points: np.ndarray,
+                     instance: np.ndarray) -> dict[int, np.ndarray | None]:
     """Per scene object (its segmentation label, its pose (4, 4) object → world, its affordance box in the
-    object frame or None when its affordance is unknown): the (N,) mask of ``points`` (N, 3) m world inside
-    the box, or None."""
+    object frame or None when its affordance is unknown): the (N,) mask of its own points (``instance``
+    (N,) is its label) among ``points`` (N, 3) m world that lie inside the box, or None."""
     out: dict[int, np.ndarray | None] = {}
-    for instance, pose, box in boxes:
-        local = None if box is None else (np.asarray(points, dtype=float) - pose[:3, 3]) @ pose[:3, :3]
-        out[instance] = None if box is None else box.contains(local)
+    for label, pose, box in boxes:
+        if box is None:
+            out[label] = None
+            continue
+        mine = np.flatnonzero(instance == label)
+        out[label] = np.zeros(len(points), dtype=bool)
+        out[label][mine] = box.contains((np.asarray(points[mine], dtype=float) - pose[:3, 3]) @ pose[:3, :3])
     return out
 
 

@@ -199,7 +199,7 @@ def test_labels_follow_the_rules_on_every_view(labelled) -> None:
         assert lab.graspness.shape == (len(cloud.points), 5) and lab.affordance.shape == (len(cloud.points),)
         scene = scenes.scene(scene_id)
         boxes = affordance_masks([(p.instance, p.matrix, objects.affordance(p.object_id)) for p in scene.objects],
-                                 cloud.points.astype(float))
+                                 cloud.points.astype(float), cloud.labels)
         for instance, inside in boxes.items():
             mine = cloud.labels == instance
             if inside is None:  # unknown affordance: no negatives, no positives

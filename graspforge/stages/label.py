@@ -127,7 +127,7 @@ class LabelStage(Stage):
             for view in sorted(opened.scene_views[scene_id]):
                 cloud = opened.views.cloud_arrays(scene_id, view, ("points", "labels"))
                 points = cloud["points"].astype(float)
-                labels = labeler.label(points, cloud["labels"], affordance_masks(boxes, points))
+                labels = labeler.label(points, cloud["labels"], affordance_masks(boxes, points, cloud["labels"]))
                 write_arrays(out / view_group(scene_id, view),
                              {name: getattr(labels, name).astype(dtype) for name, dtype in LABEL_ARRAYS.items()})
                 rows.append(_view_row(scene_id, view, labels))
