@@ -17,7 +17,6 @@ FUNCTION_LINES = 60
 #: are under; remove each as it gets there (``test_shrinking_lists_only_modules_still_over`` says when).
 SHRINKING = frozenset({
     "sim/run.py",
-    "stages/collide.py",
     "stages/simulate.py",
 })
 
