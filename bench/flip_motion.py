@@ -46,23 +46,22 @@ MEASURED = ("release", "hold", "shake")  # the settle's checks count as the rele
 
 class MotionRecorder(GraspSimulator):
     """A ``GraspSimulator`` that appends to ``log``, per ``simulate``, the largest (displacement m,
-    rotation rad) its success checks measured in each phase of ``MEASURED``; the robust re-test's are
-    left out."""
+    rotation rad) its success checks measured in each phase of ``MEASURED`` (``motion_hook``, the shake's
+    threshold scale divided out); the robust re-test's are left out."""
 
     def __init__(self, hand: HandSpec, obj: SimObject, protocol: Protocol, log: list[dict]) -> None:
         super().__init__(hand, obj, protocol)
         self.log = log
+        self.motion_hook = self.record
 
     def simulate(self, *args, **kwargs):
         self.log.append({name: [0.0, 0.0] for name in MEASURED})
         return super().simulate(*args, **kwargs)
 
-    def _fell(self, ref, scale=1.0, max_rot=None):
-        if self.phase != "robust":
-            disp, rot = self._moved(ref)
-            worst = self.log[-1]["release" if self.phase == "settle" else self.phase]
+    def record(self, phase: str, disp: float, rot: float, scale: float) -> None:
+        if phase != "robust":
+            worst = self.log[-1]["release" if phase == "settle" else phase]
             worst[0], worst[1] = max(worst[0], disp / scale), max(worst[1], rot / scale)
-        return super()._fell(ref, scale, max_rot)
 
 
 def rerun(hand, library: ObjectsReader, protocol: Protocol, table: dict, rows: list[int]) -> dict[str, np.ndarray]:

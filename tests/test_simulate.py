@@ -25,6 +25,7 @@ from graspforge.sim import (
     Protocol,
     Recentre,
     Reproduce,
+    Robust,
     Shake,
     SimObject,
     Success,
@@ -67,9 +68,8 @@ def test_medium_wrap_around_cylinder_succeeds(cylinder_sim: GraspSimulator) -> N
     assert sum(n.startswith(("index", "middle", "ring", "little")) for n in r.touched_links) >= 3
     assert r.displacement_m < 0.05 and np.rad2deg(r.rotation_rad) < 15
     assert 0 <= r.penetration_m < 0.003
-    # joint limits are soft (MuJoCo's default solref 0.02 s): the loaded thumb presses past its -6 deg stop, ~0.02 rad
-    # after the ramp closing, 0.04 rad after the kinematic closing's press (code_version 7), whose targets jump
-    # to the close pose at once, 0.053 rad against a rigid wrist, which does not yield to the press (code_version 11)
+    # joint limits are soft (MuJoCo's default solref 0.02 s): the loaded thumb presses 0.053 rad past its -6 deg
+    # stop, the press's targets at the close pose at once and the rigid wrist not yielding to it
     assert r.theta.shape == (20,) and HAND.within_limits(r.theta, tol=0.06)
     assert r.robust and r.held == (True,) * 6  # held under gravity along each of +-x, +-y, +-z
     assert r.self_penetration_m <= Protocol().gates.max_self_penetration_m
@@ -98,6 +98,51 @@ def test_phase_names_every_step_of_the_protocol_in_order(cylinder_sim: GraspSimu
     assert seen.count("shake") == len(sim.protocol.shake_trajectory())
     assert seen.count("robust") == r.robust_steps
     assert set(GraspSimulator.PHASES) >= set(runs) | {"kinematic"}
+
+
+def test_each_phase_method_runs_in_protocol_order(monkeypatch) -> None:
+    """A success runs every phase method of ``PHASES`` once, in order, with ``phase`` naming it; a pose
+    that touches nothing ends after the kinematic closing."""
+    calls: list[tuple[str, str]] = []  # (method, sim.phase while it runs)
+    for name in GraspSimulator.PHASES:
+        def spy(self, *args, _name=name, _method=getattr(GraspSimulator, name)):
+            calls.append((_name, self.phase))
+            return _method(self, *args)
+        monkeypatch.setattr(GraspSimulator, name, spy)
+    sim = GraspSimulator(HAND, cylinder(), Protocol())
+    assert sim.simulate("medium_wrap", *wrap_pose(0.03)).robust
+    assert calls == [(name, name) for name in GraspSimulator.PHASES]
+    calls.clear()
+    assert sim.simulate("medium_wrap", *wrap_pose(0.03, out=0.10)).failure_reason == "no_contact"
+    assert calls == [("kinematic", "kinematic")]
+
+
+@pytest.mark.parametrize("protocol", [Protocol(), Protocol(
+    physics=Physics(timestep=0.001), duration_scale=2.0, shake=Shake(cycles=2),
+    phases=Phases(release_s=0.1, settle_max_s=0.4, hold_min_s=0.2, hold_max_s=0.7, check_steps=7),
+    robust=Robust(hold_min_s=0.03, hold_max_s=0.4), success=Success(max_rotation_deg=10, settle_max_rotation_deg=20))])
+def test_the_schedule_is_the_protocol_in_steps(protocol: Protocol) -> None:
+    """``Schedule``: every duration in steps of the timestep (duration_scale applied), thresholds in radians."""
+    ph, rb, ok = protocol.phases, protocol.robust, protocol.success
+    s = GraspSimulator(HAND, cylinder(), protocol).schedule
+    scale = protocol.duration_scale / protocol.physics.timestep
+    assert dataclasses.asdict(s) == {
+        "check_steps": ph.check_steps,
+        "press_min_steps": round(ph.close_settle_min_s * scale), "press_max_steps": round(ph.close_settle_s * scale),
+        "release_steps": round(ph.release_s * scale), "settle_max_steps": round(ph.settle_max_s * scale),
+        "hold_min_steps": round(ph.hold_min_s * scale), "hold_max_steps": round(ph.hold_max_s * scale),
+        "shake_pulses": round(protocol.shake.cycles * protocol.duration_scale),
+        "robust_hold_min_steps": round(rb.hold_min_s * scale), "robust_hold_max_steps": round(rb.hold_max_s * scale),
+        "max_displacement_m": ok.max_displacement_m, "max_rotation_rad": pytest.approx(np.deg2rad(ok.max_rotation_deg)),
+        "settle_max_rotation_rad": pytest.approx(np.deg2rad(ok.settle_max_rotation_deg)),
+        "rest_speed_m_s": ph.rest_speed, "rest_angular_speed_rad_s": ph.rest_angular_speed,
+    }
+    if protocol.duration_scale == 1.0:
+        assert (s.press_min_steps, s.press_max_steps, s.release_steps, s.settle_max_steps, s.hold_min_steps,
+                s.hold_max_steps, s.shake_pulses, s.robust_hold_min_steps, s.robust_hold_max_steps) == (
+                    25, 75, 75, 150, 50, 250, 1, 10, 250)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.release_steps = 1
 
 
 def test_a_success_must_also_succeed_from_a_perturbed_pose(cylinder_sim: GraspSimulator) -> None:
@@ -218,30 +263,20 @@ def test_shake_profile_is_smooth_and_bounded() -> None:
     assert len(Protocol(duration_scale=2.0).shake_trajectory()) == 2 * len(path)
 
 
-def test_per_cycle_shake_bounds_the_motion_per_pulse_set(monkeypatch) -> None:
-    """shake.per_cycle: the shake's checks measure from the pose the shake starts in, with the success
-    thresholds times the pulses per axis (2 at duration_scale 2); the release, settle and hold keep them."""
-    calls: list[tuple[str, float, int]] = []  # (phase, scale, id of the reference pose) per check
-    fell = GraspSimulator._fell
-
-    def spy(self: GraspSimulator, ref: tuple, scale: float = 1.0, max_rot: float | None = None) -> bool:
-        calls.append((self.phase, scale, id(ref)))
-        return fell(self, ref, scale, max_rot)
-
-    monkeypatch.setattr(GraspSimulator, "_fell", spy)
-    for per_cycle, scale in ((False, 2.0), (True, 2.0), (True, 1.0)):
+def test_shake_bounds_the_motion_per_pulse_set() -> None:
+    """The shake's checks measure from the pose the shake starts in, with the success thresholds times the
+    pulses per axis (2 at duration_scale 2); the release, settle and hold keep them (``motion_hook``)."""
+    for scale in (2.0, 1.0):
         p = Protocol(duration_scale=scale)
-        p = dataclasses.replace(p, shake=Shake(per_cycle=per_cycle))
-        calls.clear()
-        assert GraspSimulator(HAND, cylinder(), p).simulate("medium_wrap", *wrap_pose(0.03)).success
+        sim = GraspSimulator(HAND, cylinder(), p)
+        calls: list[tuple[str, float]] = []  # (phase, scale) per check
+        sim.motion_hook = lambda phase, disp, rot, s: calls.append((phase, s))
+        assert sim.simulate("medium_wrap", *wrap_pose(0.03)).success
         shake = [c for c in calls if c[0] == "shake"]
         others = [c for c in calls if c[0] != "shake"]
         assert len(shake) == -(-len(p.shake_trajectory()) // p.phases.check_steps)
-        assert {c[1] for c in others} == {1.0}
-        assert {c[1] for c in shake} == {2.0 if per_cycle and scale == 2.0 else 1.0}
-        hold_ref = {c[2] for c in others if c[0] == "hold"}
-        # per_cycle: the shake measures from its own starting pose, not the settled pose the hold measured from
-        assert ({c[2] for c in shake} & hold_ref) == (set() if per_cycle else hold_ref)
+        assert {c[1] for c in others} == {1.0} and {c[1] for c in shake} == {scale}
+        assert sim.schedule.shake_pulses == round(scale)
 
 
 def degrees(pose: dict[str, list[float]]) -> np.ndarray:
@@ -319,13 +354,12 @@ def test_self_collision_gate_rejects_crossed_fingers(cylinder_sim: GraspSimulato
     index_abd, middle_abd = HAND.joint_names.index("index_ABD"), HAND.joint_names.index("middle_ABD")
     crossed[index_abd], crossed[middle_abd] = np.deg2rad(-15), np.deg2rad(15)
     hand = hand_with(GraspType("crossed", wrap.open, crossed, wrap.contact_links, key_links=wrap.key_links))
-    for closing in ("kinematic", "ramp"):  # either closes them through each other (hand self-collision is off)
-        phases = Phases(closing=closing)
-        r = GraspSimulator(hand, cylinder(), Protocol(phases=phases)).simulate("crossed", *wrap_pose(0.03))
-        assert not r.success and r.failure_reason == "self_collision" and r.self_penetration_m > 0.005
-        off = Protocol(phases=phases, gates=Gates(max_self_penetration_m=None))
-        assert (GraspSimulator(hand, cylinder(), off).simulate("crossed", *wrap_pose(0.03)).failure_reason
-                != "self_collision")
+    # the closing moves them through each other (hand self-collision is off)
+    r = GraspSimulator(hand, cylinder(), Protocol()).simulate("crossed", *wrap_pose(0.03))
+    assert not r.success and r.failure_reason == "self_collision" and r.self_penetration_m > 0.005
+    off = Protocol(gates=Gates(max_self_penetration_m=None))
+    without_gate = GraspSimulator(hand, cylinder(), off).simulate("crossed", *wrap_pose(0.03))
+    assert without_gate.failure_reason != "self_collision"
 
 
 def test_penetration_gate_is_configurable(cylinder_sim: GraspSimulator) -> None:
@@ -333,23 +367,6 @@ def test_penetration_gate_is_configurable(cylinder_sim: GraspSimulator) -> None:
     assert r.success and r.penetration_m > 0
     strict = GraspSimulator(HAND, cylinder(), Protocol(gates=Gates(max_penetration_m=r.penetration_m / 2)))
     assert strict.simulate("medium_wrap", *wrap_pose(0.03)).failure_reason == "penetration"
-
-
-def test_squeeze_closing_stops_each_joint_a_margin_past_contact() -> None:
-    """phases.squeeze_rad: joints blocked by the object press by the margin, not up to the close pose."""
-    def target_gap(protocol: Protocol) -> tuple[GraspResult, float]:
-        sim = GraspSimulator(HAND, cylinder(), protocol)
-        r = sim.simulate("medium_wrap", *wrap_pose(0.03))  # ctrl ends as set at closure
-        joints = sim.gm.index.actuator_joint
-        return r, float(np.abs(sim.data.ctrl[sim.gm.index.actuator_ids] - r.theta[joints]).max())
-
-    ramp = Protocol(phases=Phases(closing="ramp"))  # the squeeze is the ramp closing's
-    plain, plain_gap = target_gap(ramp)
-    squeezed, gap = target_gap(Protocol(phases=Phases(closing="ramp", squeeze_rad=0.1)))
-    assert plain.success and squeezed.success
-    # a frozen joint still yields a little into the soft contact: 0.0215 rad with condim 3 while closing; the
-    # thumb's abduction 0.08 rad against a rigid wrist (0.02 with the welded one, which yields instead)
-    assert plain_gap > 0.3 and gap <= 0.1 + 0.09
 
 
 def test_release_damping_acts_only_while_the_weld_lets_go_without_gravity(monkeypatch) -> None:
@@ -377,7 +394,7 @@ def test_the_release_bounds_the_rotation_by_its_own_threshold() -> None:
     """success.settle_max_rotation_deg bounds the rotation while the object is released and settles, and
     only then: the cylinder wrap turns a little in the fingers as it settles, so a release bound below that
     turn fails it as slipped_while_closing, while the same bound on the hold alone lets it through the
-    release and fails it in the hold or the shake; null puts the hold's bound back on the release."""
+    release and fails it in the hold or the shake."""
     def outcome(success: Success) -> str:
         r = GraspSimulator(HAND, cylinder(), Protocol(success=success)).simulate("medium_wrap", *wrap_pose(0.03))
         return r.failure_reason or "success"
@@ -386,7 +403,6 @@ def test_the_release_bounds_the_rotation_by_its_own_threshold() -> None:
     assert outcome(Success()) == "success"
     assert outcome(Success(settle_max_rotation_deg=tiny)) == "slipped_while_closing"
     assert outcome(Success(max_rotation_deg=tiny)) in ("fell_during_hold", "fell_during_shake")
-    assert outcome(Success(max_rotation_deg=tiny, settle_max_rotation_deg=None)) == "slipped_while_closing"  # cv 8
     with pytest.raises(ValueError, match="settle_max_rotation_deg"):
         Success(settle_max_rotation_deg=0.0)
 
@@ -411,15 +427,15 @@ def test_closing_condim_applies_while_closing_only() -> None:
     assert (sim.model.geom_condim == 6).all()
 
 
-KINEMATIC = Protocol(phases=Phases(closing="kinematic"))
+KINEMATIC = Protocol()
 
 
 def test_kinematic_closing_stops_each_finger_one_step_short_of_the_object() -> None:
-    """phases.closing kinematic: the joints move without dynamics and stop before they touch; the wrap
+    """The kinematic closing: the joints move without dynamics and stop before they touch; the wrap
     then presses (targets at the close pose) and holds, and a pose without contact runs no physics."""
     sim = GraspSimulator(HAND, cylinder(), KINEMATIC)
     m, d, idx = sim.model, sim.data, sim.gm.index
-    theta_open, theta_close, _, _ = sim._types["medium_wrap"]
+    theta_open, theta_close, _, _ = sim.grasp_types["medium_wrap"]
     sim.place(*wrap_pose(0.03), theta_open)
     mujoco.mj_kinematics(m, d)
     mujoco.mj_collision(m, d)
@@ -435,8 +451,6 @@ def test_kinematic_closing_stops_each_finger_one_step_short_of_the_object() -> N
     assert blocked.sum() >= 3  # the fingers on the cylinder did not reach the close pose
     r = sim.simulate("medium_wrap", *wrap_pose(0.03))
     assert r.success and r.robust and r.penetration_m < 0.002
-    assert r.steps < GraspSimulator(HAND, cylinder(), Protocol(phases=Phases(closing="ramp"))).simulate(
-        "medium_wrap", *wrap_pose(0.03)).steps
     far = sim.simulate("medium_wrap", *wrap_pose(0.03, out=0.10))
     assert far.failure_reason == "no_contact" and far.steps == 0
 
@@ -455,7 +469,7 @@ def test_kinematic_recentring_refines_the_move_without_dynamics() -> None:
     assert r.success and {"thumb_distal", "index_distal"} <= set(r.touched_links)
     assert 0.001 < np.linalg.norm(r.wrist_shift) <= one_rerun.recentre.max_shift_m
     m, d = sim.model, sim.data
-    theta_open, theta_close, _, _ = sim._types["pen_pinch"]
+    theta_open, theta_close, _, _ = sim.grasp_types["pen_pinch"]
     sim.place(pose[0] + r.wrist_shift, pose[1], theta_open)
     touched = {HAND.links[i].name for i in np.flatnonzero(sim.closer.close_kinematic(m, d, theta_open, theta_close))}
     assert {"thumb_distal", "index_distal"} <= touched  # the kinematic closing at the labelled pose reaches both
@@ -483,22 +497,13 @@ def test_shake_acceleration_moves_a_body_at_rest_through_the_trajectory() -> Non
     assert np.abs(accel).max() < 83.2 * p.shake.amplitude_m * p.shake.frequency_hz**2 * 1.01
 
 
-def test_rigid_wrist_drops_the_palm_dofs_and_the_weld_keeps_them() -> None:
-    """wrist rigid (the default): the palm is the mocap body's child, 6 fewer dofs and no weld rows;
-    wrist weld (code_version 10): a free palm welded to the mocap. Both hold the medium wrap."""
-    models = {}
-    for wrist in ("rigid", "weld"):
-        sim = GraspSimulator(HAND, cylinder(), dataclasses.replace(Protocol(), wrist=wrist))
-        pos, quat = wrap_pose(0.03)
-        sim.place(pos, quat, HAND.couple(HAND.grasp_type("medium_wrap").open))
-        mujoco.mj_kinematics(sim.model, sim.data)
-        palm = sim.gm.index.palm_body_id
-        assert np.allclose(sim.data.xpos[palm], pos) and np.allclose(sim.data.xquat[palm], quat)
-        r = sim.simulate("medium_wrap", *wrap_pose(0.03))
-        assert r.success and r.robust, wrist
-        models[wrist] = sim.model
-    rigid, weld = models["rigid"], models["weld"]
-    assert rigid.nv == weld.nv - 6 == len(HAND.joints) + 6  # the hand's joints and the object's free joint
-    assert weld.neq - rigid.neq == 1 and mujoco.mj_name2id(rigid, mujoco.mjtObj.mjOBJ_EQUALITY, "wrist_weld") == -1
-    with pytest.raises(ValueError, match="wrist must be weld or rigid"):
-        Protocol(wrist="loose")
+def test_the_palm_is_rigid_on_the_mocap_body() -> None:
+    """The palm is the mocap body's child: no dofs of its own and no wrist weld, placed at the wrist pose."""
+    sim = GraspSimulator(HAND, cylinder(), Protocol())
+    pos, quat = wrap_pose(0.03)
+    sim.place(pos, quat, HAND.couple(HAND.grasp_type("medium_wrap").open))
+    mujoco.mj_kinematics(sim.model, sim.data)
+    palm = sim.gm.index.palm_body_id
+    assert np.allclose(sim.data.xpos[palm], pos) and np.allclose(sim.data.xquat[palm], quat)
+    assert sim.model.nv == len(HAND.joints) + 6  # the hand's joints and the object's free joint
+    assert mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_EQUALITY, "wrist_weld") == -1

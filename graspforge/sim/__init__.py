@@ -23,9 +23,10 @@ from graspforge.sim.protocol import (
     Success,
 )
 from graspforge.sim.run import FAILURE_REASONS, GATE_REASONS, GraspResult, GraspSimulator
+from graspforge.sim.schedule import Schedule
 
 __all__ = [
     "FAILURE_REASONS", "GATE_REASONS", "ROBUST_DIRECTIONS", "Actuators", "Contact", "Gates", "GraspModel",
     "GraspResult", "GraspSimulator", "ModelBuilder", "Phases", "Physics", "Protocol", "Recentre", "Reproduce", "Robust",
-    "Shake", "SimObject", "Success", "actuator_table", "grasp_builder",
+    "Schedule", "Shake", "SimObject", "Success", "actuator_table", "grasp_builder",
 ]

@@ -2,6 +2,7 @@
 
 The world frame *is* the object frame: the object's free body starts at the origin with
 identity orientation, so candidate wrist poses (object frame) are used as they are. The
+palm is rigid on the mocap body (no dofs of its own: the hand does not move in the protocol). The
 object is a free body with one mesh geom per convex part; the weld equality
 ``object_fix`` (object to world) holds it static while the hand closes and is switched
 off to release it. Object geoms carry ``priority=1`` so hand–object contacts use the
@@ -30,7 +31,7 @@ def grasp_builder(hand: HandSpec, obj: SimObject, protocol: Protocol) -> ModelBu
     builder = ModelBuilder(f"grasp_{obj.id}", physics=protocol.physics, gravity=protocol.gravity,
                            contact=protocol.contact)
     builder.spec.option.noslip_iterations = protocol.noslip_iterations
-    builder.add_hand(hand, self_collision=protocol.hand_self_collision, wrist=protocol.wrist)
+    builder.add_hand(hand, self_collision=protocol.hand_self_collision, wrist="rigid")
     builder.add_object(obj, name=OBJECT_BODY, friction=protocol.object_friction, weld=OBJECT_FIX)
     return builder
 

@@ -80,37 +80,34 @@ class Actuators:
 
 @dataclass
 class Phases:
-    """Durations and early-exit thresholds of close → release → hold (seconds of simulated time)."""
+    """Durations and early-exit thresholds of close → release → settle → hold (seconds of simulated time).
+
+    Simulate closes kinematically: the joints move without dynamics, ``kinematic_step_rad`` at a time, each
+    stopping one step before its link or a link after it would touch the object; then the targets jump to
+    the close pose and the fingers press for ``close_settle_s`` (at least ``close_settle_min_s``).
+    Evaluate's ramp closing (``execution.closing``) uses ``close_ramp_s`` and ``close_settle_s``.
+    """
 
     check_steps: int = knob(10,
         "Steps between the cheap numpy checks (early exits, NaN/instability); 10 = every 20 ms.")
     close_ramp_s: float = knob(0.25,
-        "closing ramp: actuator targets ramp linearly from theta_open to theta_close over this time.")
+        "Evaluate's ramp closing: actuator targets ramp linearly from theta_open to theta_close over this time.")
     close_settle_s: float = knob(0.15,
-        "After the ramp (or the kinematic closing), at most this long for the fingers to come to rest on the object.")
-    closing: Literal["ramp", "kinematic"] = knob("kinematic",
-        "How simulate's fingers close on the welded object (evaluate's: execution.closing). kinematic: the joints "
-        "move without dynamics, kinematic_step_rad at a time, each stopping one step before its link or a link "
-        "after it would touch the object; then the targets "
-        "jump to the close pose and the fingers press for close_settle_s (at least close_settle_min_s): no ramp "
-        "speed in the result. ramp: the actuator targets ramp over close_ramp_s (the paper's closing).")
+        "After the kinematic closing (or evaluate's ramp), at most this long for the fingers to come to rest on "
+        "the object.")
     kinematic_step_rad: float = knob(0.02, "Largest joint move of one kinematic closing step (rad).")
-    close_settle_min_s: float = knob(0.05, "kinematic closing: the fingers press at least this long.")
-    squeeze_rad: float | None = knob(None,
-        "Once a joint's link, or a link after it in the finger, touches the object, the joint's target stops "
-        "ramping and is set this far (rad) past its angle toward the close pose, so it presses with about "
-        "kp x this; null: every joint ramps to the close pose (the paper's closing). closing ramp only.")
+    close_settle_min_s: float = knob(0.05, "After the kinematic closing, the fingers press at least this long.")
     settle_joint_speed: float = knob(0.1, "Fingers are at rest when every joint speed is below this (rad/s).")
     release_s: float = knob(0.15,
         "Weld released, gravity still off, the object damped (release_damping): an object squeezed out of the "
-        "fingers here slipped. 0.15 s (session 6; 0.05 s before): more of the objects reach the fingers' equilibrium.")
-    release_damping: tuple[float, float] | None = knob((20.0, 0.2),
+        "fingers here slipped.")
+    release_damping: tuple[float, float] = knob((20.0, 0.2),
         "Linear (N·s/m) and angular (N·m·s/rad) damping on the object during release_s only: it slides into "
-        "the fingers' equilibrium instead of being thrown by the closing's unbalanced forces; null: undamped.")
-    settle_max_s: float | None = knob(0.3,
+        "the fingers' equilibrium instead of being thrown by the closing's unbalanced forces.")
+    settle_max_s: float = knob(0.3,
         "After the release, undamped and gravity still off, the object must come to rest in the hand within "
         "this long of the weld's release (else slipped_while_closing); the hold, shake and robust re-test "
-        "measure motion from that settled pose. null: no settling, motion from the closure pose.")
+        "measure motion from that settled pose.")
     hold_min_s: float = knob(0.1, "Gravity on: hold at least this long before checking for rest ...")
     hold_max_s: float = knob(0.5, "... and at most this long.")
     rest_speed: float = knob(0.01, "The object is at rest when its speed is below this (m/s) ...")
@@ -123,32 +120,27 @@ class Phases:
             raise ValueError("phases: durations must be > 0 and hold_min_s <= hold_max_s")
         if not self.kinematic_step_rad > 0 or not 0 <= self.close_settle_min_s <= self.close_settle_s:
             raise ValueError("phases: kinematic_step_rad > 0 and 0 <= close_settle_min_s <= close_settle_s required")
-        if self.squeeze_rad is not None and self.closing != "ramp":
-            raise ValueError("phases.squeeze_rad is the ramp closing's: set phases.closing ramp or squeeze_rad null")
-        if self.release_damping is not None and (len(self.release_damping) != 2 or min(self.release_damping) < 0):
-            raise ValueError(f"phases.release_damping must be null or two values >= 0, got {self.release_damping}")
-        if self.settle_max_s is not None and not self.settle_max_s > self.release_s:
-            raise ValueError(f"phases.settle_max_s must be null or > release_s, got {self.settle_max_s}")
+        if len(self.release_damping) != 2 or min(self.release_damping) < 0:
+            raise ValueError(f"phases.release_damping must be two values >= 0, got {self.release_damping}")
+        if not self.settle_max_s > self.release_s:
+            raise ValueError(f"phases.settle_max_s must be > release_s, got {self.settle_max_s}")
 
 
 @dataclass
 class Shake:
-    """The hand shakes along its own x, y, z axes in turn: its mocap target moves (``wrist: weld``), or,
-    the hand fixed (``wrist: rigid``), the object's frame accelerates: gravity minus the hand's acceleration.
+    """The shake along the hand's own x, y, z axes in turn: the hand stays fixed and the object's frame
+    accelerates, gravity minus the hand's acceleration.
 
     Each axis gets ``cycles`` smooth bipolar pulses
-    ``d(t) = A/1.299 (sin 2πft − ½ sin 4πft)``: peak ±A, zero velocity at both ends.
+    ``d(t) = A/1.299 (sin 2πft − ½ sin 4πft)``: peak ±A, zero velocity at both ends. The shake's motion is
+    measured from the pose it starts in, against the success thresholds times the pulses per axis: they
+    bound the mean motion per pulse set, so a longer shake tests the same.
     """
 
     amplitude_m: float = knob(0.005, "Peak displacement A (m).")
     frequency_hz: float = knob(4.0,
         "Pulse frequency f (Hz): peak acceleration ≈ 83 A f² (6.7 m/s² ≈ 0.68 g at the defaults).")
     cycles: int = knob(1, "Pulses per axis (multiplied by ``duration_scale``).")
-    per_cycle: bool = knob(True,
-        "true (code_version 8): the shake's motion is measured from the pose it starts in, against the success "
-        "thresholds times the pulses per axis: they bound the mean motion per pulse set, so a shake twice as "
-        "long tests the same (a grasp creeping ~1-2 deg per pulse set crossed the total's 15 deg at one length "
-        "and not the other); false: the total motion since the settled pose (code_version 7).")
 
     def __post_init__(self) -> None:
         if self.amplitude_m < 0 or self.frequency_hz <= 0 or self.cycles < 0:
@@ -159,22 +151,22 @@ class Shake:
 class Success:
     """Success = the object moved less than both thresholds relative to the palm: since closure while the
     release and settle run (the rotation against ``settle_max_rotation_deg``), since the settled pose in
-    the hold, and per pulse set in the shake (``shake.per_cycle``)."""
+    the hold, and per pulse set in the shake (``Shake``)."""
 
     max_displacement_m: float = knob(0.05,
         "Translation of the object's COM in the palm frame (m): since the settled pose (phases.settle_max_s), "
-        "while the release and settle run since closure, in the shake per pulse set (shake.per_cycle).")
+        "while the release and settle run since closure, in the shake per pulse set.")
     max_rotation_deg: float = knob(15.0, "Rotation of the object relative to the palm (degrees), measured alike.")
-    settle_max_rotation_deg: float | None = knob(30.0,
+    settle_max_rotation_deg: float = knob(30.0,
         "While the object is released and settles (gravity off), its rotation since closure is bounded by this "
         "(degrees) instead of max_rotation_deg: an object turning into the fingers' equilibrium, as a rim pinch "
-        "pivots 15-20 deg on a thin wall, has not slipped (code_version 9); null: max_rotation_deg (code_version 8).")
+        "pivots 15-20 deg on a thin wall, has not slipped.")
 
     def __post_init__(self) -> None:
         if not self.max_displacement_m > 0 or not self.max_rotation_deg > 0:
             raise ValueError("success: max_displacement_m and max_rotation_deg must be > 0")
-        if self.settle_max_rotation_deg is not None and not self.settle_max_rotation_deg > 0:
-            raise ValueError(f"success.settle_max_rotation_deg must be > 0 or null, got {self.settle_max_rotation_deg}")
+        if not self.settle_max_rotation_deg > 0:
+            raise ValueError(f"success.settle_max_rotation_deg must be > 0, got {self.settle_max_rotation_deg}")
 
 
 @dataclass
@@ -210,7 +202,7 @@ class Robust:
     """Robustness re-test of every success: hold under gravity along each of +-x, +-y, +-z (Dexonomy).
 
     Each direction starts from the settled state (the object at rest in the hand after the release,
-    gravity off; the closure state with ``phases.settle_max_s`` null): gravity of ``gravity_m_s2``
+    gravity off): gravity of ``gravity_m_s2``
     is set along the direction (weld off), and the object must stay
     within the ``success`` thresholds of the settled pose for the hold. Directions run
     in ``order`` and stop at the first one that fails.
@@ -222,8 +214,7 @@ class Robust:
         "Order the six directions are tested in (a permutation of +x -x +y -y +z -z): the likeliest failures first.")
     hold_min_s: float = knob(0.02,
         "Each direction holds at least this long before checking for rest ... 0.02 s is the first check "
-        "(phases.check_steps): the object starts at rest, and a free one moves at 0.2 m/s by then (code_version 10; "
-        "0.1 s before: the same robust labels on 5,245 of 5,246 successes, in 2.7x the re-test's steps).")
+        "(phases.check_steps): the object starts at rest, and a free one moves at 0.2 m/s by then.")
     hold_max_s: float = knob(0.5, "... and at most this long (rest: phases.rest_speed and rest_angular_speed).")
 
     def __post_init__(self) -> None:
@@ -259,7 +250,7 @@ class Reproduce:
 @dataclass
 class Recentre:
     """Re-runs of a candidate whose closing missed one of its grasp type's key links, the wrist moved
-    toward the object each time (code_version 6).
+    toward the object each time.
 
     At closure, for each key-link group that does not touch, the nearest points between its links and
     the object (``mj_geomDistance``) give the vector that would bring it to the object; the wrist is
@@ -271,7 +262,7 @@ class Recentre:
 
     trials: int = knob(2, "Re-runs of a missing_key_links candidate, each from the wrist moved again; 0 = off.")
     kinematic_trials: int = knob(2,
-        "phases.closing kinematic: before each re-run, up to this many kinematic closings (no dynamics, ~1 ms "
+        "Before each re-run, up to this many kinematic closings (no dynamics, ~1 ms "
         "each) at the moved wrist, each moving it on toward the key-link groups that closing did not touch.")
     margin_m: float = knob(0.002, "Each group's move goes this far (m) past the nearest object point.")
     max_shift_m: float = knob(0.03,
@@ -304,23 +295,16 @@ class Protocol:
     noslip_iterations: int = knob(10,
         "Iterations of MuJoCo's no-slip post-solver (0 = off) in the grasp models, from the weld's release on "
         "(simulate) and throughout (evaluate): removes the slow slip that soft contacts allow inside the friction "
-        "cone, the creep that made held objects drift under the shake.")
-    closing_condim: Literal[1, 3, 4, 6] | None = knob(3,
+        "cone, which lets held objects creep under the shake.")
+    closing_condim: Literal[1, 3, 4, 6] = knob(3,
         "Contact dimensionality while the fingers close on the welded object (simulate only): 3 = sliding "
         "friction, no torsional or rolling friction to resist a spin or roll of an object that cannot move; "
-        "contact.condim from the weld's release on. null: contact.condim throughout.")
+        "contact.condim from the weld's release on.")
     hand_self_collision: bool | Literal["thumb"] = knob(False,
         "Hand-hand contacts in the physics. false: fingers close through each other and the self_collision gate "
         "rejects the overlaps. thumb: the thumb's links collide with the other fingers', so a thumb closing over "
-        "them rests on them (tuning objects: valid 8.0 -> 9.4 %, medium wrap 7.8 -> 14.4 %), but those labels "
-        "execute worse in cluttered scenes (cpu-mini oracle SR 60.0 -> 36.2 %), so it is not the default "
-        "(docs/simulate.md, session 7); true: every non-adjacent link pair.")
-    wrist: Literal["weld", "rigid"] = knob("rigid",
-        "How the palm follows the wrist pose (the mocap body the shake moves). rigid (code_version 11): the palm "
-        "is the mocap's child, where the mocap puts it, as on a stiff arm; 6 fewer dofs and constraint rows, "
-        "each step after the release 0.6-0.8 x the weld's time. weld: a free palm held by a soft weld "
-        "(solref 5 ms), which yields a little to the fingers' and the object's forces (code_version 10). simulate "
-        "only: evaluate's hand moves through a scene and keeps the weld.")
+        "them rests on them; more labels, which execute worse in cluttered scenes (docs/simulate.md). true: "
+        "every non-adjacent link pair.")
     duration_scale: float = knob(1.0,
         "Multiplies every phase duration and the shake's cycle count (label-stability checks).")
 
@@ -331,8 +315,6 @@ class Protocol:
             raise ValueError(f"noslip_iterations must be >= 0, got {self.noslip_iterations}")
         if self.object_friction is not None and self.object_friction <= 0:
             raise ValueError(f"object_friction must be > 0, got {self.object_friction}")
-        if self.wrist not in ("weld", "rigid"):
-            raise ValueError(f"wrist must be weld or rigid, got {self.wrist!r}")
         if self.hand_self_collision not in (True, False, "thumb"):
             raise ValueError(f"hand_self_collision must be true, false or thumb, got {self.hand_self_collision!r}")
 
@@ -345,7 +327,7 @@ class Protocol:
         return round(self.shake.cycles * self.duration_scale)
 
     def shake_trajectory(self) -> np.ndarray:
-        """(n, 3) float64, metres, palm frame: the mocap offset at the end of each shake step."""
+        """(n, 3) float64, metres, palm frame: the hand's shake offset at the end of each shake step."""
         s = self.shake
         cycles = self.shake_pulses()
         n_axis = round(cycles / s.frequency_hz / self.physics.timestep)
@@ -361,7 +343,7 @@ class Protocol:
     def shake_acceleration(self) -> np.ndarray:
         """(n, 3) float64, m/s^2, palm frame: the acceleration of each shake step that moves a body at rest
         through ``shake_trajectory`` under MuJoCo's semi-implicit Euler update (its second difference from
-        rest). A rigid wrist shakes the object's frame instead of the hand: gravity minus this."""
+        rest). The shake accelerates the object's frame instead of moving the hand: gravity minus this."""
         path = self.shake_trajectory()
         start = np.zeros((2, 3))
         return np.diff(np.vstack([start, path]), n=2, axis=0) / self.physics.timestep**2
