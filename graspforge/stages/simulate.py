@@ -14,7 +14,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -27,16 +26,8 @@ from graspforge.artifacts.grasps import GRASPS_TABLE, GRAVITY_COLUMNS, GraspsRea
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.errors import InvalidInputError
 from graspforge.hand import HandSpec, load_hand
-from graspforge.sim import (
-    FAILURE_REASONS,
-    GATE_REASONS,
-    ROBUST_DIRECTIONS,
-    GraspResult,
-    GraspSimulator,
-    Protocol,
-    SimObject,
-    actuator_table,
-)
+from graspforge.sim import GraspResult, GraspSimulator, Protocol, SimObject
+from graspforge.sim.summary import summarise, summary_table, unit_counts
 from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
 from graspforge.store import UnitRecord, Workspace, sha256_file
 
@@ -74,23 +65,7 @@ class SimulateStage(Stage):
     schema_version = GraspsReader.schema_version
     config_type = SimulateConfig
     shardable = True
-    #: 2: models composed with MjSpec at full float precision (MJCF strings rounded to 9 digits);
-    #: 99.94 % of the smoke pipeline's 5,150 simulated labels are unchanged.
-    #: 3: physical-validity gates in ``success``; the ``robust`` label (grasps table version 2).
-    #: 4: the release damped, then the object settles in the hand (motion measured from the settled pose);
-    #: MuJoCo's no-slip solver and rolling friction (condim 6) on. 5: the no-slip solver from the release on
-    #: only (the closing is against the welded object): +20 % candidates/s. 6: re-centring
-    #: (``protocol.recentre``): a closing that missed a key link runs again with the wrist moved toward
-    #: the object (grasps table version 3: ``wrist_shift``, ``wrist_pos`` the moved pose). 7: the kinematic
-    #: closing (``phases.closing``): the fingers close to the object without dynamics, then press; the
-    #: re-centring's moves are refined by kinematic closings (``recentre.kinematic_trials``). 8: the shake's
-    #: thresholds bound its motion per pulse set, measured from the pose it starts in (``shake.per_cycle``).
-    #: 9: the release and settle bound the object's rotation by ``success.settle_max_rotation_deg`` (30 deg).
-    #: 10: the robust re-test checks each direction for rest from its first check (``robust.hold_min_s``
-    #: 0.02 s, was 0.1 s): the same ``success`` labels, and ``robust`` ones, in 2.7x fewer re-test steps.
-    #: 11: a rigid wrist (``protocol.wrist``): the palm is the mocap body's child, not a free body welded to
-    #: it, and the shake accelerates the object's frame (gravity minus the hand's acceleration) instead of
-    #: moving the hand: 6 fewer dofs and constraint rows, each step after the release 0.6-0.8x the time.
+    #: Bumped whenever a label can change; CHANGELOG.md says what each version changed.
     code_version = 11
 
     def bind(self, config: SimulateConfig, workspace: Workspace, input_ids: dict[str, str]) -> SimulateConfig:
@@ -161,98 +136,18 @@ class SimulateStage(Stage):
                 simulator = _simulator(self, config, inputs, hand, object_id)
             results.append(simulator.simulate(gtype, rows["wrist_pos"][i], rows["wrist_quat"][i]))
         write_table(out / grasps_file(object_id, chunk), _columns(rows, results), GRASPS_TABLE)
-        return _unit_counts(object_id, rows["grasp_type"], results)
+        return unit_counts(object_id, rows["grasp_type"], results)
 
     def finalize(self, config: SimulateConfig, inputs: Inputs, units: dict[str, UnitRecord],
                  out: Path) -> FinalizeResult:
-        hand = load_hand(config.hand)
-        per_type = {t: Counter() for t in hand.grasp_type_names}
-        failures: Counter = Counter()
-        first_failure: Counter = Counter()
-        for key in sorted(units):
-            r = units[key].result
-            for t, c in r["by_type"].items():
-                per_type[t].update(c)
-            failures.update(r["failures"])
-            first_failure.update(r["robust_first_failure"])
-        totals = Counter()
-        for c in per_type.values():
-            totals.update(c)
-        valid, robust, simulated = totals["success"], totals["robust"], totals["simulated"]
-        counts = {
-            "objects": len({k.rsplit(".", 1)[0] for k in units}),
-            "candidates": totals["candidates"],
-            "pruned": totals["candidates"] - simulated,
-            "simulated": simulated,
-            "valid": valid,
-            "robust": robust,
-            "steps": totals["steps"],
-            "robust_steps": totals["robust_steps"],
-        }
-        table = []
-        for t, c in per_type.items():
-            table.append({
-                "grasp_type": t, "candidates": c["candidates"], "simulated": c["simulated"], "valid": c["success"],
-                "robust": c["robust"],
-                "proportion": c["success"] / valid if valid else 0.0,
-                "robust_proportion": c["robust"] / robust if robust else 0.0,
-                "success_rate": c["success"] / c["simulated"] if c["simulated"] else 0.0,
-                "robust_rate": c["robust"] / c["simulated"] if c["simulated"] else 0.0,
-                "gates": {g: c[g] for g in GATE_REASONS},
-                "recentred": {"moved": c["moved"], "valid": c["moved_success"], "robust": c["moved_robust"]},
-            })
-        summary = {
-            "valid_criterion": config.valid_criterion,
-            "table_i": table,
-            "failures": {r: failures.get(r, 0) for r in FAILURE_REASONS},
-            "gates": {g: failures.get(g, 0) for g in GATE_REASONS},
-            "robust": {
-                "tested": valid if config.protocol.robust.enabled else 0,
-                "held_all": robust,
-                "first_failure": {d: first_failure.get(d, 0) for d in config.protocol.robust.order},
-            },
-            "recentred": {"moved": totals["moved"], "valid": totals["moved_success"], "robust": totals["moved_robust"]},
-            "valid_fraction": valid / totals["candidates"] if totals["candidates"] else 0.0,
-            "robust_fraction": robust / totals["candidates"] if totals["candidates"] else 0.0,
-            "mean_steps_per_simulated": totals["steps"] / simulated if simulated else 0.0,
-            "actuators": actuator_table(hand, config.protocol),
-        }
+        counts, summary = summarise([units[key].result for key in sorted(units)], load_hand(config.hand),
+                                    config.protocol)
+        counts = {"objects": len({k.rsplit(".", 1)[0] for k in units}), **counts}
+        summary = {"valid_criterion": config.valid_criterion, **summary}
         return FinalizeResult(counts=counts, summary=summary, tables={"grasps": table_version(GRASPS_TABLE)})
 
     def render_summary(self, manifest: dict[str, Any]) -> Any:
         return summary_table(manifest.get("summary", {}))
-
-
-def summary_table(summary: dict[str, Any]) -> Any:
-    """A rich Table in the style of the paper's Table I (valid grasps, proportion, success rate per type)."""
-    from rich.table import Table
-
-    gates = [g.replace("_", " ") for g in GATE_REASONS]
-    table = Table("grasp type", "valid grasps", "proportion (%)", "success rate (%)", "robust", "robust rate (%)",
-                  *(f"gate: {g}" for g in gates), "simulated", "candidates",
-                  title="valid grasps per type (paper Table I)", title_justify="left", box=None)
-    rows = summary.get("table_i", [])
-    for r in rows:
-        table.add_row(r["grasp_type"].replace("_", " "), f"{r['valid']:,}", f"{100 * r['proportion']:.1f}",
-                      f"{100 * r['success_rate']:.1f}", f"{r['robust']:,}", f"{100 * r['robust_rate']:.1f}",
-                      *(f"{r['gates'][g]:,}" for g in GATE_REASONS), f"{r['simulated']:,}", f"{r['candidates']:,}")
-    if rows:
-        valid = sum(r["valid"] for r in rows)
-        robust = sum(r["robust"] for r in rows)
-        simulated = sum(r["simulated"] for r in rows)
-        table.add_row("total", f"{valid:,}", "100.0" if valid else "0.0",
-                      f"{100 * valid / simulated if simulated else 0.0:.1f}", f"{robust:,}",
-                      f"{100 * robust / simulated if simulated else 0.0:.1f}",
-                      *(f"{sum(r['gates'][g] for r in rows):,}" for g in GATE_REASONS), f"{simulated:,}",
-                      f"{sum(r['candidates'] for r in rows):,}", style="bold")
-    failures = summary.get("failures", {})
-    caption = []
-    if failures:
-        caption.append("failures: " + ", ".join(f"{k} {v:,}" for k, v in failures.items()))
-    if "valid_criterion" in summary:
-        caption.append(f"downstream stages use: {summary['valid_criterion']}")
-    table.caption = "; ".join(caption) or None
-    return table
 
 
 _ROWS: dict[tuple[str, str], dict[str, np.ndarray]] = {}
@@ -320,37 +215,4 @@ def _columns(rows: dict[str, Any], results: list[GraspResult]) -> dict[str, Any]
         "steps": [r.steps for r in results],
         "robust_steps": [r.robust_steps for r in results],
         "wrist_shift": [r.wrist_shift.astype(np.float32).tolist() for r in results],
-    }
-
-
-def _unit_counts(object_id: str, types: np.ndarray, results: list[GraspResult]) -> dict[str, Any]:
-    """The unit's JSON result: per-type counts (candidates, simulated, success, robust, gate rejections,
-    steps), failures, and the first failing direction of each success that is not robust."""
-    keys = ("candidates", "simulated", "success", "robust", *GATE_REASONS, "steps", "robust_steps",
-            "moved", "moved_success", "moved_robust")
-    names = list(ROBUST_DIRECTIONS)
-    by_type: dict[str, Counter] = {}
-    first_failure: Counter = Counter()
-    for t, r in zip(types.tolist(), results):
-        c = by_type.setdefault(t, Counter())
-        c["candidates"] += 1
-        c["simulated"] += r.failure_reason != "pruned"
-        c["success"] += r.success
-        c["robust"] += r.robust
-        c["steps"] += r.steps
-        c["robust_steps"] += r.robust_steps
-        if r.wrist_shift.any():  # re-centred (protocol.recentre)
-            c["moved"] += 1
-            c["moved_success"] += r.success
-            c["moved_robust"] += r.robust
-        if r.failure_reason in GATE_REASONS:
-            c[r.failure_reason] += 1
-        if False in r.held:
-            first_failure[names[r.held.index(False)]] += 1
-    return {
-        "object_id": object_id,
-        "rows": len(results),
-        "by_type": {t: {k: int(c[k]) for k in keys} for t, c in sorted(by_type.items())},
-        "failures": dict(sorted(Counter(r.failure_reason for r in results if r.failure_reason).items())),
-        "robust_first_failure": dict(sorted(first_failure.items())),
     }
