@@ -13,14 +13,6 @@ MODULE_LINES = 450
 STAGE_LINES = 250
 FUNCTION_LINES = 60
 
-#: Modules (relative to graspforge/) over a limit today and being shrunk: exempt from every limit until they
-#: are under; remove each as it gets there (``test_shrinking_lists_only_modules_still_over`` says when).
-SHRINKING = frozenset({
-    "sim/run.py",
-    "stages/simulate.py",
-})
-
-
 def oversize(path: Path) -> list[str]:
     """What in module ``path`` is over a limit: ``"<n> lines"`` for the module, ``"<name>(): <n> lines"``."""
     text = path.read_text()
@@ -40,14 +32,8 @@ def modules() -> dict[str, Path]:
 
 
 def test_modules_and_functions_are_within_the_size_limits() -> None:
-    over = {name: found for name, path in modules().items() if name not in SHRINKING and (found := oversize(path))}
-    assert over == {}, f"over the size limits (shrink them; SHRINKING is for the listed ones only): {over}"
-
-
-def test_shrinking_lists_only_modules_still_over() -> None:
-    found = modules()
-    done = sorted(name for name in SHRINKING if name not in found or not oversize(found[name]))
-    assert done == [], f"remove from SHRINKING (gone or within the limits now): {done}"
+    over = {name: found for name, path in modules().items() if (found := oversize(path))}
+    assert over == {}, f"over the size limits: {over}"
 
 
 def test_oversize_finds_a_long_module_and_a_long_function(tmp_path: Path) -> None:
