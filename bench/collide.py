@@ -34,11 +34,11 @@ import scene_dataset  # bench/scene_dataset.py
 from graspforge.artifacts.candidates import CandidatesReader
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scenes import ScenesReader
+from graspforge.core.transforms import matrix_to_quat, quat_to_matrix
 from graspforge.hand import load_hand
 from graspforge.hand.scene_collision import ConvexObject, SceneCollider
 from graspforge.stages.collide import CollideConfig, CollideStage
-from graspforge.store import Workspace
-from graspforge.transforms import matrix_to_quat, quat_to_matrix
+from graspforge.store.workspace import Workspace
 
 PAPER_SCENES, PAPER_OBJECTS_PER_SCENE, PAPER_VALID_PER_OBJECT = 5000, 10, 17.6e6 / 179
 

@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from graspforge.artifacts.grasps import GraspsReader
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 
 def wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:

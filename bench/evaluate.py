@@ -24,7 +24,7 @@ import numpy as np
 from graspforge.evaluation.inputs import open_scene_run
 from graspforge.evaluation.methods import oracle_grasps
 from graspforge.stages.evaluate import EvaluateConfig, EvaluateStage
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 
 def main() -> None:

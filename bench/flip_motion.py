@@ -30,13 +30,13 @@ import pyarrow.parquet as pq
 from generalise import draw, resimulate, seeded_manifest, set_rng  # bench/generalise.py
 
 from graspforge.artifacts.objects import ObjectsReader
-from graspforge.executors import LocalExecutor
 from graspforge.hand import HandSpec, load_hand
-from graspforge.runner import run_stage
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
 from graspforge.sim import GraspSimulator, Protocol, SimObject
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.simulate import SimulateConfig
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 REPO = Path(__file__).resolve().parent.parent
 #: (displacement mm, rotation deg) bounds on the hold's and the shake's motion, the protocol's first

@@ -57,17 +57,17 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from graspforge.artifacts.objects import ObjectsReader
-from graspforge.config import apply_overrides, config_from_dict, config_to_dict
-from graspforge.executors import LocalExecutor
+from graspforge.core.config import apply_overrides, config_from_dict, config_to_dict
+from graspforge.core.yamlio import read_yaml
 from graspforge.hand import HandSpec, load_hand
 from graspforge.objectlib.procedural import GENERATORS
-from graspforge.runner import run_stage, unit_seed
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage, unit_seed
 from graspforge.sim import GraspSimulator, Protocol, SimObject
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage
-from graspforge.store import Artifact, Workspace
-from graspforge.yamlio import read_yaml
+from graspforge.store.workspace import Artifact, Workspace
 
 REPO = Path(__file__).resolve().parent.parent
 #: Paper Table I: share of all valid grasps per type (%).

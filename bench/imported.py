@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
 from graspforge.objectlib.build import convex_decomposition, load_mesh_file
 from graspforge.objectlib.manifest import load_manifest
 from graspforge.objectlib.types import RepairTolerance

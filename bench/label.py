@@ -31,14 +31,14 @@ from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scene_grasps import SceneGraspsReader
 from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import ViewsReader
-from graspforge.executors import LocalExecutor
 from graspforge.hand import load_hand
-from graspforge.labeling import SceneLabeler, affordance_masks  # noqa: E402
-from graspforge.runner import run_stage  # noqa: E402
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage  # noqa: E402
+from graspforge.scene.labeling import SceneLabeler, affordance_masks  # noqa: E402
 from graspforge.stages.collide import CollideConfig, CollideStage  # noqa: E402
 from graspforge.stages.label import LabelConfig, LabelStage, scene_grasp_points, scene_grasps  # noqa: E402
 from graspforge.stages.render import RenderConfig, RenderStage  # noqa: E402
-from graspforge.store import Workspace  # noqa: E402
+from graspforge.store.workspace import Workspace  # noqa: E402
 
 PAPER_POINTS = 20000 * 40000
 

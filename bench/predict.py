@@ -37,7 +37,7 @@ from graspforge.model.losses import GraspGeometry
 from graspforge.model.net import GraspNet, NetConfig
 from graspforge.model.pointnet2 import torch_threads
 from graspforge.model.predict import Predictor
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 
 def synthetic_view(n: int, seed: int = 0) -> np.ndarray:

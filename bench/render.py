@@ -31,12 +31,12 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scenes import ScenesReader
-from graspforge.executors import LocalExecutor
-from graspforge.runner import run_stage
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.render import RenderConfig, RenderStage, render_scene
 from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 REPO = Path(__file__).resolve().parent.parent
 TARGET_VIEWS_PER_S = 5.0

@@ -28,15 +28,15 @@ from pathlib import Path
 import numpy as np
 
 from graspforge.artifacts.objects import ObjectsReader
-from graspforge.executors import LocalExecutor
+from graspforge.core.transforms import quat_to_matrix
 from graspforge.hand import load_hand
-from graspforge.runner import run_stage
-from graspforge.sampling import REFERENCE_SWITCH, farthest_point_sampling, sample_object
+from graspforge.hand.sampling import REFERENCE_SWITCH, farthest_point_sampling, sample_object
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
 from graspforge.sim import GraspSimulator, Protocol, SimObject
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig
-from graspforge.store import Workspace
-from graspforge.transforms import quat_to_matrix
+from graspforge.store.workspace import Workspace
 
 REPO = Path(__file__).resolve().parent.parent
 _worker: GraspSimulator | None = None

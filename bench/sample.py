@@ -22,10 +22,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from graspforge.artifacts.base import write_table  # noqa: E402
 from graspforge.artifacts.candidates import CANDIDATES_TABLE, candidate_columns  # noqa: E402
 from graspforge.hand import load_hand  # noqa: E402
+from graspforge.hand.sampling import sample_object  # noqa: E402
 from graspforge.objectlib.build import build_object  # noqa: E402
 from graspforge.objectlib.manifest import load_manifest  # noqa: E402
 from graspforge.objectlib.types import RepairTolerance  # noqa: E402
-from graspforge.sampling import sample_object  # noqa: E402
 from graspforge.stages.sample import SampleConfig  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent

@@ -20,12 +20,12 @@ from pathlib import Path
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("EGL_PLATFORM", "surfaceless")
 
-from graspforge.executors import LocalExecutor, available_cores  # noqa: E402
-from graspforge.runner import run_stage  # noqa: E402
+from graspforge.orchestration.executors import LocalExecutor, available_cores  # noqa: E402
+from graspforge.orchestration.runner import run_stage  # noqa: E402
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage  # noqa: E402
 from graspforge.stages.sample import SampleConfig, SampleStage  # noqa: E402
 from graspforge.stages.simulate import SimulateConfig, SimulateStage  # noqa: E402
-from graspforge.store import Workspace  # noqa: E402
+from graspforge.store.workspace import Workspace  # noqa: E402
 
 REPO = Path(__file__).resolve().parent.parent
 

@@ -7,13 +7,13 @@ from pathlib import Path
 from typing import Any
 
 from graspforge.artifacts.objects import ObjectsReader
-from graspforge.executors import LocalExecutor
-from graspforge.runner import run_stage
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage
-from graspforge.store import Artifact, Workspace
+from graspforge.store.workspace import Artifact, Workspace
 
 REPO = Path(__file__).resolve().parent.parent
 

@@ -19,10 +19,10 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-from graspforge.runner import run_stage
+from graspforge.orchestration.runner import run_stage
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 REPO = Path(__file__).resolve().parent.parent
 PAPER_SCENES = 5000

@@ -30,15 +30,15 @@ import pyarrow.parquet as pq
 import yaml
 
 from graspforge.artifacts.objects import ObjectsReader
-from graspforge.config import apply_overrides, config_from_dict, config_to_dict
-from graspforge.executors import LocalExecutor
+from graspforge.core.config import apply_overrides, config_from_dict, config_to_dict
 from graspforge.hand import load_hand
-from graspforge.runner import unit_seed
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import unit_seed
 from graspforge.sim import GraspSimulator, SimObject
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage
-from graspforge.store import Artifact, Workspace
+from graspforge.store.workspace import Artifact, Workspace
 
 REPO = Path(__file__).resolve().parent.parent
 CATEGORIES = ("can", "bottle", "mug", "box", "ball", "cup", "jar", "hammer")
@@ -56,7 +56,7 @@ def build_objects(ws: Workspace, tmp: Path) -> Artifact:
 
 
 def _run(stage, config, ws):
-    from graspforge.runner import run_stage
+    from graspforge.orchestration.runner import run_stage
 
     return run_stage(stage, config, ws, executor=LocalExecutor(2)).artifact_id
 

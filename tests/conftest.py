@@ -22,7 +22,7 @@ STAGES.setdefault("toy", "toy_stage:ToyStage")
 
 @pytest.fixture
 def workspace(tmp_path: Path):
-    from graspforge.store import Workspace
+    from graspforge.store.workspace import Workspace
 
     return Workspace(tmp_path / "ws")
 
@@ -39,7 +39,7 @@ def kill_after_units(proc, workspace, units: int, timeout_s: float = 300.0) -> N
     import signal
     import time
 
-    from graspforge.runner import staging_status
+    from graspforge.orchestration.runner import staging_status
 
     deadline = time.time() + timeout_s
     while time.time() < deadline:
@@ -54,13 +54,13 @@ def kill_after_units(proc, workspace, units: int, timeout_s: float = 300.0) -> N
 def tiny_scene_pipeline(root: Path, manifest: str, *, train_scenes: int, test_scenes: int, objects_per_scene: int):
     """objects -> sample (8 points x 2 depths x 4 rotations) -> simulate (``success`` valid) -> scene-build,
     with the real stages, in the workspace ``root/ws`` built from the object manifest text ``manifest``."""
-    from graspforge.executors import LocalExecutor
-    from graspforge.runner import run_stage
+    from graspforge.orchestration.executors import LocalExecutor
+    from graspforge.orchestration.runner import run_stage
     from graspforge.stages.objects import ObjectsConfig, ObjectsStage
     from graspforge.stages.sample import SampleConfig, SampleStage
     from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
     from graspforge.stages.simulate import SimulateConfig, SimulateStage
-    from graspforge.store import Workspace
+    from graspforge.store.workspace import Workspace
 
     (root / "objects.yaml").write_text(manifest)
     ws, one = Workspace(root / "ws"), LocalExecutor(1)

@@ -14,17 +14,17 @@ from typer.testing import CliRunner
 import graspforge.cli  # noqa: F401  (registers the commands)
 from graspforge import __version__
 from graspforge.cli.app import app
-from graspforge.errors import EXIT_INTEGRITY, EXIT_INVALID_INPUT, EXIT_NOT_FOUND
-from graspforge.executors import LocalExecutor
-from graspforge.runner import run_stage
-from graspforge.store import Workspace
+from graspforge.core.errors import EXIT_INTEGRITY, EXIT_INVALID_INPUT, EXIT_NOT_FOUND
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
+from graspforge.store.workspace import Workspace
 
 runner = CliRunner()
 
 
 def cli(ws: Path, *args: str):
     """Invoke the CLI in-process the way ``main()`` does (user errors -> one line + exit code)."""
-    from graspforge.errors import GraspforgeError
+    from graspforge.core.errors import GraspforgeError
 
     result = runner.invoke(app, ["--workspace", str(ws), *args])
     if isinstance(result.exception, GraspforgeError):
@@ -129,9 +129,9 @@ def test_bad_stage_config_file_names_the_file_and_key(tmp_path: Path) -> None:
 def test_exponent_numbers_read_as_floats_from_options_and_files(tmp_path: Path) -> None:
     """PyYAML (YAML 1.1) reads ``1e-3`` as a string; graspforge's loader reads it as the YAML 1.2 float it is,
     in ``--set`` values, typed config fields and free-form mappings alike."""
-    from graspforge.config import load_yaml_as
+    from graspforge.core.config import load_yaml_as
+    from graspforge.core.yamlio import parse_yaml
     from graspforge.sim.protocol import Protocol
-    from graspforge.yamlio import parse_yaml
 
     assert cli(tmp_path / "ws", "toy", "--set", "sleep_s=1e-3").exit_code == 0
     (artifact,) = Workspace(tmp_path / "ws").artifacts("toy")
@@ -161,7 +161,7 @@ def test_real_subprocess_errors_are_one_line(tmp_path: Path) -> None:
 
 
 def test_artifacts_commit_publishes_a_run_whose_last_shard_died(tmp_path: Path) -> None:
-    from graspforge.runner import Shard, UnitTask, plan_stage, run_unit_task, write_plan
+    from graspforge.orchestration.runner import Shard, UnitTask, plan_stage, run_unit_task, write_plan
 
     ws = Workspace(tmp_path / "ws")
     config = ToyConfig(n_units=3)

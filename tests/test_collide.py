@@ -20,19 +20,19 @@ from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scene_grasps import REMOVAL_REASONS, SceneGraspsReader
 from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import ViewsReader
-from graspforge.errors import InvalidInputError
-from graspforge.executors import LocalExecutor
+from graspforge.core.errors import InvalidInputError
+from graspforge.core.transforms import matrix_to_quat, quat_to_matrix
 from graspforge.hand.scene_collision import ConvexObject, FilteredScene, ObjectGrasps, PlacedObject, SceneGraspFilter
-from graspforge.labeling import NEGATIVE, POSITIVE, UNKNOWN, affordance_masks, denormalise_theta
-from graspforge.runner import run_stage
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
+from graspforge.scene.labeling import NEGATIVE, POSITIVE, UNKNOWN, affordance_masks, denormalise_theta
 from graspforge.scene.rgbd import Camera
 from graspforge.stages.collide import CollideConfig, CollideStage
 from graspforge.stages.label import LabelConfig, LabelStage
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.render import RenderConfig, RenderStage
 from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
-from graspforge.store import Workspace
-from graspforge.transforms import matrix_to_quat, quat_to_matrix
+from graspforge.store.workspace import Workspace
 
 CYL = trimesh.creation.cylinder(radius=0.03, height=0.15, sections=32)
 BLOCK = trimesh.creation.box(extents=(0.05, 0.20, 0.15))

@@ -7,10 +7,16 @@ from pathlib import Path
 
 from conftest import REPO
 
-from graspforge.executors import make_executor
-from graspforge.pipeline import describe_rates, load_pipeline, plan_pipeline, reference_rates, run_pipeline
+from graspforge.orchestration.executors import make_executor
+from graspforge.orchestration.pipeline import (
+    describe_rates,
+    load_pipeline,
+    plan_pipeline,
+    reference_rates,
+    run_pipeline,
+)
 from graspforge.stages import STAGES
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 
 def test_every_stage_has_a_shipped_reference_rate() -> None:

@@ -17,15 +17,15 @@ from conftest import subprocess_env, tiny_scene_pipeline
 
 from graspforge.artifacts.evaluation import EvaluationReader
 from graspforge.artifacts.views import ViewsReader
-from graspforge.errors import RegressionError
+from graspforge.core.errors import RegressionError
 from graspforge.evaluation.summary import gate
-from graspforge.executors import LocalExecutor
-from graspforge.runner import run_stage
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
 from graspforge.stages.collide import CollideConfig, CollideStage
 from graspforge.stages.evaluate import EvaluateConfig, EvaluateStage
 from graspforge.stages.label import LabelConfig, LabelStage
 from graspforge.stages.render import Camera, RenderConfig, RenderStage
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 MANIFEST = """
 version: 1
@@ -207,9 +207,9 @@ def test_a_lifted_object_is_absent_from_the_re_rendered_view(ws: Workspace, eval
 def test_the_oracle_diagnosis_re_runs_a_grasp_on_its_object_alone(ws: Workspace) -> None:
     """A robust grasp of the tiny scene lifts its object alone too (a failure of it in the scene would be
     the neighbours'); moved 15 cm back along its approach it touches nothing in any re-run."""
+    from graspforge.core.transforms import quat_to_matrix
     from graspforge.evaluation.inputs import open_scene_run
     from graspforge.evaluation.methods import oracle_grasps
-    from graspforge.transforms import quat_to_matrix
 
     stage = EvaluateStage()
     config = stage.bind(EvaluateConfig(views="render:latest"), ws, {})

@@ -12,9 +12,9 @@ import pytest
 import trimesh
 from test_simulate import HAND, R_WRAP, wrap_pose
 
+from graspforge.core.transforms import matrix_to_quat
 from graspforge.sim import Protocol, SimObject
 from graspforge.sim.execute import MIN_JERK_PEAK, Execution, PlacedObject, SceneExecutor, min_jerk
-from graspforge.transforms import matrix_to_quat
 
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])
 CYL_Z = 0.045  # a 9 cm cylinder standing on the table

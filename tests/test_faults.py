@@ -9,10 +9,10 @@ from pathlib import Path
 from conftest import subprocess_env
 from toy_stage import ToyConfig, ToyStage
 
-from graspforge.audit import audit
-from graspforge.executors import DaskExecutor, LocalExecutor
-from graspforge.runner import run_stage
-from graspforge.store import Workspace
+from graspforge.orchestration.audit import audit
+from graspforge.orchestration.executors import DaskExecutor, LocalExecutor
+from graspforge.orchestration.runner import run_stage
+from graspforge.store.workspace import Workspace
 
 
 def test_worker_killed_mid_unit_is_redone(tmp_path: Path) -> None:
@@ -29,9 +29,9 @@ CONCURRENT = """
 import sys
 from conftest import *
 from toy_stage import ToyConfig, ToyStage
-from graspforge.executors import LocalExecutor
-from graspforge.runner import run_stage
-from graspforge.store import Workspace
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
+from graspforge.store.workspace import Workspace
 r = run_stage(ToyStage(), ToyConfig(n_units=6, sleep_s=0.05), Workspace(sys.argv[1]), executor=LocalExecutor(1))
 print(r.status.value)
 """

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 import graspforge.cli  # noqa: F401  (registers the command modules)
 from graspforge.cli.app import app
-from graspforge.errors import EXIT_INVALID_INPUT
+from graspforge.core.errors import EXIT_INVALID_INPUT
 
 runner = CliRunner()
 

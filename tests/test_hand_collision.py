@@ -7,9 +7,9 @@ import mujoco
 import numpy as np
 import pytest
 
+from graspforge.core.transforms import matrix_to_quat
 from graspforge.hand import HandCollision, HandIndex, forward_kinematics, load_hand
 from graspforge.sim.builder import ModelBuilder
-from graspforge.transforms import matrix_to_quat
 
 HAND = load_hand()
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 import torch
 
+from graspforge.core.transforms import quat_to_matrix
 from graspforge.hand import HandIndex, HandLayer, forward_kinematics, load_hand
 from graspforge.sim.builder import ModelBuilder
-from graspforge.transforms import quat_to_matrix
 
 HAND = load_hand()
 IDENTITY = np.array([1.0, 0.0, 0.0, 0.0])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
 from graspforge.hand import HandCollision, forward_kinematics, load_hand, tip_positions
 
 HAND = load_hand()

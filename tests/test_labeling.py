@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from graspforge.hand import load_hand
-from graspforge.labeling import (
+from graspforge.scene.labeling import (
     NEGATIVE,
     POSITIVE,
     UNKNOWN,

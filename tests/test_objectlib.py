@@ -17,7 +17,7 @@ from graspforge.objectlib.build import build_object, validate_entry
 from graspforge.objectlib.manifest import load_manifest
 from graspforge.objectlib.store import finalize_zarr_root, object_row, write_object_group, write_objects_table
 from graspforge.objectlib.types import RepairTolerance
-from graspforge.store import Artifact
+from graspforge.store.workspace import Artifact
 
 TOL = RepairTolerance()  # the objects stage default
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
 from graspforge.objectlib.build import build_object, validate_entry
 from graspforge.objectlib.manifest import load_manifest
 from graspforge.objectlib.types import RepairTolerance

@@ -15,12 +15,12 @@ import trimesh
 from conftest import REPO, subprocess_env
 
 from graspforge.artifacts.objects import ObjectsReader
-from graspforge.errors import EXIT_INVALID_INPUT, InvalidInputError
+from graspforge.core.errors import EXIT_INVALID_INPUT, InvalidInputError
 from graspforge.objectlib.build import validate_entry
 from graspforge.objectlib.manifest import load_manifest
 from graspforge.objectlib.repair import make_solid
 from graspforge.objectlib.types import RepairTolerance
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 TOL = RepairTolerance()
 IMPORTED = REPO / "assets" / "imported_manifest.yaml"
@@ -162,7 +162,7 @@ def test_an_open_sheet_is_refused_as_enclosing_nothing() -> None:
 
 
 def test_skip_invalid_with_nothing_buildable_is_an_error(tmp_path: Path, small_manifest: Path) -> None:
-    from graspforge.runner import run_stage
+    from graspforge.orchestration.runner import run_stage
     from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 
     text = small_manifest.read_text()

@@ -11,8 +11,8 @@ import pytest
 from conftest import REPO, subprocess_env
 from test_cli import cli
 
-from graspforge.errors import EXIT_INVALID_INPUT, EXIT_NOT_FOUND
-from graspforge.store import Workspace
+from graspforge.core.errors import EXIT_INVALID_INPUT, EXIT_NOT_FOUND
+from graspforge.store.workspace import Workspace
 
 TINY = """
 version: 1

@@ -8,7 +8,7 @@ import numpy as np
 import pyarrow as pa
 from PIL import Image
 
-from graspforge.evaluation_report import score_vs_success, sr_per_type
+from graspforge.evaluation.report import score_vs_success, sr_per_type
 from graspforge.model.curves import loss_curve_png
 
 TYPES = ["parallel_extension", "pen_pinch"]

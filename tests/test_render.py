@@ -14,16 +14,16 @@ from test_scene_build import MANIFEST
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import ViewsReader
-from graspforge.executors import LocalExecutor
-from graspforge.runner import run_stage
+from graspforge.core.transforms import quat_to_matrix
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
 from graspforge.scene import TABLE
 from graspforge.scene.camera import Intrinsics, look_at
 from graspforge.scene.rgbd import Camera
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.render import RenderConfig, RenderStage
 from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
-from graspforge.store import Workspace
-from graspforge.transforms import quat_to_matrix
+from graspforge.store.workspace import Workspace
 
 SMALL = {"views": 2, "points": 600, "block_size": 2, "camera": Camera(width=160, height=120, fovy_deg=30.0)}
 
@@ -167,7 +167,7 @@ def test_show_scene_writes_rgb_depth_and_cloud_panels(ws: Workspace, tmp_path: P
 
 
 def test_shard_then_resume_gives_the_unsharded_bytes(ws: Workspace, tmp_path: Path) -> None:
-    from graspforge.runner import Shard
+    from graspforge.orchestration.runner import Shard
 
     reference = render(ws).artifact
     other = Workspace(tmp_path / "other")

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
+from graspforge.core.transforms import matrix_to_quat, quat_to_matrix
 from graspforge.hand import HandCollision, load_hand
-from graspforge.sampling import (
+from graspforge.hand.sampling import (
     ConvexParts,
     OpenHand,
     approach_frames,
@@ -25,7 +26,6 @@ from graspforge.sampling import (
     wrist_positions,
 )
 from graspforge.stages.sample import SampleConfig
-from graspforge.transforms import matrix_to_quat, quat_to_matrix
 
 HAND = load_hand()
 TOL = 0.002

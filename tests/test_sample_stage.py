@@ -10,14 +10,14 @@ import pyarrow.parquet as pq
 import pytest
 from test_cli import cli
 
-from graspforge.errors import InvalidInputError
-from graspforge.executors import LocalExecutor
+from graspforge.core.errors import InvalidInputError
+from graspforge.core.transforms import quat_to_matrix
 from graspforge.hand import load_hand
-from graspforge.runner import run_stage
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig, SampleStage
-from graspforge.store import Workspace, sha256_file
-from graspforge.transforms import quat_to_matrix
+from graspforge.store.workspace import Workspace, sha256_file
 
 TINY = """
 version: 1
@@ -157,7 +157,7 @@ def test_config_is_plain_data() -> None:
 
 
 def test_the_hand_is_an_input_hashed_into_the_id(ws: Workspace, tmp_path: Path) -> None:
-    from graspforge.runner import plan_stage
+    from graspforge.orchestration.runner import plan_stage
 
     spec = Path(HAND.source)
     edited = tmp_path / "hands" / spec.name

@@ -10,12 +10,12 @@ from pathlib import Path
 import pytest
 from conftest import kill_after_units, subprocess_env
 
-from graspforge.executors import DaskExecutor, LocalExecutor
-from graspforge.runner import run_stage, staging_status
+from graspforge.orchestration.executors import DaskExecutor, LocalExecutor
+from graspforge.orchestration.runner import run_stage, staging_status
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.sample import SampleConfig, SampleStage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 MANIFEST = """
 version: 1

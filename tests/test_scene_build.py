@@ -14,15 +14,15 @@ from conftest import kill_after_units, subprocess_env
 
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scenes import ScenesReader
-from graspforge.errors import ArtifactNotFoundError, InvalidInputError
-from graspforge.executors import LocalExecutor
-from graspforge.runner import Shard, run_stage
+from graspforge.core.errors import ArtifactNotFoundError, InvalidInputError
+from graspforge.core.transforms import quat_to_matrix
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import Shard, run_stage
 from graspforge.scene.settle import SceneSimulator, Settle, Table
 from graspforge.sim.model import SimObject
 from graspforge.stages.objects import ObjectsConfig, ObjectsStage
 from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
-from graspforge.store import Workspace
-from graspforge.transforms import quat_to_matrix
+from graspforge.store.workspace import Workspace
 
 MANIFEST = """
 version: 1
@@ -167,10 +167,10 @@ def test_shards_then_resume_give_the_unsharded_bytes(ws: Workspace, tmp_path: Pa
 SCRIPT = """
 import sys
 from pathlib import Path
-from graspforge.executors import LocalExecutor
-from graspforge.runner import run_stage
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
 from graspforge.stages.scene_build import SceneBuildConfig, SceneBuildStage
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 if __name__ == "__main__":
     run_stage(SceneBuildStage(), SceneBuildConfig(train_scenes=6, test_scenes=0, objects_per_scene=2, block_size=1),
               Workspace(Path(sys.argv[1])), executor=LocalExecutor(1))

@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import trimesh
 
+from graspforge.core.transforms import matrix_to_quat, quat_to_matrix
 from graspforge.hand import HandCollision, HandIndex, load_hand
 from graspforge.hand.scene_collision import FREE, OBJECT, TABLE, ConvexObject, SceneCollider, convex_shape
 from graspforge.sim.builder import ModelBuilder, SimObject
-from graspforge.transforms import matrix_to_quat, quat_to_matrix
 
 HAND = load_hand()
 BOX = trimesh.creation.box(extents=(0.06, 0.08, 0.10))

@@ -10,10 +10,11 @@ import numpy as np
 import pytest
 import trimesh
 
+from graspforge.core.transforms import quat_multiply
 from graspforge.hand import HandSpec, load_hand
 from graspforge.hand.kinematics import matrix_to_quat
+from graspforge.hand.sampling import approach_frames, wrist_positions
 from graspforge.hand.spec import GraspType
-from graspforge.sampling import approach_frames, wrist_positions
 from graspforge.sim import (
     ROBUST_DIRECTIONS,
     Actuators,
@@ -31,7 +32,6 @@ from graspforge.sim import (
     Success,
 )
 from graspforge.sim.run import perturbations
-from graspforge.transforms import quat_multiply
 
 HAND = load_hand()
 #: Palm axes in the object frame for an approach along -x onto a z-axis cylinder: palm +x (approach)

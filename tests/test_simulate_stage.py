@@ -16,12 +16,12 @@ from graspforge.artifacts import SchemaVersionError
 from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.candidates import CANDIDATES_TABLE
 from graspforge.artifacts.objects import ObjectsReader
-from graspforge.executors import LocalExecutor
-from graspforge.runner import run_stage
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
 from graspforge.sim import GraspResult, Protocol, SimObject
-from graspforge.stage import FinalizeResult, Stage
+from graspforge.stages.base import FinalizeResult, Stage
 from graspforge.stages.simulate import SimulateConfig, SimulateStage, summary_table
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 N_GOOD, N_FAR, N_PRUNED = 3, 2, 2  # 7 candidates per object
 
@@ -249,7 +249,7 @@ def test_stale_candidates_artifact_is_refused_by_name(tmp_path: Path) -> None:
 def test_grasps_reader_valid_mask_follows_the_configured_criterion(ws: Workspace) -> None:
     """Downstream stages ask the reader for valid grasps; the run's valid_criterion is the default."""
     from graspforge.artifacts.grasps import GraspsReader
-    from graspforge.errors import InvalidInputError
+    from graspforge.core.errors import InvalidInputError
 
     n = N_GOOD + N_FAR + N_PRUNED
     expected = np.array([True] * N_GOOD + [False] * (N_FAR + N_PRUNED))

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from graspforge import snapshot
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
+from graspforge.sim import snapshot
 
 
 def test_png_round_trip(tmp_path) -> None:

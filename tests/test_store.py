@@ -12,11 +12,11 @@ import zarr
 from conftest import kill_after_units, subprocess_env
 from toy_stage import ToyConfig, ToyStage
 
-from graspforge.audit import audit, diff, lineage
-from graspforge.errors import ArtifactNotFoundError, StageFailedError
-from graspforge.executors import LocalExecutor
-from graspforge.runner import RunStatus, Shard, plan_stage, run_stage, staging_status
-from graspforge.store import Workspace
+from graspforge.core.errors import ArtifactNotFoundError, StageFailedError
+from graspforge.orchestration.audit import audit, diff, lineage
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import RunStatus, Shard, plan_stage, run_stage, staging_status
+from graspforge.store.workspace import Workspace
 
 
 def run(ws: Workspace, workers: int = 1, **kw):
@@ -112,7 +112,7 @@ def test_audit_catches_edited_params_and_extra_files(workspace: Workspace) -> No
     m = json.loads((art.path / "manifest.json").read_text())
     m["identity_params"]["values"] = 999
     (art.path / "manifest.json").write_text(json.dumps(m))
-    from graspforge.store import Artifact
+    from graspforge.store.workspace import Artifact
 
     problems = audit(workspace, Artifact.load(art.path)).problems
     assert any("stray.txt" in p for p in problems)
@@ -151,9 +151,9 @@ KILL_SCRIPT = """
 import sys
 from conftest import *  # registers the toy stage
 from toy_stage import ToyConfig, ToyStage
-from graspforge.executors import LocalExecutor
-from graspforge.runner import run_stage
-from graspforge.store import Workspace
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
+from graspforge.store.workspace import Workspace
 run_stage(ToyStage(), ToyConfig(n_units=8, sleep_s=float(sys.argv[2])), Workspace(sys.argv[1]),
           executor=LocalExecutor(1))
 """
@@ -181,8 +181,8 @@ def test_sigkill_mid_stage_leaves_no_artifact_and_resume_redoes_no_unit(tmp_path
 
 
 def test_id_depends_on_which_input_file_holds_which_content(tmp_path: Path) -> None:
-    from graspforge.runner import hash_input_files
-    from graspforge.store import artifact_id
+    from graspforge.orchestration.runner import hash_input_files
+    from graspforge.store.workspace import artifact_id
 
     a, b = tmp_path / "a.obj", tmp_path / "b.obj"
     a.write_text("mug")

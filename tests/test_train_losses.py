@@ -97,7 +97,7 @@ def test_wrist_reconstruction_matches_the_label_convention():
     hand = load_hand("hit_dlr2")
     geo = GraspGeometry(hand)
     q = np.array([0.9238795, 0.0, 0.3826834, 0.0])
-    from graspforge.transforms import quat_to_matrix
+    from graspforge.core.transforms import quat_to_matrix
     r = quat_to_matrix(q)
     p, d, t = np.array([0.1, 0.2, 0.3]), 0.02, 3
     expected = p + d * r[:, 0] - r @ hand.grasp_centre_of(hand.grasp_types[t].name)
@@ -105,7 +105,7 @@ def test_wrist_reconstruction_matches_the_label_convention():
     got = geo.wrist_pos(torch.tensor(p[None], dtype=f32), torch.tensor([d]), torch.tensor(q[None], dtype=f32),
                         torch.tensor([t]))
     np.testing.assert_allclose(got[0].numpy(), expected, atol=1e-6)
-    from graspforge.labeling import denormalise_theta
+    from graspforge.scene.labeling import denormalise_theta
     v = np.full(20, 0.3)
     np.testing.assert_allclose(geo.theta_rad(torch.tensor(v[None], dtype=torch.float32), torch.tensor([t]))[0].numpy(),
                                denormalise_theta(hand, v, t), atol=1e-6)

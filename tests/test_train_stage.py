@@ -17,15 +17,15 @@ from safetensors.numpy import load_file
 
 from graspforge.artifacts.model import ModelReader
 from graspforge.artifacts.views import ViewsReader
-from graspforge.executors import LocalExecutor
 from graspforge.model.predict import Predictor
-from graspforge.runner import run_stage
+from graspforge.orchestration.executors import LocalExecutor
+from graspforge.orchestration.runner import run_stage
 from graspforge.scene.rgbd import Camera
 from graspforge.stages.collide import CollideConfig, CollideStage
 from graspforge.stages.label import LabelConfig, LabelStage
 from graspforge.stages.render import RenderConfig, RenderStage
 from graspforge.stages.train import TrainConfig, TrainStage
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 MANIFEST = """
 version: 1

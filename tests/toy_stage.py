@@ -13,8 +13,8 @@ import pyarrow as pa
 import zarr
 
 from graspforge.artifacts.base import versioned, write_table
-from graspforge.stage import FinalizeResult, Stage
-from graspforge.store import UnitRecord
+from graspforge.stages.base import FinalizeResult, Stage
+from graspforge.store.workspace import UnitRecord
 
 TOY_TABLE = versioned("toy_values", 1, [pa.field("unit", pa.string()), pa.field("value", pa.float64())])
 

@@ -2,7 +2,7 @@
 
 Each kind (``objects``, ``candidates``, ``grasps`` ...) has one module in this package that
 holds its table schemas / Zarr layout and a reader. A reader is made from a published
-``graspforge.store.Artifact``; on open it checks that the artifact is of the right stage and
+``graspforge.store.workspace.Artifact``; on open it checks that the artifact is of the right stage and
 that its schema versions are the ones this code reads, so a stale artifact fails at once with
 a ``SchemaVersionError`` (exit 3) instead of a ``KeyError`` deep inside a unit of work.
 Consumers ask the reader for data and never build paths into an artifact.
@@ -18,8 +18,8 @@ from typing import Any, ClassVar
 import numpy as np
 import pyarrow as pa
 
-from graspforge.errors import InvalidInputError
-from graspforge.store import Artifact
+from graspforge.core.errors import InvalidInputError
+from graspforge.store.workspace import Artifact
 
 _TABLES: dict[str, pa.Schema] = {}
 

@@ -9,9 +9,9 @@ import numpy as np
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
-from graspforge.errors import ArtifactNotFoundError
+from graspforge.core.errors import ArtifactNotFoundError
 from graspforge.hand import HandSpec
-from graspforge.sampling import PRUNE_OPEN_HAND, ObjectCandidates, candidate_ids
+from graspforge.hand.sampling import PRUNE_OPEN_HAND, ObjectCandidates, candidate_ids
 
 CANDIDATES_DIR = "candidates"
 

@@ -3,7 +3,7 @@
 One unit of work is a scene; it writes ``attempts/<scene_id>.parquet`` (``ATTEMPTS_TABLE``, one row
 per executed grasp of every variant), ``scene_runs/<scene_id>.parquet`` (``SCENE_RUNS_TABLE``, one
 row per variant: the scene's object counts, how a sequential scene ended) and, apart from the
-results (``graspforge.store.MEASUREMENTS_DIR``, outside the content hash),
+results (``graspforge.store.workspace.MEASUREMENTS_DIR``, outside the content hash),
 ``measurements/timings/<scene_id>.parquet`` (``TIMINGS_TABLE``: inference and simulation times). The
 artifact level holds ``summary.json`` (every metric with its interval, per variant), ``report.md``
 and its PNG plots and pictures under ``report/``, and ``measurements/timings.json`` (TC per variant).
@@ -19,8 +19,8 @@ from typing import Any
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
-from graspforge.errors import InvalidInputError
-from graspforge.store import MEASUREMENTS_DIR
+from graspforge.core.errors import InvalidInputError
+from graspforge.store.workspace import MEASUREMENTS_DIR
 
 ATTEMPTS_DIR = "attempts"
 SCENE_RUNS_DIR = "scene_runs"

@@ -13,7 +13,7 @@ import numpy as np
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
-from graspforge.errors import ArtifactNotFoundError, InvalidInputError
+from graspforge.core.errors import ArtifactNotFoundError, InvalidInputError
 
 GRASPS_DIR = "grasps"
 

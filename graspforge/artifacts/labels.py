@@ -6,7 +6,7 @@ Per view ``k`` of scene ``S``, aligned row for row with the render artifact's cl
   (1 positive, 0 negative, -1 unknown), and the regression targets of the K positive (point, type)
   pairs: ``target_point`` (K,) int32, ``target_type`` (K,) int8, ``grasp_row`` (K,) int64 (row in the
   collide artifact's ``SceneGraspsReader.grasps(S)``), ``depth_m`` (K,) float32, ``quat`` (K, 4)
-  float32 (wxyz, world frame), ``theta`` (K, J) float32 (``graspforge.labeling.normalise_theta``);
+  float32 (wxyz, world frame), ``theta`` (K, J) float32 (``graspforge.scene.labeling.normalise_theta``);
 - a row of ``LABEL_VIEWS_TABLE`` in ``label_views/<block>.parquet`` with the view's counts.
 """
 
@@ -17,8 +17,8 @@ from functools import cached_property
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
-from graspforge.errors import ArtifactNotFoundError
-from graspforge.labeling import PointLabels
+from graspforge.core.errors import ArtifactNotFoundError
+from graspforge.scene.labeling import PointLabels
 
 LABEL_VIEWS_DIR = "label_views"
 LABELS_ZARR = "labels.zarr"

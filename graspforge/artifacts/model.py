@@ -17,8 +17,8 @@ from typing import Any
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned, write_table
-from graspforge.errors import InvalidInputError
-from graspforge.store import MEASUREMENTS_DIR, canonical_json
+from graspforge.core.errors import InvalidInputError
+from graspforge.store.workspace import MEASUREMENTS_DIR, canonical_json
 
 WEIGHTS_FILE = "model/weights.safetensors"
 CONFIG_FILE = "model/config.json"

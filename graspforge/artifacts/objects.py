@@ -18,7 +18,7 @@ import numpy as np
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
-from graspforge.errors import ArtifactNotFoundError
+from graspforge.core.errors import ArtifactNotFoundError
 from graspforge.objectlib.types import AffordanceBox, ObjectRecord, Repair
 
 TABLE_NAME = "objects.parquet"

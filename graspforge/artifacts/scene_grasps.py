@@ -20,7 +20,7 @@ from functools import cached_property
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
-from graspforge.errors import ArtifactNotFoundError
+from graspforge.core.errors import ArtifactNotFoundError
 from graspforge.hand.scene_collision import REMOVAL_REASONS
 
 SCENE_GRASPS_DIR = "scene_grasps"

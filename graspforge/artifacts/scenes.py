@@ -15,8 +15,8 @@ import numpy as np
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
-from graspforge.errors import ArtifactNotFoundError
-from graspforge.transforms import quat_to_matrix
+from graspforge.core.errors import ArtifactNotFoundError
+from graspforge.core.transforms import quat_to_matrix
 
 SCENES_DIR = "scenes"
 SCENE_OBJECTS_DIR = "scene_objects"

@@ -23,8 +23,8 @@ import numpy as np
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
-from graspforge.errors import ArtifactNotFoundError, InvalidInputError
-from graspforge.zarrio import read_arrays
+from graspforge.core.errors import ArtifactNotFoundError, InvalidInputError
+from graspforge.core.zarrio import read_arrays
 
 VIEWS_DIR = "views"
 IMAGES_DIR = "images"

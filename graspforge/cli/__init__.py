@@ -8,7 +8,7 @@ import sys
 from graspforge.cli import artifacts, hand, objects, predict, run, show  # noqa: F401  (each registers its commands on import)
 from graspforge.cli.app import app
 from graspforge.cli.common import ctx_state
-from graspforge.errors import EXIT_FAILURE, GraspforgeError
+from graspforge.core.errors import EXIT_FAILURE, GraspforgeError
 
 __all__ = ["app", "main"]
 
@@ -21,7 +21,7 @@ def main() -> None:
     """
     from rich.markup import escape
 
-    from graspforge.console import err_console
+    from graspforge.core.console import err_console
 
     # torch is not imported yet: its OpenMP runtime reads this when it loads (here and in the worker
     # processes, which inherit it). Busy-waiting threads make every two-thread kernel many times slower on

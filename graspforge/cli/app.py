@@ -16,7 +16,7 @@ import typer
 from graspforge import __version__
 from graspforge.cli.common import DEFAULT_WORKSPACE, ctx_state
 from graspforge.cli.stages import StageCommands
-from graspforge.console import configure
+from graspforge.core.console import configure
 
 app = typer.Typer(
     name="graspforge",

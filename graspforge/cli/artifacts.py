@@ -9,14 +9,14 @@ import typer
 from rich.table import Table
 from rich.tree import Tree
 
-from graspforge.audit import audit, diff, flatten, lineage
 from graspforge.cli.app import app
 from graspforge.cli.common import workspace
-from graspforge.console import console
-from graspforge.errors import IntegrityError, StageFailedError
-from graspforge.runner import commit_artifact, replan, staging_status
+from graspforge.core.console import console
+from graspforge.core.errors import IntegrityError, StageFailedError
+from graspforge.orchestration.audit import audit, diff, flatten, lineage
+from graspforge.orchestration.runner import commit_artifact, replan, staging_status
 from graspforge.stages import STAGES, get_stage
-from graspforge.store import Artifact
+from graspforge.store.workspace import Artifact
 
 artifacts_app = typer.Typer(help="List, show, audit, compare and commit artifacts.", no_args_is_help=True)
 app.add_typer(artifacts_app, name="artifacts")

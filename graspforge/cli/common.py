@@ -9,7 +9,7 @@ from typing import Annotated
 
 import typer
 
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 DEFAULT_WORKSPACE = "./graspforge-data"
 

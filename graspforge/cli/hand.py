@@ -10,8 +10,8 @@ import typer
 from rich.table import Table
 
 from graspforge.cli.app import app
-from graspforge.console import console
-from graspforge.errors import InvalidInputError
+from graspforge.core.console import console
+from graspforge.core.errors import InvalidInputError
 
 hand_app = typer.Typer(help="Inspect the hand model: joints, grasp types, MJCF export, renders.", no_args_is_help=True)
 app.add_typer(hand_app, name="hand")
@@ -70,7 +70,7 @@ def show(
     size: Annotated[int, typer.Option(help="Height of each view in pixels.")] = 360,
 ) -> None:
     """Render a grasp type's open and close pose side by side to a PNG."""
-    from graspforge import snapshot  # first: it sets the headless GL backend before mujoco is imported
+    from graspforge.sim import snapshot  # first: it sets the headless GL backend before mujoco is imported
 
     # isort: split
     import mujoco

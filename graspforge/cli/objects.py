@@ -9,7 +9,7 @@ import typer
 
 from graspforge.cli.common import workspace
 from graspforge.cli.stages import stage_group
-from graspforge.console import console
+from graspforge.core.console import console
 
 objects_app = stage_group("objects")
 

@@ -12,8 +12,8 @@ from rich.table import Table
 
 from graspforge.cli.app import app
 from graspforge.cli.common import workspace
-from graspforge.console import console
-from graspforge.errors import InvalidInputError
+from graspforge.core.console import console
+from graspforge.core.errors import InvalidInputError
 
 
 def read_cloud_file(path: Path) -> np.ndarray:

@@ -8,16 +8,16 @@ from typing import Annotated
 import typer
 from rich.table import Table
 
-from graspforge.audit import audit
 from graspforge.cli.app import app
 from graspforge.cli.common import ExecutorOpt, SchedulerOpt, WorkersOpt, workspace
-from graspforge.console import console
-from graspforge.errors import IntegrityError
-from graspforge.executors import describe, make_executor
-from graspforge.pipeline import Step, StepPlan, load_pipeline, plan_pipeline, run_pipeline, select_steps
-from graspforge.runner import RunResult, RunStatus
+from graspforge.core.console import console
+from graspforge.core.errors import IntegrityError
+from graspforge.orchestration.audit import audit
+from graspforge.orchestration.executors import describe, make_executor
+from graspforge.orchestration.pipeline import Step, StepPlan, load_pipeline, plan_pipeline, run_pipeline, select_steps
+from graspforge.orchestration.runner import RunResult, RunStatus
 from graspforge.stages import get_stage
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 
 @app.command("run")

@@ -9,8 +9,8 @@ import typer
 
 from graspforge.cli.app import app
 from graspforge.cli.common import workspace
-from graspforge.console import console
-from graspforge.errors import InvalidInputError
+from graspforge.core.console import console
+from graspforge.core.errors import InvalidInputError
 
 show_app = typer.Typer(help="Draw pictures of artifacts: a scene view's image, depth and cloud.", no_args_is_help=True)
 app.add_typer(show_app, name="show")

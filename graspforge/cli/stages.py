@@ -34,13 +34,13 @@ from graspforge.cli.common import (
     WorkersOpt,
     workspace,
 )
-from graspforge.config import apply_overrides, config_from_dict, config_to_dict, load_yaml_as
-from graspforge.console import console
-from graspforge.errors import InvalidInputError
-from graspforge.executors import describe, make_executor
-from graspforge.runner import RunResult, RunStatus, Shard, run_stage
-from graspforge.stage import Stage
+from graspforge.core.config import apply_overrides, config_from_dict, config_to_dict, load_yaml_as
+from graspforge.core.console import console
+from graspforge.core.errors import InvalidInputError
+from graspforge.orchestration.executors import describe, make_executor
+from graspforge.orchestration.runner import RunResult, RunStatus, Shard, run_stage
 from graspforge.stages import STAGES, SUMMARIES, get_stage
+from graspforge.stages.base import Stage
 
 _SCALARS = (int, float, str, bool, Path)
 

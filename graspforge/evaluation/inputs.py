@@ -9,9 +9,9 @@ from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scene_grasps import SceneGraspsReader
 from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import ViewsReader
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
 from graspforge.evaluation.scene_run import SceneInputs
-from graspforge.stage import Inputs
+from graspforge.stages.base import Inputs
 
 
 def check_inputs(config: Any, inputs: Inputs) -> None:

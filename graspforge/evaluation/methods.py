@@ -19,9 +19,9 @@ import numpy as np
 import pyarrow as pa
 
 from graspforge.artifacts.scenes import Scene
+from graspforge.core.transforms import matrix_to_quat
 from graspforge.hand import HandSpec
-from graspforge.sampling import approach_frames, wrist_positions
-from graspforge.transforms import matrix_to_quat
+from graspforge.hand.sampling import approach_frames, wrist_positions
 
 #: Every method, in report order.
 METHODS = ("oracle", "labels", "random", "model")

@@ -277,7 +277,7 @@ class SceneRun:
                  r: Any) -> None:
         """The first ``pictures`` good and failed attempts, rendered at closure into the report folder."""
         from graspforge.artifacts.evaluation import REPORT_DIR
-        from graspforge.snapshot import save_captioned_png
+        from graspforge.sim.snapshot import save_captioned_png
 
         kind = "good" if r.success else "failed"
         if self.pictures[kind] >= self.settings.pictures:

@@ -96,7 +96,7 @@ def gate(current: dict[str, Any], reference: dict[str, Any], max_drop: float) ->
 def headline(summary: dict[str, Any]) -> list[tuple[str, str, str, int]]:
     """(variant, SR text, CR text, attempts) of each parallel variant, in summary order: the lines a
     pipeline run ends with."""
-    from graspforge.evaluation_report import interval_text
+    from graspforge.evaluation.report import interval_text
 
     return [(label, interval_text(m["sr"], ".1f", ".0f", "–"), interval_text(m["cr"], ".1f", ".0f", "–"),
              m["attempts"]) for label, m in summary.items() if m.get("protocol", "parallel") == "parallel"]

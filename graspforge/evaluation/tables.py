@@ -8,9 +8,9 @@ from typing import Any
 from rich.console import Group
 from rich.table import Table
 
+from graspforge.evaluation.report import delta_text, interval_text, p_text
 from graspforge.evaluation.scene_run import DIAGNOSES
 from graspforge.evaluation.summary import PAPER_TABLE_II, PAPER_TABLE_III, PAPER_TABLE_IV, headline
-from graspforge.evaluation_report import delta_text, interval_text, p_text
 
 
 def _pct(m: dict[str, Any]) -> str:

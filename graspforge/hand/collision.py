@@ -11,10 +11,10 @@ from __future__ import annotations
 import fcl
 import numpy as np
 
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
+from graspforge.core.transforms import quat_to_matrix
 from graspforge.hand.kinematics import forward_kinematics
 from graspforge.hand.spec import GeomSpec, HandSpec
-from graspforge.transforms import quat_to_matrix
 
 
 def fcl_geometry(g: GeomSpec) -> fcl.CollisionGeometry:

@@ -10,8 +10,8 @@ import functools
 
 import numpy as np
 
+from graspforge.core.transforms import matrix_to_quat, quat_to_matrix  # noqa: F401 (used by callers)
 from graspforge.hand.spec import HandSpec
-from graspforge.transforms import matrix_to_quat, quat_to_matrix  # noqa: F401 (used by callers)
 
 
 def axis_angle_matrix(axis: np.ndarray, angle: np.ndarray) -> np.ndarray:

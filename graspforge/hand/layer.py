@@ -37,7 +37,7 @@ class HandLayer(torch.nn.Module):
         super().__init__()
         self.hand = hand
         n_links, n_joints = len(hand.links), hand.n_joints
-        from graspforge.transforms import quat_to_matrix
+        from graspforge.core.transforms import quat_to_matrix
 
         self.parents = [link.parent for link in hand.links]
         self.link_joints = [list(link.joints) for link in hand.links]

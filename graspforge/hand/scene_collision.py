@@ -33,10 +33,10 @@ import fcl
 import numpy as np
 import trimesh
 
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
+from graspforge.core.transforms import matrix_to_quat, quat_to_matrix
 from graspforge.hand.kinematics import forward_kinematics
 from graspforge.hand.spec import GeomSpec, HandSpec
-from graspforge.transforms import matrix_to_quat, quat_to_matrix
 
 FREE, TABLE, OBJECT = 0, 1, 2
 #: The checks in the order they run: the open hand at a pre-grasp pose backed off along the approach, the

@@ -21,8 +21,9 @@ from pathlib import Path
 
 import numpy as np
 
-from graspforge.config import load_yaml_as
-from graspforge.errors import InvalidInputError
+from graspforge.core.config import load_yaml_as
+from graspforge.core.errors import InvalidInputError
+from graspforge.core.transforms import rpy_to_quat
 from graspforge.hand.parts import (
     ActuatorSpec,
     ContactSpec,
@@ -33,7 +34,6 @@ from graspforge.hand.parts import (
     LinkSpec,
     TipSpec,
 )
-from graspforge.transforms import rpy_to_quat
 
 SPEC_DIR = Path(__file__).parent / "specs"
 @dataclass(frozen=True)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from graspforge.transforms import matrix_to_quat, quat_to_matrix
+from graspforge.core.transforms import matrix_to_quat, quat_to_matrix
 
 
 @dataclass

@@ -12,8 +12,8 @@ import torch.nn.functional as F
 
 from graspforge.hand.layer import HandLayer, quat_to_matrix_torch
 from graspforge.hand.spec import HandSpec
-from graspforge.labeling import theta_span
 from graspforge.model.pointnet2 import nearest
+from graspforge.scene.labeling import theta_span
 
 #: Finds the nearest scene point of every vertex: detached vertices (M, V, 3) -> int64 rows (M, V) of the
 #: grasp's scene points.

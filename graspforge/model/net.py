@@ -3,7 +3,7 @@
 Input: one view's points (B, N, 3) metres, world frame, centred on the cloud's mean (``centre_points``).
 Output per point: affordance logits (2), graspness logits per grasp type (T, 2), and per type the grasp
 depth (in units of ``depth_scale_m``), the wrist quaternion (w, x, y, z, world frame, normalised) and
-J joint angles normalised per type (``graspforge.labeling.normalise_theta``: 0 open, 1 close).
+J joint angles normalised per type (``graspforge.scene.labeling.normalise_theta``: 0 open, 1 close).
 """
 
 from __future__ import annotations

@@ -21,13 +21,13 @@ from safetensors.torch import load_file
 from scipy.spatial import cKDTree
 
 from graspforge.artifacts.model import ModelReader
-from graspforge.errors import IntegrityError, InvalidInputError
+from graspforge.core.errors import IntegrityError, InvalidInputError
 from graspforge.hand import load_hand
-from graspforge.labeling import POSITIVE, PointLabels
 from graspforge.model.losses import GraspGeometry, LossWeights, NearestSearch
 from graspforge.model.net import GraspNet, NetConfig, centre_points
 from graspforge.model.pointnet2 import torch_threads
-from graspforge.store import Artifact
+from graspforge.scene.labeling import POSITIVE, PointLabels
+from graspforge.store.workspace import Artifact
 
 #: Pose-NMS: a grasp is dropped when a kept grasp of the same type is within both of these.
 NMS_DISTANCE_M = 0.03
@@ -56,7 +56,7 @@ class GraspField:
     """Per-point, per-type grasp predictions of one view of N points and T types, the network's decoded
     output or a label artifact's targets (the ``labels`` evaluation method): ``affordance`` (N,) and
     ``graspness`` (N, T) scores in [0, 1], ``depth_m`` (N, T) m, ``quat`` (N, T, 4) unit wxyz world frame,
-    ``theta`` (N, T, J) normalised (``graspforge.labeling.normalise_theta``); ``eligible`` (N, T) bool or
+    ``theta`` (N, T, J) normalised (``graspforge.scene.labeling.normalise_theta``); ``eligible`` (N, T) bool or
     None: the pairs that may be chosen (None: every pair)."""
 
     affordance: torch.Tensor
@@ -71,7 +71,7 @@ class GraspField:
 
     @classmethod
     def from_labels(cls, labels: PointLabels, rng: np.random.Generator) -> GraspField:
-        """A view's labels (``graspforge.labeling.PointLabels`` of N points, T types) as a field: graspness
+        """A view's labels (``graspforge.scene.labeling.PointLabels`` of N points, T types) as a field: graspness
         and affordance 1 where positive, the regression targets at the positive pairs (the only eligible
         ones); ties among equal scores are broken by ``rng``."""
         n, n_types = labels.graspness.shape

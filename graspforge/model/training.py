@@ -17,8 +17,8 @@ import torch
 from safetensors.torch import load_file, save_file
 from scipy.stats import rankdata
 
-from graspforge.console import ProgressReporter
-from graspforge.errors import InvalidInputError
+from graspforge.core.console import ProgressReporter
+from graspforge.core.errors import InvalidInputError
 from graspforge.model.data import ViewDataset, collate
 from graspforge.model.losses import (
     GraspGeometry,

@@ -20,7 +20,7 @@ import manifold3d
 import numpy as np
 import trimesh
 
-from graspforge.errors import InvalidInputError, StageFailedError
+from graspforge.core.errors import InvalidInputError, StageFailedError
 from graspforge.objectlib.primitives import Shape
 from graspforge.objectlib.procedural import generate
 from graspforge.objectlib.repair import MIN_VOLUME_M3, REPAIR_VERSION, NotASolidError, decimate, make_solid

@@ -12,7 +12,7 @@ Schema (documented in ``docs/objects_manifest.md``)::
       test_count: int   # procedural objects drawn (stratified by category) into split 'test'
       categories: {<generator>: {count: int, affordance: bool}}
 
-The file is read strictly through ``graspforge.config`` (``ManifestFile`` and its parts: unknown
+The file is read strictly through ``graspforge.core.config`` (``ManifestFile`` and its parts: unknown
 or missing keys and wrong types), then checked for what types cannot say (positive values, ids,
 mesh files, generators). Every problem raises ``InvalidInputError`` with one line naming the
 file, the object or key and the problem.
@@ -29,8 +29,8 @@ from urllib.parse import unquote
 
 import numpy as np
 
-from graspforge.config import config_from_dict, load_yaml_as
-from graspforge.errors import InvalidInputError
+from graspforge.core.config import config_from_dict, load_yaml_as
+from graspforge.core.errors import InvalidInputError
 from graspforge.objectlib.procedural import GENERATORS, object_rng
 from graspforge.objectlib.types import AffordanceBox, ObjectEntry
 

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from graspforge.core.transforms import matrix_to_quat
 from graspforge.objectlib.types import AffordanceBox
-from graspforge.transforms import matrix_to_quat
 
 CM = 0.01
 OVERLAP = 1e-3  # m: how far adjacent convex parts interpenetrate

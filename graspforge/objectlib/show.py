@@ -7,8 +7,8 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from graspforge import snapshot  # sets MUJOCO_GL=egl / EGL_PLATFORM=surfaceless before mujoco is imported
 from graspforge.objectlib.types import ObjectRecord
+from graspforge.sim import snapshot  # sets MUJOCO_GL=egl / EGL_PLATFORM=surfaceless before mujoco is imported
 from graspforge.sim.builder import ModelBuilder
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from graspforge.transforms import quat_to_matrix
+from graspforge.core.transforms import quat_to_matrix
 
 
 @dataclass(frozen=True)

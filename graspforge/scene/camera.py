@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from graspforge.transforms import matrix_to_quat
+from graspforge.core.transforms import matrix_to_quat
 
 #: OpenCV camera axes -> MuJoCo camera axes (flip y and z).
 _CV_TO_MUJOCO = np.diag([1.0, -1.0, -1.0])

@@ -20,7 +20,7 @@ from typing import Any, Literal
 import mujoco
 import numpy as np
 
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
 from graspforge.hand import HandSpec, add_hand
 from graspforge.sim.protocol import Contact, Physics
 

@@ -32,12 +32,12 @@ import mujoco
 import numpy as np
 from scipy.spatial import ConvexHull
 
+from graspforge.core.transforms import quat_to_matrix
 from graspforge.hand import HandIndex, HandSpec
 from graspforge.sim.builder import ModelBuilder, SimObject
 from graspforge.sim.model import scale_actuators
 from graspforge.sim.protocol import Protocol, knob
 from graspforge.sim.run import UNSTABLE_WARNINGS, FingerCloser
-from graspforge.transforms import quat_to_matrix
 
 #: Colour of the grasped object in ``SceneExecutor.picture`` (the others keep the builder's).
 TARGET_RGBA = (0.95, 0.55, 0.1, 1.0)

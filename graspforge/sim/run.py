@@ -18,7 +18,8 @@ from collections.abc import Callable
 import mujoco
 import numpy as np
 
-from graspforge.console import log
+from graspforge.core.console import log
+from graspforge.core.transforms import quat_multiply
 from graspforge.hand import HandSpec
 from graspforge.sim.builder import SimObject
 from graspforge.sim.closer import FingerCloser
@@ -27,7 +28,6 @@ from graspforge.sim.motion import UNSTABLE_WARNINGS, ObjectMotion, Pose, Unstabl
 from graspforge.sim.protocol import ROBUST_DIRECTIONS, Protocol
 from graspforge.sim.result import FAILURE_REASONS, GATE_REASONS, GraspResult, SimulatedType, Trace
 from graspforge.sim.schedule import Schedule
-from graspforge.transforms import quat_multiply
 
 __all__ = ["FAILURE_REASONS", "GATE_REASONS", "UNSTABLE_WARNINGS", "FingerCloser", "GraspResult", "GraspSimulator",
            "SimulatedType", "Trace", "perturbations"]

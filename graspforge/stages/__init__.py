@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import importlib
 
-from graspforge.errors import InvalidInputError
-from graspforge.stage import Stage
+from graspforge.core.errors import InvalidInputError
+from graspforge.stages.base import Stage
 
 #: Stage name -> "module:class", in pipeline order.
 STAGES: dict[str, str] = {

@@ -37,11 +37,11 @@ from graspforge.artifacts.scene_grasps import (
     table_file,
 )
 from graspforge.artifacts.scenes import Scene, ScenesReader
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
 from graspforge.hand import load_hand
 from graspforge.hand.scene_collision import ConvexObject, ObjectGrasps, PlacedObject, SceneGraspFilter
-from graspforge.stage import FinalizeResult, Inputs, Stage, WorkerCache, artifact_key, inherit_inputs
-from graspforge.store import UnitRecord, Workspace, sha256_file
+from graspforge.stages.base import FinalizeResult, Inputs, Stage, WorkerCache, artifact_key, inherit_inputs
+from graspforge.store.workspace import UnitRecord, Workspace, sha256_file
 
 
 @dataclass

@@ -20,7 +20,6 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from graspforge import tracking
 from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.evaluation import (
     ATTEMPTS_DIR,
@@ -37,18 +36,19 @@ from graspforge.artifacts.evaluation import (
 )
 from graspforge.artifacts.scene_grasps import SceneGraspsReader
 from graspforge.artifacts.scenes import ScenesReader
-from graspforge.config import identity_dict
-from graspforge.errors import InvalidInputError, RegressionError
+from graspforge.core.config import identity_dict
+from graspforge.core.errors import InvalidInputError, RegressionError
 from graspforge.evaluation.methods import METHODS
+from graspforge.evaluation.report import write_report
 from graspforge.evaluation.scene_run import RunSettings, Variant
 from graspforge.evaluation.summary import PAPER_TABLES, gate, summarise, timing_summary
 from graspforge.evaluation.tables import headline_table, summary_tables
-from graspforge.evaluation_report import write_report
 from graspforge.hand import load_hand
 from graspforge.sim import Protocol
 from graspforge.sim.execute import Execution
-from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
-from graspforge.store import UnitRecord, Workspace
+from graspforge.stages.base import FinalizeResult, Inputs, Stage, inherit_inputs
+from graspforge.store import tracking
+from graspforge.store.workspace import UnitRecord, Workspace
 
 #: The execution protocols (docs/evaluate.md): every object's grasps from the restored scene, or one at a time.
 PROTOCOLS = ("parallel", "sequential")

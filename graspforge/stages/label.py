@@ -3,7 +3,7 @@
 Inputs: a ``render`` artifact (``render``: the views' point clouds with segmentation labels) and a
 ``collide`` artifact (``collide``: the scenes' surviving grasps and grasp points) of the same
 scene-build artifact; that artifact (``scenes``: object poses) and its ``objects`` artifact
-(affordance boxes) are found through the manifests. Per view, ``graspforge.labeling.SceneLabeler``
+(affordance boxes) are found through the manifests. Per view, ``graspforge.scene.labeling.SceneLabeler``
 gives graspness per type, affordance and regression targets (rules: docs/collide.md). Units are
 blocks of scenes; a worker opens the inputs once for all its units (``LabelInputs``); outputs:
 ``graspforge.artifacts.labels``.
@@ -25,9 +25,11 @@ from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scene_grasps import SceneGraspsReader
 from graspforge.artifacts.scenes import Scene, ScenesReader
 from graspforge.artifacts.views import ViewsReader
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
+from graspforge.core.zarrio import write_arrays, write_root_group
 from graspforge.hand import load_hand
-from graspforge.labeling import (
+from graspforge.objectlib.types import AffordanceBox
+from graspforge.scene.labeling import (
     NEGATIVE,
     POSITIVE,
     UNKNOWN,
@@ -36,10 +38,8 @@ from graspforge.labeling import (
     SceneLabeler,
     affordance_masks,
 )
-from graspforge.objectlib.types import AffordanceBox
-from graspforge.stage import FinalizeResult, Inputs, Stage, WorkerCache, artifact_key, inherit_inputs
-from graspforge.store import UnitRecord, Workspace
-from graspforge.zarrio import write_arrays, write_root_group
+from graspforge.stages.base import FinalizeResult, Inputs, Stage, WorkerCache, artifact_key, inherit_inputs
+from graspforge.store.workspace import UnitRecord, Workspace
 
 
 @dataclass

@@ -26,8 +26,8 @@ from graspforge.artifacts.objects import (
     ZARR_NAME,
     ObjectsReader,
 )
-from graspforge.console import log
-from graspforge.errors import InvalidInputError
+from graspforge.core.console import log
+from graspforge.core.errors import InvalidInputError
 from graspforge.objectlib.build import build_object, describe_repair, validate_entry
 from graspforge.objectlib.manifest import ObjectManifest, load_manifest
 from graspforge.objectlib.store import (
@@ -38,8 +38,8 @@ from graspforge.objectlib.store import (
     write_refused_table,
 )
 from graspforge.objectlib.types import ObjectEntry, Repair, RepairTolerance
-from graspforge.stage import FinalizeResult, Inputs, Stage
-from graspforge.store import UnitRecord, Workspace
+from graspforge.stages.base import FinalizeResult, Inputs, Stage
+from graspforge.store.workspace import UnitRecord, Workspace
 
 
 @dataclass

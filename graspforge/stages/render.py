@@ -33,15 +33,15 @@ from graspforge.artifacts.views import (
     VIEWS_DIR,
     VIEWS_TABLE,
 )
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
+from graspforge.core.zarrio import write_arrays, write_root_group
 from graspforge.objectlib.types import ObjectRecord
 from graspforge.scene.camera import Viewpoint, Viewpoints, sample_viewpoint
 from graspforge.scene.capture import CaptureSettings, capture
 from graspforge.scene.cloud import Crop, MeshSurface
 from graspforge.scene.rgbd import Camera, SceneRenderer, scene_model
-from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
-from graspforge.store import UnitRecord, Workspace
-from graspforge.zarrio import write_arrays, write_root_group
+from graspforge.stages.base import FinalizeResult, Inputs, Stage, inherit_inputs
+from graspforge.store.workspace import UnitRecord, Workspace
 
 SPLITS = ("train", "test")
 

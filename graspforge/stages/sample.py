@@ -19,12 +19,12 @@ import numpy as np
 from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.candidates import CANDIDATES_TABLE, CandidatesReader, candidate_columns, candidates_file
 from graspforge.artifacts.objects import ObjectsReader
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
 from graspforge.hand import load_hand
+from graspforge.hand.sampling import PRUNE_OPEN_HAND, SampleGrid, depth_values, sample_object
 from graspforge.objectlib.manifest import SPLITS
-from graspforge.sampling import PRUNE_OPEN_HAND, SampleGrid, depth_values, sample_object
-from graspforge.stage import FinalizeResult, Inputs, Stage
-from graspforge.store import UnitRecord
+from graspforge.stages.base import FinalizeResult, Inputs, Stage
+from graspforge.store.workspace import UnitRecord
 
 GRASP_TYPES = ("parallel_extension", "pen_pinch", "palmar_pinch", "precision_sphere", "medium_wrap")
 ROTATION_REFERENCES = ("object", "curvature")

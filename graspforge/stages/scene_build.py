@@ -21,12 +21,12 @@ import numpy as np
 from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scenes import SCENE_OBJECTS_DIR, SCENE_OBJECTS_TABLE, SCENES_DIR, SCENES_TABLE
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
 from graspforge.scene import FIRST_OBJECT
 from graspforge.scene.settle import REMOVAL_REASONS, Drop, SceneSimulator, Settle, Table
 from graspforge.sim.model import SimObject
-from graspforge.stage import FinalizeResult, Inputs, Stage
-from graspforge.store import UnitRecord
+from graspforge.stages.base import FinalizeResult, Inputs, Stage
+from graspforge.store.workspace import UnitRecord
 
 SPLITS = ("train", "test")
 #: Largest scene: segmentation labels are uint8 (0 background, 1 table, 2.. objects).

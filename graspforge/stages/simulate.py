@@ -24,12 +24,12 @@ from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.candidates import CandidatesReader
 from graspforge.artifacts.grasps import GRASPS_TABLE, GRAVITY_COLUMNS, Criterion, GraspsReader, grasps_file
 from graspforge.artifacts.objects import ObjectsReader
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
 from graspforge.hand import HandSpec, load_hand
 from graspforge.sim import GraspResult, GraspSimulator, Protocol, SimObject
 from graspforge.sim.summary import summarise, summary_table, unit_counts
-from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
-from graspforge.store import UnitRecord, Workspace, sha256_file
+from graspforge.stages.base import FinalizeResult, Inputs, Stage, inherit_inputs
+from graspforge.store.workspace import UnitRecord, Workspace, sha256_file
 
 CANDIDATE_COLUMNS = ["object_id", "candidate", "type_index", "grasp_type", "wrist_pos", "wrist_quat", "pruned"]
 

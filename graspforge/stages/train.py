@@ -20,7 +20,6 @@ from typing import Any
 import numpy as np
 import torch
 
-from graspforge import tracking
 from graspforge.artifacts.base import table_version
 from graspforge.artifacts.labels import LabelsReader
 from graspforge.artifacts.model import (
@@ -36,16 +35,17 @@ from graspforge.artifacts.model import (
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import ViewsReader
-from graspforge.config import identity_dict
-from graspforge.errors import InvalidInputError
+from graspforge.core.config import identity_dict
+from graspforge.core.errors import InvalidInputError
 from graspforge.hand import load_hand
 from graspforge.model.curves import loss_curve_png
 from graspforge.model.data import ViewDataset, ViewSample, scene_surface, split_by_scene
 from graspforge.model.losses import GraspGeometry, LossWeights
 from graspforge.model.net import GraspNet, NetConfig
 from graspforge.model.training import LossSettings, Schedule, fit, torch_device
-from graspforge.stage import FinalizeResult, Inputs, Stage, inherit_inputs
-from graspforge.store import UnitRecord, Workspace, canonical_json
+from graspforge.stages.base import FinalizeResult, Inputs, Stage, inherit_inputs
+from graspforge.store import tracking
+from graspforge.store.workspace import UnitRecord, Workspace, canonical_json
 
 
 @dataclass
@@ -173,7 +173,7 @@ class TrainStage(Stage):
                       device)
         meta = {"net": net_config.to_json(), "hand": config.hand,
                 "normalisation": {"points": "minus the cloud's mean", "depth_scale_m": net_config.depth_scale_m,
-                                  "theta": "graspforge.labeling.normalise_theta"},
+                                  "theta": "graspforge.scene.labeling.normalise_theta"},
                 "training": identity_dict(config)}
         write_model(out, {k: v.detach().cpu().contiguous() for k, v in net.state_dict().items()}, meta,
                     history.steps, history.epochs, history.seconds)

@@ -20,8 +20,8 @@ import typing
 from pathlib import Path
 from typing import Any, TypeVar
 
-from graspforge.errors import InvalidInputError
-from graspforge.yamlio import parse_value, read_yaml
+from graspforge.core.errors import InvalidInputError
+from graspforge.core.yamlio import parse_value, read_yaml
 
 C = TypeVar("C")
 

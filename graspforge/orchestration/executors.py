@@ -1,7 +1,7 @@
 """Executors: where units of work run. Local process pool (default) or a Dask cluster.
 
 An executor maps one picklable, module-level function over a list of tasks and yields each
-task's result as it finishes. Every unit is idempotent (see ``graspforge.store``), so an
+task's result as it finishes. Every unit is idempotent (see ``graspforge.store.workspace``), so an
 executor may run a unit twice after a worker dies: the second run rewrites identical bytes.
 """
 
@@ -15,8 +15,8 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any, Protocol, TypeVar
 
-from graspforge.console import log
-from graspforge.errors import InvalidInputError, StageFailedError
+from graspforge.core.console import log
+from graspforge.core.errors import InvalidInputError, StageFailedError
 
 T = TypeVar("T")
 R = TypeVar("R")

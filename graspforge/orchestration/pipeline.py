@@ -26,13 +26,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from graspforge.config import config_from_dict, load_yaml_as
-from graspforge.console import log
-from graspforge.errors import GraspforgeError, InvalidInputError
-from graspforge.executors import Executor
-from graspforge.runner import Plan, RunResult, check_references, plan_stage, run_stage
+from graspforge.core.config import config_from_dict, load_yaml_as
+from graspforge.core.console import log
+from graspforge.core.errors import GraspforgeError, InvalidInputError
+from graspforge.orchestration.executors import Executor
+from graspforge.orchestration.runner import Plan, RunResult, check_references, plan_stage, run_stage
 from graspforge.stages import STAGES, get_stage
-from graspforge.store import Workspace
+from graspforge.store.workspace import Workspace
 
 
 @dataclass

@@ -14,7 +14,7 @@ from typing import Any
 
 import yaml
 
-from graspforge.errors import InvalidInputError
+from graspforge.core.errors import InvalidInputError
 
 
 class _StrictLoader(yaml.SafeLoader):

@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from graspforge import __version__
-from graspforge.errors import ArtifactNotFoundError, InvalidInputError
+from graspforge.core.errors import ArtifactNotFoundError, InvalidInputError
 
 MANIFEST = "manifest.json"
 MANIFEST_FORMAT = "graspforge.artifact/1"

@@ -31,10 +31,10 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
+from graspforge.core.transforms import matrix_to_quat
 from graspforge.hand.collision import fcl_geometry
 from graspforge.hand.kinematics import forward_kinematics
 from graspforge.hand.spec import HandSpec
-from graspforge.transforms import matrix_to_quat
 
 #: Above this |a . z| the rotation reference is built from object +x instead of +z.
 REFERENCE_SWITCH = 0.9

@@ -4,7 +4,7 @@ A stage is ``typed config + input artifacts -> output artifact``. Its work is sp
 units (an object, a chunk of candidates, a scene) that run anywhere (local pool, Dask,
 a SLURM array shard) and commit on their own; ``finalize`` then writes the artifact-level
 tables from the units' results, in the driver, and the store publishes atomically. The
-runner that does all this for any stage is ``graspforge.runner``.
+runner that does all this for any stage is ``graspforge.orchestration.runner``.
 """
 
 from __future__ import annotations
@@ -19,8 +19,8 @@ from typing import Any, ClassVar, Generic, TypeVar
 
 import numpy as np
 
-from graspforge.errors import InvalidInputError
-from graspforge.store import Artifact, UnitRecord, Workspace
+from graspforge.core.errors import InvalidInputError
+from graspforge.store.workspace import Artifact, UnitRecord, Workspace
 
 Inputs = dict[str, Artifact]
 V = TypeVar("V")

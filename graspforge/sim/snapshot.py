@@ -19,7 +19,7 @@ from pathlib import Path  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from graspforge.errors import InvalidInputError  # noqa: E402
+from graspforge.core.errors import InvalidInputError  # noqa: E402
 
 
 def render_rgb(

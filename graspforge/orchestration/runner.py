@@ -20,13 +20,13 @@ from typing import Any
 
 import numpy as np
 
-from graspforge.config import config_from_dict, config_to_dict, identity_dict
-from graspforge.console import ProgressReporter, log
-from graspforge.errors import ArtifactNotFoundError, GraspforgeError, InvalidInputError, StageFailedError
-from graspforge.executors import Executor, LocalExecutor
-from graspforge.stage import Inputs, Stage
+from graspforge.core.config import config_from_dict, config_to_dict, identity_dict
+from graspforge.core.console import ProgressReporter, log
+from graspforge.core.errors import ArtifactNotFoundError, GraspforgeError, InvalidInputError, StageFailedError
+from graspforge.orchestration.executors import Executor, LocalExecutor
 from graspforge.stages import get_stage
-from graspforge.store import (
+from graspforge.stages.base import Inputs, Stage
+from graspforge.store.workspace import (
     PLAN_FILE,
     Artifact,
     Staging,

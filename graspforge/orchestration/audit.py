@@ -6,7 +6,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from graspforge.store import MANIFEST, MANIFEST_FORMAT, Artifact, Workspace, artifact_id, content_hash, sha256_file
+from graspforge.store.workspace import (
+    MANIFEST,
+    MANIFEST_FORMAT,
+    Artifact,
+    Workspace,
+    artifact_id,
+    content_hash,
+    sha256_file,
+)
 
 
 @dataclass

@@ -13,8 +13,8 @@ import re
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from graspforge.errors import InvalidInputError
-from graspforge.store import git_commit
+from graspforge.core.errors import InvalidInputError
+from graspforge.store.workspace import git_commit
 
 
 def require(uri: str) -> None:
