@@ -31,6 +31,7 @@ import time
 import numpy as np
 import torch
 
+from graspforge.artifacts.model import ModelReader
 from graspforge.artifacts.views import ViewsReader
 from graspforge.hand import load_hand
 from graspforge.model.losses import GraspGeometry
@@ -79,7 +80,7 @@ def main() -> None:
     torch.set_num_threads(args.threads)
     ws = Workspace(args.workspace)
     if args.model:
-        predictor = Predictor.from_artifact(ws.resolve(args.model), device=args.device,
+        predictor = ModelReader(ws.resolve(args.model)).predictor(device=args.device,
                                             optimise_threads=args.optimise_threads)
     else:
         torch.manual_seed(0)

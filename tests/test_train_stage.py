@@ -17,7 +17,6 @@ from safetensors.numpy import load_file
 
 from graspforge.artifacts.model import ModelReader
 from graspforge.artifacts.views import ViewsReader
-from graspforge.model.predict import Predictor
 from graspforge.orchestration.executors import LocalExecutor
 from graspforge.orchestration.runner import run_stage
 from graspforge.scene.rgbd import Camera
@@ -70,7 +69,7 @@ def test_train_writes_a_model_the_predictor_loads(labelled: Workspace) -> None:
     assert timing["epochs_timed"] == 2 and timing["wall_s"] > 0 and timing["cpu_s"] > 0
     views = ViewsReader(labelled.resolve("render:latest"))
     scene_id, view = views.table.column("scene_id")[0].as_py(), 0
-    grasps = Predictor.from_artifact(model).predict(views.cloud(scene_id, view).points,
+    grasps = ModelReader(model).predictor().predict(views.cloud(scene_id, view).points,
                                                     views.cam_to_world(scene_id, view), top_k=5)
     assert 0 < len(grasps) <= 5
     weights = load_file(reader.weights_path)

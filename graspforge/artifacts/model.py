@@ -12,13 +12,16 @@ from __future__ import annotations
 import json
 from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned, write_table
 from graspforge.core.errors import InvalidInputError
 from graspforge.store.workspace import MEASUREMENTS_DIR, canonical_json
+
+if TYPE_CHECKING:
+    from graspforge.model.predict import Predictor
 
 WEIGHTS_FILE = "model/weights.safetensors"
 CONFIG_FILE = "model/config.json"
@@ -72,6 +75,12 @@ class ModelReader(ArtifactReader):
     def weights_path(self):
         """Path of ``model/weights.safetensors``."""
         return self.root / WEIGHTS_FILE
+
+    def predictor(self, device: str = "cpu", optimise_threads: int = 1) -> Predictor:
+        """The trained network on ``device``, ready to predict (``graspforge.model.predict.Predictor``)."""
+        from graspforge.model.predict import Predictor
+
+        return Predictor.load(self.config, self.weights_path, self.ref, device, optimise_threads)
 
     def steps(self) -> pa.Table:
         return read_table(self.root / STEPS_FILE, STEPS_TABLE, ref=self.ref)

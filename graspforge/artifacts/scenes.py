@@ -8,7 +8,6 @@ at the centre of the table's top surface; quaternions (w, x, y, z).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -16,7 +15,7 @@ import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
 from graspforge.core.errors import ArtifactNotFoundError
-from graspforge.core.transforms import quat_to_matrix
+from graspforge.scene.types import Placement, Scene
 
 SCENES_DIR = "scenes"
 SCENE_OBJECTS_DIR = "scene_objects"
@@ -55,36 +54,6 @@ SCENE_OBJECTS_TABLE = versioned("scene_objects", 1, [
     pa.field("quat_wxyz", _vec64(4), nullable=False),  # object frame -> world frame
     pa.field("resting_height_m", pa.float64(), nullable=False),  # centre of mass above the table top
 ])
-
-
-@dataclass(frozen=True)
-class Placement:
-    """One object of a scene: ``instance`` (its segmentation label), ``object_id``, and its pose
-    ``position`` (3,) m and ``quat`` (4,) (w, x, y, z), object frame -> world frame."""
-
-    instance: int
-    object_id: str
-    position: np.ndarray
-    quat: np.ndarray
-
-    @property
-    def matrix(self) -> np.ndarray:
-        """(4, 4) homogeneous transform, object frame -> world frame."""
-        t = np.eye(4)
-        t[:3, :3] = quat_to_matrix(self.quat)
-        t[:3, 3] = self.position
-        return t
-
-
-@dataclass(frozen=True)
-class Scene:
-    """A settled scene: the table box (``table_size_m`` (3,) full extents, top at z = 0) and its objects."""
-
-    scene_id: str
-    split: str
-    index: int
-    table_size_m: np.ndarray
-    objects: tuple[Placement, ...]
 
 
 class ScenesReader(ArtifactReader):

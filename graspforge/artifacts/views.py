@@ -16,7 +16,6 @@ Per view ``k`` of scene ``S``:
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
@@ -25,6 +24,7 @@ import pyarrow as pa
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
 from graspforge.core.errors import ArtifactNotFoundError, InvalidInputError
 from graspforge.core.zarrio import read_arrays
+from graspforge.scene.types import Cloud
 
 VIEWS_DIR = "views"
 IMAGES_DIR = "images"
@@ -77,17 +77,6 @@ VIEWS_TABLE = versioned("views", 1, [
     pa.field("labels_png", pa.string(), nullable=False),
     pa.field("cloud", pa.string(), nullable=False),  # Zarr group, e.g. clouds.zarr/train_00000/view0
 ])
-
-
-@dataclass(frozen=True)
-class Cloud:
-    """A view's point cloud: ``points`` (N, 3) float32 m and ``normals`` (N, 3) world frame, ``labels``
-    (N,) uint8 segmentation labels, ``pixels`` (N, 2) int32 (row, column)."""
-
-    points: np.ndarray
-    normals: np.ndarray
-    labels: np.ndarray
-    pixels: np.ndarray
 
 
 class ViewsReader(ArtifactReader):

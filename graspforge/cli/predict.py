@@ -58,7 +58,7 @@ def predict_cmd(
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the grasps as JSON here.")] = None,
 ) -> None:
     """Predict grasps for a render view or a point-cloud file; print them best first."""
-    from graspforge.model.predict import Predictor
+    from graspforge.artifacts.model import ModelReader
 
     if (cloud is None) == (view is None):
         raise InvalidInputError("predict: give either a CLOUD file or --view SCENE:K")
@@ -82,7 +82,7 @@ def predict_cmd(
                 raise InvalidInputError(f"{cam_to_world}: expected a (4, 4) transform, got {c2w.shape}")
         if frame == "camera":
             points = (points @ c2w[:3, :3].T + c2w[:3, 3]).astype(np.float32)
-    grasps = Predictor.from_artifact(ws.resolve(model), device=device).predict(
+    grasps = ModelReader(ws.resolve(model)).predictor(device=device).predict(
         points, c2w, mu=mu, top_k=top_k, optimise=optimise)
     if out is not None:
         rows = [{"point_row": g.point_row, "type_index": g.type_index, "score": g.score,

@@ -55,9 +55,9 @@ def scene_inputs(config: Any, inputs: Inputs, scene_id: str) -> SceneInputs:
 def _predictor(config: Any, inputs: Inputs, decode_labels: bool) -> Any:
     """The model's predictor; a decoder without a network when only the labels need one; else None."""
     if "model" in inputs and "model" in config.methods:
-        from graspforge.model.predict import Predictor
+        from graspforge.artifacts.model import ModelReader
 
-        return Predictor.from_artifact(inputs["model"], device=config.device)
+        return ModelReader(inputs["model"]).predictor(device=config.device)
     if decode_labels:
         from graspforge.hand import load_hand
         from graspforge.model.losses import GraspGeometry

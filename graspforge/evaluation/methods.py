@@ -18,10 +18,10 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from graspforge.artifacts.scenes import Scene
 from graspforge.core.transforms import matrix_to_quat
 from graspforge.hand import HandSpec
 from graspforge.hand.sampling import approach_frames, wrist_positions
+from graspforge.scene.types import Scene
 
 #: Every method, in report order.
 METHODS = ("oracle", "labels", "random", "model")

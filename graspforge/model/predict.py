@@ -1,6 +1,6 @@
 """Grasps from one observed point cloud with a trained model (paper §V-C, §V-D; docs/train.md "Prediction").
 
-``Predictor.from_artifact(artifact).predict(points_world, cam_to_world)``: the network scores every
+``ModelReader(artifact).predictor().predict(points_world, cam_to_world)``: the network scores every
 (point, type) by s = μ·s_f + (1 − μ)·s_g (softmax scores of affordance and the type's graspness), rebuilds
 the wrist pose of the best ones from the predicted depth and quaternion, keeps a diverse set by pose-NMS,
 returns the top K, and optionally refines them by test-time optimisation of the contact and collision
@@ -13,6 +13,8 @@ import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -20,14 +22,12 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file
 from scipy.spatial import cKDTree
 
-from graspforge.artifacts.model import ModelReader
 from graspforge.core.errors import IntegrityError, InvalidInputError
 from graspforge.hand import load_hand
 from graspforge.model.losses import GraspGeometry, LossWeights, NearestSearch
 from graspforge.model.net import GraspNet, NetConfig, centre_points
 from graspforge.model.pointnet2 import torch_threads
 from graspforge.scene.labeling import POSITIVE, PointLabels
-from graspforge.store.workspace import Artifact
 
 #: Pose-NMS: a grasp is dropped when a kept grasp of the same type is within both of these.
 NMS_DISTANCE_M = 0.03
@@ -124,16 +124,16 @@ class Predictor:
         self.timing: dict[str, dict[str, float]] = {}
 
     @classmethod
-    def from_artifact(cls, artifact: Artifact, device: str = "cpu", optimise_threads: int = 1) -> Predictor:
-        """Load a ``train`` artifact (weights from safetensors, config from JSON)."""
-        reader = ModelReader(artifact)
-        config = reader.config
+    def load(cls, config: dict[str, Any], weights: Path, ref: str, device: str = "cpu", optimise_threads: int = 1
+             ) -> Predictor:
+        """A trained network from a ``train`` artifact's ``config`` (``model/config.json``) and its safetensors
+        ``weights`` file; ``ref`` names the artifact in errors. ``ModelReader.predictor`` calls this."""
         net = GraspNet(NetConfig.from_json(config["net"]))
         try:
-            net.load_state_dict(load_file(reader.weights_path))
+            net.load_state_dict(load_file(weights))
         except (OSError, RuntimeError, SafetensorError) as exc:
-            raise IntegrityError(f"{reader.weights_path}: the weights of {reader.ref} are damaged ({exc}); "
-                                 f"check the artifact with graspforge artifacts audit {reader.ref}") from None
+            raise IntegrityError(f"{weights}: the weights of {ref} are damaged ({exc}); "
+                                 f"check the artifact with graspforge artifacts audit {ref}") from None
         return cls(net, GraspGeometry(load_hand(config["hand"])), device, optimise_threads)
 
     def predict(self, points_world: np.ndarray, cam_to_world: np.ndarray, *, mu: float = 0.1, top_k: int = 50,

@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
-from graspforge.artifacts.scenes import Placement, Scene
 from graspforge.core.transforms import quat_to_matrix
 from graspforge.scene import TABLE
 from graspforge.scene.cloud import Crop, MeshSurface, add_depth_noise, backproject, box_distance, box_normals, to_world
 from graspforge.scene.rgbd import Camera, SceneRenderer
+from graspforge.scene.types import Placement, Scene
 
 
 @dataclass(frozen=True)

@@ -12,9 +12,9 @@ from pathlib import Path
 
 import numpy as np
 
-from graspforge.artifacts.views import Cloud
 from graspforge.scene import BACKGROUND, TABLE
 from graspforge.scene.camera import Intrinsics, look_at
+from graspforge.scene.types import Cloud
 
 COLOR_MODES = ("object", "normal", "affordance", "graspness:<type>")
 TABLE_RGB = (150, 140, 130)

@@ -21,10 +21,10 @@ from typing import Self
 import mujoco
 import numpy as np
 
-from graspforge.artifacts.scenes import Scene
 from graspforge.objectlib.types import ObjectRecord
 from graspforge.scene import BACKGROUND, TABLE
 from graspforge.scene.camera import Intrinsics, Viewpoint, mujoco_quat
+from graspforge.scene.types import Scene
 from graspforge.sim.builder import ModelBuilder
 from graspforge.sim.model import SimObject
 

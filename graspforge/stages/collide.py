@@ -36,10 +36,11 @@ from graspforge.artifacts.scene_grasps import (
     SCENE_GRASPS_TABLE,
     table_file,
 )
-from graspforge.artifacts.scenes import Scene, ScenesReader
+from graspforge.artifacts.scenes import ScenesReader
 from graspforge.core.errors import InvalidInputError
 from graspforge.hand import load_hand
 from graspforge.hand.scene_collision import ConvexObject, ObjectGrasps, PlacedObject, SceneGraspFilter
+from graspforge.scene.types import Scene
 from graspforge.stages.base import FinalizeResult, Inputs, Stage, WorkerCache, artifact_key, inherit_inputs
 from graspforge.store.workspace import UnitRecord, Workspace, sha256_file
 

@@ -23,7 +23,7 @@ from graspforge.artifacts.base import column_array, table_version, write_table
 from graspforge.artifacts.labels import LABEL_ARRAYS, LABEL_VIEWS_DIR, LABEL_VIEWS_TABLE, LABELS_ZARR, view_group
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scene_grasps import SceneGraspsReader
-from graspforge.artifacts.scenes import Scene, ScenesReader
+from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import ViewsReader
 from graspforge.core.errors import InvalidInputError
 from graspforge.core.zarrio import write_arrays, write_root_group
@@ -38,6 +38,7 @@ from graspforge.scene.labeling import (
     SceneLabeler,
     affordance_masks,
 )
+from graspforge.scene.types import Scene
 from graspforge.stages.base import FinalizeResult, Inputs, Stage, WorkerCache, artifact_key, inherit_inputs
 from graspforge.store.workspace import UnitRecord, Workspace
 

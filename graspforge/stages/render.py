@@ -23,7 +23,7 @@ import numpy as np
 
 from graspforge.artifacts.base import table_version, write_table
 from graspforge.artifacts.objects import ObjectsReader
-from graspforge.artifacts.scenes import Scene, ScenesReader
+from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import (
     CLOUD_ARRAYS,
     CLOUDS_ZARR,
@@ -40,6 +40,7 @@ from graspforge.scene.camera import Viewpoint, Viewpoints, sample_viewpoint
 from graspforge.scene.capture import CaptureSettings, capture
 from graspforge.scene.cloud import Crop, MeshSurface
 from graspforge.scene.rgbd import Camera, SceneRenderer, scene_model
+from graspforge.scene.types import Scene
 from graspforge.stages.base import FinalizeResult, Inputs, Stage, inherit_inputs
 from graspforge.store.workspace import UnitRecord, Workspace
 
