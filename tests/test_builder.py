@@ -9,7 +9,6 @@ import trimesh
 
 from graspforge.core.errors import InvalidInputError
 from graspforge.hand import HandIndex, load_hand
-from graspforge.sim import snapshot  # noqa: F401  (headless GL before the renderer is created)
 from graspforge.sim.builder import COLLISION_GROUP, VISUAL_GROUP, ModelBuilder, SimObject
 from graspforge.sim.protocol import Physics
 

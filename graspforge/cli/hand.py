@@ -70,7 +70,7 @@ def show(
     size: Annotated[int, typer.Option(help="Height of each view in pixels.")] = 360,
 ) -> None:
     """Render a grasp type's open and close pose side by side to a PNG."""
-    from graspforge.sim import snapshot  # first: it sets the headless GL backend before mujoco is imported
+    from graspforge.sim import snapshot
 
     # isort: split
     import mujoco

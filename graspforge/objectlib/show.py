@@ -8,7 +8,7 @@ import mujoco
 import numpy as np
 
 from graspforge.objectlib.types import ObjectRecord
-from graspforge.sim import snapshot  # sets MUJOCO_GL=egl / EGL_PLATFORM=surfaceless before mujoco is imported
+from graspforge.sim import snapshot
 from graspforge.sim.builder import ModelBuilder
 
 

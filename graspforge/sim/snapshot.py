@@ -3,21 +3,16 @@
 (Dataset images are the ``render`` stage's; this module pictures one model for ``objects show`` and
 ``hand show``.)
 
-Import this module before ``mujoco`` is first imported anywhere, or set ``MUJOCO_GL=egl`` and
-``EGL_PLATFORM=surfaceless`` in the environment yourself: MuJoCo picks its GL backend on import.
+The headless GL backend (``MUJOCO_GL=egl``, ``EGL_PLATFORM=surfaceless``) is set by ``graspforge``'s
+package import, before MuJoCo picks its backend.
 """
 
 from __future__ import annotations
 
-import os
+from pathlib import Path
 
-os.environ.setdefault("MUJOCO_GL", "egl")
-os.environ.setdefault("EGL_PLATFORM", "surfaceless")
-
-from pathlib import Path  # noqa: E402
-
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
+import mujoco
+import numpy as np
 
 from graspforge.core.errors import InvalidInputError  # noqa: E402
 
