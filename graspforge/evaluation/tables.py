@@ -58,7 +58,8 @@ def headline_table(stored: dict[str, Any], report: Any) -> Group:
     """SR and CR of every parallel variant (oracle, labels, random, model), and where the report is."""
     t = Table("method", "SR % [95 %]", "CR % [95 %]", "attempts", title="Result (parallel protocol)",
               title_justify="left", box=None)
-    for label, sr, cr, attempts in headline(stored.get("variants", {})):
+    variants = {label: stored["variants"][label] for label in stored.get("order", [])}  # the report's order
+    for label, sr, cr, attempts in headline(variants):
         t.add_row(label, sr, cr, str(attempts))
     return Group(t, f"report: {report}")
 
