@@ -210,7 +210,7 @@ class SceneExecutor:
             self._move(pregrasp, wrist_pos, self.protocol.steps(ex.approach_s), body=None)
             out.approach_error_m = float(np.linalg.norm(d.xpos[idx.palm_body_id] - wrist_pos))
             out.moved_approach_m = float(np.linalg.norm(d.xpos[body] - start))
-            self._close(theta_open, theta_close if theta is None else np.asarray(theta, dtype=float), theta_close)
+            self._close(theta_open, theta_close, None if theta is None else np.asarray(theta, dtype=float))
             out.moved_closure_m = float(np.linalg.norm(d.xpos[body] - start))
             if hold_target:
                 d.eq_active[self._welds[target]] = 0
@@ -234,18 +234,19 @@ class SceneExecutor:
         out.peak_hand_acc_m_s2, out.peak_object_acc_m_s2 = (float(v) for v in self._peaks)
         return out
 
-    def _close(self, theta_open: np.ndarray, theta_goal: np.ndarray, theta_close: np.ndarray) -> None:
-        """The fingers close from ``theta_open`` toward ``theta_goal`` ((J,) rad) with ``execution.closing``,
-        then press toward ``theta_close`` when the goal is another pose (a predicted θ)."""
+    def _close(self, theta_open: np.ndarray, theta_close: np.ndarray, theta: np.ndarray | None) -> None:
+        """The fingers close from ``theta_open`` with ``execution.closing``, toward ``theta_close`` ((J,) rad),
+        or toward a predicted ``theta`` and then press toward ``theta_close``."""
         m, d, idx = self.model, self.data, self.index
         ph, steps = self.protocol.phases, self.protocol.steps
+        goal = theta_close if theta is None else theta
         if self.execution.closing == "kinematic":  # the loose object does not move while the fingers close to it
-            self._scene_closer.close_kinematic(m, d, theta_open, theta_goal)
+            self._scene_closer.close_kinematic(m, d, theta_open, goal)
             d.qvel[idx.dof_adr] = 0.0
             self.closer.press(d, theta_close, steps(ph.close_settle_min_s), steps(ph.close_settle_s), self._step)
             return
-        self.closer.close(d, theta_open, theta_goal, steps(ph.close_ramp_s), steps(ph.close_settle_s), self._step)
-        if theta_goal is not theta_close:
+        self.closer.close(d, theta_open, goal, steps(ph.close_ramp_s), steps(ph.close_settle_s), self._step)
+        if theta is not None:
             self.closer.press(d, theta_close, steps(ph.close_settle_min_s), steps(ph.close_settle_s), self._step)
 
     def picture(self, target: int, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray, *,
