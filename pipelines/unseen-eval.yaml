@@ -38,6 +38,7 @@ steps:
       views: 2
       points: 8192
       camera: {width: 320, height: 240}
+      crop: {size_m: 0.6}    # the objects' drop area (|x|, |y| <= 0.26 m): 3x the object points of the 1 m cube
   - stage: collide
     inputs: {scenes: scene-build, grasps: simulate}
     params:

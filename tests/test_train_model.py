@@ -2,23 +2,27 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import torch
 from train_scene import tiny_view
 
 from graspforge.hand import load_hand
-from graspforge.model.data import ViewDataset, collate
+from graspforge.hand.layer import quat_to_matrix_torch
+from graspforge.model.cells import cell_to_pose, pose_to_cell, rotation_angle
+from graspforge.model.data import ViewDataset, ViewSample, collate
 from graspforge.model.losses import GraspGeometry
 from graspforge.model.net import GraspNet, NetConfig
+from graspforge.model.normals import estimate_tangents
 from graspforge.model.pointnet2 import ball_query, farthest_point_sample
 from graspforge.model.training import (
     LossSettings,
     learning_rate,
-    roc_auc,
     step_generator,
     train_epoch,
-    validation_auc,
 )
+from graspforge.model.validation import roc_auc, validate
 
 LR = 0.01
 TINY = NetConfig(width=0.25, centres=(128, 32), radii=((0.02, 0.04), (0.05, 0.1)), neighbours=((16, 16), (16, 16)),
@@ -65,8 +69,9 @@ def test_roc_auc_by_hand():
     assert roc_auc(np.array([0.1, 0.4, 0.35, 0.8]), np.array([0, 0, 1, 1])) == 0.75
 
 
-def _loader(views: int = 8, seed: int = 0):
-    data = ViewDataset(list(range(views)), lambda k: tiny_view(seed=k), num_points=384, seed=seed, augment=True)
+def _loader(views: int = 8, seed: int = 0, augment: bool = True, load=None):
+    data = ViewDataset(list(range(views)), load or (lambda k: tiny_view(seed=k)), num_points=384, seed=seed,
+                       augment=augment)
     return data, torch.utils.data.DataLoader(data, batch_size=2, shuffle=False, collate_fn=collate)
 
 
@@ -90,8 +95,8 @@ def test_short_training_learns_the_tiny_scene():
     first = rows[0]["seg_affordance"] + rows[0]["seg_graspness"]
     last = np.mean([r["seg_affordance"] + r["seg_graspness"] for r in rows[-4:]])
     assert last <= 0.1 * first, (first, last)
-    auc = validation_auc(net, loader, 5)
-    assert min(auc[f"auc_graspness_{c}"] for c in range(5)) >= 0.95, auc
+    auc = validate(net, GraspGeometry(load_hand("hit_dlr2")), loader)
+    assert min(auc[f"val_auc_graspness_{c}"] for c in range(5)) >= 0.95, auc
 
 
 def test_same_seed_same_weights_after_one_epoch():
@@ -101,3 +106,66 @@ def test_same_seed_same_weights_after_one_epoch():
     assert rows_a == rows_b and np.isfinite(rows_a[0]["contact"]) and rows_a[0]["collision"] >= 0
     for (k, v), w in zip(a.state_dict().items(), b.state_dict().values()):
         assert torch.equal(v, w), k
+
+
+CELLS = dataclasses.replace(TINY, head="cells", depth_bins_m=(-0.01, 0.01, 0.03), rotation_bins=8, normals_input=True)
+
+
+def test_pose_cells_round_trip_any_frame():
+    torch.manual_seed(0)
+    quat = torch.nn.functional.normalize(torch.randn(500, 4, dtype=torch.float64), dim=-1)
+    bins = torch.tensor(CELLS.depth_bins_m, dtype=torch.float64)
+    depth = bins[torch.randint(0, 3, (500,))]
+    tangent = torch.nn.functional.normalize(torch.randn(500, 3, dtype=torch.float64), dim=-1)
+    cell, residual = pose_to_cell(depth, quat, bins, 8, tangent)
+    assert residual.abs().max() <= 0.5 and int(cell.max()) < 24
+    approach = quat_to_matrix_torch(quat)[:, :, 0]
+    back_depth, back = cell_to_pose(approach, cell, residual, bins, 8, tangent)
+    assert torch.equal(back_depth, depth) and float(rotation_angle(quat, back).max()) < 1e-6
+    _, coarse = cell_to_pose(approach, cell, torch.zeros(500, dtype=torch.float64), bins, 8, tangent)
+    assert float(rotation_angle(quat, coarse).max()) <= np.pi / 8 + 1e-6  # half a bin without the residual
+
+
+def _top_grasps_only(k: int) -> ViewSample:
+    """The tiny scene with only its top-face grasps (approaching along −z, against the top's normal), their
+    in-plane angle measured from world −x (no tangents: the square top has no direction of its own)."""
+    view = dataclasses.replace(tiny_view(seed=k), tangents=np.zeros_like(tiny_view(seed=k).tangents))
+    top = view.points[view.target_point, 2] > view.points[:, 2].max() - 1e-6
+    graspness = view.graspness.copy()
+    graspness[view.target_point[~top], view.target_type[~top]] = 0
+    return dataclasses.replace(view, graspness=graspness, target_point=view.target_point[top],
+                               target_type=view.target_type[top], depth_m=view.depth_m[top], quat=view.quat[top],
+                               theta=view.theta[top])
+
+
+def test_cells_head_learns_the_tiny_scene_pose():
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    net, geo = GraspNet(CELLS), GraspGeometry(load_hand("hit_dlr2"))
+    opt = torch.optim.Adam(net.parameters(), lr=LR)
+    data, loader = _loader(augment=False, load=_top_grasps_only)  # top-down grasps: a world-fixed in-plane angle
+    before = validate(net, geo, loader)
+    rows = []
+    for epoch in range(40):
+        data.epoch = epoch
+        rows += train_epoch(net, geo, loader, opt, LossSettings(), step_generator(0, epoch), torch.device("cpu"))
+    assert all(rows[-1][t] == 0 for t in ("rec_depth", "rec_quat", "contact", "collision"))
+    assert np.mean([r["rec_cell"] for r in rows[-4:]]) <= 0.2 * rows[0]["rec_cell"]
+    after = validate(net, geo, loader)
+    assert after["val_auc_objectness"] >= 0.95 and after["val_approach_error_deg"] <= 25.0, after
+    # the rotation is off by the approach's error alone (the normal estimated on a 384-point box): the cell is right
+    assert after["val_rotation_error_deg"] <= after["val_approach_error_deg"] + 5.0, after
+    assert after["val_top10_precision"] > before["val_top10_precision"], (before, after)
+
+
+def test_tangents_follow_an_elongated_patch_and_turn_with_the_scene():
+    rng = np.random.default_rng(0)
+    patch = np.column_stack([rng.uniform(-0.06, 0.06, 800), rng.uniform(-0.01, 0.01, 800), np.zeros(800)])
+    up = np.tile([0.0, 0.0, 1.0], (800, 1))
+    camera = np.array([0.3, -0.4, 0.5])
+    tangents = estimate_tangents(patch, up, camera, np.arange(800))
+    assert np.all(np.abs(tangents[:, 0]) > 0.95) and np.all(tangents[:, 0] > 0)  # along x, toward the camera's side
+    angle = 0.7
+    turn = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
+    turned = estimate_tangents(patch @ turn.T, up, camera @ turn.T, np.arange(800))
+    np.testing.assert_allclose(turned, tangents @ turn.T, atol=1e-6)

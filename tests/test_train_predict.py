@@ -2,15 +2,26 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import torch
 from test_train_model import TINY
 from train_scene import tiny_view
 
+from graspforge.core.transforms import quat_to_matrix
 from graspforge.hand import load_hand
 from graspforge.model.losses import GraspGeometry, contact_loss
 from graspforge.model.net import GraspNet
-from graspforge.model.predict import COLLISION_BAND_M, Predictor, pose_nms, tree_search
+from graspforge.model.normals import estimate_normals
+from graspforge.model.predict import (
+    COLLISION_BAND_M,
+    SEED_FRACTION,
+    Predictor,
+    pose_nms,
+    seed_rows,
+    tree_search,
+)
 
 
 def _predictor() -> Predictor:
@@ -172,3 +183,32 @@ def test_optimisation_returns_each_grasps_best_pose():
         losses.append(p.optimisation_loss(*out, types, scene, normals))
     assert torch.all(losses[0] <= before + 1e-6) and torch.all(losses[1] <= losses[0] + 1e-6)
     assert int((losses[1] < before - 1e-3).sum()) >= 6
+
+
+def test_seeds_are_spread_object_points_among_the_most_graspable():
+    rng = np.random.default_rng(0)
+    x = torch.from_numpy(rng.uniform(-0.1, 0.1, (2000, 3)).astype(np.float32))
+    objectness = (x[:, 0] > 0).float()  # half the points are "on an object"
+    graspness = torch.stack([x[:, 1], -x[:, 1]], 1)  # the best type's score grows away from y = 0
+    rows = seed_rows(x, objectness, graspness, 32)
+    assert len(rows) == 32 and len(set(rows.tolist())) == 32 and bool((x[rows, 0] > 0).all())
+    on_object = torch.nonzero(objectness > 0.5)[:, 0]
+    cut = graspness[on_object].max(-1).values.quantile(1 - SEED_FRACTION)
+    assert bool((graspness[rows].max(-1).values >= cut - 1e-6).all())
+    gaps = torch.cdist(x[rows], x[rows]) + torch.eye(32)
+    assert float(gaps.min(1).values.min()) > 0.01  # spread out, not clustered at the top score
+
+
+def test_cells_predictor_approaches_against_the_estimated_normal():
+    view = tiny_view()
+    torch.manual_seed(0)
+    config = dataclasses.replace(TINY, head="cells", depth_bins_m=(-0.01, 0.01), rotation_bins=6)
+    predictor = Predictor(GraspNet(config), GraspGeometry(load_hand("hit_dlr2")))
+    cam = np.eye(4)
+    cam[:3, 3] = [0.0, -0.5, 0.6]
+    grasps = predictor.predict(view.points, cam, top_k=8)
+    assert 0 < len(grasps) <= 8
+    normals = estimate_normals(view.points.astype(np.float64), cam[:3, 3], np.array([g.point_row for g in grasps]))
+    for g, n in zip(grasps, normals):
+        approach = quat_to_matrix(g.wrist_quat)[:, 0]
+        np.testing.assert_allclose(approach, -n, atol=1e-5)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from graspforge.model.data import ViewSample
+from graspforge.model.normals import estimate_normals, estimate_tangents
 
 
 def tiny_view(n_table: int = 256, n_object: int = 256, seed: int = 0, n_types: int = 5, n_joints: int = 20
@@ -41,8 +42,14 @@ def tiny_view(n_table: int = 256, n_object: int = 256, seed: int = 0, n_types: i
     normals = np.zeros_like(box)
     for f, (axis, sign) in enumerate([(0, 1), (0, -1), (1, 1), (1, -1), (2, 1)]):
         normals[face == f, axis] = sign
+    viewpoint = np.array([0.0, -0.5, 0.6], dtype=np.float32)
+    cloud = points.astype(np.float64)
+    observed = estimate_normals(cloud, viewpoint, np.arange(n))
     return ViewSample(points=points, segmentation=seg, affordance=affordance, graspness=graspness,
                       target_point=rows.astype(np.int32), target_type=types.astype(np.int8),
                       depth_m=np.full(k, 0.01, dtype=np.float32), quat=quat,
                       theta=np.full((k, n_joints), 0.5, dtype=np.float32),
-                      scene_points=box.astype(np.float32), scene_normals=normals.astype(np.float32))
+                      scene_points=box.astype(np.float32), scene_normals=normals.astype(np.float32),
+                      viewpoint=viewpoint,
+                      normals=observed.astype(np.float32),
+                      tangents=estimate_tangents(cloud, observed, viewpoint, np.arange(n)).astype(np.float32))

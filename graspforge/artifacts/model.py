@@ -18,6 +18,7 @@ import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned, write_table
 from graspforge.core.errors import InvalidInputError
+from graspforge.model.terms import TERMS, VALIDATION_METRICS
 from graspforge.store.workspace import MEASUREMENTS_DIR, canonical_json
 
 if TYPE_CHECKING:
@@ -29,11 +30,11 @@ STEPS_FILE = "metrics/steps.parquet"
 EPOCHS_FILE = "metrics/epochs.parquet"
 CURVE_FILE = "metrics/loss_curve.png"
 EPOCH_SECONDS_FILE = f"{MEASUREMENTS_DIR}/epochs.parquet"
-LOSS_TERMS = ("seg_affordance", "seg_graspness", "rec_depth", "rec_quat", "rec_theta", "contact", "collision",
-              "total")
+#: Every loss term of either pose head (a head's unused terms are 0), then L_grasp.
+LOSS_TERMS = (*TERMS, "total")
 
 #: One row per optimiser step.
-STEPS_TABLE = versioned("train_steps", 1, [
+STEPS_TABLE = versioned("train_steps", 2, [
     pa.field("epoch", pa.int32(), nullable=False),
     pa.field("step", pa.int64(), nullable=False),  # global step, from 0
     pa.field("lr", pa.float64(), nullable=False),
@@ -41,12 +42,11 @@ STEPS_TABLE = versioned("train_steps", 1, [
 ])
 
 #: One row per epoch: mean training terms and the validation split's ROC AUCs (NaN: a class missing).
-EPOCHS_TABLE = versioned("train_epochs", 2, [
+EPOCHS_TABLE = versioned("train_epochs", 3, [
     pa.field("epoch", pa.int32(), nullable=False),
     pa.field("lr", pa.float64(), nullable=False),
     *[pa.field(t, pa.float64(), nullable=False) for t in LOSS_TERMS],
-    pa.field("val_auc_affordance", pa.float64(), nullable=False),
-    *[pa.field(f"val_auc_graspness_{c}", pa.float64(), nullable=False) for c in range(5)],  # per grasp type
+    *[pa.field(m, pa.float64(), nullable=False) for m in VALIDATION_METRICS],
 ])
 
 #: A measurement: one row per epoch, its wall time.

@@ -11,9 +11,11 @@ from matplotlib.figure import Figure
 from matplotlib.ticker import FormatStrFormatter, MaxNLocator, NullFormatter
 
 
-def loss_curve_png(path: Path, epochs: np.ndarray, losses: dict[str, np.ndarray], aucs: dict[str, np.ndarray]) -> None:
+def loss_curve_png(path: Path, epochs: np.ndarray, losses: dict[str, np.ndarray], aucs: dict[str, np.ndarray],
+                   fractions: dict[str, np.ndarray] | None = None) -> None:
     """Write ``path``: each loss term against epoch (log scale; a term with negative values drawn by its
-    magnitude, marked in the legend) and each validation AUC (undefined epochs left out)."""
+    magnitude, marked in the legend) and each validation AUC and ``fractions`` (e.g. a top-K precision, drawn
+    dashed on the same 0..1 axis; undefined epochs left out)."""
     fig = Figure(figsize=(9, 7.5), layout="constrained")
     FigureCanvasAgg(fig)
     top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
@@ -36,11 +38,14 @@ def loss_curve_png(path: Path, epochs: np.ndarray, losses: dict[str, np.ndarray]
     for name, values in aucs.items():
         undefined = not np.isfinite(values).any()
         bottom.plot(epochs, values, marker=marker, markersize=3, label=name + (" (undefined)" if undefined else ""))
+    for name, values in (fractions or {}).items():
+        bottom.plot(epochs, values, marker=marker, markersize=3, ls="--", color="black", label=name)
     if not any(np.isfinite(v).any() for v in aucs.values()):
         bottom.text(0.5, 0.25, "no AUC defined: a validation class is missing", transform=bottom.transAxes,
                     ha="center", color="grey")
     bottom.axhline(0.5, color="grey", lw=0.8, ls="--", label="chance (0.5)")
-    bottom.set(title="Validation ROC AUC", xlabel="epoch", ylabel="AUC", ylim=(0.0, 1.0))
+    bottom.set(title="Validation ROC AUC" + (" and " + ", ".join(fractions) if fractions else ""), xlabel="epoch",
+               ylabel="AUC / fraction", ylim=(0.0, 1.0))
     bottom.legend(loc="center left", bbox_to_anchor=(1.01, 0.5), fontsize="small")
     bottom.grid(True, alpha=0.3)
     bottom.xaxis.set_major_locator(MaxNLocator(integer=True))

@@ -26,7 +26,10 @@ class ViewSample:
     2.. objects); ``affordance`` (N,) int8 and ``graspness`` (N, T) int8 (1 / 0 / -1); K positive (point,
     type) targets: ``target_point`` (K,) int32 rows, ``target_type`` (K,) int8, ``depth_m`` (K,) float32,
     ``quat`` (K, 4) float32 wxyz world, ``theta`` (K, J) float32 normalised; ``scene_points`` /
-    ``scene_normals`` (P, 3) float32: N_o object surface points then N_f affordance points, world frame."""
+    ``scene_normals`` (P, 3) float32: N_o object surface points then N_f affordance points, world frame;
+    ``viewpoint`` (3,) float32 the camera's position (world); ``normals`` (N, 3) float32 the points' outward
+    normals estimated from the cloud (``graspforge.model.normals.estimate_normals``, toward the viewpoint) and
+    ``tangents`` (N, 3) float32 their in-surface reference directions (``estimate_tangents``)."""
 
     points: np.ndarray
     segmentation: np.ndarray
@@ -39,6 +42,9 @@ class ViewSample:
     theta: np.ndarray
     scene_points: np.ndarray
     scene_normals: np.ndarray
+    viewpoint: np.ndarray
+    normals: np.ndarray
+    tangents: np.ndarray
 
 
 def subsample(view: ViewSample, num_points: int, rng: np.random.Generator) -> ViewSample:
@@ -50,15 +56,17 @@ def subsample(view: ViewSample, num_points: int, rng: np.random.Generator) -> Vi
     first[rows[::-1]] = np.arange(num_points)[::-1]
     new_row = first[view.target_point]
     keep = new_row >= 0
-    return replace(view, points=view.points[rows], segmentation=view.segmentation[rows],
+    return replace(view, points=view.points[rows], segmentation=view.segmentation[rows], normals=view.normals[rows],
+                   tangents=view.tangents[rows],
                    affordance=view.affordance[rows], graspness=view.graspness[rows],
                    target_point=new_row[keep].astype(np.int32), target_type=view.target_type[keep],
                    depth_m=view.depth_m[keep], quat=view.quat[keep], theta=view.theta[keep])
 
 
 def augment(view: ViewSample, rng: np.random.Generator, jitter_m: float) -> ViewSample:
-    """Rotate the whole view (points, scene points, normals, wrist quaternions) by a uniform angle about
-    world +z through the cloud's centroid; then add N(0, ``jitter_m``²) noise to the input points."""
+    """Rotate the whole view (points, their normals and tangents, scene points and normals, viewpoint, wrists)
+    by a uniform angle about world +z through the cloud's centroid; then add N(0, ``jitter_m``²) noise to the
+    input points."""
     angle = rng.uniform(0.0, 2 * np.pi)
     c, s = np.cos(angle), np.sin(angle)
     rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
@@ -69,6 +77,8 @@ def augment(view: ViewSample, rng: np.random.Generator, jitter_m: float) -> View
 
     points = turn(view.points) + rng.normal(0.0, jitter_m, view.points.shape).astype(np.float32)
     return replace(view, points=points.astype(np.float32), scene_points=turn(view.scene_points),
+                   viewpoint=turn(view.viewpoint[None])[0], normals=(view.normals @ rot.T).astype(np.float32),
+                   tangents=(view.tangents @ rot.T).astype(np.float32),
                    scene_normals=(view.scene_normals @ rot.T).astype(np.float32),
                    quat=_rotate_quats(rot, view.quat))
 

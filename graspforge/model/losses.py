@@ -22,7 +22,9 @@ NearestSearch = Callable[[torch.Tensor], torch.Tensor]
 
 @dataclass(frozen=True)
 class LossWeights:
-    """Class weights and λ's of the paper (§V-B..D, §VI-A)."""
+    """Class weights and λ's of the paper (§V-B..D, §VI-A), and the cells head's: ``objectness``, ``cell``
+    (cross-entropy over the pose cells), ``residual`` (smooth-L1 of the in-bin angle) and ``cell_theta``
+    (θ's squared error averaged over joints, so no term dominates by the joint count)."""
 
     affordance_positive: float = 5.0
     graspness_positive: float = 10.0
@@ -33,6 +35,10 @@ class LossWeights:
     contact: float = 5.0
     collision: float = 1.0
     contact_threshold_m: float = 0.005
+    objectness: float = 1.0
+    cell: float = 1.0
+    residual: float = 1.0
+    cell_theta: float = 1.0
 
 
 def weighted_ce(logits: torch.Tensor, labels: torch.Tensor, positive_weight: float) -> torch.Tensor:
@@ -76,6 +82,34 @@ def reconstruction_loss(depth: torch.Tensor, quat: torch.Tensor, theta: torch.Te
     return (weights.depth * F.smooth_l1_loss(depth.float(), depth_target, beta=1.0),
             weights.quat * (-(2 * dot**2 - 1)).mean(),
             weights.theta * ((theta.float() - theta_target) ** 2).sum(-1).mean())
+
+
+def dense_graspness(graspness: torch.Tensor, segmentation: torch.Tensor) -> torch.Tensor:
+    """(B, N, T) graspness labels with every unlabelled object point a negative: a view's object points
+    were labelled only near the sampled grasp points, so "no label" on an object is read as "no grasp
+    known here"; ranked by the resulting score, points keep their order of graspable fraction."""
+    on_object = (segmentation >= 2)[..., None]
+    return torch.where(on_object & (graspness < 0), torch.zeros_like(graspness), graspness)
+
+
+def objectness_loss(logits: torch.Tensor, segmentation: torch.Tensor) -> torch.Tensor:
+    """Cross-entropy of the objectness logits (B, N, 2) against object (segmentation ≥ 2) or not, every point."""
+    return F.cross_entropy(logits.reshape(-1, 2).float(), (segmentation >= 2).long().reshape(-1))
+
+
+def cell_loss(cell_logits: torch.Tensor, residual: torch.Tensor, cell_target: torch.Tensor,
+              residual_target: torch.Tensor, n_rotations: int, weights: LossWeights
+              ) -> tuple[torch.Tensor, torch.Tensor]:
+    """The cells head's pose terms over K positive (point, type) pairs: λ·cross-entropy of the cell logits
+    (K, C) against the target cells (K,), and λ·smooth-L1 (β = 0.1) of the residual (K, R) of the target's
+    rotation bin against ``residual_target`` (K,) (both in bin widths). Zero when K = 0."""
+    if not len(cell_target):
+        zero = cell_logits.sum() * 0.0
+        return zero, zero
+    rot_bin = cell_target % n_rotations
+    picked = residual.gather(1, rot_bin[:, None])[:, 0]
+    return (weights.cell * F.cross_entropy(cell_logits.float(), cell_target),
+            weights.residual * F.smooth_l1_loss(picked.float(), residual_target.float(), beta=0.1))
 
 
 def contact_normaliser(distance_m: torch.Tensor) -> torch.Tensor:

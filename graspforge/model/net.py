@@ -1,9 +1,15 @@
 """The grasp network (paper §V-A..C): PointNet++ MSG backbone and per-point MLP heads.
 
-Input: one view's points (B, N, 3) metres, world frame, centred on the cloud's mean (``centre_points``).
-Output per point: affordance logits (2), graspness logits per grasp type (T, 2), and per type the grasp
-depth (in units of ``depth_scale_m``), the wrist quaternion (w, x, y, z, world frame, normalised) and
-J joint angles normalised per type (``graspforge.scene.labeling.normalise_theta``: 0 open, 1 close).
+Input: one view's points (B, N, 3) metres, world frame, centred on the cloud's mean (``centre_points``), and
+with ``normals_input`` their estimated outward normals (B, N, 3) (``graspforge.model.normals.estimate_normals``).
+Output per point: affordance logits (2), graspness logits per grasp type (T, 2), J joint angles per type
+normalised (``graspforge.scene.labeling.normalise_theta``: 0 open, 1 close), and the pose, by ``head``:
+
+- ``regression`` (the paper's): per type the grasp depth (in units of ``depth_scale_m``) and the wrist
+  quaternion (w, x, y, z, world frame, normalised);
+- ``cells`` (the seeded decoder, docs/train.md "Pose cells"): objectness logits (2), and per type logits
+  over the C = D × R (depth, in-plane rotation) cells of ``graspforge.model.cells`` and R residual angles
+  (one per rotation bin, in bin widths); the approach comes from the surface normal at decoding.
 """
 
 from __future__ import annotations
@@ -15,6 +21,9 @@ import torch
 from torch import nn
 
 from graspforge.model.pointnet2 import PointNet2MSG, mlp
+
+#: The pose heads (module docstring).
+HEADS = ("regression", "cells")
 
 
 @dataclass
@@ -32,6 +41,21 @@ class NetConfig:
     n_types: int = 5
     n_joints: int = 20
     depth_scale_m: float = 0.01
+    head: str = "regression"
+    depth_bins_m: tuple[float, ...] = ()
+    rotation_bins: int = 12
+    normals_input: bool = False
+
+    def __post_init__(self) -> None:
+        if self.head not in HEADS:
+            raise ValueError(f"head must be one of {', '.join(HEADS)}, got {self.head!r}")
+        if self.head == "cells" and (not self.depth_bins_m or self.rotation_bins < 1):
+            raise ValueError("the cells head needs depth_bins_m and rotation_bins >= 1")
+
+    @property
+    def n_cells(self) -> int:
+        """C: the (depth, rotation) cells of the cells head."""
+        return len(self.depth_bins_m) * self.rotation_bins
 
     def to_json(self) -> dict:
         return dataclasses.asdict(self)
@@ -54,9 +78,10 @@ def centre_points(points: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 
 class GraspNet(nn.Module):
-    """``forward(points (B, N, 3) centred)`` → dict of per-point outputs:
-    ``affordance`` (B, N, 2) and ``graspness`` (B, N, T, 2) logits, ``depth`` (B, N, T) in ``depth_scale_m``,
-    ``quat`` (B, N, T, 4) unit, ``theta`` (B, N, T, J) normalised."""
+    """``forward(points (B, N, 3) centred, normals (B, N, 3) or None)`` → dict of per-point outputs:
+    ``affordance`` (B, N, 2) and ``graspness`` (B, N, T, 2) logits, ``theta`` (B, N, T, J) normalised; with the
+    regression head ``depth`` (B, N, T) in ``depth_scale_m`` and ``quat`` (B, N, T, 4) unit; with the cells head
+    ``objectness`` (B, N, 2) logits, ``cells`` (B, N, T, C) logits and ``residual`` (B, N, T, R) in bin widths."""
 
     def __init__(self, config: NetConfig) -> None:
         super().__init__()
@@ -64,19 +89,33 @@ class GraspNet(nn.Module):
         levels = [{"centres": n, "radii": r, "neighbours": k,
                    "mlps": [_scaled(c.sa_channels[i], c.width * (1 + j) / 2) for j in range(len(r))]}
                   for i, (n, r, k) in enumerate(zip(c.centres, c.radii, c.neighbours))]
-        self.backbone = PointNet2MSG(levels, [_scaled(fp, c.width) for fp in c.fp_channels])
+        self.backbone = PointNet2MSG(levels, [_scaled(fp, c.width) for fp in c.fp_channels], 3 * c.normals_input)
         f, h, t, j = self.backbone.out_channels, max(4, round(c.head_channels * c.width)), c.n_types, c.n_joints
-        self.segment = mlp([f, h, 2 + 2 * t], last_plain=True, norm=False)
-        self.regress = mlp([f, h, h, t * (1 + 4 + j)], last_plain=True, norm=False)
-        with torch.no_grad():  # start quaternions near identity, so the normalisation is well conditioned
-            self.regress[-1].bias.view(t, 1 + 4 + j)[:, 1].fill_(1.0)
+        cells = c.head == "cells"
+        self.segment = mlp([f, h, 2 + 2 * t + 2 * cells], last_plain=True, norm=False)
+        self.regress = mlp([f, h, h, t * self._pose_channels()], last_plain=True, norm=False)
+        if not cells:
+            with torch.no_grad():  # start quaternions near identity, so the normalisation is well conditioned
+                self.regress[-1].bias.view(t, 1 + 4 + j)[:, 1].fill_(1.0)
 
-    def forward(self, points: torch.Tensor) -> dict[str, torch.Tensor]:
+    def _pose_channels(self) -> int:
+        c = self.config
+        return c.n_joints + (1 + 4 if c.head == "regression" else c.n_cells + c.rotation_bins)
+
+    def forward(self, points: torch.Tensor, normals: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
         b, n, _ = points.shape
-        t, j = self.config.n_types, self.config.n_joints
-        feats = self.backbone(points)
+        c, t, j = self.config, self.config.n_types, self.config.n_joints
+        if c.normals_input and normals is None:
+            raise ValueError("this network reads the points' normals: pass normals (B, N, 3)")
+        feats = self.backbone(points, normals if c.normals_input else None)
         seg = self.segment(feats)
-        reg = self.regress(feats).view(b, n, t, 1 + 4 + j)
-        quat = reg[..., 1:5]
-        return {"affordance": seg[..., :2], "graspness": seg[..., 2:].reshape(b, n, t, 2), "depth": reg[..., 0],
-                "quat": quat / quat.norm(dim=-1, keepdim=True).clamp_min(1e-6), "theta": reg[..., 5:]}
+        reg = self.regress(feats).view(b, n, t, self._pose_channels())
+        out = {"affordance": seg[..., :2], "graspness": seg[..., 2:2 + 2 * t].reshape(b, n, t, 2),
+               "theta": reg[..., -j:]}
+        if c.head == "regression":
+            quat = reg[..., 1:5]
+            out.update(depth=reg[..., 0], quat=quat / quat.norm(dim=-1, keepdim=True).clamp_min(1e-6))
+        else:
+            out.update(objectness=seg[..., -2:], cells=reg[..., :c.n_cells],
+                       residual=reg[..., c.n_cells:c.n_cells + c.rotation_bins])
+        return out

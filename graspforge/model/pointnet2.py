@@ -156,12 +156,14 @@ class FeaturePropagation(nn.Module):
 
 
 class PointNet2MSG(nn.Module):
-    """Set-abstraction levels (MSG) then feature propagation back to every input point: (B, N, 3) → (B, N, C)."""
+    """Set-abstraction levels (MSG) then feature propagation back to every input point: (B, N, 3) and
+    optional per-point input features (B, N, ``in_features``) → (B, N, C)."""
 
-    def __init__(self, levels: Sequence[dict], fp_channels: Sequence[Sequence[int]]) -> None:
+    def __init__(self, levels: Sequence[dict], fp_channels: Sequence[Sequence[int]], in_features: int = 0) -> None:
         super().__init__()
         self.sa = nn.ModuleList()
-        channels = [0]
+        self.in_features = in_features
+        channels = [in_features]
         for level in levels:
             sa = SetAbstractionMSG(level["centres"], level["radii"], level["neighbours"], channels[-1], level["mlps"])
             self.sa.append(sa)
@@ -169,15 +171,16 @@ class PointNet2MSG(nn.Module):
         self.fp = nn.ModuleList()
         coarse = channels[-1]
         for i, fp in enumerate(fp_channels):
-            skip = channels[len(levels) - 1 - i] or 3  # the finest level's skip is the points' own xyz
+            fine = len(levels) - 1 - i
+            skip = 3 + in_features if fine == 0 else channels[fine]  # the finest: the points' own xyz (+ features)
             self.fp.append(FeaturePropagation(coarse + skip, fp))
             coarse = fp[-1]
         if len(fp_channels) != len(levels):
             raise ValueError("one feature-propagation level per set-abstraction level")
         self.out_channels = coarse
 
-    def forward(self, xyz: torch.Tensor) -> torch.Tensor:
-        xyzs, feats = [xyz], [None]
+    def forward(self, xyz: torch.Tensor, features: torch.Tensor | None = None) -> torch.Tensor:
+        xyzs, feats = [xyz], [features]
         for sa in self.sa:
             c, f = sa(xyzs[-1], feats[-1])
             xyzs.append(c)
@@ -185,5 +188,9 @@ class PointNet2MSG(nn.Module):
         f = feats[-1]
         for i, fp in enumerate(self.fp):
             fine = len(self.sa) - 1 - i
-            f = fp(xyzs[fine], xyzs[fine + 1], xyz / 0.1 if fine == 0 else feats[fine], f)
+            if fine == 0:
+                skip = xyz / 0.1 if features is None else torch.cat([xyz / 0.1, features], -1)
+            else:
+                skip = feats[fine]
+            f = fp(xyzs[fine], xyzs[fine + 1], skip, f)
         return f

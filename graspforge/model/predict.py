@@ -2,9 +2,12 @@
 
 ``ModelReader(artifact).predictor().predict(points_world, cam_to_world)``: the network scores every
 (point, type) by s = μ·s_f + (1 − μ)·s_g (softmax scores of affordance and the type's graspness), rebuilds
-the wrist pose of the best ones from the predicted depth and quaternion, keeps a diverse set by pose-NMS,
-returns the top K, and optionally refines them by test-time optimisation of the contact and collision
-terms against the observed points (θ clamped to the joint limits).
+the wrist pose of the best ones, keeps a diverse set by pose-NMS, returns the top K, and optionally refines
+them by test-time optimisation of the contact and collision terms against the observed points (θ clamped
+to the joint limits). The pose comes from the regression head's depth and quaternion, or, with the cells
+head (the seeded decoder), only at seed points: object points (objectness > ½) among the most graspable
+``SEED_FRACTION``, spread by farthest-point sampling, each approached against its estimated surface normal
+at its most likely (depth, rotation) cell (``graspforge.model.cells``).
 """
 
 from __future__ import annotations
@@ -24,9 +27,11 @@ from scipy.spatial import cKDTree
 
 from graspforge.core.errors import IntegrityError, InvalidInputError
 from graspforge.hand import load_hand
+from graspforge.model.cells import cell_to_pose
 from graspforge.model.losses import GraspGeometry, LossWeights, NearestSearch
 from graspforge.model.net import GraspNet, NetConfig, centre_points
-from graspforge.model.pointnet2 import torch_threads
+from graspforge.model.normals import estimate_normals, estimate_tangents
+from graspforge.model.pointnet2 import farthest_point_sample, torch_threads
 from graspforge.scene.labeling import POSITIVE, PointLabels
 
 #: Pose-NMS: a grasp is dropped when a kept grasp of the same type is within both of these.
@@ -34,6 +39,10 @@ NMS_DISTANCE_M = 0.03
 NMS_ANGLE_RAD = np.deg2rad(30.0)
 #: Test-time optimisation: hand vertices farther than this from every observed point count as collision-free.
 COLLISION_BAND_M = 0.01
+#: Seeded decoder: seeds are drawn from the object points whose best type's graspness is in this top fraction,
+SEED_FRACTION = 0.25
+#: ... this many of them, by farthest-point sampling.
+SEEDS = 128
 
 
 @dataclass
@@ -92,21 +101,6 @@ class GraspField:
                    quat=torch.from_numpy(quat), theta=torch.from_numpy(theta), eligible=torch.from_numpy(eligible))
 
 
-def estimate_normals(points: np.ndarray, viewpoint: np.ndarray, rows: np.ndarray, k: int = 16,
-                     tree: cKDTree | None = None) -> np.ndarray:
-    """(len(rows), 3) unit normals of ``points[rows]`` (points (N, 3)): the smallest principal axis of each
-    one's ``k`` nearest neighbours, turned toward ``viewpoint`` (3,) (the camera sees the outside).
-    ``tree``: a KD-tree over ``points`` when the caller has one."""
-    tree = cKDTree(points) if tree is None else tree
-    _, nn = tree.query(points[rows], k=min(k, len(points)))
-    nbrs = points[nn] - points[nn].mean(1, keepdims=True)
-    _, vecs = np.linalg.eigh(np.einsum("mki,mkj->mij", nbrs, nbrs))
-    normals = vecs[:, :, 0]
-    flip = ((viewpoint - points[rows]) * normals).sum(-1) < 0
-    normals[flip] *= -1
-    return normals
-
-
 class Predictor:
     """A trained network and the hand geometry, on ``device``."""
 
@@ -153,18 +147,59 @@ class Predictor:
         self.timing = {}
         with self._timed("network"), torch.inference_mode():
             x = torch.from_numpy(points).to(self.device)
-            field = self.field(x)
+            field = self.field(x, np.asarray(cam_to_world, dtype=float)[:3, 3])
         return self.decode(points, field, cam_to_world, mu=mu, top_k=top_k, optimise=optimise,
                            candidates=candidates, steps=steps, local_points=local_points)
 
-    def field(self, x: torch.Tensor) -> GraspField:
-        """The network's per-point predictions on ``x`` (N, 3) m world (softmax scores, depth in metres)."""
+    def field(self, x: torch.Tensor, viewpoint: np.ndarray) -> GraspField:
+        """The network's per-point predictions on ``x`` (N, 3) m world (softmax scores, depth in metres) seen
+        from ``viewpoint`` (3,) m world (the estimated normals face it); with the cells head only the seeds'
+        pairs are eligible."""
         if self.net is None:
             raise ValueError("this Predictor is a decoder only: it has no network")
-        out = {k: v[0] for k, v in self.net(centre_points(x[None])[0]).items()}
-        return GraspField(affordance=out["affordance"].softmax(-1)[:, 1],
-                          graspness=out["graspness"].softmax(-1)[..., 1],
-                          depth_m=out["depth"] * self.net.config.depth_scale_m, quat=out["quat"], theta=out["theta"])
+        normals = None
+        if self.net.config.normals_input:
+            cloud = x.cpu().numpy().astype(np.float64)
+            normals = torch.from_numpy(estimate_normals(cloud, viewpoint, np.arange(len(cloud)))).to(x)
+        out = self.net(centre_points(x[None])[0], None if normals is None else normals[None])
+        return self.field_from_output(x, {k: v[0] for k, v in out.items()}, viewpoint, normals)
+
+    def field_from_output(self, x: torch.Tensor, out: dict[str, torch.Tensor], viewpoint: np.ndarray,
+                          normals: torch.Tensor | None = None) -> GraspField:
+        """``field`` from the network's output ``out`` on ``x`` (one view's, without the batch axis); ``normals``:
+        the points' estimated normals (N, 3) where already known (else estimated at the seeds)."""
+        affordance, graspness = out["affordance"].softmax(-1)[:, 1], out["graspness"].softmax(-1)[..., 1]
+        if self.net.config.head == "regression":
+            return GraspField(affordance=affordance, graspness=graspness, quat=out["quat"], theta=out["theta"],
+                              depth_m=out["depth"] * self.net.config.depth_scale_m)
+        return self._cells_field(x, out, affordance, graspness, viewpoint, normals)
+
+    def _cells_field(self, x: torch.Tensor, out: dict[str, torch.Tensor], affordance: torch.Tensor,
+                     graspness: torch.Tensor, viewpoint: np.ndarray, normals: torch.Tensor | None) -> GraspField:
+        """The seeded decoder's field (module docstring): poses at the seeds, every other pair ineligible."""
+        c = self.net.config
+        rows = seed_rows(x, out["objectness"].softmax(-1)[:, 1], graspness, SEEDS)
+        n, n_types = graspness.shape
+        cloud, seeds = x.cpu().numpy().astype(np.float64), rows.cpu().numpy()
+        tree = cKDTree(cloud)
+        seed_normals = (normals[rows].cpu().numpy().astype(np.float64) if normals is not None
+                        else estimate_normals(cloud, viewpoint, seeds, tree=tree))
+        tangents = estimate_tangents(cloud, seed_normals, viewpoint, seeds, tree=tree)
+        approach = -torch.from_numpy(seed_normals).to(x).repeat_interleave(n_types, 0)
+        tangent = torch.from_numpy(tangents).to(x).repeat_interleave(n_types, 0)
+        cell = out["cells"][rows].argmax(-1)  # (S, T)
+        residual = out["residual"][rows].gather(-1, (cell % c.rotation_bins)[..., None])[..., 0]
+        bins = torch.tensor(c.depth_bins_m, dtype=x.dtype, device=x.device)
+        depth, quat = cell_to_pose(approach, cell.flatten(), residual.flatten(), bins, c.rotation_bins, tangent)
+        depth_m = torch.zeros((n, n_types), dtype=x.dtype, device=x.device)
+        depth_m[rows] = depth.view(-1, n_types)
+        quats = torch.zeros((n, n_types, 4), dtype=x.dtype, device=x.device)
+        quats[..., 0] = 1.0
+        quats[rows] = quat.view(-1, n_types, 4)
+        eligible = torch.zeros((n, n_types), dtype=torch.bool, device=x.device)
+        eligible[rows] = True
+        return GraspField(affordance=affordance, graspness=graspness, depth_m=depth_m, quat=quats,
+                          theta=out["theta"], eligible=eligible)
 
     def decode(self, points: np.ndarray, field: GraspField, cam_to_world: np.ndarray, *, mu: float = 0.1,
                top_k: int = 50, optimise: bool = False, candidates: int = 1024, steps: int = 10,
@@ -290,6 +325,19 @@ class Predictor:
                 params[2].copy_(torch.minimum(torch.maximum(params[2], self.geometry.lower), self.geometry.upper))
                 params[1].div_(params[1].norm(dim=-1, keepdim=True))
         return tuple(best)
+
+
+def seed_rows(x: torch.Tensor, objectness: torch.Tensor, graspness: torch.Tensor, n_seeds: int) -> torch.Tensor:
+    """(S ≤ ``n_seeds``,) rows of ``x`` (N, 3) to decode at: the object points (``objectness`` (N,) > ½; the
+    most object-like point when none is) whose best ``graspness`` (N, T) is in the top ``SEED_FRACTION`` of
+    theirs (at least ``n_seeds`` of them where there are as many), spread by farthest-point sampling."""
+    on_object = torch.nonzero(objectness > 0.5)[:, 0]
+    if not len(on_object):
+        on_object = objectness.argmax()[None]
+    best = graspness[on_object].max(-1).values
+    keep = min(len(on_object), max(n_seeds, int(np.ceil(SEED_FRACTION * len(on_object)))))
+    candidates = on_object[best.topk(keep).indices]  # most graspable first: FPS starts at the best point
+    return candidates[farthest_point_sample(x[candidates][None], min(n_seeds, keep))[0]]
 
 
 def tree_search(scene: torch.Tensor, band_m: float | None = None) -> NearestSearch:

@@ -1,5 +1,5 @@
-"""One training step's losses, the epoch loop (``fit``), validation AUCs and checkpoints (safetensors + JSON,
-no pickle)."""
+"""One training step's losses, the epoch loop (``fit``, validated by ``graspforge.model.validation``) and
+checkpoints (safetensors + JSON, no pickle)."""
 
 from __future__ import annotations
 
@@ -15,30 +15,31 @@ from typing import Any
 import numpy as np
 import torch
 from safetensors.torch import load_file, save_file
-from scipy.stats import rankdata
 
 from graspforge.core.console import ProgressReporter
 from graspforge.core.errors import InvalidInputError
+from graspforge.model.cells import pose_to_cell
 from graspforge.model.data import ViewDataset, collate
 from graspforge.model.losses import (
     GraspGeometry,
     LossWeights,
+    cell_loss,
+    dense_graspness,
+    objectness_loss,
     reconstruction_loss,
     segmentation_loss,
     table_negatives,
 )
 from graspforge.model.net import GraspNet, centre_points
+from graspforge.model.terms import TERMS, VALIDATION_METRICS
+from graspforge.model.validation import validate
 
 log = logging.getLogger(__name__)
-
-#: Logged loss terms, in order; L_grasp is their sum.
-TERMS = ("seg_affordance", "seg_graspness", "rec_depth", "rec_quat", "rec_theta", "contact", "collision")
-
 
 @dataclass(frozen=True)
 class LossSettings:
     """How the grasp (contact, collision) terms are sampled: ``grasps_per_view`` positive (point, type) pairs
-    per view go through the hand layer (0: those terms are off)."""
+    per view go through the hand layer (0: those terms are off; the cells head has none)."""
 
     weights: LossWeights = LossWeights()
     grasps_per_view: int = 16
@@ -47,19 +48,34 @@ class LossSettings:
 def compute_losses(net: GraspNet, geometry: GraspGeometry, batch: dict[str, torch.Tensor], settings: LossSettings,
                    generator: torch.Generator) -> dict[str, torch.Tensor]:
     """Every term of L_grasp (``TERMS``) for one collated batch (``graspforge.model.data.collate``)."""
-    w, device = settings.weights, batch["points"].device
+    w, device, config = settings.weights, batch["points"].device, net.config
     inputs, _ = centre_points(batch["points"])
     with torch.autocast(device_type=device.type, dtype=torch.bfloat16, enabled=device.type == "cuda"):
-        out = net(inputs)
+        out = net(inputs, batch["normals"])
     out = {k: v.float() for k, v in out.items()}
+    cells = config.head == "cells"
+    zero = out["theta"].sum() * 0.0
+    losses = dict.fromkeys(TERMS, zero)
     sample = table_negatives(batch["segmentation"], w.table_fraction, generator)
-    aff, grs = segmentation_loss(out["affordance"], out["graspness"], batch["affordance"], batch["graspness"],
-                                 sample, batch["segmentation"], w)
+    graspness = dense_graspness(batch["graspness"], batch["segmentation"]) if cells else batch["graspness"]
+    losses["seg_affordance"], losses["seg_graspness"] = segmentation_loss(
+        out["affordance"], out["graspness"], batch["affordance"], graspness, sample, batch["segmentation"], w)
     b, p, t = batch["target_batch"], batch["target_point"], batch["target_type"]
-    scale = net.config.depth_scale_m
-    depth, quat, theta = out["depth"][b, p, t], out["quat"][b, p, t], out["theta"][b, p, t]
-    rec = reconstruction_loss(depth, quat, theta, batch["depth_m"] / scale, batch["quat"], batch["theta"], w)
-    losses = dict(zip(TERMS, (aff, grs, *rec)))
+    theta = out["theta"][b, p, t]
+    if cells:
+        losses["seg_objectness"] = w.objectness * objectness_loss(out["objectness"], batch["segmentation"])
+        bins = torch.tensor(config.depth_bins_m, dtype=torch.float32, device=device)
+        cell, residual = pose_to_cell(batch["depth_m"], batch["quat"], bins, config.rotation_bins,
+                                      batch["tangents"][b, p])
+        losses["rec_cell"], losses["rec_residual"] = cell_loss(out["cells"][b, p, t], out["residual"][b, p, t], cell,
+                                                               residual, config.rotation_bins, w)
+        if len(theta):
+            losses["rec_theta"] = w.cell_theta * ((theta - batch["theta"]) ** 2).mean()
+        return losses
+    scale = config.depth_scale_m
+    depth, quat = out["depth"][b, p, t], out["quat"][b, p, t]
+    losses["rec_depth"], losses["rec_quat"], losses["rec_theta"] = reconstruction_loss(
+        depth, quat, theta, batch["depth_m"] / scale, batch["quat"], batch["theta"], w)
     chosen = _pick_grasps(b, batch["points"].shape[0], settings.grasps_per_view, generator).to(device)
     if len(chosen):
         bb, tt = b[chosen], t[chosen]
@@ -68,8 +84,6 @@ def compute_losses(net: GraspNet, geometry: GraspGeometry, batch: dict[str, torc
         cont, coll = geometry.losses(wrist, quat[chosen], geometry.theta_rad(theta[chosen], tt), tt,
                                      batch["scene_points"][bb], batch["scene_normals"][bb], w.contact_threshold_m)
         losses["contact"], losses["collision"] = w.contact * cont.mean(), w.collision * coll.mean()
-    else:
-        losses["contact"] = losses["collision"] = out["depth"].sum() * 0.0
     return losses
 
 
@@ -82,41 +96,6 @@ def _pick_grasps(target_batch: torch.Tensor, n_views: int, per_view: int, genera
     chosen = [torch.nonzero(tb == v)[:, 0] for v in range(n_views)]
     chosen = [c[keys[c].argsort()[:per_view]] for c in chosen]
     return torch.cat(chosen).sort().values
-
-
-def roc_auc(scores: np.ndarray, labels: np.ndarray) -> float:
-    """Area under the ROC curve of ``scores`` for binary ``labels`` (Mann–Whitney U, ties averaged);
-    NaN when one class is missing."""
-    pos = labels == 1
-    n_pos, n_neg = int(pos.sum()), int((~pos).sum())
-    if n_pos == 0 or n_neg == 0:
-        return float("nan")
-    ranks = rankdata(scores)
-    return float((ranks[pos].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
-
-
-@torch.no_grad()
-def validation_auc(net: GraspNet, batches: Iterable[dict[str, torch.Tensor]], n_types: int) -> dict[str, float]:
-    """ROC AUC of the affordance score and of each type's graspness score over the known labels
-    (table points excluded, as they are unlabelled for graspness)."""
-    net.eval()
-    aff_s, aff_l, gr_s, gr_l = [], [], [], []
-    for batch in batches:
-        out = net(centre_points(batch["points"])[0])
-        known = batch["segmentation"] >= 2
-        aff_s.append(out["affordance"].float().softmax(-1)[..., 1][known].cpu())
-        aff_l.append(batch["affordance"][known].cpu())
-        gr_s.append(out["graspness"].float().softmax(-1)[..., 1][known].cpu())
-        gr_l.append(batch["graspness"][known].cpu())
-    net.train()
-    result = {}
-    a_s, a_l = torch.cat(aff_s).numpy(), torch.cat(aff_l).numpy()
-    result["auc_affordance"] = roc_auc(a_s[a_l >= 0], a_l[a_l >= 0])
-    g_s, g_l = torch.cat(gr_s).numpy(), torch.cat(gr_l).numpy()
-    for c in range(n_types):
-        m = g_l[:, c] >= 0
-        result[f"auc_graspness_{c}"] = roc_auc(g_s[m, c], g_l[m, c])
-    return result
 
 
 def learning_rate(base: float, epoch: int, halve_every: int) -> float:
@@ -243,7 +222,7 @@ def fit(net: GraspNet, geometry: GraspGeometry, train_data: ViewDataset, val_dat
             history.steps += [{"epoch": epoch, "step": len(history.steps) + i, "lr": lr, **row}
                               for i, row in enumerate(rows)]
             history.epochs.append({"epoch": epoch, "lr": lr, **_epoch_means(rows),
-                                   **_validation(net, val_loader, net.config.n_types, device, len(val_data) > 0)})
+                                   **_validation(net, geometry, val_loader, device, len(val_data) > 0)})
             history.seconds.append(time.perf_counter() - began)
             save_checkpoint(checkpoint, net, optimiser, epoch,
                             {"steps": history.steps, "epochs": history.epochs, "seconds": history.seconds})
@@ -260,9 +239,10 @@ def _epoch_means(rows: list[dict[str, float]]) -> dict[str, float]:
     return {t: float(np.mean([r[t] for r in rows])) for t in (*TERMS, "total")}
 
 
-def _validation(net: GraspNet, batches: Iterable[dict[str, torch.Tensor]], n_types: int, device: torch.device,
-                any_views: bool) -> dict[str, float]:
-    """``val_auc_affordance`` and ``val_auc_graspness_<type>`` (NaN without validation views)."""
-    auc = validation_auc(net, ({k: v.to(device) for k, v in b.items()} for b in batches), n_types) if any_views else {}
-    return {"val_auc_affordance": auc.get("auc_affordance", math.nan),
-            **{f"val_auc_graspness_{c}": auc.get(f"auc_graspness_{c}", math.nan) for c in range(n_types)}}
+def _validation(net: GraspNet, geometry: GraspGeometry, batches: Iterable[dict[str, torch.Tensor]],
+                device: torch.device, any_views: bool) -> dict[str, float]:
+    """``validate``'s metrics (every one NaN without validation views)."""
+    if not any_views:
+        return dict.fromkeys(VALIDATION_METRICS, math.nan)
+    metrics = validate(net, geometry, ({k: v.to(device) for k, v in b.items()} for b in batches))
+    return {k: metrics.get(k, math.nan) for k in VALIDATION_METRICS}

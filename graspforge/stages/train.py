@@ -13,7 +13,6 @@ import hashlib
 import math
 import shutil
 from dataclasses import dataclass, field
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -34,14 +33,15 @@ from graspforge.artifacts.model import (
 )
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scenes import ScenesReader
+from graspforge.artifacts.training_views import LabelledViews, sample_depths
 from graspforge.artifacts.views import ViewsReader
 from graspforge.core.config import identity_dict
 from graspforge.core.errors import InvalidInputError
 from graspforge.hand import load_hand
 from graspforge.model.curves import loss_curve_png
-from graspforge.model.data import ViewDataset, ViewSample, scene_surface, split_by_scene
+from graspforge.model.data import ViewDataset, split_by_scene
 from graspforge.model.losses import GraspGeometry, LossWeights
-from graspforge.model.net import GraspNet, NetConfig
+from graspforge.model.net import HEADS, GraspNet, NetConfig
 from graspforge.model.training import LossSettings, Schedule, fit, torch_device
 from graspforge.stages.base import FinalizeResult, Inputs, Stage, inherit_inputs
 from graspforge.store import tracking
@@ -72,6 +72,14 @@ class TrainConfig:
         "help": "N_f: points inside affordance boxes per scene, added to the contact loss's scene points."})
     grasps_per_view: int = field(default=16, metadata={
         "help": "Positive (point, type) pairs per view that go through the hand layer (0: no contact/collision)."})
+    head: str = field(default="cells", metadata={
+        "help": "The pose head: cells (the seeded decoder: objectness, normal approach, (depth, rotation) cells) "
+                "or regression (the paper's depth and quaternion per point)."})
+    depth_bins_m: list[float] = field(default_factory=list, metadata={
+        "help": "The cells head's depths, m; empty: the sample grid of the labels' grasps."})
+    rotation_bins: int = field(default=12, metadata={"help": "The cells head's in-plane rotation bins."})
+    normals_input: bool = field(default=True, metadata={
+        "help": "Give the network each point's normal estimated from the cloud besides its xyz."})
     width: float = field(default=1.0, metadata={"help": "Width multiplier of every MLP of the network."})
     centres: list[int] = field(default_factory=lambda: [1024, 256, 64, 16], metadata={
         "help": "Centres of each set-abstraction level (1 to 4 levels)."})
@@ -99,19 +107,23 @@ class TrainConfig:
             raise ValueError(f"device must be auto, cpu or cuda, got {self.device!r}")
         if not 0.0 <= self.val_fraction < 1.0 or self.width <= 0 or self.object_points < 1:
             raise ValueError("val_fraction must be in [0, 1), width > 0 and object_points >= 1")
+        if self.head not in HEADS or self.rotation_bins < 1:
+            raise ValueError(f"head must be one of {', '.join(HEADS)} and rotation_bins >= 1")
 
     def net_config(self, n_types: int, n_joints: int) -> NetConfig:
         d = NetConfig()
         n = len(self.centres)
         return NetConfig(width=self.width, centres=tuple(self.centres), radii=d.radii[:n],
                          neighbours=d.neighbours[:n], sa_channels=d.sa_channels[:n], fp_channels=d.fp_channels[-n:],
-                         n_types=n_types, n_joints=n_joints)
+                         n_types=n_types, n_joints=n_joints, head=self.head,
+                         depth_bins_m=tuple(self.depth_bins_m) if self.head == "cells" else (),
+                         rotation_bins=self.rotation_bins, normals_input=self.normals_input)
 
 
 class TrainStage(Stage):
     name = "train"
     schema_version = 1
-    code_version = 2
+    code_version = 3
     config_type = TrainConfig
 
     def bind(self, config: TrainConfig, workspace: Workspace, input_ids: dict[str, str]) -> TrainConfig:
@@ -120,6 +132,9 @@ class TrainStage(Stage):
                                                                ("objects", "scenes", "objects")))
         if config.checkpoint_dir is None:
             config = dataclasses.replace(config, checkpoint_dir=workspace.cache_dir / "train")
+        if config.head == "cells" and not config.depth_bins_m:
+            config = dataclasses.replace(config, depth_bins_m=sample_depths(workspace, input_ids.get(
+                "labels", config.labels)))
         return config
 
     def input_refs(self, config: TrainConfig) -> dict[str, str]:
@@ -158,7 +173,8 @@ class TrainStage(Stage):
         hand = load_hand(config.hand)
         device = torch_device(config.device)
         train_keys, val_keys = split_views(LabelsReader(inputs["labels"]), ScenesReader(inputs["scenes"]), config)
-        source = LabelledViews(inputs, config)
+        source = LabelledViews(inputs, seed=config.seed, object_points=config.object_points,
+                               affordance_points=config.affordance_points)
         train_data = ViewDataset(train_keys, source.load, config.num_points, seed=config.seed, augment=config.augment,
                                  jitter_m=config.jitter_m)
         val_data = ViewDataset(val_keys, source.load, config.num_points, seed=config.seed + 1, augment=False)
@@ -179,14 +195,16 @@ class TrainStage(Stage):
                     history.steps, history.epochs, history.seconds)
         col = {k: np.array([e[k] for e in history.epochs]) for k in history.epochs[0]}
         aucs = {f"graspness: {t.name}": col[f"val_auc_graspness_{c}"] for c, t in enumerate(hand.grasp_types)}
-        loss_curve_png(out / CURVE_FILE, col["epoch"], {t: col[t] for t in LOSS_TERMS},
-                       {"affordance": col["val_auc_affordance"], **aucs})
+        loss_curve_png(out / CURVE_FILE, col["epoch"], {t: col[t] for t in LOSS_TERMS if np.any(col[t] != 0)},
+                       {"affordance": col["val_auc_affordance"], "objectness": col["val_auc_objectness"], **aucs},
+                       {"top-10 precision": col["val_top10_precision"]})
         shutil.rmtree(ckpt, ignore_errors=True)
         last = history.epochs[-1]
         return {"epochs": config.epochs, "steps": len(history.steps), "train_views": len(train_keys),
                 "val_views": len(val_keys), "device": device.type, "timing": history.timing,
                 "final": {k: last[k] if math.isfinite(last[k]) else None  # JSON: an undefined AUC is null
-                          for k in ("total", "seg_affordance", "seg_graspness", "val_auc_affordance")}}
+                          for k in ("total", "seg_affordance", "seg_graspness", "val_auc_affordance",
+                                    "val_approach_error_deg", "val_rotation_error_deg", "val_top10_precision")}}
 
     def finalize(self, config: TrainConfig, inputs: Inputs, units: dict[str, UnitRecord], out: Path) -> FinalizeResult:
         result = units["model"].result
@@ -210,37 +228,6 @@ def split_views(labels: LabelsReader, scenes: ScenesReader, config: TrainConfig
     """(train views, validation views) of the labelled views of train-split scenes (``split_by_scene``)."""
     train_scenes = set(scenes.scene_ids("train"))
     return split_by_scene([v for v in labels.views() if v[0] in train_scenes], config.val_fraction, config.seed)
-
-
-class LabelledViews:
-    """Loads one labelled view as a ``ViewSample`` (scene surface points drawn once per scene, seeded)."""
-
-    def __init__(self, inputs: Inputs, config: TrainConfig) -> None:
-        self.labels, self.views = LabelsReader(inputs["labels"]), ViewsReader(inputs["render"])
-        self.scenes, self.objects = ScenesReader(inputs["scenes"]), ObjectsReader(inputs["objects"])
-        self.config = config
-        self.scene_surface = lru_cache(maxsize=64)(self._scene_surface)
-
-    def load(self, key: tuple[str, int]) -> ViewSample:
-        scene_id, view = key
-        cloud, lab = self.views.cloud(scene_id, view), self.labels.view(scene_id, view)
-        if len(lab.affordance) != len(cloud.points):
-            raise InvalidInputError(f"{self.labels.ref}: view {view} of {scene_id} has {len(lab.affordance)} labels "
-                                    f"for {len(cloud.points)} points")
-        points, normals = self.scene_surface(scene_id)
-        return ViewSample(points=cloud.points.astype(np.float32), segmentation=cloud.labels,
-                          affordance=lab.affordance, graspness=lab.graspness, target_point=lab.target_point,
-                          target_type=lab.target_type, depth_m=lab.depth_m, quat=lab.quat, theta=lab.theta,
-                          scene_points=points, scene_normals=normals)
-
-    def _scene_surface(self, scene_id: str) -> tuple[np.ndarray, np.ndarray]:
-        """``scene_surface`` of the scene's objects, drawn from (seed, scene id)."""
-        c = self.config
-        rng = np.random.default_rng((c.seed, int(hashlib.sha256(scene_id.encode()).hexdigest()[:8], 16)))
-        placed = [(p.matrix, self.objects.object(p.object_id)) for p in self.scenes.scene(scene_id).objects]
-        if not placed:
-            raise InvalidInputError(f"{self.scenes.ref}: scene {scene_id} has no objects")
-        return scene_surface(placed, c.object_points, c.affordance_points, rng)
 
 
 def checkpoint_folder(config: TrainConfig, inputs: Inputs) -> Path:
