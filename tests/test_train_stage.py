@@ -97,6 +97,9 @@ def test_predict_command_reads_a_cloud_file(labelled: Workspace, tmp_path: Path)
     negative = subprocess.run([*base, str(tmp_path / "cloud.npy"), "--top-k", "-3"], env=subprocess_env(),
                               capture_output=True, text=True)
     assert negative.returncode == 2 and "--top-k" in negative.stderr and "grasps" not in negative.stdout
+    heavy = subprocess.run([*base, str(tmp_path / "cloud.npy"), "--mu", "1.5"], env=subprocess_env(),
+                           capture_output=True, text=True)
+    assert heavy.returncode == 3 and "--mu" in heavy.stderr and len(heavy.stderr.strip().splitlines()) == 1
 
 
 def test_predict_names_damaged_weights_and_exits_5(labelled: Workspace, tmp_path: Path) -> None:

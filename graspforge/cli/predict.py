@@ -64,6 +64,8 @@ def predict_cmd(
         raise InvalidInputError("predict: give either a CLOUD file or --view SCENE:K")
     if frame not in ("camera", "world"):
         raise InvalidInputError(f"predict: --frame must be camera or world, got {frame!r}")
+    if not 0.0 <= mu <= 1.0:
+        raise InvalidInputError(f"predict: --mu must be in [0, 1], got {mu:g}")
     ws = workspace()
     if view is not None:
         from graspforge.artifacts.views import ViewsReader

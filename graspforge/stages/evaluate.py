@@ -121,6 +121,8 @@ class EvaluateConfig:
             raise ValueError("per_object, top_k, n_boot and max_failures must be >= 1, pictures >= 0")
         if self.max_drop < 0:
             raise ValueError(f"max_drop must be >= 0, got {self.max_drop}")
+        if any(not 0.0 <= mu <= 1.0 for mu in self.mu):
+            raise ValueError(f"mu must be in [0, 1], got {self.mu}")
 
     def variants(self) -> list[Variant]:
         """Every variant run, in report order: the parallel protocol's, then the sequential one's."""
