@@ -160,3 +160,84 @@ def test_the_hand_reaches_the_approach_and_lift_targets_and_an_attempt_reproduce
     again = executor.attempt(0, "medium_wrap", pos, quat)
     assert np.array_equal(again.contacts_object, first.contacts_object)
     assert dataclasses.replace(again, contacts_object=None) == dataclasses.replace(first, contacts_object=None)
+
+
+def hand_model(model: mujoco.MjModel, index) -> dict[str, np.ndarray]:
+    """What makes the hand in a compiled model: its bodies (the palm's parent the mocap body or not),
+    joints, geoms and actuators, in the hand spec's order."""
+    bodies, geoms = index.link_body_ids, np.flatnonzero(index.geom_link >= 0)
+    mocap = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "hand_mocap")
+    joints, actuators = model.dof_jntid[index.dof_adr], index.actuator_ids
+    return {
+        "palm_on_mocap": np.array([model.body_parentid[bodies[0]] == mocap]),
+        "palm_joints": np.array([model.body_jntnum[bodies[0]]]),
+        "body": np.c_[model.body_mass[bodies], model.body_inertia[bodies], model.body_gravcomp[bodies],
+                      model.body_pos[bodies[1:]].tolist() + [[0.0] * 3], model.body_quat[bodies]],
+        "joint": np.c_[model.jnt_type[joints], model.jnt_range[joints], model.dof_armature[index.dof_adr],
+                       model.dof_damping[index.dof_adr]],
+        "geom": np.c_[model.geom_type[geoms], model.geom_size[geoms], model.geom_pos[geoms], model.geom_friction[geoms],
+                      model.geom_solref[geoms], model.geom_solimp[geoms], model.geom_margin[geoms],
+                      model.geom_contype[geoms], model.geom_conaffinity[geoms], model.geom_condim[geoms]],
+        "actuator": np.c_[model.actuator_gainprm[actuators, :3], model.actuator_biasprm[actuators, :3],
+                          model.actuator_forcerange[actuators]],
+    }
+
+
+def test_the_rigid_wrist_is_the_hand_simulate_labels_with() -> None:
+    """execution.wrist rigid builds the hand exactly as simulate's model does (graspforge.sim.model.WRIST):
+    the palm the mocap body's child without joints, every hand body, joint, geom and actuator alike; the
+    weld differs."""
+    from graspforge.sim.model import WRIST, GraspModel
+
+    protocol, placed = Protocol(), [PlacedObject(cylinder(), np.array([0.0, 0.0, CYL_Z]), IDENTITY)]
+    labelling = GraspModel.build(HAND, cylinder(), protocol)
+    rigid = SceneExecutor(HAND, placed, (0.8, 0.8, 0.04), protocol, Execution(wrist="rigid"))
+    weld = SceneExecutor(HAND, placed, (0.8, 0.8, 0.04), protocol, Execution(wrist="weld"))
+    assert labelling.index.wrist == rigid.index.wrist == WRIST == "rigid" and weld.index.wrist == "weld"
+    expected = hand_model(labelling.model, labelling.index)
+    assert expected["palm_on_mocap"].all() and not expected["palm_joints"].any()
+    got = hand_model(rigid.model, rigid.index)
+    for name, value in expected.items():
+        assert np.array_equal(got[name], value), name
+    assert not np.array_equal(hand_model(weld.model, weld.index)["palm_on_mocap"], expected["palm_on_mocap"])
+
+
+def test_the_rigid_hand_reaches_its_targets_lifts_and_reproduces() -> None:
+    """With the rigid wrist the palm is at the wrist pose when the approach ends, the wrap lifts the
+    cylinder, and with the success height out of reach the lift runs its whole profile: the table ends
+    lift_m below the hand, the held cylinder lift_m higher relative to it; the hand's measured peak
+    acceleration is the profile's; two attempts are equal bit for bit."""
+    ex_args = (HAND, [PlacedObject(cylinder(), np.array([0.0, 0.0, CYL_Z]), IDENTITY)], (0.8, 0.8, 0.04), Protocol())
+    ex = SceneExecutor(*ex_args, Execution(wrist="rigid"))
+    pos, quat = wrap()
+    pos = pos + [0.0, 0.0, 0.02]  # the palm 12 mm clear of the table: the rigid hand goes where it is sent
+    first = ex.attempt(0, "medium_wrap", pos, quat, until_closure=True)
+    assert np.array_equal(ex.data.xpos[ex.index.palm_body_id], pos) and first.approach_error_m == 0.0
+    first = ex.attempt(0, "medium_wrap", pos, quat)
+    assert first.success and first.lifted_m >= 0.20 and first.n_contacts >= 2
+    bound = Execution().max_acceleration_m_s2
+    assert 0.95 * MIN_JERK_PEAK * 0.05 / 0.4**2 < first.peak_hand_acc_m_s2 <= bound
+    again = ex.attempt(0, "medium_wrap", pos, quat)
+    assert np.array_equal(again.contacts_object, first.contacts_object)
+    assert dataclasses.replace(again, contacts_object=None) == dataclasses.replace(first, contacts_object=None)
+    whole = SceneExecutor(*ex_args, Execution(wrist="rigid", success_height_m=0.3))
+    held = whole.attempt(0, "medium_wrap", pos, quat)
+    assert whole.data.qpos[whole._table_qpos] == pytest.approx(-Execution().lift_m, abs=1e-9)
+    assert held.failure_reason == "slipped" and held.lifted_m == pytest.approx(Execution().lift_m, abs=0.01)
+    assert whole.model.opt.gravity[2] == Protocol().gravity[2]  # the lift's frame acceleration is undone
+
+
+def test_a_rigid_hand_driven_into_the_table_fails_its_approach() -> None:
+    """Palm +x (the approach) pointing down: a wrist pose 6 cm over the table, which the open thumb reaches
+    below, fails as ``approach`` at the step the hand went deeper than max_approach_penetration_m, before
+    the approach's end and the closing; one 10 cm over the table does not."""
+    box = SimObject.from_mesh("box", trimesh.creation.box(extents=(0.05, 0.05, 0.05)), density=500.0, friction=0.8)
+    ex = SceneExecutor(HAND, [PlacedObject(box, np.array([0.25, 0.25, 0.025]), IDENTITY)], (0.8, 0.8, 0.04),
+                       Protocol(), Execution(wrist="rigid"))
+    down = matrix_to_quat(np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]).T)
+    free = ex.attempt(0, "medium_wrap", np.array([-0.25, 0.25, 0.10]), down)
+    blocked = ex.attempt(0, "medium_wrap", np.array([-0.25, 0.25, 0.06]), down)
+    assert free.failure_reason == "no_contact" and free.approach_error_m == 0.0
+    bound = Execution().max_approach_penetration_m
+    assert blocked.failure_reason == "approach" and bound < blocked.approach_error_m < bound + 0.002
+    assert 1 < blocked.steps < Protocol().steps(Execution().approach_s) and blocked.n_contacts == 0

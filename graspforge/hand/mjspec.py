@@ -187,6 +187,11 @@ class HandIndex:
             ),
         )
 
+    @property
+    def wrist(self) -> Literal["weld", "rigid"]:
+        """How the palm is attached (``add_hand``'s ``wrist``): ``weld`` when it has a free joint of its own."""
+        return "weld" if self.root_qpos_adr >= 0 else "rigid"
+
     def set_hand(self, model: mujoco.MjModel, data: mujoco.MjData, wrist_pos, wrist_quat, theta) -> None:
         """Place the hand: palm + mocap at the wrist pose (metres, (w, x, y, z)), joints and
         actuator targets at ``theta`` ((J,) radians)."""

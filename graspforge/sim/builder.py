@@ -29,6 +29,9 @@ TABLE_GROUP = 2
 COLLISION_GROUP = 3
 OBJECT_RGBA = (0.3, 0.5, 0.8, 1.0)
 TABLE_RGBA = (0.55, 0.45, 0.35, 1.0)
+#: Armature (kg) of a sliding table's joint: the weight of a scene's objects (a few N) moves it by
+#: micrometres a second, and contacts barely push it, so it goes where its caller sets it.
+TABLE_ARMATURE = 1.0e6
 
 _INTEGRATORS = {"Euler": mujoco.mjtIntegrator.mjINT_EULER, "RK4": mujoco.mjtIntegrator.mjINT_RK4,
                 "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
@@ -160,12 +163,19 @@ class ModelBuilder:
         return name
 
     def add_table(self, *, size: Sequence[float] = (0.8, 0.8, 0.04), top_z: float = 0.0,
-                  friction: float = 0.8, name: str = "table") -> str:
-        """A static box table, ``size`` full (x, y, z) extents in m, centred on the z axis with its
-        top surface at ``top_z``; a body of its own (so a welded hand collides with it)."""
+                  friction: float = 0.8, name: str = "table", slide: bool = False) -> str:
+        """A box table, ``size`` full (x, y, z) extents in m, centred on the z axis with its top surface
+        at ``top_z``; a body of its own (so the hand collides with it). Static, or with ``slide`` on a
+        vertical slide joint ``{name}_slide`` (qpos: its height offset, m) for the caller to move
+        kinematically: gravity compensated, with an armature of ``TABLE_ARMATURE`` kg, so what rests on it
+        does not move it."""
         sx, sy, sz = (float(v) for v in size)
         c = self.contact or Contact()
-        body = self.spec.worldbody.add_body(name=name, pos=[0.0, 0.0, top_z - sz / 2])
+        body = self.spec.worldbody.add_body(name=name, pos=[0.0, 0.0, top_z - sz / 2],
+                                            gravcomp=1.0 if slide else 0.0)
+        if slide:
+            body.add_joint(name=f"{name}_slide", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0.0, 0.0, 1.0],
+                           armature=TABLE_ARMATURE)
         body.add_geom(name=f"{name}_top", type=mujoco.mjtGeom.mjGEOM_BOX, size=[sx / 2, sy / 2, sz / 2],
                       condim=c.condim, friction=[friction, c.torsional_friction, c.rolling_friction],
                       solref=c.solref, solimp=c.solimp, rgba=TABLE_RGBA, group=TABLE_GROUP)

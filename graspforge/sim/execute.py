@@ -1,20 +1,27 @@
 """Grasp execution in a whole scene (the evaluation protocol, paper §VI-B; docs/evaluate.md).
 
 ``SceneExecutor`` holds one MuJoCo model of a settled scene: the table as a body of its own, every
-object free, and the hand (palm on a free joint welded to a mocap target, so it collides with the
-table and the objects). ``attempt`` runs one grasp from a fresh copy of the scene:
+object free, and the hand attached as ``execution.wrist`` says: ``weld``, the palm on a free joint
+welded to a mocap target, so the table and the objects stop it; ``rigid``, as simulate attaches it
+(``graspforge.sim.model.WRIST``: the palm is the mocap body's child, where the mocap puts it), the
+table then on a vertical slide joint. ``attempt`` runs one grasp from a fresh copy of the scene:
 
 1. the open hand (its type's open pose) at a pre-grasp pose backed off ``pregrasp_m`` along the
    approach (palm +x); the mocap target then moves to the wrist pose along a minimum-jerk profile,
-   one target per physics step, over ``approach_s``;
+   one target per physics step, over ``approach_s``. Nothing stops a rigid hand: one penetrating the
+   table or an object deeper than ``max_approach_penetration_m`` fails the attempt (``approach``);
 2. the fingers close with simulate's closing control (``graspforge.sim.run.FingerCloser``,
    ``execution.closing``): kinematic, each finger stops one step short of any object or the table,
    then presses; ramp, the targets ramp and any object's contact blocks a finger. With a predicted
    ``theta`` the fingers close toward it, then press toward the type's close pose;
-3. the mocap target rises ``lift_m`` along a minimum-jerk profile over ``lift_s`` and holds; success =
-   the target object's centre of mass at least ``success_height_m`` above its start within
-   ``lift_steps`` steps of the lift; a failed lift is ``slipped`` when the hand still touches the
-   object at the window's end, else ``dropped``.
+3. the hand rises ``lift_m`` along a minimum-jerk profile over ``lift_s`` and holds: the welded palm
+   follows its rising mocap target; the rigid hand's lift runs in the hand's frame, as simulate's shake
+   does: the hand stays still, the table moves down the profile (position and velocity set every
+   step) and gravity is the world's minus the hand's acceleration, exact for a translation (a mocap
+   body has no velocity, so friction would not carry an object with a hand the mocap moves). Success =
+   the target object's centre of mass at least ``success_height_m`` above its start (relative to the
+   table) within ``lift_steps`` steps of the lift; a failed lift is ``slipped`` when the hand still
+   touches the object at the window's end, else ``dropped``.
 
 At closure the hand–scene interpenetration volume (``interpenetration_cm3``) is measured on a voxel
 grid; during the approach and the lift the hand's and the object's peak accelerations are recorded.
@@ -41,10 +48,11 @@ from graspforge.sim.run import UNSTABLE_WARNINGS, FingerCloser
 
 #: Colour of the grasped object in ``SceneExecutor.picture`` (the others keep the builder's).
 TARGET_RGBA = (0.95, 0.55, 0.1, 1.0)
-#: Why an attempt failed ("" is a success): no hand–object contact at closure; short of the success height
-#: at the end of the lift window and out of the hand (dropped) or still in it (slipped: it slid down in the
-#: hand as the hand rose); NaN or MuJoCo's instability warnings.
-ATTEMPT_FAILURES = ("no_contact", "dropped", "slipped", "unstable_physics")
+#: Why an attempt failed ("" is a success): the approaching rigid hand penetrated the table or an object; no
+#: hand–object contact at closure; short of the success height at the end of the lift window and out of the
+#: hand (dropped) or still in it (slipped: it slid down in the hand as the hand rose); NaN or MuJoCo's
+#: instability warnings.
+ATTEMPT_FAILURES = ("approach", "no_contact", "dropped", "slipped", "unstable_physics")
 
 
 #: Peak of the minimum-jerk profile's second derivative: a move of L metres over T seconds peaks at
@@ -74,6 +82,13 @@ class Execution:
     max_acceleration_m_s2: float = knob(2.0,
         "Bound on the hand target's acceleration: approach and lift must be slow enough for it "
         "(a minimum-jerk move of L m over T s peaks at 5.77 L / T^2 m/s^2).")
+    wrist: Literal["weld", "rigid"] = knob("weld",
+        "How the palm follows the hand's mocap target: weld, a free palm welded to it (5 ms), which the table "
+        "and the objects stop and push; rigid, simulate's attachment (graspforge.sim.model.WRIST), the palm "
+        "where the target puts it: a penetrating approach fails the attempt, the lift runs in the hand's frame.")
+    max_approach_penetration_m: float = knob(0.002,
+        "The rigid hand may penetrate the table or an object this deep during the approach (m), as simulate's "
+        "penetration gate allows; deeper fails the attempt (approach).")
     voxel_m: float = knob(0.005, "Pitch of the voxel grid the interpenetration volume is counted on (m).")
     closing: Literal["ramp", "kinematic"] = knob("kinematic",
         "How the fingers close on the free object: kinematic, simulate's labelling closing "
@@ -83,8 +98,9 @@ class Execution:
     def __post_init__(self) -> None:
         if min(self.approach_s, self.lift_s, self.lift_m, self.success_height_m, self.voxel_m) <= 0:
             raise ValueError("execution: approach_s, lift_s, lift_m, success_height_m and voxel_m must be > 0")
-        if self.pregrasp_m < 0 or self.lift_steps < 1:
-            raise ValueError("execution: pregrasp_m >= 0 and lift_steps >= 1 required")
+        if self.pregrasp_m < 0 or self.lift_steps < 1 or self.max_approach_penetration_m < 0:
+            raise ValueError("execution: pregrasp_m >= 0, max_approach_penetration_m >= 0 and lift_steps >= 1 "
+                             "required")
         for name, length, seconds in (("approach", self.pregrasp_m, self.approach_s),
                                       ("lift", self.lift_m, self.lift_s)):
             peak = MIN_JERK_PEAK * length / seconds**2
@@ -106,16 +122,19 @@ class PlacedObject:
 class AttemptResult:
     """The outcome of one attempt.
 
-    ``lifted_m``: the largest rise of the target's centre of mass during the lift window;
-    ``approach_error_m``: distance of the palm from the wrist pose when the approach ended (the hand
-    was stopped by the table or an object when large); ``moved_approach_m`` / ``moved_closure_m``:
+    ``lifted_m``: the largest rise of the target's centre of mass above the table during the lift window;
+    ``approach_error_m``: with the weld, the distance of the palm from the wrist pose when the approach
+    ended (the hand was stopped by the table or an object when large); with the rigid wrist, the
+    deepest penetration of the hand into the table or an object during the approach (past
+    ``max_approach_penetration_m`` the approach stops there and the attempt fails ``approach``);
+    ``moved_approach_m`` / ``moved_closure_m``:
     how far the target's centre of mass is from its settled position when the approach ended / the
     fingers closed (the grasp's pose was computed for the settled pose); ``contacts_object`` (C, 3)
     m: hand–target contact points at closure in the target's object frame;
     ``interpenetration_cm3``: hand–scene overlap at closure; ``steps``: mj_step calls;
     ``peak_hand_acc_m_s2`` / ``peak_object_acc_m_s2``: the largest linear acceleration of the palm
-    during the approach and the lift, and of the target object during the lift (m/s^2, each the mean
-    over a window of ``phases.check_steps`` steps).
+    during the approach and the lift, and of the target object during the lift (m/s^2, world frame,
+    each the mean over a window of ``phases.check_steps`` steps).
     """
 
     success: bool
@@ -148,11 +167,12 @@ class SceneExecutor:
                                contact=protocol.contact)
         builder.spec.option.noslip_iterations = protocol.noslip_iterations
         self.table_size = np.asarray(table_size_m, dtype=float)
-        builder.add_table(size=self.table_size, top_z=0.0)
+        self._rigid = execution.wrist == "rigid"
+        table = builder.add_table(size=self.table_size, top_z=0.0, slide=self._rigid)
         names = [builder.add_object(o.sim, name=f"obj{k}", pos=o.position, quat=o.quat,
                                     friction=protocol.object_friction, weld=f"obj{k}_fix" if welds else None)
                  for k, o in enumerate(objects)]
-        builder.add_hand(hand, self_collision=protocol.hand_self_collision)
+        builder.add_hand(hand, self_collision=protocol.hand_self_collision, wrist=execution.wrist)
         self.model = m = builder.compile()
         scale_actuators(hand, m, protocol)
         self.data = mujoco.MjData(m)
@@ -169,8 +189,14 @@ class SceneExecutor:
         scene_geoms = np.flatnonzero(self.index.geom_link < 0)
         self._scene_closer = FingerCloser(hand, m, self.index, protocol.phases, scene_geoms)
         self._types = {g.name: (hand.couple(g.open), hand.couple(g.close)) for g in hand.grasp_types}
-        # linear velocity addresses (qvel) of the palm's and every object's free joint, for the peak accelerations
-        self._palm_dof = int(m.jnt_dofadr[m.body_jntadr[self.index.palm_body_id]])
+        self._scene_geoms = self.index.geom_link < 0  # (ngeom,) bool: the table's and the objects' geoms
+        self._gravity = np.asarray(protocol.gravity, dtype=float)
+        if self._rigid:
+            slide = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{table}_slide")
+            self._table_qpos, self._table_dof = int(m.jnt_qposadr[slide]), int(m.jnt_dofadr[slide])
+        else:  # the welded palm's free joint: its linear velocity (qvel) for the peak accelerations
+            self._palm_dof = int(m.jnt_dofadr[m.body_jntadr[self.index.palm_body_id]])
+        # linear velocity addresses (qvel) of every object's free joint, for the peak accelerations
         self._object_dof = {int(b): int(m.jnt_dofadr[m.body_jntadr[b]]) for b in self.object_bodies}
         self._peaks = np.zeros(2)
         self.steps = 0
@@ -193,6 +219,7 @@ class SceneExecutor:
         wrist_quat = np.asarray(wrist_quat, dtype=float) / np.linalg.norm(wrist_quat)
         approach = quat_to_matrix(wrist_quat)[:, 0]
         mujoco.mj_resetData(m, d)
+        m.opt.gravity[:] = self._gravity
         if len(self._welds):
             d.eq_active[self._welds] = 0
             d.eq_active[self._welds[target]] = int(hold_target)
@@ -207,9 +234,15 @@ class SceneExecutor:
         start = d.xpos[body].copy()
         out = AttemptResult(False, "unstable_physics", 0.0, 0.0, 0.0, 0.0, 0, np.zeros((0, 3)), 0.0, 0)
         try:
-            self._move(pregrasp, wrist_pos, self.protocol.steps(ex.approach_s), body=None)
-            out.approach_error_m = float(np.linalg.norm(d.xpos[idx.palm_body_id] - wrist_pos))
-            out.moved_approach_m = float(np.linalg.norm(d.xpos[body] - start))
+            if self._rigid:
+                out.approach_error_m = self._approach(pregrasp, wrist_pos, self.protocol.steps(ex.approach_s))
+            else:
+                self._move(pregrasp, wrist_pos, self.protocol.steps(ex.approach_s), body=None)
+                out.approach_error_m = float(np.linalg.norm(d.xpos[idx.palm_body_id] - wrist_pos))
+            out.moved_approach_m = out.moved_closure_m = float(np.linalg.norm(d.xpos[body] - start))
+            if self._rigid and out.approach_error_m > ex.max_approach_penetration_m:
+                out.failure_reason = "approach"
+                return self._finish(out)
             self._close(theta_open, theta_close, None if theta is None else np.asarray(theta, dtype=float))
             out.moved_closure_m = float(np.linalg.norm(d.xpos[body] - start))
             if hold_target:
@@ -224,12 +257,18 @@ class SceneExecutor:
             elif not len(contacts):
                 out.failure_reason = "no_contact"
             else:
-                out.lifted_m = self._lift(body, float(start[2]))
+                out.lifted_m = (self._lift_rigid if self._rigid else self._lift)(body, float(start[2]))
                 out.success = out.lifted_m >= ex.success_height_m
                 held = len(self._target_contacts(target)) > 0
                 out.failure_reason = "" if out.success else "slipped" if held else "dropped"
         except _Unstable:
             out.success, out.failure_reason = False, "unstable_physics"
+        finally:
+            m.opt.gravity[:] = self._gravity
+        return self._finish(out)
+
+    def _finish(self, out: AttemptResult) -> AttemptResult:
+        """``out`` with the attempt's step count and peak accelerations."""
         out.steps = self.steps
         out.peak_hand_acc_m_s2, out.peak_object_acc_m_s2 = (float(v) for v in self._peaks)
         return out
@@ -276,6 +315,65 @@ class SceneExecutor:
     def _check(self) -> None:
         if self.data.warning.number[UNSTABLE_WARNINGS].any() or not math.isfinite(self.data.qpos.sum()):
             raise _Unstable
+
+    def _approach(self, start: np.ndarray, end: np.ndarray, n: int) -> float:
+        """Move the mocap (a rigid hand) from ``start`` to ``end`` (world, m) along ``min_jerk(n)``, one
+        target per physics step; returns the deepest penetration (m) of the hand into the table or an
+        object, stopping at the first step past ``max_approach_penetration_m``. Updates the hand's peak
+        acceleration."""
+        m, d, k, dt = self.model, self.data, self.protocol.phases.check_steps, self.model.opt.timestep
+        mocap, bound = d.mocap_pos[self.index.mocap_id], self.execution.max_approach_penetration_m
+        path = start + min_jerk(n)[:, None] * (end - start)
+        velocity = np.diff(np.vstack([start, path]), axis=0) / dt  # (n, 3) the hand's over each step
+        deepest, before, last = 0.0, np.zeros(3), -1
+        for i in range(n):
+            mocap[:] = path[i]
+            mujoco.mj_step(m, d)
+            self.steps += 1
+            dist = self.index.contacts_with(d, self._scene_geoms)[1]  # the contacts of the state just stepped
+            deepest = max(deepest, -float(dist.min())) if len(dist) else deepest
+            if i % k == k - 1 or i == n - 1 or deepest > bound:
+                self._check()
+                self._peaks[0] = max(self._peaks[0], math.dist(velocity[i], before) / ((i - last) * dt))
+                before, last = velocity[i], i
+            if deepest > bound:
+                break
+        return deepest
+
+    def _lift_rigid(self, body: int, z0: float) -> float:
+        """Raise a rigid hand ``lift_m`` along ``min_jerk`` over ``lift_s``, then hold, in the hand's frame: the
+        table moves down the profile (its slide joint's position and velocity set before every step) and
+        gravity is the world's minus the hand's acceleration (the second difference of the profile), so
+        everything not held by the hand falls with the table. Stops at ``lift_steps`` steps or once ``body``
+        (an object's body id) rose ``success_height_m`` above ``z0`` relative to the table; returns its
+        largest rise (m), checked every ``phases.check_steps``. Updates the peak accelerations (world frame)."""
+        m, d, ex, k = self.model, self.data, self.execution, self.protocol.phases.check_steps
+        n, dt = self.protocol.steps(ex.lift_s), m.opt.timestep
+        # (lift_steps + 2,) the hand's height over its start (m) before step i at [i + 1], [0] one step earlier
+        rise = np.r_[0.0, 0.0, ex.lift_m * min_jerk(n), np.full(max(ex.lift_steps - n, 0), ex.lift_m)]
+        q, v, od = self._table_qpos, self._table_dof, self._object_dof[body]
+        gravity = m.opt.gravity
+        hand_before, object_before = 0.0, d.qvel[od:od + 3].copy()
+        best, last = 0.0, -1
+        for i in range(ex.lift_steps):
+            h, h_next = rise[i + 1], rise[i + 2]
+            hand_v = (h_next - h) / dt  # the hand's velocity (m/s, up) over this step
+            d.qpos[q], d.qvel[v] = -h, -hand_v
+            gravity[:] = self._gravity
+            gravity[2] -= (h_next - 2.0 * h + rise[i]) / dt**2
+            mujoco.mj_step(m, d)
+            self.steps += 1
+            if i % k == k - 1 or i == ex.lift_steps - 1:
+                self._check()
+                window = (i - last) * dt
+                obj_v = d.qvel[od:od + 3] + (0.0, 0.0, hand_v)  # the object's velocity in the world
+                self._peaks[0] = max(self._peaks[0], abs(hand_v - hand_before) / window)
+                self._peaks[1] = max(self._peaks[1], math.dist(obj_v, object_before) / window)
+                hand_before, object_before, last = hand_v, obj_v, i
+                best = max(best, float(d.xpos[body, 2] - d.qpos[q]) - z0)
+                if best >= ex.success_height_m:
+                    break
+        return best
 
     def _move(self, start: np.ndarray, end: np.ndarray, n: int, *, body: int | None = None, z0: float = 0.0,
               done: float | None = None) -> float:

@@ -13,6 +13,7 @@ by ``graspforge.sim.builder.ModelBuilder``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -24,14 +25,19 @@ from graspforge.sim.protocol import Protocol
 OBJECT_BODY = "object"
 OBJECT_JOINT = f"{OBJECT_BODY}_root"
 OBJECT_FIX = "object_fix"
+#: How every grasp model attaches the palm (``graspforge.hand.add_hand``'s ``wrist``): the mocap body's child,
+#: where the mocap puts it, yielding to nothing. simulate labels with it and evaluate executes with it.
+WRIST: Literal["rigid", "weld"] = "rigid"
 
 
-def grasp_builder(hand: HandSpec, obj: SimObject, protocol: Protocol) -> ModelBuilder:
-    """The builder holding ``hand`` and ``obj`` under ``protocol`` (see module docstring), not compiled."""
+def grasp_builder(hand: HandSpec, obj: SimObject, protocol: Protocol, *,
+                  wrist: Literal["rigid", "weld"] = WRIST) -> ModelBuilder:
+    """The builder holding ``hand`` and ``obj`` under ``protocol`` (see module docstring), not compiled;
+    ``wrist``: how the palm is attached (``WRIST``; ``bench/wrist.py`` re-runs labels with another)."""
     builder = ModelBuilder(f"grasp_{obj.id}", physics=protocol.physics, gravity=protocol.gravity,
                            contact=protocol.contact)
     builder.spec.option.noslip_iterations = protocol.noslip_iterations
-    builder.add_hand(hand, self_collision=protocol.hand_self_collision, wrist="rigid")
+    builder.add_hand(hand, self_collision=protocol.hand_self_collision, wrist=wrist)
     builder.add_object(obj, name=OBJECT_BODY, friction=protocol.object_friction, weld=OBJECT_FIX)
     return builder
 
@@ -58,9 +64,10 @@ class GraspModel:
     spec: mujoco.MjSpec
 
     @classmethod
-    def build(cls, hand: HandSpec, obj: SimObject, protocol: Protocol) -> GraspModel:
+    def build(cls, hand: HandSpec, obj: SimObject, protocol: Protocol, *,
+              wrist: Literal["rigid", "weld"] = WRIST) -> GraspModel:
         """Compile the model of ``hand`` grasping ``obj`` (InvalidInputError if MuJoCo rejects it)."""
-        builder = grasp_builder(hand, obj, protocol)
+        builder = grasp_builder(hand, obj, protocol, wrist=wrist)
         model = builder.compile()
         scale_actuators(hand, model, protocol)
         body = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, OBJECT_BODY)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import math
 from collections.abc import Callable
+from typing import Literal
 
 import mujoco
 import numpy as np
@@ -23,7 +24,7 @@ from graspforge.core.transforms import quat_multiply
 from graspforge.hand import HandSpec
 from graspforge.sim.builder import SimObject
 from graspforge.sim.closer import FingerCloser
-from graspforge.sim.model import GraspModel
+from graspforge.sim.model import WRIST, GraspModel
 from graspforge.sim.motion import UNSTABLE_WARNINGS, ObjectMotion, Pose, UnstablePhysics
 from graspforge.sim.protocol import ROBUST_DIRECTIONS, Protocol
 from graspforge.sim.result import FAILURE_REASONS, GATE_REASONS, GraspResult, SimulatedType, Trace
@@ -60,9 +61,11 @@ class GraspSimulator:
     #: shake (a candidate's run), then the robust re-test of a success. ``phase`` names the one running.
     PHASES = ("kinematic", "close", "release", "settle", "hold", "shake", "robust")
 
-    def __init__(self, hand: HandSpec, obj: SimObject, protocol: Protocol) -> None:
+    def __init__(self, hand: HandSpec, obj: SimObject, protocol: Protocol, *,
+                 wrist: Literal["rigid", "weld"] = WRIST) -> None:
+        """``wrist``: how the palm is attached (``graspforge.sim.model.WRIST``, as evaluate attaches it)."""
         self.hand, self.protocol = hand, protocol
-        self.gm = GraspModel.build(hand, obj, protocol)
+        self.gm = GraspModel.build(hand, obj, protocol, wrist=wrist)
         self.model = self.gm.model
         self.data = mujoco.MjData(self.model)
         #: The protocol's step counts and thresholds, compiled once.

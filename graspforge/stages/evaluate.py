@@ -148,8 +148,9 @@ class EvaluateStage(Stage):
     schema_version = EvaluationReader.schema_version
     config_type = EvaluateConfig
     shardable = True
-    #: 11: smooth hand motion, kinematic closing, the labels method, executed θ, measurements apart.
-    code_version = 11
+    #: 12: the hand attached as simulate attaches it (rigid), the lift in the hand's frame, a penetrating
+    #: approach fails the attempt.
+    code_version = 12
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
         # a pipeline's optional inputs (views, labels, model) name the config's references too: they switch methods on
