@@ -8,6 +8,7 @@ scene model, ``execution.wrist``), and prints the share still robust with a 95 %
 the labelling run itself::
 
     python bench/wrist.py --workspace WS simulate:ID [--sample 300] [--seed 0] [--wrist weld|rigid]
+        [--palm-scale 10]
 """
 
 from __future__ import annotations
@@ -54,6 +55,16 @@ def evaluate_wrist(hand, obj: SimObject, config: SimulateConfig, execution: Exec
     return SceneExecutor(hand, [placed], (0.8, 0.8, 0.04), config.protocol, execution).index.wrist
 
 
+def heavier(sim: GraspSimulator, scale: float) -> None:
+    """Make ``sim``'s welded palm ``scale`` times heavier, translation and rotation (its free joint's
+    armature: the palm's mass and principal inertia times ``scale - 1``)."""
+    m, palm = sim.model, sim.gm.index.palm_body_id
+    if sim.gm.index.wrist != "weld":
+        raise SystemExit("--palm-scale needs --wrist weld")
+    adr = m.jnt_dofadr[m.body_jntadr[palm]]
+    m.dof_armature[adr:adr + 6] = np.r_[np.full(3, m.body_mass[palm]), m.body_inertia[palm]] * (scale - 1.0)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--workspace", required=True)
@@ -62,6 +73,9 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--wrist", default=Execution().wrist, choices=("weld", "rigid"),
                         help="evaluate's execution.wrist (default: evaluate's default)")
+    parser.add_argument("--palm-scale", type=float, default=1.0,
+                        help="a welded palm this many times heavier (armature on its free joint): does a weld "
+                             "that yields less keep more labels?")
     args = parser.parse_args()
     ws = Workspace(args.workspace)
     artifact = ws.resolve(args.simulate)
@@ -88,11 +102,15 @@ def main() -> None:
             obj = SimObject.from_record(library.object(oid))
             wrist = evaluate_wrist(hand, obj, config, Execution(wrist=args.wrist))
             sims[oid] = GraspSimulator(hand, obj, config.protocol, wrist=wrist)
+            if args.palm_scale != 1.0:
+                heavier(sims[oid], args.palm_scale)
         pos = np.array(r["wrist_pos"], dtype=float) - np.array(r["wrist_shift"], dtype=float)
         kept += bool(sims[oid].simulate(r["grasp_type"], pos, np.array(r["wrist_quat"], dtype=float)).robust)
     n = len(chosen)
     lo, hi = wilson(kept, n)
-    print(f"{args.simulate}: {n} of {len(rows)} robust labels re-run (seed {args.seed}), evaluate's wrist: {wrist}")
+    heavy = f", palm x{args.palm_scale:g}" if args.palm_scale != 1.0 else ""
+    print(f"{args.simulate}: {n} of {len(rows)} robust labels re-run (seed {args.seed}), evaluate's wrist: "
+          f"{wrist}{heavy}")
     print(f"robust labels still robust under evaluate's wrist: {kept}/{n} = {100 * kept / max(n, 1):.1f} % "
           f"[{100 * lo:.1f}, {100 * hi:.1f}]")
 

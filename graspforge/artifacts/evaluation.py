@@ -55,9 +55,11 @@ ATTEMPTS_TABLE = versioned("attempts", 4, [
     pa.field("wrist_quat", _vec(4), nullable=False),  # wxyz, world (palm +x = approach)
     pa.field("theta_executed", pa.bool_(), nullable=False),  # the fingers closed toward the predicted θ
     pa.field("success", pa.bool_(), nullable=False),
-    pa.field("failure_reason", pa.string(), nullable=False),  # "" | no_contact | dropped | slipped | unstable_physics
+    # "" | approach | no_contact | dropped | slipped | unstable_physics
+    pa.field("failure_reason", pa.string(), nullable=False),
     pa.field("lifted_m", pa.float32(), nullable=False),  # largest rise of the object during the lift
-    pa.field("approach_error_m", pa.float32(), nullable=False),  # palm short of the wrist pose after the approach
+    # weld: the palm short of the wrist pose after the approach; rigid: the approach's deepest penetration
+    pa.field("approach_error_m", pa.float32(), nullable=False),
     pa.field("moved_approach_m", pa.float32(), nullable=False),  # object off its settled position after the approach
     pa.field("moved_closure_m", pa.float32(), nullable=False),  # ... and after closing
     pa.field("diagnosis", pa.string(), nullable=False),  # a failed oracle grasp's cause (DIAGNOSES); else ""

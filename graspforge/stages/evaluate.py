@@ -148,8 +148,7 @@ class EvaluateStage(Stage):
     schema_version = EvaluationReader.schema_version
     config_type = EvaluateConfig
     shardable = True
-    #: 12: the hand attached as simulate attaches it (rigid), the lift in the hand's frame, a penetrating
-    #: approach fails the attempt.
+    #: 12: execution.wrist (rigid: simulate's hand, the lift in its frame), the ``approach`` failure reason.
     code_version = 12
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
