@@ -37,12 +37,12 @@ from typing import Literal
 
 import mujoco
 import numpy as np
-from scipy.spatial import ConvexHull
 
 from graspforge.core.transforms import quat_to_matrix
 from graspforge.hand import HandIndex, HandSpec
 from graspforge.sim.builder import ModelBuilder, SimObject
 from graspforge.sim.model import scale_actuators
+from graspforge.sim.overlap import VoxelOverlap
 from graspforge.sim.protocol import Protocol, knob
 from graspforge.sim.run import UNSTABLE_WARNINGS, FingerCloser
 
@@ -181,8 +181,8 @@ class SceneExecutor:
         self.object_geoms = [np.flatnonzero(m.geom_bodyid == b) for b in self.object_bodies]
         self._welds = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_EQUALITY, f"{n}_fix") for n in names]
                                if welds else [], dtype=int)
-        self._hulls = [[ConvexHull(p).equations for p in o.sim.parts] for o in objects]  # (F, 4) object frame
-        self._hand_geoms = np.flatnonzero(self.index.geom_link >= 0)
+        self._overlap = VoxelOverlap(m, np.flatnonzero(self.index.geom_link >= 0), self.object_bodies,
+                                     [o.sim.parts for o in objects], self.table_size, execution.voxel_m)
         object_geoms = np.concatenate([[], *self.object_geoms]).astype(int)
         self.closer = FingerCloser(hand, m, self.index, protocol.phases, object_geoms)
         # the kinematic closing stops a finger at the table too (the ramp's fingers are stopped by its contacts)
@@ -234,11 +234,7 @@ class SceneExecutor:
         start = d.xpos[body].copy()
         out = AttemptResult(False, "unstable_physics", 0.0, 0.0, 0.0, 0.0, 0, np.zeros((0, 3)), 0.0, 0)
         try:
-            if self._rigid:
-                out.approach_error_m = self._approach(pregrasp, wrist_pos, self.protocol.steps(ex.approach_s))
-            else:
-                self._move(pregrasp, wrist_pos, self.protocol.steps(ex.approach_s), body=None)
-                out.approach_error_m = float(np.linalg.norm(d.xpos[idx.palm_body_id] - wrist_pos))
+            out.approach_error_m = self._approach(pregrasp, wrist_pos)
             out.moved_approach_m = out.moved_closure_m = float(np.linalg.norm(d.xpos[body] - start))
             if self._rigid and out.approach_error_m > ex.max_approach_penetration_m:
                 out.failure_reason = "approach"
@@ -316,7 +312,16 @@ class SceneExecutor:
         if self.data.warning.number[UNSTABLE_WARNINGS].any() or not math.isfinite(self.data.qpos.sum()):
             raise _Unstable
 
-    def _approach(self, start: np.ndarray, end: np.ndarray, n: int) -> float:
+    def _approach(self, start: np.ndarray, end: np.ndarray) -> float:
+        """The approach from ``start`` to ``end`` (world, m) over ``approach_s``; its error (m): the welded
+        palm's distance from ``end`` when it ended, or the rigid hand's deepest penetration (``_approach_rigid``)."""
+        n = self.protocol.steps(self.execution.approach_s)
+        if self._rigid:
+            return self._approach_rigid(start, end, n)
+        self._move(start, end, n, body=None)
+        return float(np.linalg.norm(self.data.xpos[self.index.palm_body_id] - end))
+
+    def _approach_rigid(self, start: np.ndarray, end: np.ndarray, n: int) -> float:
         """Move the mocap (a rigid hand) from ``start`` to ``end`` (world, m) along ``min_jerk(n)``, one
         target per physics step; returns the deepest penetration (m) of the hand into the table or an
         object, stopping at the first step past ``max_approach_penetration_m``. Updates the hand's peak
@@ -426,60 +431,6 @@ class SceneExecutor:
         mask &= d.contact.dist[:ncon] < 0
         return d.contact.pos[:ncon][mask].copy()
 
-    # --- interpenetration ----------------------------------------------------------------------
-
     def interpenetration_cm3(self) -> float:
-        """Hand–scene overlap volume (cm^3) in the current state, counted on a world-aligned grid of
-        ``voxel_m`` pitch: each voxel near the hand is sampled at one point (jittered inside the
-        voxel, a fixed function of its index, so counts carry no bias from where the grid's edges
-        fall), and voxels whose point lies inside a hand geom and inside an object's convex part or
-        the table count one voxel volume."""
-        h = self.execution.voxel_m
-        points = self._hand_points(h)
-        if not len(points):
-            return 0.0
-        inside = self._in_table(points)
-        d = self.data
-        for body, hulls in zip(self.object_bodies, self._hulls):
-            local = (points - d.xpos[body]) @ d.xmat[body].reshape(3, 3)  # world -> object frame
-            for eq in hulls:
-                inside |= (local @ eq[:, :3].T + eq[:, 3] <= 0).all(axis=1)
-        return float(inside.sum()) * h ** 3 * 1e6
-
-    def _hand_points(self, h: float) -> np.ndarray:
-        """(V, 3) m world: the sample points of the voxels that lie inside a hand geom (box, capsule, sphere)."""
-        m, d = self.model, self.data
-        geoms = self._hand_geoms
-        centre, radius = d.geom_xpos[geoms], m.geom_rbound[geoms][:, None]
-        lo, hi = np.floor((centre - radius) / h).astype(int), np.floor((centre + radius) / h).astype(int)
-        blocks = [np.stack(np.meshgrid(*(np.arange(a, b + 1) for a, b in zip(first, last)), indexing="ij"), -1)
-                  .reshape(-1, 3) for first, last in zip(lo, hi)]
-        ijk = np.unique(np.concatenate(blocks), axis=0)
-        points = (ijk + _jitter(ijk)) * h
-        hit = np.zeros(len(points), dtype=bool)
-        for g, c in zip(geoms, centre):
-            local = (points - c) @ d.geom_xmat[g].reshape(3, 3)
-            size = m.geom_size[g]
-            if m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
-                hit |= (np.abs(local) <= size).all(axis=1)
-            elif m.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE:
-                local[:, 2] -= np.clip(local[:, 2], -size[1], size[1])
-                hit |= np.einsum("ij,ij->i", local, local) <= size[0] ** 2
-            else:
-                hit |= np.einsum("ij,ij->i", local, local) <= size[0] ** 2
-        return points[hit]
-
-    def _in_table(self, points: np.ndarray) -> np.ndarray:
-        """(P,) bool: inside the table box (centred on the z axis, top at z = 0)."""
-        sx, sy, sz = self.table_size / 2
-        return (np.abs(points[:, 0]) <= sx) & (np.abs(points[:, 1]) <= sy) & (points[:, 2] <= 0) & (
-            points[:, 2] >= -2 * sz)
-
-
-def _jitter(ijk: np.ndarray) -> np.ndarray:
-    """(V, 3) in [0, 1): a fixed, well-spread offset of each voxel's sample point from its corner
-    (fractional parts of the index's dot products with irrational steps: stratified sampling)."""
-    steps = np.array([[0.7548776662, 0.5698402910, 0.3819660113],
-                      [0.4142135624, 0.7320508076, 0.2360679775],
-                      [0.6180339887, 0.3166247904, 0.8284271247]])
-    return np.mod(ijk @ steps.T + 0.5, 1.0)
+        """Hand–scene overlap volume (cm^3) in the current state (``VoxelOverlap``, ``voxel_m`` pitch)."""
+        return self._overlap.volume_cm3(self.data)
