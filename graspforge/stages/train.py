@@ -196,7 +196,8 @@ class TrainStage(Stage):
         col = {k: np.array([e[k] for e in history.epochs]) for k in history.epochs[0]}
         aucs = {f"graspness: {t.name}": col[f"val_auc_graspness_{c}"] for c, t in enumerate(hand.grasp_types)}
         loss_curve_png(out / CURVE_FILE, col["epoch"], {t: col[t] for t in LOSS_TERMS if np.any(col[t] != 0)},
-                       {"affordance": col["val_auc_affordance"], "objectness": col["val_auc_objectness"], **aucs},
+                       {"affordance": col["val_auc_affordance"],
+                        **({"objectness": col["val_auc_objectness"]} if config.head == "cells" else {}), **aucs},
                        {"top-10 precision": col["val_top10_precision"]})
         shutil.rmtree(ckpt, ignore_errors=True)
         last = history.epochs[-1]
