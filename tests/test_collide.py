@@ -22,7 +22,15 @@ from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import ViewsReader
 from graspforge.core.errors import InvalidInputError
 from graspforge.core.transforms import matrix_to_quat, quat_to_matrix
-from graspforge.hand.scene_collision import ConvexObject, FilteredScene, ObjectGrasps, PlacedObject, SceneGraspFilter
+from graspforge.hand.scene_collision import (
+    FREE,
+    ConvexObject,
+    FilteredScene,
+    ObjectGrasps,
+    PlacedObject,
+    SceneCollider,
+    SceneGraspFilter,
+)
 from graspforge.orchestration.executors import LocalExecutor
 from graspforge.orchestration.runner import run_stage
 from graspforge.scene.labeling import NEGATIVE, POSITIVE, UNKNOWN, affordance_masks, denormalise_theta
@@ -38,11 +46,12 @@ CYL = trimesh.creation.cylinder(radius=0.03, height=0.15, sections=32)
 BLOCK = trimesh.creation.box(extents=(0.05, 0.20, 0.15))
 RZ180 = np.diag([-1.0, -1.0, 1.0])
 WRAP = HAND.grasp_type_names.index("medium_wrap")
+OUT = 0.07  # the wrap pose backed off until the open hand clears the cylinder, as a sampled grasp's does
 
 
 def _grasps() -> ObjectGrasps:
     """The cylinder's three grasps: blocked by the neighbour, its free mirror, from below (through the table)."""
-    wrist0, _ = wrap_pose(0.03)
+    wrist0, _ = wrap_pose(0.03, OUT)
     below = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.0, 0.0, 0.0]]).T  # palm +x (approach) = object +z
     rotations = np.array([R_WRAP, RZ180 @ R_WRAP, below])
     points = np.array([[0.03, 0.0, 0.0], [-0.03, 0.0, 0.0], [0.0, 0.0, -0.075]])
@@ -63,42 +72,98 @@ def _scene(block_x: float) -> list[PlacedObject]:
             PlacedObject(3, "block", block, ConvexObject.from_parts([BLOCK.vertices]), None)]
 
 
+def _filter(margin_m: float = 0.002, pregrasp_m: float = 0.05) -> SceneGraspFilter:
+    """The stage's filter (its default approach step and tolerance)."""
+    config = CollideConfig()
+    return SceneGraspFilter(HAND, margin=margin_m, pregrasp=pregrasp_m, approach_step=config.approach_step_m,
+                            approach_tolerance=config.approach_tolerance_m)
+
+
 def collide_scene(objects: list[PlacedObject], margin_m: float = 0.002, pregrasp_m: float = 0.05) -> FilteredScene:
-    return SceneGraspFilter(HAND, margin=margin_m, pregrasp=pregrasp_m)(objects, (0.8, 0.8))
+    return _filter(margin_m, pregrasp_m)(objects, (0.8, 0.8))
 
 
 def test_neighbour_blocks_one_grasp_and_not_its_mirror_and_the_table_blocks_one_from_below() -> None:
-    found = collide_scene(_scene(block_x=0.13))
+    found = collide_scene(_scene(block_x=0.13 + OUT))
     grasps, points, counts = found.grasps, found.points, found.counts
     assert list(grasps["candidate"]) == [9]  # only the mirror on the free side survives
     assert grasps["grasp_type"] == ["medium_wrap"] and grasps["instance"].tolist() == [2]
     np.testing.assert_allclose(grasps["point"][0], [-0.03, 0.0, 0.075])  # moved by the object's pose
-    np.testing.assert_allclose(grasps["wrist_pos"][0], RZ180 @ wrap_pose(0.03)[0] + [0.0, 0.0, 0.075])
+    np.testing.assert_allclose(grasps["wrist_pos"][0], RZ180 @ wrap_pose(0.03, OUT)[0] + [0.0, 0.0, 0.075])
     assert counts["pregrasp_table"] + counts["open_table"] + counts["grasp_table"] == 1
     assert counts["pregrasp_object"] + counts["open_object"] + counts["grasp_object"] == 1
     assert counts["grasps_in"] == 3 and counts["kept"] == 1 and counts["objects_without_grasps"] == 1
     assert points["kept"].tolist() == [0, 1, 0] and points["valid"].tolist() == [1, 1, 1]
-    assert 3 <= found.checks <= 7  # each grasp checked until its first hit
+    # each grasp checked until its first hit: the survivor at the three poses and every approach pose
+    survivor = 3 + 2 * len(_filter().sweep) - 1
+    assert 1 + 1 + survivor <= found.checks <= 1 + 3 + survivor
 
 
 def test_without_the_neighbour_both_side_grasps_stay() -> None:
-    found = collide_scene(_scene(block_x=0.35))
+    found = collide_scene(_scene(block_x=0.35 + OUT))
     assert sorted(found.grasps["candidate"]) == [4, 9] and found.counts["kept"] == 2
 
 
 def test_the_pre_grasp_back_off_is_what_the_neighbour_blocks() -> None:
     """At the wrist pose the open hand clears the neighbour; backed off 5 cm along the approach it does not."""
-    at_wrist = collide_scene(_scene(block_x=0.13), margin_m=0.0, pregrasp_m=0.0)
-    backed_off = collide_scene(_scene(block_x=0.13), margin_m=0.0, pregrasp_m=0.05)
+    at_wrist = collide_scene(_scene(block_x=0.13 + OUT), margin_m=0.0, pregrasp_m=0.0)
+    backed_off = collide_scene(_scene(block_x=0.13 + OUT), margin_m=0.0, pregrasp_m=0.05)
     assert 4 in at_wrist.grasps["candidate"] and 4 not in backed_off.grasps["candidate"]
     assert backed_off.counts["pregrasp_object"] == 1
 
 
 def test_margin_removes_a_near_miss() -> None:
     """Moving the neighbour out until the grasp is just free; a 1 cm margin then removes it again."""
-    x = next(x for x in np.arange(0.13, 0.40, 0.0025)
+    x = next(x for x in np.arange(0.13 + OUT, 0.40 + OUT, 0.0025)
              if 4 in collide_scene(_scene(x), margin_m=0.0).grasps["candidate"])
     assert 4 not in collide_scene(_scene(x), margin_m=0.01).grasps["candidate"]
+
+
+HAND_AT = np.array([0.0, 0.0, 0.5])  # the hand of the approach tests: palm frame = world frame moved up (no table)
+BEHIND_THUMB = (0.03, 0.065, 0.11)  # palm frame: between the palm's face (x = 0.01) and the open thumb, under it
+BESIDE_THUMB = (0.03, -0.015, 0.11)  # the same in front of the fingers, clear of the thumb
+PLATE = (0.03, 0.05, 0.04)  # m, the box's extents
+
+
+def _box(instance: int, centre: tuple[float, float, float], extents: tuple[float, float, float],
+         grasped: bool) -> PlacedObject:
+    """A box at ``centre`` in the palm frame of the hand at ``HAND_AT`` (palm +x = world +x, the approach); when
+    ``grasped``, its one grasp is the open medium wrap at that wrist pose."""
+    pose = np.eye(4)
+    pose[:3, 3] = HAND_AT + centre
+    open_ = HAND.couple(HAND.grasp_type("medium_wrap").open)
+    grasps = ObjectGrasps(
+        point_index_all=np.array([0]), type_index_all=np.array([WRAP]), points=np.zeros((1, 3)),
+        candidate=np.array([0]), point_index=np.array([0]), type_index=np.array([WRAP]), robust=np.ones(1, bool),
+        depth_m=np.zeros(1), point=np.zeros((1, 3)), wrist_pos=-np.asarray(centre)[None],
+        wrist_quat=np.array([[1.0, 0.0, 0.0, 0.0]]), wrist_rot=np.eye(3)[None], theta=open_[None])
+    box = trimesh.creation.box(extents=extents)
+    return PlacedObject(instance, f"box{instance}", pose, ConvexObject.from_parts([box.vertices]),
+                        grasps if grasped else None)
+
+
+def test_an_approach_sweeping_the_thumb_through_its_own_object_is_removed() -> None:
+    """The open hand at the wrist pose clears the box (it lies under the thumb); 5 cm back the box is in front of
+    the thumb, so the straight approach drives the thumb through its edge. In front of the fingers it is kept."""
+    box = _box(1, BEHIND_THUMB, PLATE, grasped=True)
+    at_wrist = SceneCollider(HAND, [(box.shapes, box.pose)], table_top_z=None)
+    open_ = HAND.couple(HAND.grasp_type("medium_wrap").open)
+    assert at_wrist.check(HAND_AT[None], np.array([[1.0, 0.0, 0.0, 0.0]]), open_).tolist() == [FREE]
+    under = collide_scene([box])
+    assert under.counts["kept"] == 0 and under.counts["approach_own"] == 1
+    assert sum(under.counts[r] for r in REMOVAL_REASONS) == 1
+    clear = collide_scene([_box(1, BESIDE_THUMB, PLATE, grasped=True)])
+    assert clear.counts["kept"] == 1 and clear.grasps["object_id"] == ["box1"]
+
+
+def test_a_neighbour_the_palm_sweeps_through_removes_the_grasp() -> None:
+    """A 1 cm cube 3 cm behind the palm's centre: 3 mm behind its back at the wrist pose, 3 mm in front of its
+    face at the pre-grasp pose (the palm is 3 cm thick, the approach 5 cm), so only the sweep meets it."""
+    scene = [_box(1, BESIDE_THUMB, PLATE, grasped=True), _box(2, (-0.03, -0.02, 0.05), (0.01, 0.01, 0.01), False)]
+    found = collide_scene(scene)
+    assert found.counts["kept"] == 0 and found.counts["approach_object"] == 1
+    ends_only = SceneGraspFilter(HAND, margin=0.002, pregrasp=0.05, approach_step=0.05, approach_tolerance=0.002)
+    assert ends_only(scene, (0.8, 0.8)).counts["kept"] == 1  # the pre-grasp and wrist poses alone keep it
 
 
 def test_a_re_centred_grasp_keeps_its_point_index_and_moves_its_point_and_depth() -> None:

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from graspforge.core.errors import InvalidInputError
 from graspforge.core.transforms import matrix_to_quat, quat_to_matrix
 from graspforge.hand import HandCollision, HandIndex, load_hand
 from graspforge.hand.scene_collision import FREE, OBJECT, TABLE, ConvexObject, SceneCollider, convex_shape
@@ -100,6 +101,21 @@ def test_margin_and_ignored_object() -> None:
     assert (ignored == FREE).all()
 
 
-def test_negative_margin_is_refused() -> None:
-    with pytest.raises(Exception, match="margin"):
-        SceneCollider(HAND, [], margin=-0.001)
+def test_a_negative_margin_hits_only_a_deeper_penetration() -> None:
+    """A block pressed ``depth`` into the palm's front face hits at margin 0, at margin -2 mm only when deeper than
+    2 mm; a margin that shrinks the thinnest primitive away is refused."""
+    palm = HAND.links[0].geoms[0]
+    face = palm.centre[0] + palm.half_size[0]
+    block = ConvexObject.from_parts([trimesh.creation.box(extents=(0.02, 0.04, 0.05)).vertices])
+    open_ = HAND.grasp_type("medium_wrap").open
+
+    def hit(depth: float, margin: float) -> int:
+        collider = SceneCollider(HAND, [(block, _pose((face + 0.01 - depth, -0.02, 0.045)))], table_top_z=None,
+                                 margin=margin)
+        return int(collider.check(np.zeros((1, 3)), np.array([[1.0, 0.0, 0.0, 0.0]]), open_)[0])
+
+    assert [hit(0.001, 0.0), hit(0.001, -0.002), hit(0.003, -0.002)] == [OBJECT, FREE, OBJECT]
+    assert hit(-0.001, 0.0) == FREE
+    thinnest = min(g.radius for link in HAND.links for g in link.geoms if g.type == "capsule")
+    with pytest.raises(InvalidInputError, match="margin"):
+        SceneCollider(HAND, [], margin=-thinnest)

@@ -11,7 +11,8 @@ three steps, each cheaper than the next:
 2. the table: each primitive's lowest point against the top surface, exactly and vectorised;
 3. the objects: each primitive's world AABB (grown by the margin) against each object's world
    AABB, vectorised; only the (configuration, primitive, object) triples whose boxes overlap go to
-   FCL's narrow phase (GJK on the primitive, grown by the margin, against the object's parts).
+   FCL's narrow phase (GJK on the primitive, grown by the margin, against the object's parts). A
+   negative margin shrinks the primitives: a configuration then hits only what it penetrates deeper.
 
 Primitives are the hand spec's capsules, boxes and spheres: the same geometry as MuJoCo's model
 and ``HandCollision`` (docs/hand.md).
@@ -40,14 +41,17 @@ from graspforge.hand.spec import GeomSpec, HandSpec
 
 FREE, TABLE, OBJECT = 0, 1, 2
 #: The checks in the order they run: the open hand at a pre-grasp pose backed off along the approach, the
-#: open hand at the wrist pose, the hand at its final θ. A removed grasp counts under the first that hit.
-POSES = ("pregrasp", "open", "grasp")
-#: Why a grasp was removed: ``<pose>_table`` or ``<pose>_object``, its first hit.
-REMOVAL_REASONS = tuple(f"{pose}_{hit}" for pose in POSES for hit in ("table", "object"))
+#: open hand at the wrist pose, the hand at its final θ, the open hand on its straight approach between the
+#: pre-grasp and the wrist pose. A removed grasp counts under the first that hit.
+POSES = ("pregrasp", "open", "grasp", "approach")
+#: Why a grasp was removed, its first hit: ``<pose>_table`` or ``<pose>_object`` (another object), or
+#: ``approach_own``: the approach sweeps the open hand through the grasp's own object.
+REMOVAL_REASONS = (*(f"{pose}_{hit}" for pose in POSES for hit in ("table", "object")), "approach_own")
 
 
 def _grown_geometry(g: GeomSpec, margin: float) -> fcl.CollisionGeometry:
-    """The fcl shape of a primitive grown by ``margin`` (exact for capsules and spheres)."""
+    """The fcl shape of a primitive grown by ``margin``, shrunk where it is negative (exact for capsules and
+    spheres)."""
     if g.type == "capsule":
         return fcl.Capsule(g.radius + margin, g.length)
     if g.type == "box":
@@ -62,6 +66,11 @@ def _half_extents(g: GeomSpec) -> np.ndarray:
     if g.type == "box":
         return np.asarray(g.half_size, dtype=float)
     return np.full(3, g.radius)
+
+
+def thinnest(hand: HandSpec) -> float:
+    """The smallest half extent of any of the hand's primitives, m (a capsule's or sphere's radius)."""
+    return min(float(np.min(_half_extents(g))) for link in hand.links for g in link.geoms)
 
 
 def _hull(points: np.ndarray) -> tuple[fcl.Convex, np.ndarray]:
@@ -101,14 +110,16 @@ class SceneCollider:
         objects: per scene object, its shapes (``ConvexObject``) and its pose ((4, 4) object frame → world).
         table_top_z: height of the table's top surface (m, world); None: no table.
         table_size_xy: full x, y extents of the table (centred on the z axis), m.
-        margin: clearance required from other objects (m); the table must not be penetrated.
+        margin: clearance required from other objects (m); negative: the depth to which the hand may
+            penetrate them. The table must not be penetrated.
     """
 
     def __init__(self, hand: HandSpec, objects: Sequence[tuple[ConvexObject, np.ndarray]], *,
                  table_top_z: float | None = 0.0, table_size_xy: tuple[float, float] = (np.inf, np.inf),
                  margin: float = 0.0) -> None:
-        if margin < 0:
-            raise InvalidInputError(f"collision margin must be >= 0 m, got {margin}")
+        if margin <= -thinnest(hand):
+            raise InvalidInputError(f"collision margin {margin} m shrinks the hand's thinnest primitive "
+                                    f"({thinnest(hand)} m) away")
         self.hand = hand
         geoms = [(li, g) for li, link in enumerate(hand.links) for g in link.geoms]
         self._link_of = np.array([li for li, _ in geoms])
@@ -136,7 +147,8 @@ class SceneCollider:
             manager.setup()
             self._managers.append(manager)
             world = shapes.vertices @ pose[:3, :3].T + pose[:3, 3]
-            boxes.append((world.min(axis=0) - margin, world.max(axis=0) + margin))
+            grow = max(margin, 0.0)
+            boxes.append((world.min(axis=0) - grow, world.max(axis=0) + grow))
         self._obj_lo = np.array([b[0] for b in boxes]).reshape(-1, 3)
         self._obj_hi = np.array([b[1] for b in boxes]).reshape(-1, 3)
         self.narrow_checks = 0  # FCL narrow-phase queries run (for the benchmark)
@@ -152,11 +164,13 @@ class SceneCollider:
         return frames[:, self._link_of] @ self._local
 
     def check(self, wrist_pos: np.ndarray, wrist_quat: np.ndarray, theta: np.ndarray,
-              ignore: np.ndarray | None = None) -> np.ndarray:
+              ignore: np.ndarray | None = None, only: np.ndarray | None = None) -> np.ndarray:
         """What each of N hand configurations hits: (N,) int8, ``FREE``, ``TABLE`` or ``OBJECT``.
 
         ``ignore``: (N,) int, per configuration the index of an object not to check (the grasped
-        object itself, whose contact simulate has judged), -1 for none. The table is checked first.
+        object itself, whose contact simulate has judged), -1 for none; ``only``: (N,) int, per
+        configuration the one object to check (the grasped object on the approach). The table is
+        checked first.
         """
         wrist_pos = np.asarray(wrist_pos, dtype=float).reshape(-1, 3)
         n = len(wrist_pos)
@@ -180,11 +194,14 @@ class SceneCollider:
         if not self.n_objects:
             return out
         centre, rot = t[..., :3, 3], t[..., :3, :3]  # (R, P, 3), (R, P, 3, 3)
-        reach = np.einsum("npij,pj->npi", np.abs(rot), self._half) + self.margin  # world AABB half extents
+        # world AABB half extents (they contain a shrunk primitive's, as every row of |rot| sums to >= 1)
+        reach = np.einsum("npij,pj->npi", np.abs(rot), self._half) + self.margin
         lo, hi = centre - reach, centre + reach
         overlap = ((lo[:, :, None, :] <= self._obj_hi[None, None])
                    & (hi[:, :, None, :] >= self._obj_lo[None, None])).all(-1)  # (R, P, K)
         overlap &= (np.arange(self.n_objects)[None, :] != ignore[rows, None])[:, None, :]
+        if only is not None:
+            overlap &= (np.arange(self.n_objects)[None, :] == np.asarray(only).reshape(n)[rows, None])[:, None, :]
         request = fcl.CollisionRequest()
         for r in np.flatnonzero(overlap.any(axis=(1, 2))):
             i = rows[r]
@@ -305,21 +322,32 @@ class SceneGraspFilter:
         hand: the hand spec.
         margin: clearance the hand keeps from the other objects, m (the table must not be penetrated).
         pregrasp: back-off of the pre-grasp pose along the approach axis (palm +x), m.
+        approach_step: largest spacing of the open-hand poses checked on the approach, m.
+        approach_tolerance: how deep the open hand may penetrate the grasped object on the approach, m.
     """
 
-    def __init__(self, hand: HandSpec, *, margin: float, pregrasp: float) -> None:
-        self.hand, self.margin, self.pregrasp = hand, margin, pregrasp
+    def __init__(self, hand: HandSpec, *, margin: float, pregrasp: float, approach_step: float,
+                 approach_tolerance: float) -> None:
+        if approach_step <= 0 or not 0 <= approach_tolerance < thinnest(hand):
+            raise InvalidInputError(f"approach step must be > 0 m and tolerance in [0, {thinnest(hand)}) m (the "
+                                    f"hand's thinnest primitive), got {approach_step} and {approach_tolerance}")
+        self.hand, self.margin, self.pregrasp, self.tolerance = hand, margin, pregrasp, approach_tolerance
         self.open_theta = np.array([hand.couple(g.open) for g in hand.grasp_types])  # (T, J) rad
+        n = int(np.ceil(pregrasp / approach_step - 1e-9)) if pregrasp > 0 else 0
+        #: back-offs of the approach's open-hand poses, m, from the pre-grasp's to the nearest the wrist pose
+        self.sweep = pregrasp * np.arange(n, 0, -1) / n if n else np.zeros(0)
 
     def __call__(self, objects: Sequence[PlacedObject], table_size_xy: tuple[float, float]) -> FilteredScene:
         """Filter the grasps of every object of one scene (table top at z = 0, centred on the z axis)."""
-        collider = SceneCollider(self.hand, [(o.shapes, o.pose) for o in objects], table_top_z=0.0,
-                                 table_size_xy=table_size_xy, margin=self.margin)
+        placed = [(o.shapes, o.pose) for o in objects]
+        collider = SceneCollider(self.hand, placed, table_top_z=0.0, table_size_xy=table_size_xy, margin=self.margin)
         moved = _merge([self._moved(k, o) for k, o in enumerate(objects) if o.grasps is not None])
         n_in = len(moved.get("candidate", []))
         alive = np.ones(n_in, dtype=bool)
         removed: Counter = Counter()
         checks = self._check(collider, moved, alive, removed) if n_in else 0
+        if len(self.sweep) and alive.any():
+            checks += self._check_approach(collider, self._own_collider(placed), moved, alive, removed)
         kept = {name: (values[alive] if isinstance(values, np.ndarray) else [v for v, a in zip(values, alive) if a])
                 for name, values in moved.items() if name not in ("k", "wrist_rot", "open_theta")}
         kept["grasp_type"] = [self.hand.grasp_types[int(t)].name for t in kept.get("type_index", [])]
@@ -352,7 +380,7 @@ class SceneGraspFilter:
                  "open": (moved["wrist_pos"], moved["open_theta"]),
                  "grasp": (moved["wrist_pos"], moved["theta"].astype(float))}
         checks = 0
-        for pose in POSES:
+        for pose in POSES[:3]:
             idx = np.flatnonzero(alive)
             if not len(idx):
                 break
@@ -363,6 +391,37 @@ class SceneGraspFilter:
             removed[f"{pose}_object"] += int(((hit != FREE) & (hit != TABLE)).sum())
             alive[idx[hit != FREE]] = False
         moved["wrist_quat"] = wrist_quat
+        return checks
+
+    def _own_collider(self, placed: list[tuple[ConvexObject, np.ndarray]]) -> SceneCollider:
+        """The scene's objects, the hand shrunk by the approach tolerance, no table: the grasped object on the
+        approach."""
+        return SceneCollider(self.hand, placed, table_top_z=None, margin=-self.tolerance)
+
+    def _check_approach(self, collider: SceneCollider, own: SceneCollider, moved: dict[str, Any],
+                        alive: np.ndarray, removed: Counter) -> int:
+        """Check the open hand of the surviving grasps on the approach, one batch per back-off of ``sweep``:
+        the poses strictly between the pre-grasp and the wrist pose against the table and the other objects
+        (``collider``), then every pose from the pre-grasp on against the grasped object (``own``); clear
+        ``alive``, count ``removed``; return the configurations checked."""
+        approach = moved["wrist_rot"][:, :, 0]
+        checks = 0
+        for against in ("others", "own"):
+            for back in (self.sweep[1:] if against == "others" else self.sweep):
+                idx = np.flatnonzero(alive)
+                if not len(idx):
+                    return checks
+                at = moved["wrist_pos"][idx] - back * approach[idx]
+                args = (at, moved["wrist_quat"][idx], moved["open_theta"][idx])
+                if against == "others":
+                    hit = collider.check(*args, ignore=moved["k"][idx])
+                    removed["approach_table"] += int((hit == TABLE).sum())
+                    removed["approach_object"] += int((hit == OBJECT).sum())
+                else:
+                    hit = own.check(*args, only=moved["k"][idx])
+                    removed["approach_own"] += int((hit != FREE).sum())
+                checks += len(idx)
+                alive[idx[hit != FREE]] = False
         return checks
 
 

@@ -64,12 +64,19 @@ class CollideConfig:
         "help": "Clearance the hand keeps from the other objects, m (the table must not be penetrated)."})
     pregrasp_m: float = field(default=0.05, metadata={
         "help": "Back-off of the pre-grasp pose along the approach axis, m."})
+    approach_step_m: float = field(default=0.005, metadata={
+        "help": "Largest spacing of the open-hand poses checked on the approach from the pre-grasp pose, m."})
+    approach_tolerance_m: float = field(default=0.002, metadata={
+        "help": "How deep the open hand may penetrate the grasped object on the approach, m (sample's "
+                "penetration_tolerance_m at the wrist pose)."})
     scenes_per_unit: int = field(default=16, metadata={
         "help": "Scenes per unit of work."})
 
     def __post_init__(self) -> None:
         if self.margin_m < 0 or self.pregrasp_m < 0:
             raise ValueError("margin_m and pregrasp_m must be >= 0")
+        if self.approach_step_m <= 0 or self.approach_tolerance_m < 0:
+            raise ValueError("approach_step_m must be > 0 and approach_tolerance_m >= 0")
         if self.scenes_per_unit < 1:
             raise ValueError(f"scenes_per_unit must be >= 1, got {self.scenes_per_unit}")
         if self.criterion is not None:
@@ -79,7 +86,7 @@ class CollideConfig:
 class CollideStage(Stage):
     name = "collide"
     schema_version = 1
-    code_version = 2
+    code_version = 3
     config_type = CollideConfig
     shardable = True
     _libraries: ClassVar[WorkerCache[SceneLibrary]] = WorkerCache()
@@ -110,6 +117,12 @@ class CollideStage(Stage):
         if candidates.hand_spec_sha256(spec.name) != sha256_file(spec):
             raise InvalidInputError(f"{candidates.ref}: sampled with another hand spec than {spec.name}")
         criterion_of(config, inputs)
+        self.grasp_filter(config)
+
+    def grasp_filter(self, config: CollideConfig) -> SceneGraspFilter:
+        """The filter of ``config`` (refuses an approach tolerance that shrinks a hand primitive away)."""
+        return SceneGraspFilter(load_hand(config.hand), margin=config.margin_m, pregrasp=config.pregrasp_m,
+                                approach_step=config.approach_step_m, approach_tolerance=config.approach_tolerance_m)
 
     def units(self, config: CollideConfig, inputs: Inputs) -> list[str]:
         n = len(ScenesReader(inputs["scenes"]).scene_ids())
@@ -130,7 +143,7 @@ class CollideStage(Stage):
                  out: Path) -> dict[str, Any]:
         library = self.library(config, inputs)
         ids = library.scenes.scene_ids()[int(unit) * config.scenes_per_unit:][: config.scenes_per_unit]
-        keep = SceneGraspFilter(load_hand(config.hand), margin=config.margin_m, pregrasp=config.pregrasp_m)
+        keep = self.grasp_filter(config)
         columns: dict[str, list[dict[str, Any]]] = {"grasps": [], "points": [], "scenes": []}
         totals: Counter = Counter(checks=0)
         for scene_id in ids:
