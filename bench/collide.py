@@ -5,8 +5,10 @@ of ``--objects`` train objects (``--points`` points x 3 depths x 4 rotations x 5
 simulation (``success`` and ``robust`` labels), and ``--scenes`` settled train scenes of
 ``--objects-per-scene`` of those objects. It then runs collide's own unit of work in this process,
 timing process CPU time (one core: a unit is single-threaded). A "check" is one hand configuration
-(pre-grasp, open or final hand of one scene grasp) against the whole scene. Target: >= 20,000
-checks/s/core (issue: the predecessor rebuilt a BVH per check).
+(pre-grasp, open or final hand of one scene grasp, or one pose of its approach) against the whole scene
+(on the approach, also against the grasped object). Target: >= 20,000 checks/s/core (issue: the
+predecessor rebuilt a BVH per check); scene grasps/s/core is the figure that compares across the
+checks' count per grasp.
 
 The stage figure depends on how many grasps a scene holds: the per-scene set-up (FCL shapes placed,
 one batch per pose) is paid once per scene. This bench's small grid gives a few hundred valid grasps
@@ -33,6 +35,7 @@ import scene_dataset  # bench/scene_dataset.py
 
 from graspforge.artifacts.candidates import CandidatesReader
 from graspforge.artifacts.objects import ObjectsReader
+from graspforge.artifacts.scene_grasps import REMOVAL_REASONS
 from graspforge.artifacts.scenes import ScenesReader
 from graspforge.core.transforms import matrix_to_quat, quat_to_matrix
 from graspforge.hand import load_hand
@@ -70,10 +73,11 @@ def main() -> None:
     print(f"{args.scenes} scenes x {n_objects} of {args.objects} objects, "
           f"{args.criterion} grasps: {grasps_in:,} scene grasps in, {kept:,} kept ({kept_pct:.1f} %)")
     print(f"checks          : {checks:,} hand configurations ({per_grasp:.2f} per scene grasp)")
-    print(f"throughput      : {rate:,.0f} checks/s/core ({cpu:.2f} s CPU, {wall:.2f} s wall; target >= 20,000)")
+    print(f"throughput      : {rate:,.0f} checks/s/core ({cpu:.2f} s CPU, {wall:.2f} s wall; target >= 20,000), "
+          f"{grasps_in / cpu:,.0f} scene grasps/s/core")
     print(f"paper projection: {paper_checks:.3g} checks = {paper_checks / rate / 3600:,.0f} core-hours "
           f"(5,000 scenes x 10 objects x {PAPER_VALID_PER_OBJECT:,.0f} valid grasps per object)")
-    removed = {k: sum(r.get(k, 0) for r in results) for k in results[0] if k.endswith(("_table", "_object"))}
+    removed = {k: sum(r.get(k, 0) for r in results) for k in REMOVAL_REASONS}
     print(f"removed         : {removed}")
     print(f"checks alone    : {dense_checks / dense_cpu:,.0f} checks/s/core ({dense_checks:,} configurations in "
           f"{dense_cpu:.2f} s CPU, one batch per scene; paper projection "

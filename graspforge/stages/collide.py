@@ -5,7 +5,8 @@ object library; the simulate run's ``candidates`` (grasp points, depths) are fou
 manifest. Per scene object, its valid grasps (the simulate run's ``valid_criterion`` unless
 ``criterion`` is given) go through ``graspforge.hand.scene_collision.SceneGraspFilter``: moved by the
 object's resting pose and checked against the other objects (grown by ``margin_m``) and the table at
-the pre-grasp, open and final hand. Units are blocks of scenes; a worker reads each object once for
+the pre-grasp, open and final hand, and along the open hand's straight approach (the grasped object
+too, within ``approach_tolerance_m``). Units are blocks of scenes; a worker reads each object once for
 all its units (``SceneLibrary``). Outputs and counts: ``graspforge.artifacts.scene_grasps`` and
 docs/collide.md.
 """
