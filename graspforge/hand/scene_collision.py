@@ -19,8 +19,8 @@ and ``HandCollision`` (docs/hand.md).
 
 ``SceneGraspFilter`` moves the simulated grasps of every object of a scene (``ObjectGrasps``, object
 frame) into the scene and keeps the collision-free ones (paper §IV-B): all the scene's grasps are
-checked together, one batch per pose of ``POSES``, each batch only with the grasps that survived the
-previous one. Units: metres, world frame, quaternions (w, x, y, z).
+checked together, one batch per pose of ``POSES`` (per sampled pose of the approach), each batch only
+with the grasps that survived the previous one. Units: metres, world frame, quaternions (w, x, y, z).
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ def _half_extents(g: GeomSpec) -> np.ndarray:
     return np.full(3, g.radius)
 
 
-def thinnest(hand: HandSpec) -> float:
+def _thinnest(hand: HandSpec) -> float:
     """The smallest half extent of any of the hand's primitives, m (a capsule's or sphere's radius)."""
     return min(float(np.min(_half_extents(g))) for link in hand.links for g in link.geoms)
 
@@ -117,9 +117,9 @@ class SceneCollider:
     def __init__(self, hand: HandSpec, objects: Sequence[tuple[ConvexObject, np.ndarray]], *,
                  table_top_z: float | None = 0.0, table_size_xy: tuple[float, float] = (np.inf, np.inf),
                  margin: float = 0.0) -> None:
-        if margin <= -thinnest(hand):
+        if margin <= -_thinnest(hand):
             raise InvalidInputError(f"collision margin {margin} m shrinks the hand's thinnest primitive "
-                                    f"({thinnest(hand)} m) away")
+                                    f"({_thinnest(hand)} m) away")
         self.hand = hand
         geoms = [(li, g) for li, link in enumerate(hand.links) for g in link.geoms]
         self._link_of = np.array([li for li, _ in geoms])
@@ -328,8 +328,8 @@ class SceneGraspFilter:
 
     def __init__(self, hand: HandSpec, *, margin: float, pregrasp: float, approach_step: float,
                  approach_tolerance: float) -> None:
-        if approach_step <= 0 or not 0 <= approach_tolerance < thinnest(hand):
-            raise InvalidInputError(f"approach step must be > 0 m and tolerance in [0, {thinnest(hand)}) m (the "
+        if approach_step <= 0 or not 0 <= approach_tolerance < _thinnest(hand):
+            raise InvalidInputError(f"approach step must be > 0 m and tolerance in [0, {_thinnest(hand)}) m (the "
                                     f"hand's thinnest primitive), got {approach_step} and {approach_tolerance}")
         self.hand, self.margin, self.pregrasp, self.tolerance = hand, margin, pregrasp, approach_tolerance
         self.open_theta = np.array([hand.couple(g.open) for g in hand.grasp_types])  # (T, J) rad
