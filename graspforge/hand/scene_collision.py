@@ -184,14 +184,25 @@ class SceneCollider:
             root[:, :3, :3], root[:, :3, 3], root[:, 3, 3] = quat_to_matrix(wrist_quat), wrist_pos, 1.0
             out[self._below_table(root[:, None] @ self._local[self._palm], self._palm).any(axis=1)] = TABLE
         rows = np.flatnonzero(out == FREE)
-        if not len(rows):
-            return out
-        t = self.primitive_transforms(wrist_pos[rows], wrist_quat[rows], theta[rows])  # (R, P, 4, 4)
+        if len(rows):
+            t = self.primitive_transforms(wrist_pos[rows], wrist_quat[rows], theta[rows])  # (R, P, 4, 4)
+            out[rows] = self.check_placed(t, ignore[rows], None if only is None else np.asarray(only).reshape(n)[rows])
+        return out
+
+    def check_placed(self, t: np.ndarray, ignore: np.ndarray | None = None,
+                     only: np.ndarray | None = None) -> np.ndarray:
+        """What each of N hands hits, given as every primitive's world transform ``t`` (N, P, 4, 4)
+        (``primitive_transforms``): (N,) int8, ``FREE``, ``TABLE`` or ``OBJECT``; ``ignore``, ``only`` as
+        in ``check``."""
+        n = len(t)
+        ignore = np.full(n, -1) if ignore is None else np.asarray(ignore).reshape(n)
+        out = np.zeros(n, dtype=np.int8)
+        rows = np.arange(n)
         if self.table_top_z is not None:
             below = self._below_table(t).any(axis=1)
-            out[rows[below]] = TABLE
+            out[below] = TABLE
             rows, t = rows[~below], t[~below]  # only configurations clear of the table go on
-        if not self.n_objects:
+        if not self.n_objects or not len(rows):
             return out
         centre, rot = t[..., :3, 3], t[..., :3, :3]  # (R, P, 3), (R, P, 3, 3)
         # world AABB half extents (they contain a shrunk primitive's, as every row of |rot| sums to >= 1)
@@ -403,25 +414,30 @@ class SceneGraspFilter:
         """Check the open hand of the surviving grasps on the approach, one batch per back-off of ``sweep``:
         the poses strictly between the pre-grasp and the wrist pose against the table and the other objects
         (``collider``), then every pose from the pre-grasp on against the grasped object (``own``); clear
-        ``alive``, count ``removed``; return the configurations checked."""
-        approach = moved["wrist_rot"][:, :, 0]
+        ``alive``, count ``removed``; return the configurations checked. The open hand's kinematics is
+        computed once, at the wrist pose: an approach pose only translates it."""
+        idx = np.flatnonzero(alive)
+        at_wrist = collider.primitive_transforms(moved["wrist_pos"][idx], moved["wrist_quat"][idx],
+                                                 moved["open_theta"][idx])  # (A, P, 4, 4)
+        approach = moved["wrist_rot"][idx, :, 0]  # (A, 3)
         checks = 0
         for against in ("others", "own"):
             for back in (self.sweep[1:] if against == "others" else self.sweep):
-                idx = np.flatnonzero(alive)
-                if not len(idx):
+                live = np.flatnonzero(alive[idx])
+                if not len(live):
                     return checks
-                at = moved["wrist_pos"][idx] - back * approach[idx]
-                args = (at, moved["wrist_quat"][idx], moved["open_theta"][idx])
+                t = at_wrist[live].copy()
+                t[..., :3, 3] -= back * approach[live, None, :]
+                k = moved["k"][idx[live]]
                 if against == "others":
-                    hit = collider.check(*args, ignore=moved["k"][idx])
+                    hit = collider.check_placed(t, ignore=k)
                     removed["approach_table"] += int((hit == TABLE).sum())
                     removed["approach_object"] += int((hit == OBJECT).sum())
                 else:
-                    hit = own.check(*args, only=moved["k"][idx])
+                    hit = own.check_placed(t, only=k)
                     removed["approach_own"] += int((hit != FREE).sum())
-                checks += len(idx)
-                alive[idx[hit != FREE]] = False
+                checks += len(live)
+                alive[idx[live[hit != FREE]]] = False
         return checks
 
 
