@@ -22,15 +22,8 @@ from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import ViewsReader
 from graspforge.core.errors import InvalidInputError
 from graspforge.core.transforms import matrix_to_quat, quat_to_matrix
-from graspforge.hand.scene_collision import (
-    FREE,
-    ConvexObject,
-    FilteredScene,
-    ObjectGrasps,
-    PlacedObject,
-    SceneCollider,
-    SceneGraspFilter,
-)
+from graspforge.hand.grasp_filter import FilteredScene, ObjectGrasps, PlacedObject, SceneGraspFilter
+from graspforge.hand.scene_collision import FREE, ConvexObject, SceneCollider
 from graspforge.orchestration.executors import LocalExecutor
 from graspforge.orchestration.runner import run_stage
 from graspforge.scene.labeling import NEGATIVE, POSITIVE, UNKNOWN, affordance_masks, denormalise_theta

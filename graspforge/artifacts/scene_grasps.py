@@ -16,12 +16,14 @@ World frame of the scene (metres, table top at z = 0); quaternions (w, x, y, z).
 from __future__ import annotations
 
 from functools import cached_property
+from typing import Any
 
+import numpy as np
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
 from graspforge.core.errors import ArtifactNotFoundError
-from graspforge.hand.scene_collision import REMOVAL_REASONS
+from graspforge.hand.grasp_filter import REMOVAL_REASONS
 
 SCENE_GRASPS_DIR = "scene_grasps"
 GRASP_POINTS_DIR = "grasp_points"
@@ -72,6 +74,24 @@ COLLIDE_SCENES_TABLE = versioned("collide_scenes", 2, [
     pa.field("kept", pa.int64(), nullable=False),
     *(pa.field(reason, pa.int64(), nullable=False) for reason in REMOVAL_REASONS),
 ])
+
+
+def scene_columns(parts: list[dict[str, Any]], schema: pa.Schema) -> dict[str, Any]:
+    """One table's columns (for ``write_table``) from per-scene column dicts (empty scenes left out); (n, k) arrays
+    become fixed-size list columns."""
+    parts = [p for p in parts if p.get("scene_id")]
+    out = {}
+    for f in schema:
+        values = [p[f.name] for p in parts]
+        if values and isinstance(values[0], np.ndarray):
+            values = np.concatenate(values)
+        else:
+            values = [v for part in values for v in part]
+        if hasattr(f.type, "list_size"):
+            flat = np.asarray(values, dtype=f.type.value_type.to_pandas_dtype()).reshape(-1)
+            values = pa.FixedSizeListArray.from_arrays(pa.array(flat, type=f.type.value_type), f.type.list_size)
+        out[f.name] = values
+    return out
 
 
 def table_file(folder: str, block: str) -> str:

@@ -3,7 +3,7 @@
 Inputs: a ``scene-build`` artifact (``scenes``) and a ``simulate`` artifact (``grasps``) of the same
 object library; the simulate run's ``candidates`` (grasp points, depths) are found through its
 manifest. Per scene object, its valid grasps (the simulate run's ``valid_criterion`` unless
-``criterion`` is given) go through ``graspforge.hand.scene_collision.SceneGraspFilter``: moved by the
+``criterion`` is given) go through ``graspforge.hand.grasp_filter.SceneGraspFilter``: moved by the
 object's resting pose and checked against the other objects (grown by ``margin_m``) and the table at
 the pre-grasp, open and final hand, and along the open hand's straight approach (the grasped object
 too, within ``approach_tolerance_m``). Units are blocks of scenes; a worker reads each object once for
@@ -20,7 +20,6 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-import pyarrow as pa
 import pyarrow.compute as pc
 
 from graspforge.artifacts.base import column_array, table_version, write_table
@@ -35,12 +34,14 @@ from graspforge.artifacts.scene_grasps import (
     REMOVAL_REASONS,
     SCENE_GRASPS_DIR,
     SCENE_GRASPS_TABLE,
+    scene_columns,
     table_file,
 )
 from graspforge.artifacts.scenes import ScenesReader
 from graspforge.core.errors import InvalidInputError
 from graspforge.hand import load_hand
-from graspforge.hand.scene_collision import ConvexObject, ObjectGrasps, PlacedObject, SceneGraspFilter
+from graspforge.hand.grasp_filter import ObjectGrasps, PlacedObject, SceneGraspFilter
+from graspforge.hand.scene_collision import ConvexObject
 from graspforge.scene.types import Scene
 from graspforge.stages.base import FinalizeResult, Inputs, Stage, WorkerCache, artifact_key, inherit_inputs
 from graspforge.store.workspace import UnitRecord, Workspace, sha256_file
@@ -159,7 +160,7 @@ class CollideStage(Stage):
         for folder, key, schema in ((SCENE_GRASPS_DIR, "grasps", SCENE_GRASPS_TABLE),
                                     (GRASP_POINTS_DIR, "points", GRASP_POINTS_TABLE),
                                     (COLLIDE_SCENES_DIR, "scenes", COLLIDE_SCENES_TABLE)):
-            write_table(out / table_file(folder, unit), _concat(columns[key], schema), schema)
+            write_table(out / table_file(folder, unit), scene_columns(columns[key], schema), schema)
         return {"scenes": len(ids), **totals}
 
     def library(self, config: CollideConfig, inputs: Inputs) -> SceneLibrary:
@@ -243,21 +244,3 @@ class SceneLibrary:
             raise InvalidInputError(f"{self.grasps.ref}: grasps of {object_id} are not in the candidates' order")
         return ObjectGrasps.from_simulated({name: column_array(cand, name) for name in cand.column_names}, valid,
                                            {name: column_array(sim, name) for name in sim.column_names})
-
-
-def _concat(parts: list[dict[str, Any]], schema: pa.Schema) -> dict[str, Any]:
-    """One table's columns from per-scene column dicts (empty scenes left out); (n, k) arrays become
-    fixed-size list columns."""
-    parts = [p for p in parts if p.get("scene_id")]
-    out = {}
-    for f in schema:
-        values = [p[f.name] for p in parts]
-        if values and isinstance(values[0], np.ndarray):
-            values = np.concatenate(values)
-        else:
-            values = [v for part in values for v in part]
-        if hasattr(f.type, "list_size"):
-            flat = np.asarray(values, dtype=f.type.value_type.to_pandas_dtype()).reshape(-1)
-            values = pa.FixedSizeListArray.from_arrays(pa.array(flat, type=f.type.value_type), f.type.list_size)
-        out[f.name] = values
-    return out
