@@ -3,9 +3,10 @@
 Inputs: a ``scene-build`` artifact (``scenes``) and a ``simulate`` artifact (``grasps``) of the same
 object library; the simulate run's ``candidates`` (grasp points, depths) are found through its
 manifest. Per scene object, its valid grasps (the simulate run's ``valid_criterion`` unless
-``criterion`` is given) go through ``graspforge.hand.scene_collision.SceneGraspFilter``: moved by the
+``criterion`` is given) go through ``graspforge.hand.grasp_filter.SceneGraspFilter``: moved by the
 object's resting pose and checked against the other objects (grown by ``margin_m``) and the table at
-the pre-grasp, open and final hand. Units are blocks of scenes; a worker reads each object once for
+the pre-grasp, open and final hand, and along the open hand's straight approach (the grasped object
+too, within ``approach_tolerance_m``). Units are blocks of scenes; a worker reads each object once for
 all its units (``SceneLibrary``). Outputs and counts: ``graspforge.artifacts.scene_grasps`` and
 docs/collide.md.
 """
@@ -19,7 +20,6 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-import pyarrow as pa
 import pyarrow.compute as pc
 
 from graspforge.artifacts.base import column_array, table_version, write_table
@@ -34,12 +34,14 @@ from graspforge.artifacts.scene_grasps import (
     REMOVAL_REASONS,
     SCENE_GRASPS_DIR,
     SCENE_GRASPS_TABLE,
+    scene_columns,
     table_file,
 )
 from graspforge.artifacts.scenes import ScenesReader
 from graspforge.core.errors import InvalidInputError
 from graspforge.hand import load_hand
-from graspforge.hand.scene_collision import ConvexObject, ObjectGrasps, PlacedObject, SceneGraspFilter
+from graspforge.hand.grasp_filter import ObjectGrasps, PlacedObject, SceneGraspFilter
+from graspforge.hand.scene_collision import ConvexObject
 from graspforge.scene.types import Scene
 from graspforge.stages.base import FinalizeResult, Inputs, Stage, WorkerCache, artifact_key, inherit_inputs
 from graspforge.store.workspace import UnitRecord, Workspace, sha256_file
@@ -64,12 +66,19 @@ class CollideConfig:
         "help": "Clearance the hand keeps from the other objects, m (the table must not be penetrated)."})
     pregrasp_m: float = field(default=0.05, metadata={
         "help": "Back-off of the pre-grasp pose along the approach axis, m."})
+    approach_step_m: float = field(default=0.005, metadata={
+        "help": "Largest spacing of the open-hand poses checked on the approach from the pre-grasp pose, m."})
+    approach_tolerance_m: float = field(default=0.002, metadata={
+        "help": "How deep the open hand may penetrate the grasped object on the approach, m (sample's "
+                "penetration_tolerance_m at the wrist pose)."})
     scenes_per_unit: int = field(default=16, metadata={
         "help": "Scenes per unit of work."})
 
     def __post_init__(self) -> None:
         if self.margin_m < 0 or self.pregrasp_m < 0:
             raise ValueError("margin_m and pregrasp_m must be >= 0")
+        if self.approach_step_m <= 0 or self.approach_tolerance_m < 0:
+            raise ValueError("approach_step_m must be > 0 and approach_tolerance_m >= 0")
         if self.scenes_per_unit < 1:
             raise ValueError(f"scenes_per_unit must be >= 1, got {self.scenes_per_unit}")
         if self.criterion is not None:
@@ -79,7 +88,7 @@ class CollideConfig:
 class CollideStage(Stage):
     name = "collide"
     schema_version = 1
-    code_version = 2
+    code_version = 3
     config_type = CollideConfig
     shardable = True
     _libraries: ClassVar[WorkerCache[SceneLibrary]] = WorkerCache()
@@ -110,6 +119,12 @@ class CollideStage(Stage):
         if candidates.hand_spec_sha256(spec.name) != sha256_file(spec):
             raise InvalidInputError(f"{candidates.ref}: sampled with another hand spec than {spec.name}")
         criterion_of(config, inputs)
+        self.grasp_filter(config)
+
+    def grasp_filter(self, config: CollideConfig) -> SceneGraspFilter:
+        """The filter of ``config`` (refuses an approach tolerance that shrinks a hand primitive away)."""
+        return SceneGraspFilter(load_hand(config.hand), margin=config.margin_m, pregrasp=config.pregrasp_m,
+                                approach_step=config.approach_step_m, approach_tolerance=config.approach_tolerance_m)
 
     def units(self, config: CollideConfig, inputs: Inputs) -> list[str]:
         n = len(ScenesReader(inputs["scenes"]).scene_ids())
@@ -130,7 +145,7 @@ class CollideStage(Stage):
                  out: Path) -> dict[str, Any]:
         library = self.library(config, inputs)
         ids = library.scenes.scene_ids()[int(unit) * config.scenes_per_unit:][: config.scenes_per_unit]
-        keep = SceneGraspFilter(load_hand(config.hand), margin=config.margin_m, pregrasp=config.pregrasp_m)
+        keep = self.grasp_filter(config)
         columns: dict[str, list[dict[str, Any]]] = {"grasps": [], "points": [], "scenes": []}
         totals: Counter = Counter(checks=0)
         for scene_id in ids:
@@ -145,7 +160,7 @@ class CollideStage(Stage):
         for folder, key, schema in ((SCENE_GRASPS_DIR, "grasps", SCENE_GRASPS_TABLE),
                                     (GRASP_POINTS_DIR, "points", GRASP_POINTS_TABLE),
                                     (COLLIDE_SCENES_DIR, "scenes", COLLIDE_SCENES_TABLE)):
-            write_table(out / table_file(folder, unit), _concat(columns[key], schema), schema)
+            write_table(out / table_file(folder, unit), scene_columns(columns[key], schema), schema)
         return {"scenes": len(ids), **totals}
 
     def library(self, config: CollideConfig, inputs: Inputs) -> SceneLibrary:
@@ -229,21 +244,3 @@ class SceneLibrary:
             raise InvalidInputError(f"{self.grasps.ref}: grasps of {object_id} are not in the candidates' order")
         return ObjectGrasps.from_simulated({name: column_array(cand, name) for name in cand.column_names}, valid,
                                            {name: column_array(sim, name) for name in sim.column_names})
-
-
-def _concat(parts: list[dict[str, Any]], schema: pa.Schema) -> dict[str, Any]:
-    """One table's columns from per-scene column dicts (empty scenes left out); (n, k) arrays become
-    fixed-size list columns."""
-    parts = [p for p in parts if p.get("scene_id")]
-    out = {}
-    for f in schema:
-        values = [p[f.name] for p in parts]
-        if values and isinstance(values[0], np.ndarray):
-            values = np.concatenate(values)
-        else:
-            values = [v for part in values for v in part]
-        if hasattr(f.type, "list_size"):
-            flat = np.asarray(values, dtype=f.type.value_type.to_pandas_dtype()).reshape(-1)
-            values = pa.FixedSizeListArray.from_arrays(pa.array(flat, type=f.type.value_type), f.type.list_size)
-        out[f.name] = values
-    return out
