@@ -212,3 +212,24 @@ def test_cells_predictor_approaches_against_the_estimated_normal():
     for g, n in zip(grasps, normals):
         approach = quat_to_matrix(g.wrist_quat)[:, 0]
         np.testing.assert_allclose(approach, -n, atol=1e-5)
+
+
+def test_seeds_rank_by_lift_not_by_a_type_base_rate():
+    torch.manual_seed(0)
+    config = dataclasses.replace(TINY, head="cells", depth_bins_m=(-0.01, 0.01), rotation_bins=6, n_types=2)
+    predictor = Predictor(GraspNet(config), GraspGeometry(load_hand("hit_dlr2")))
+    x = torch.from_numpy(tiny_view().points)
+    n = len(x)
+    graspness = torch.full((n, 2), 0.1)
+    graspness[:, 0] = 0.9  # type 0 is likely everywhere: its base rate
+    graspness[7] = torch.tensor([0.95, 0.6])  # the most graspable point (the first seed); there type 1 stands out
+    logit = torch.log(graspness / (1 - graspness))
+    out = {"objectness": torch.stack([torch.zeros(n), torch.full((n,), 5.0)], -1),
+           "graspness": torch.stack([torch.zeros_like(logit), logit], -1), "affordance": torch.zeros(n, 2),
+           "cells": torch.zeros(n, 2, config.n_cells), "residual": torch.zeros(n, 2, 6), "theta": torch.zeros(n, 2, 20)}
+    field = predictor.field_from_output(x, out, np.array([0.0, -0.5, 0.6]))
+    seeds = torch.nonzero(field.eligible[:, 0])[:, 0]
+    assert 7 in seeds.tolist()
+    best = int(field.graspness.flatten().where(field.eligible.flatten(), torch.tensor(-1.0)).argmax())
+    assert (best // 2, best % 2) == (7, 1)
+    assert float(field.graspness[field.eligible].max()) == 1.0

@@ -7,7 +7,9 @@ them by test-time optimisation of the contact and collision terms against the ob
 to the joint limits). The pose comes from the regression head's depth and quaternion, or, with the cells
 head (the seeded decoder), only at seed points: object points (objectness > ½) among the most graspable
 ``SEED_FRACTION``, spread by farthest-point sampling, each approached against its estimated surface normal
-at its most likely (depth, rotation) cell (``graspforge.model.cells``).
+at its most likely (depth, rotation) cell (``graspforge.model.cells``), and ranked by its lift: graspness
+times the cell's probability, divided by that type's mean over the view's seeds (so no type wins by its
+base rate), scaled to a maximum of 1.
 """
 
 from __future__ import annotations
@@ -187,7 +189,7 @@ class Predictor:
         tangents = estimate_tangents(cloud, seed_normals, viewpoint, seeds, tree=tree)
         approach = -torch.from_numpy(seed_normals).to(x).repeat_interleave(n_types, 0)
         tangent = torch.from_numpy(tangents).to(x).repeat_interleave(n_types, 0)
-        cell = out["cells"][rows].argmax(-1)  # (S, T)
+        cell_prob, cell = out["cells"][rows].softmax(-1).max(-1)  # (S, T)
         residual = out["residual"][rows].gather(-1, (cell % c.rotation_bins)[..., None])[..., 0]
         bins = torch.tensor(c.depth_bins_m, dtype=x.dtype, device=x.device)
         depth, quat = cell_to_pose(approach, cell.flatten(), residual.flatten(), bins, c.rotation_bins, tangent)
@@ -198,6 +200,10 @@ class Predictor:
         quats[rows] = quat.view(-1, n_types, 4)
         eligible = torch.zeros((n, n_types), dtype=torch.bool, device=x.device)
         eligible[rows] = True
+        graspness = graspness.clone()
+        seed_score = graspness[rows] * cell_prob  # P(graspable) × P(the chosen cell), (S, T)
+        lift = seed_score / seed_score.mean(0, keepdim=True).clamp_min(1e-6)  # each type against its own mean
+        graspness[rows] = lift / lift.max().clamp_min(1e-6)
         return GraspField(affordance=affordance, graspness=graspness, depth_m=depth_m, quat=quats,
                           theta=out["theta"], eligible=eligible)
 
