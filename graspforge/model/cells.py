@@ -75,6 +75,16 @@ def cell_to_pose(approach: torch.Tensor, cell: torch.Tensor, residual: torch.Ten
     return depth_bins[depth_index], quat
 
 
+def decode_cells(logits: torch.Tensor, residuals: torch.Tensor, approach: torch.Tensor, tangent: torch.Tensor,
+                 depth_bins: torch.Tensor, n_rotations: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Each row's most likely cell as a pose: cell logits (M, C), residuals (M, R), approaches and tangents
+    (M, 3) → (the cell's probability (M,), depth (M,) m, palm frame (M, 4) wxyz)."""
+    prob, cell = logits.softmax(-1).max(-1)
+    residual = residuals.gather(-1, (cell % n_rotations)[:, None])[:, 0]
+    depth, quat = cell_to_pose(approach, cell, residual, depth_bins, n_rotations, tangent)
+    return prob, depth, quat
+
+
 def rotation_angle(q1: torch.Tensor, q2: torch.Tensor) -> torch.Tensor:
     """(M,) rad between palm frames ``q1`` and ``q2`` (M, 4)."""
     dot = (q1 / q1.norm(dim=-1, keepdim=True) * q2 / q2.norm(dim=-1, keepdim=True)).sum(-1).abs().clamp(max=1.0)

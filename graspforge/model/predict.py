@@ -29,7 +29,7 @@ from scipy.spatial import cKDTree
 
 from graspforge.core.errors import IntegrityError, InvalidInputError
 from graspforge.hand import load_hand
-from graspforge.model.cells import cell_to_pose
+from graspforge.model.cells import decode_cells
 from graspforge.model.losses import GraspGeometry, LossWeights, NearestSearch
 from graspforge.model.net import GraspNet, NetConfig, centre_points
 from graspforge.model.normals import estimate_normals, estimate_tangents
@@ -189,10 +189,10 @@ class Predictor:
         tangents = estimate_tangents(cloud, seed_normals, viewpoint, seeds, tree=tree)
         approach = -torch.from_numpy(seed_normals).to(x).repeat_interleave(n_types, 0)
         tangent = torch.from_numpy(tangents).to(x).repeat_interleave(n_types, 0)
-        cell_prob, cell = out["cells"][rows].softmax(-1).max(-1)  # (S, T)
-        residual = out["residual"][rows].gather(-1, (cell % c.rotation_bins)[..., None])[..., 0]
         bins = torch.tensor(c.depth_bins_m, dtype=x.dtype, device=x.device)
-        depth, quat = cell_to_pose(approach, cell.flatten(), residual.flatten(), bins, c.rotation_bins, tangent)
+        cell_prob, depth, quat = decode_cells(out["cells"][rows].flatten(0, 1), out["residual"][rows].flatten(0, 1),
+                                              approach, tangent, bins, c.rotation_bins)
+        cell_prob = cell_prob.view(-1, n_types)  # (S, T)
         depth_m = torch.zeros((n, n_types), dtype=x.dtype, device=x.device)
         depth_m[rows] = depth.view(-1, n_types)
         quats = torch.zeros((n, n_types, 4), dtype=x.dtype, device=x.device)

@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from scipy.stats import rankdata
 
-from graspforge.model.cells import approach_angle, cell_to_pose, rotation_angle
+from graspforge.model.cells import approach_angle, decode_cells, rotation_angle
 from graspforge.model.losses import GraspGeometry, dense_graspness
 from graspforge.model.net import GraspNet, centre_points
 from graspforge.model.predict import Predictor
@@ -74,11 +74,10 @@ def _pose_errors(predictor: Predictor, batch: dict[str, torch.Tensor], b: int, v
     config = predictor.net.config
     if len(rows):
         if config.head == "cells":
-            normals = batch["normals"][b][rows]
-            cell = view["cells"][rows, types].argmax(-1)
-            residual = view["residual"][rows, types].gather(-1, (cell % config.rotation_bins)[:, None])[:, 0]
             bins = torch.tensor(config.depth_bins_m, dtype=x.dtype, device=x.device)
-            _, quat = cell_to_pose(-normals, cell, residual, bins, config.rotation_bins, batch["tangents"][b][rows])
+            _, _, quat = decode_cells(view["cells"][rows, types], view["residual"][rows, types],
+                                      -batch["normals"][b][rows], batch["tangents"][b][rows], bins,
+                                      config.rotation_bins)
         else:
             quat = view["quat"][rows, types]
         pooled["approach"].append(np.degrees(approach_angle(quat.double(), quat_t.double()).cpu().numpy()))
