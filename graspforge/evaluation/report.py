@@ -109,13 +109,18 @@ def table_iii(parallel: dict[str, Any], type_names: Sequence[str], paper: dict[s
     return lines
 
 
+def _section(title: str, intro: str, columns: tuple[str, ...]) -> list[str]:
+    """Markdown lines opening a section: its heading, an intro paragraph and a table's header rows."""
+    return ["", f"## {title}", "", intro, "", "| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+
+
 def table_iv(sequential: dict[str, Any], paper: dict[str, tuple]) -> list[str]:
     """Markdown lines: the sequential variants in the layout of the paper's Table IV (real robot)."""
-    lines = ["", "## Table IV layout (sequential protocol)", "",
-             "Per scene: the best grasp, the lifted object removed, the view re-rendered, predict again, until "
-             "the scene is clear or the consecutive failures stop it (docs/evaluate.md).", "",
-             "| method | SR % | CR % | SR(FG) % | CR(FG) % | attempts | scenes clear / failures / no grasp |",
-             "|---|---|---|---|---|---|---|"]
+    lines = _section("Table IV layout (sequential protocol)",
+                     "Per scene: the best grasp, the lifted object removed, the view re-rendered, predict again, "
+                     "until the scene is clear or the consecutive failures stop it (docs/evaluate.md).",
+                     ("method", "SR %", "CR %", "SR(FG) %", "CR(FG) %", "attempts",
+                      "scenes clear / failures / no grasp"))
     for label, m in sequential.items():
         st = m["stops"]
         lines.append(f"| {label} | {_pct(m['sr'])} | {_pct(m['cr'])} | {_pct(m['sr_fg'])} | {_pct(m['cr_fg'])} | "
@@ -130,12 +135,11 @@ def against_random(summary: dict[str, Any]) -> list[str]:
     compared = {k: m for k, m in summary.items() if "vs_random" in m}
     if not compared:
         return []
-    lines = ["", "## Against the random baseline (paired over scenes)", "",
-             "Each variant minus the random baseline of its protocol, on the same scenes: the 95 % interval "
-             "resamples the scenes once for both, and P(not better) is the share of resamples where the "
-             "variant does not beat random.", "",
-             "| variant | protocol | ΔSR (points) | P(not better) | ΔCR (points) | P(not better) |",
-             "|---|---|---|---|---|---|"]
+    lines = _section("Against the random baseline (paired over scenes)",
+                     "Each variant minus the random baseline of its protocol, on the same scenes: the 95 % interval "
+                     "resamples the scenes once for both, and P(not better) is the share of resamples where the "
+                     "variant does not beat random.",
+                     ("variant", "protocol", "ΔSR (points)", "P(not better)", "ΔCR (points)", "P(not better)"))
     for label, m in compared.items():
         d = m["vs_random"]
         cells = (delta_text(d["sr"]), p_text(d["sr"]), delta_text(d["cr"]), p_text(d["cr"]))
