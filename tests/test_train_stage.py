@@ -15,7 +15,7 @@ import pytest
 from conftest import subprocess_env, tiny_scene_pipeline
 from safetensors.numpy import load_file
 
-from graspforge.artifacts.model import ModelReader
+from graspforge.artifacts.model import CONFIG_FILE, ModelReader
 from graspforge.artifacts.views import ViewsReader
 from graspforge.orchestration.executors import LocalExecutor
 from graspforge.orchestration.runner import run_stage
@@ -102,18 +102,22 @@ def test_predict_command_reads_a_cloud_file(labelled: Workspace, tmp_path: Path)
     assert heavy.returncode == 3 and "--mu" in heavy.stderr and len(heavy.stderr.strip().splitlines()) == 1
 
 
-def test_predict_names_damaged_weights_and_exits_5(labelled: Workspace, tmp_path: Path) -> None:
+def test_predict_names_damaged_weights_or_config_and_exits_5(labelled: Workspace, tmp_path: Path) -> None:
     if not list(labelled.root.glob("train/*/manifest.json")):
         run_stage(TrainStage(), TrainConfig(**TINY), labelled, executor=LocalExecutor(1))
     shutil.copytree(labelled.root, tmp_path / "ws", ignore=shutil.ignore_patterns(".cache"))
-    weights = ModelReader(Workspace(tmp_path / "ws").resolve("train:latest")).weights_path
-    weights.write_bytes(weights.read_bytes()[:1000])
+    model = ModelReader(Workspace(tmp_path / "ws").resolve("train:latest"))
     np.save(tmp_path / "cloud.npy", np.random.default_rng(0).uniform(-0.1, 0.1, (500, 3)))
-    done = subprocess.run([sys.executable, "-m", "graspforge", "-w", str(tmp_path / "ws"), "predict", "train:latest",
-                           str(tmp_path / "cloud.npy")], env=subprocess_env(), capture_output=True, text=True)
-    assert done.returncode == 5, done.stderr
-    assert "weights.safetensors" in done.stderr and "graspforge artifacts audit" in done.stderr
-    assert "internal error" not in done.stderr and "Traceback" not in done.stderr
+    command = [sys.executable, "-m", "graspforge", "-w", str(tmp_path / "ws"), "predict", "train:latest",
+               str(tmp_path / "cloud.npy")]
+    for damaged in (model.weights_path, model.root / CONFIG_FILE):
+        intact = damaged.read_bytes()
+        damaged.write_bytes(intact[:len(intact) // 2])
+        done = subprocess.run(command, env=subprocess_env(), capture_output=True, text=True)
+        damaged.write_bytes(intact)
+        assert done.returncode == 5, done.stderr
+        assert damaged.name in done.stderr and "graspforge artifacts audit" in done.stderr
+        assert "internal error" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
 
 
 def test_a_killed_training_resumes_to_the_same_weights(labelled: Workspace, tmp_path: Path) -> None:

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned, write_table
-from graspforge.core.errors import InvalidInputError
+from graspforge.core.errors import IntegrityError
 from graspforge.model.terms import TERMS, VALIDATION_METRICS
 from graspforge.store.workspace import MEASUREMENTS_DIR, canonical_json
 
@@ -69,7 +69,8 @@ class ModelReader(ArtifactReader):
         try:
             return json.loads((self.root / CONFIG_FILE).read_text())
         except (OSError, json.JSONDecodeError) as exc:
-            raise InvalidInputError(f"{self.ref}: cannot read {CONFIG_FILE} ({exc})") from None
+            raise IntegrityError(f"{self.root / CONFIG_FILE}: the config of {self.ref} is damaged ({exc}); "
+                                 f"check the artifact with graspforge artifacts audit {self.ref}") from None
 
     @property
     def weights_path(self):
