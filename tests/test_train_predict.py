@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 import torch
 from test_train_model import TINY
 from train_scene import tiny_view
@@ -214,22 +215,25 @@ def test_cells_predictor_approaches_against_the_estimated_normal():
         np.testing.assert_allclose(approach, -n, atol=1e-5)
 
 
-def test_seeds_rank_by_lift_not_by_a_type_base_rate():
+def test_a_seed_scores_its_graspness_times_its_cells_probability():
+    """A likely point whose pose the cells leave open ranks below a less likely one with a sure cell."""
     torch.manual_seed(0)
     config = dataclasses.replace(TINY, head="cells", depth_bins_m=(-0.01, 0.01), rotation_bins=6, n_types=2)
     predictor = Predictor(GraspNet(config), GraspGeometry(load_hand("hit_dlr2")))
     x = torch.from_numpy(tiny_view().points)
     n = len(x)
     graspness = torch.full((n, 2), 0.1)
-    graspness[:, 0] = 0.9  # type 0 is likely everywhere: its base rate
-    graspness[7] = torch.tensor([0.95, 0.6])  # the most graspable point (the first seed); there type 1 stands out
+    graspness[7, 0], graspness[11, 1] = 0.95, 0.7  # point 7: more graspable, with every cell equally likely
+    cells = torch.zeros(n, 2, config.n_cells)
+    cells[11, 1, 3] = 20.0  # point 11: one sure cell
     logit = torch.log(graspness / (1 - graspness))
     out = {"objectness": torch.stack([torch.zeros(n), torch.full((n,), 5.0)], -1),
            "graspness": torch.stack([torch.zeros_like(logit), logit], -1), "affordance": torch.zeros(n, 2),
-           "cells": torch.zeros(n, 2, config.n_cells), "residual": torch.zeros(n, 2, 6), "theta": torch.zeros(n, 2, 20)}
+           "cells": cells, "residual": torch.zeros(n, 2, 6), "theta": torch.zeros(n, 2, 20)}
     field = predictor.field_from_output(x, out, np.array([0.0, -0.5, 0.6]))
     seeds = torch.nonzero(field.eligible[:, 0])[:, 0]
-    assert 7 in seeds.tolist()
+    assert {7, 11} <= set(seeds.tolist())
     best = int(field.graspness.flatten().where(field.eligible.flatten(), torch.tensor(-1.0)).argmax())
-    assert (best // 2, best % 2) == (7, 1)
-    assert float(field.graspness[field.eligible].max()) == 1.0
+    assert (best // 2, best % 2) == (11, 1)
+    assert float(field.graspness[7, 0]) == pytest.approx(0.95 / config.n_cells, rel=1e-5)
+    assert float(field.graspness[11, 1]) == pytest.approx(0.7, rel=1e-5)

@@ -7,9 +7,8 @@ them by test-time optimisation of the contact and collision terms against the ob
 to the joint limits). The pose comes from the regression head's depth and quaternion, or, with the cells
 head (the seeded decoder), only at seed points: object points (objectness > ½) among the most graspable
 ``SEED_FRACTION``, spread by farthest-point sampling, each approached against its estimated surface normal
-at its most likely (depth, rotation) cell (``graspforge.model.cells``), and ranked by its lift: graspness
-times the cell's probability, divided by that type's mean over the view's seeds (so no type wins by its
-base rate), scaled to a maximum of 1.
+at its most likely (depth, rotation) cell (``graspforge.model.cells``), and scored by graspness times the
+cell's probability: the chance that the point is graspable with this type and that this pose is its grasp.
 """
 
 from __future__ import annotations
@@ -201,9 +200,7 @@ class Predictor:
         eligible = torch.zeros((n, n_types), dtype=torch.bool, device=x.device)
         eligible[rows] = True
         graspness = graspness.clone()
-        seed_score = graspness[rows] * cell_prob  # P(graspable) × P(the chosen cell), (S, T)
-        lift = seed_score / seed_score.mean(0, keepdim=True).clamp_min(1e-6)  # each type against its own mean
-        graspness[rows] = lift / lift.max().clamp_min(1e-6)
+        graspness[rows] = graspness[rows] * cell_prob  # P(graspable) × P(the chosen cell), (S, T)
         return GraspField(affordance=affordance, graspness=graspness, depth_m=depth_m, quat=quats,
                           theta=out["theta"], eligible=eligible)
 

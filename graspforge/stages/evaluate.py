@@ -150,8 +150,8 @@ class EvaluateStage(Stage):
     schema_version = EvaluationReader.schema_version
     config_type = EvaluateConfig
     shardable = True
-    #: 12: execution.wrist (rigid: simulate's hand, the lift in its frame), the ``approach`` failure reason.
-    code_version = 12
+    #: 13: the model's seeds scored by graspness × the chosen cell's probability (``graspforge.model.predict``).
+    code_version = 13
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
         # a pipeline's optional inputs (views, labels, model) name the config's references too: they switch methods on
