@@ -24,8 +24,8 @@ steps:
   - stage: scene-build
     inputs: {objects: objects}
     params:
-      train_scenes: 100
-      test_scenes: 8
+      train_scenes: 300     # 540 training + 60 validation views: 3x the data of 100 scenes, ~3x the train step
+      test_scenes: 16       # the first 8 are the 8 of a 100 + 8 build (a scene derives from its index only)
       objects_per_scene: 4
       object_ids: [ball_000, ball_001, ball_002, can_000, can_001, can_002, cup_000, cup_001, cup_002,
                    toy_000, toy_001, toy_002, box_000, box_001, mug_001, mug_002, bottle_000, jar_000,
@@ -46,10 +46,10 @@ steps:
     inputs: {render: render, collide: collide}
     params:
       scenes_per_unit: 8
-  - stage: train                 # 8-45 minutes on 2 CPU cores, free to contended (BENCHMARKS.md "cpu-mini")
+  - stage: train                 # about 35-40 minutes on 2 CPU cores (BENCHMARKS.md "cpu-mini")
     inputs: {labels: label}
     params:
-      epochs: 10
+      epochs: 12
       batch_size: 4
       lr_halve_every: 4
       num_points: 8192
