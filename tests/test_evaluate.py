@@ -92,6 +92,9 @@ def test_the_artifact_holds_every_attempt_a_summary_and_a_report(evaluation) -> 
     assert list((evaluation.path / "report").glob("*_good0.png")) or list((evaluation.path / "report").glob(
         "*_failed0.png"))
     assert json.loads((evaluation.path / "summary.json").read_text()) == reader.summary
+    # attempt slots: 3 objects x (2 per object x 3 parallel variants + 3 max failures x 2 sequential ones)
+    assert evaluation.manifest["work_item"] == "attempt slot" and evaluation.manifest["work_items"] == 36
+    assert 0 < attempts.num_rows <= 36
 
 
 def test_random_grasps_lie_on_the_observed_points_of_their_object(ws: Workspace, evaluation) -> None:

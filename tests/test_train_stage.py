@@ -58,6 +58,7 @@ def test_train_writes_a_model_the_predictor_loads(labelled: Workspace) -> None:
     model = run_stage(TrainStage(), TrainConfig(**TINY), labelled, executor=LocalExecutor(1)).artifact
     reader = ModelReader(model)
     assert model.counts["train_views"] == 2 and model.counts["val_views"] == 1  # 3 scenes, split by scene
+    assert model.manifest["work_items"] == 2 * 2 and model.manifest["work_item"] == "view pass"  # epochs x views
     steps, epochs = reader.steps(), reader.epochs()
     assert steps.num_rows == 2 and epochs.num_rows == 2  # one batch of the 2 training views per epoch
     seconds = reader.epoch_seconds()  # measured, apart from the results

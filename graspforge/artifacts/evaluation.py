@@ -16,6 +16,7 @@ import json
 from functools import cached_property
 from typing import Any
 
+import numpy as np
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
@@ -127,3 +128,15 @@ class EvaluationReader(ArtifactReader):
     def _concat(self, folder: str, schema: pa.Schema) -> pa.Table:
         parts = [read_table(self.root / rel, schema, ref=self.ref) for rel in self.files(f"{folder}/", ".parquet")]
         return pa.concat_tables(parts) if parts else schema.empty_table()
+
+
+def columns(rows: list[dict[str, Any]], schema: pa.Schema) -> dict[str, Any]:
+    """``write_table``'s columns of ``schema`` from ``rows`` (dicts by field name; vectors as float32 lists)."""
+    out = {}
+    for f in schema:
+        values = [r[f.name] for r in rows]
+        if hasattr(f.type, "list_size"):
+            flat = np.asarray(values, dtype=np.float32).reshape(-1)
+            values = pa.FixedSizeListArray.from_arrays(pa.array(flat, type=pa.float32()), f.type.list_size)
+        out[f.name] = values
+    return out

@@ -1,4 +1,5 @@
-"""The evaluate stage's inputs: checked against each other before any work, and opened per scene."""
+"""The evaluate stage's inputs: checked against each other before any work, opened per scene, and the work
+they are (attempt slots)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import ViewsReader
 from graspforge.core.errors import InvalidInputError
 from graspforge.evaluation.scene_run import SceneInputs
-from graspforge.stages.base import Inputs
+from graspforge.stages.base import Inputs, SceneCounts
 
 
 def check_inputs(config: Any, inputs: Inputs) -> None:
@@ -74,3 +75,22 @@ def open_scene_run(config: Any, inputs: Inputs, scene_id: str, seed: Any, out: A
     from graspforge.hand import load_hand
 
     return SceneRun(load_hand(config.hand), scene_inputs(config, inputs, scene_id), config.run_settings(), seed, out)
+
+
+def attempt_slots(config: Any, n_objects: int) -> int:
+    """The most attempts the stage config's variants make on a scene of ``n_objects``: ``per_object`` per
+    object in the parallel protocol, ``max_failures`` per object (one round each) in the sequential one."""
+    return n_objects * sum(config.per_object if v.protocol == "parallel" else config.max_failures
+                           for v in config.variants())
+
+
+def scene_attempt_slots(config: Any, inputs: Inputs, scene_ids: list[str]) -> int:
+    """Attempt slots of the scenes ``scene_ids``, each with its own objects."""
+    scenes = ScenesReader(inputs["scenes"])
+    return sum(attempt_slots(config, len(scenes.scene(s).objects)) for s in scene_ids)
+
+
+def planned_attempt_slots(config: Any, scenes: SceneCounts) -> tuple[int, int]:
+    """(scenes of the config's split, their attempt slots) of planned scenes not built yet."""
+    n = scenes.per_split.get(config.split, 0)
+    return n, n * attempt_slots(config, scenes.objects_per_scene)

@@ -32,6 +32,7 @@ from graspforge.core.errors import GraspforgeError, InvalidInputError
 from graspforge.orchestration.executors import Executor
 from graspforge.orchestration.runner import Plan, RunResult, check_references, plan_stage, run_stage
 from graspforge.stages import STAGES, get_stage
+from graspforge.stages.base import WorkEstimate
 from graspforge.store.workspace import Workspace
 
 
@@ -205,19 +206,21 @@ def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | 
         pipeline.step(name)
     selected = select_steps(pipeline, from_step=from_step, until=until)
     ids = upstream_ids(pipeline, selected[0], workspace)
-    estimates: dict[str, tuple[int, int]] = {}  # step name -> (units, work items) still to do
+    estimates: dict[str, WorkEstimate] = {}  # step name -> units, work items still to do, scenes behind it
     out: list[StepPlan] = []
     for step in selected:
         rate, source = step_rate(workspace, step.stage)
+        stage = get_stage(step.stage)
+        upstream = {n: estimates[s] for n, s in step.inputs.items() if s in estimates}
+        scenes = stage.scene_counts(step.config) or next((e.scenes for e in upstream.values() if e.scenes), None)
         try:
             plan = plan_step(step, workspace, ids)
         except GraspforgeError:
-            upstream = {n: estimates[s] for n, s in step.inputs.items() if s in estimates}
-            guess = get_stage(step.stage).estimate_work(step.config, upstream) if upstream else None
+            guess = stage.estimate_work(step.config, upstream) if upstream else None
             if guess is None:
                 out.append(StepPlan(step, StepState.WAITS))
                 continue
-            estimates[step.name] = guess
+            estimates[step.name] = WorkEstimate(guess[0], guess[1], scenes)
             out.append(StepPlan(step, StepState.WAITS, units_todo=guess[0], units_total=guess[0],
                                 work_items=guess[1], estimated=True, seconds_per_item=rate, rate_source=source))
             continue
@@ -228,7 +231,8 @@ def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | 
         todo = [u for u in plan.units if u not in staged] if state is StepState.TO_RUN else []
         items = plan.stage.work_items(plan.config, plan.inputs, todo) if todo else 0
         all_items = plan.stage.work_items(plan.config, plan.inputs, plan.units)
-        estimates[step.name] = (len(plan.units), all_items) if state is StepState.TO_RUN else (0, 0)
+        units_left, items_left = (len(plan.units), all_items) if state is StepState.TO_RUN else (0, 0)
+        estimates[step.name] = WorkEstimate(units_left, items_left, scenes)
         out.append(StepPlan(step, state, plan.artifact_id, len(todo), len(plan.units), items,
                             seconds_per_item=rate, rate_source=source))
     for line in describe_rates(out):
@@ -237,8 +241,11 @@ def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | 
 
 
 def seconds_per_item(workspace: Workspace, stage: str) -> float | None:
-    """Core-seconds per work item measured by the newest run of ``stage`` (None: no measured run yet)."""
-    past = [a for a in workspace.artifacts(stage) if a.manifest.get("unit_seconds") and a.manifest.get("work_items")]
+    """Core-seconds per work item measured by the newest run of ``stage`` that counted the stage's current
+    ``work_item`` (None: no such run yet)."""
+    item = get_stage(stage).work_item
+    past = [a for a in workspace.artifacts(stage) if a.manifest.get("unit_seconds") and a.manifest.get("work_items")
+            and a.manifest.get("work_item") == item]
     if not past:
         return None
     m = past[-1].manifest
@@ -259,6 +266,7 @@ class ReferenceRate:
     date: str
     commit: str
     command: str
+    measured_at: str = ""  # the configuration the rate was measured at, where the rate depends on it
 
 
 @dataclass
@@ -294,6 +302,8 @@ def describe_rates(plans: list[StepPlan]) -> list[str]:
     for p in plans:
         if p.rate_source == "reference":
             r = references[p.step.stage]
-            lines.append(f"rate of {p.step.name}: shipped reference {1 / r.seconds_per_item:,.3g} {r.item}s/s/core "
-                         f"({r.machine}; {r.date}, commit {r.commit}: {r.command})")
+            at = f", at {r.measured_at}" if r.measured_at else ""
+            items = r.item + ("es" if r.item.endswith("s") else "s")
+            lines.append(f"rate of {p.step.name}: shipped reference {1 / r.seconds_per_item:,.3g} {items}/s/core "
+                         f"({r.machine}; {r.date}, commit {r.commit}: {r.command}{at})")
     return lines

@@ -51,17 +51,25 @@ rates:
     date: "2026-12-13"
     commit: "5920886"
     command: python bench/label.py --objects 6 --points 64 --scenes 2
+  # 722 s process CPU (2 torch threads; 478.5 s wall) of cpu-mini's from-scratch train step over
+  # 10 epochs x 180 training views = 1,800 view passes; its 20 validation views' forward passes each
+  # epoch are in the figure. Measured at cpu-mini's network: it grows with points and width.
   - stage: train
-    seconds_per_item: 528.0         # one model of pipelines/cpu-mini.yaml: 10 epochs, 450 steps, process CPU
-    item: model
-    machine: 2 cores, 24 GiB, no GPU
-    date: "2026-12-14"
-    commit: "1d4ee57"
-    command: graspforge run pipelines/cpu-mini.yaml
+    seconds_per_item: 0.4011
+    item: view pass
+    measured_at: "8,192 points, width 0.5, centres 512/128/32/8, batch 4, 2 grasps per view, cpu"
+    machine: 2 cores, 24 GiB, no GPU (quiet)
+    date: "2026-12-23"
+    commit: "8b8c08b"
+    command: graspforge run pipelines/cpu-mini.yaml -j 2 (train:435abd7c, empty workspace)
+  # 283.9 s summed unit seconds (each a worker's wall, 2 workers) of cpu-mini's from-scratch evaluate over its 576 attempt slots:
+  # 8 test scenes x 4 objects x 2 per object x 9 parallel variants (oracle, labels, random, model at
+  # 3 mu x with/without optimisation); 460 attempts ran.
   - stage: evaluate
-    seconds_per_item: 27.6          # pipelines/cpu-mini.yaml: 8 test scenes, 475 attempts, 110.4 s wall on 2 cores
-    item: scene
-    machine: 2 cores, 24 GiB, no GPU
-    date: "2026-12-14"
-    commit: "1d4ee57"
-    command: graspforge run pipelines/cpu-mini.yaml
+    seconds_per_item: 0.4929
+    item: attempt slot
+    measured_at: "cpu-mini's model (8,192 points, width 0.5), top_k 50, execute_theta false"
+    machine: 2 cores, 24 GiB, no GPU (quiet)
+    date: "2026-12-23"
+    commit: "8b8c08b"
+    command: graspforge run pipelines/cpu-mini.yaml -j 2 (evaluate:79b0fcdb, empty workspace)

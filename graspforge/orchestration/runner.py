@@ -345,6 +345,7 @@ def commit_artifact(plan: Plan, workspace: Workspace, *, started: float | None =
             units=len(plan.units),
             unit_seconds=unit_seconds,
             work_items=stage.work_items(plan.config, plan.inputs, plan.units),
+            work_item=stage.work_item,
             started=started if started is not None else time.time(),
         )
         return workspace.publish(staging, manifest, replace=replace)

@@ -15,7 +15,7 @@ from collections import OrderedDict
 from collections.abc import Callable, Hashable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, ClassVar, Generic, TypeVar
+from typing import Any, ClassVar, Generic, NamedTuple, TypeVar
 
 import numpy as np
 
@@ -24,6 +24,31 @@ from graspforge.store.workspace import Artifact, UnitRecord, Workspace
 
 Inputs = dict[str, Artifact]
 V = TypeVar("V")
+
+
+@dataclass(frozen=True)
+class SceneCounts:
+    """The scenes a planned artifact's data stands on: scenes per split and objects per scene."""
+
+    per_split: dict[str, int]
+    objects_per_scene: int
+
+    @property
+    def total(self) -> int:
+        return sum(self.per_split.values())
+
+
+class WorkEstimate(NamedTuple):
+    """A planned run's units and work items (``Stage.work_items``' item), and the scenes its data stands on
+    (None: no scenes upstream, or not told)."""
+
+    units: int
+    items: int
+    scenes: SceneCounts | None = None
+
+
+#: ``Stage.estimate_work``'s inputs: the estimate of each input by input name.
+Upstream = dict[str, WorkEstimate]
 
 
 class Stage(ABC):
@@ -37,6 +62,8 @@ class Stage(ABC):
     #: Bumped when the stage's code changes what it writes for the same parameters (e.g. a
     #: generator or protocol change); part of the artifact id, unlike the package version.
     code_version: ClassVar[int] = 1
+    #: What ``work_items`` counts (a manifest records it; a measured rate is per this item).
+    work_item: ClassVar[str] = "unit"
 
     def bind(self, config: Any, workspace: Workspace, input_ids: dict[str, str]) -> Any:
         """Fill workspace-dependent defaults that do not change content (e.g. cache folders).
@@ -86,9 +113,14 @@ class Stage(ABC):
         """
         return len(units)
 
-    def estimate_work(self, config: Any, upstream: dict[str, tuple[int, int]]) -> tuple[int, int] | None:
-        """(units, work items) of a run whose inputs are not built yet, from its inputs' own
-        (units, work items) by input name; None when it cannot be told (used by ``run --dry-run``)."""
+    def estimate_work(self, config: Any, upstream: Upstream) -> tuple[int, int] | None:
+        """(units, work items) of a run whose inputs are not built yet, from its inputs' own estimates by
+        input name; None when it cannot be told (used by ``run --dry-run``)."""
+        return None
+
+    def scene_counts(self, config: Any) -> SceneCounts | None:
+        """The scenes this stage makes, from its config alone (None: it makes none; ``run --dry-run``
+        hands them to the estimates downstream)."""
         return None
 
     def verdict(self, config: Any, manifest: dict[str, Any], workspace: Workspace) -> None:

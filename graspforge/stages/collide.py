@@ -43,7 +43,7 @@ from graspforge.hand import load_hand
 from graspforge.hand.grasp_filter import ObjectGrasps, PlacedObject, SceneGraspFilter
 from graspforge.hand.scene_collision import ConvexObject
 from graspforge.scene.types import Scene
-from graspforge.stages.base import FinalizeResult, Inputs, Stage, WorkerCache, artifact_key, inherit_inputs
+from graspforge.stages.base import FinalizeResult, Inputs, Stage, Upstream, WorkerCache, artifact_key, inherit_inputs
 from graspforge.store.workspace import UnitRecord, Workspace, sha256_file
 
 
@@ -87,6 +87,7 @@ class CollideConfig:
 
 class CollideStage(Stage):
     name = "collide"
+    work_item = "scene"
     schema_version = 1
     code_version = 3
     config_type = CollideConfig
@@ -135,10 +136,10 @@ class CollideStage(Stage):
         n = len(ScenesReader(inputs["scenes"]).scene_ids())
         return sum(min(config.scenes_per_unit, n - int(u) * config.scenes_per_unit) for u in units)
 
-    def estimate_work(self, config: CollideConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int] | None:
+    def estimate_work(self, config: CollideConfig, upstream: Upstream) -> tuple[int, int] | None:
         if "scenes" not in upstream:
             return None
-        scenes = upstream["scenes"][1]
+        scenes = upstream["scenes"].items
         return math.ceil(scenes / config.scenes_per_unit), scenes
 
     def run_unit(self, config: CollideConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,

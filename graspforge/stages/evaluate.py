@@ -33,11 +33,13 @@ from graspforge.artifacts.evaluation import (
     TIMINGS_FILE,
     TIMINGS_TABLE,
     EvaluationReader,
+    columns,
 )
 from graspforge.artifacts.scene_grasps import SceneGraspsReader
 from graspforge.artifacts.scenes import ScenesReader
 from graspforge.core.config import identity_dict
 from graspforge.core.errors import InvalidInputError, RegressionError
+from graspforge.evaluation.inputs import planned_attempt_slots, scene_attempt_slots
 from graspforge.evaluation.methods import METHODS
 from graspforge.evaluation.report import write_report
 from graspforge.evaluation.scene_run import RunSettings, Variant
@@ -46,7 +48,7 @@ from graspforge.evaluation.tables import headline_table, summary_tables
 from graspforge.hand import load_hand
 from graspforge.sim import Protocol
 from graspforge.sim.execute import Execution
-from graspforge.stages.base import FinalizeResult, Inputs, Stage, inherit_inputs
+from graspforge.stages.base import FinalizeResult, Inputs, Stage, Upstream, inherit_inputs
 from graspforge.store import tracking
 from graspforge.store.workspace import UnitRecord, Workspace
 
@@ -147,6 +149,7 @@ class EvaluateStage(Stage):
     """Evaluate oracle, labels, random and the model on the test scenes in MuJoCo: SR, CR, Int, TC."""
 
     name = "evaluate"
+    work_item = "attempt slot"
     schema_version = EvaluationReader.schema_version
     config_type = EvaluateConfig
     shardable = True
@@ -181,6 +184,16 @@ class EvaluateStage(Stage):
             raise InvalidInputError(f"{inputs['scenes'].ref}: no {config.split} scene that {inputs['grasps'].ref} "
                                     "holds")
 
+    def work_items(self, config: EvaluateConfig, inputs: Inputs, units: list[str]) -> int:
+        """Attempt slots of the scenes ``units`` (fewer attempts run where a method proposes fewer grasps)."""
+        return scene_attempt_slots(config, inputs, units)
+
+    def estimate_work(self, config: EvaluateConfig, upstream: Upstream) -> tuple[int, int] | None:
+        """The ``split``'s scenes upstream and their attempt slots; the pipeline's inputs switch methods on."""
+        named = dataclasses.replace(config, **{name: name for name, _ in OPTIONAL_INPUTS if name in upstream})
+        scenes = next((e.scenes for e in upstream.values() if e.scenes is not None), None)
+        return None if scenes is None else planned_attempt_slots(named, scenes)
+
     def units(self, config: EvaluateConfig, inputs: Inputs) -> list[str]:
         collided = set(SceneGraspsReader(inputs["grasps"]).scene_ids())
         return [s for s in ScenesReader(inputs["scenes"]).scene_ids(config.split) if s in collided]
@@ -196,7 +209,7 @@ class EvaluateStage(Stage):
         for folder, rows, schema in ((ATTEMPTS_DIR, run.rows, ATTEMPTS_TABLE),
                                      (SCENE_RUNS_DIR, run.scene_runs, SCENE_RUNS_TABLE),
                                      (TIMINGS_DIR, run.timings, TIMINGS_TABLE)):
-            write_table(out / folder / f"{unit}.parquet", _columns(rows, schema), schema)
+            write_table(out / folder / f"{unit}.parquet", columns(rows, schema), schema)
         return {"scenes": 1, "attempts": len(run.rows), "successes": int(sum(r["success"] for r in run.rows))}
 
     def finalize(self, config: EvaluateConfig, inputs: Inputs, units: dict[str, UnitRecord],
@@ -235,14 +248,3 @@ class EvaluateStage(Stage):
         lines = gate(manifest["summary"]["variants"], reference["summary"]["variants"], config.max_drop)
         if lines:
             raise RegressionError(f"evaluate: regressed against {config.compare}: " + "; ".join(lines))
-
-
-def _columns(rows: list[dict[str, Any]], schema: pa.Schema) -> dict[str, Any]:
-    out = {}
-    for f in schema:
-        values = [r[f.name] for r in rows]
-        if hasattr(f.type, "list_size"):
-            flat = np.asarray(values, dtype=np.float32).reshape(-1)
-            values = pa.FixedSizeListArray.from_arrays(pa.array(flat, type=pa.float32()), f.type.list_size)
-        out[f.name] = values
-    return out

@@ -39,7 +39,7 @@ from graspforge.scene.labeling import (
     affordance_masks,
 )
 from graspforge.scene.types import Scene
-from graspforge.stages.base import FinalizeResult, Inputs, Stage, WorkerCache, artifact_key, inherit_inputs
+from graspforge.stages.base import FinalizeResult, Inputs, Stage, Upstream, WorkerCache, artifact_key, inherit_inputs
 from graspforge.store.workspace import UnitRecord, Workspace
 
 
@@ -69,6 +69,7 @@ class LabelConfig:
 
 class LabelStage(Stage):
     name = "label"
+    work_item = "view"
     schema_version = 1
     config_type = LabelConfig
     shardable = True
@@ -109,10 +110,10 @@ class LabelStage(Stage):
         opened = self.opened(inputs)
         return sum(len(opened.scene_views[s]) for u in units for s in opened.unit_scenes(u, config.scenes_per_unit))
 
-    def estimate_work(self, config: LabelConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int] | None:
+    def estimate_work(self, config: LabelConfig, upstream: Upstream) -> tuple[int, int] | None:
         if "render" not in upstream or "collide" not in upstream:
             return None
-        scenes, views = upstream["collide"][1], upstream["render"][1]  # collide's work items are scenes
+        scenes, views = upstream["collide"].items, upstream["render"].items  # collide's work items are scenes
         return math.ceil(scenes / config.scenes_per_unit), views
 
     def run_unit(self, config: LabelConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,

@@ -87,6 +87,7 @@ class ObjectsStage(Stage):
     """Build the object library: mesh, convex parts, mass and surface samples per object (one unit each)."""
 
     name = "objects"
+    work_item = "object"
     schema_version = ObjectsReader.schema_version
     code_version = 3
     config_type = ObjectsConfig

@@ -41,7 +41,7 @@ from graspforge.scene.capture import CaptureSettings, capture
 from graspforge.scene.cloud import Crop, MeshSurface
 from graspforge.scene.rgbd import Camera, SceneRenderer, scene_model
 from graspforge.scene.types import Scene
-from graspforge.stages.base import FinalizeResult, Inputs, Stage, inherit_inputs
+from graspforge.stages.base import FinalizeResult, Inputs, Stage, Upstream, inherit_inputs
 from graspforge.store.workspace import UnitRecord, Workspace
 
 SPLITS = ("train", "test")
@@ -82,6 +82,7 @@ def view_rngs(seed: int, split: str, scene_index: int, view: int) -> list[np.ran
 
 class RenderStage(Stage):
     name = "render"
+    work_item = "view"
     schema_version = 1
     config_type = RenderConfig
     shardable = True
@@ -116,10 +117,10 @@ class RenderStage(Stage):
         """Views in ``units``."""
         return config.views * sum(len(self._unit_scenes(config, inputs, u)) for u in units)
 
-    def estimate_work(self, config: RenderConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int] | None:
+    def estimate_work(self, config: RenderConfig, upstream: Upstream) -> tuple[int, int] | None:
         if "scenes" not in upstream:
             return None
-        _, scenes = upstream["scenes"]
+        scenes = upstream["scenes"].items
         return math.ceil(scenes / config.block_size), scenes * config.views
 
     def run_unit(self, config: RenderConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,

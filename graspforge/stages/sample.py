@@ -23,7 +23,7 @@ from graspforge.core.errors import InvalidInputError
 from graspforge.hand import load_hand
 from graspforge.hand.sampling import PRUNE_OPEN_HAND, SampleGrid, depth_values, sample_object
 from graspforge.objectlib.manifest import SPLITS
-from graspforge.stages.base import FinalizeResult, Inputs, Stage
+from graspforge.stages.base import FinalizeResult, Inputs, Stage, Upstream
 from graspforge.store.workspace import UnitRecord
 
 GRASP_TYPES = ("parallel_extension", "pen_pinch", "palmar_pinch", "precision_sphere", "medium_wrap")
@@ -108,6 +108,7 @@ class SampleStage(Stage):
     those whose open hand already penetrates it (one unit of work per object)."""
 
     name = "sample"
+    work_item = "candidate"
     schema_version = CandidatesReader.schema_version
     #: 2: wrist poses use each grasp type's own grasp centre (hand spec ``grasp_types.<t>.grasp_centre``).
     #: 3: rotation 0 puts each type's opposition axis across the surface's strongest turn
@@ -148,10 +149,10 @@ class SampleStage(Stage):
         """Candidates: objects x points x depths x rotations x grasp types."""
         return len(units) * config.num_points * config.depths * config.rotations * len(config.grasp_types)
 
-    def estimate_work(self, config: SampleConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int] | None:
+    def estimate_work(self, config: SampleConfig, upstream: Upstream) -> tuple[int, int] | None:
         if "objects" not in upstream:
             return None
-        n_objects = len(config.object_ids) if config.object_ids else upstream["objects"][0]
+        n_objects = len(config.object_ids) if config.object_ids else upstream["objects"].units
         per_object = config.num_points * config.depths * config.rotations * len(config.grasp_types)
         return n_objects, n_objects * per_object
 

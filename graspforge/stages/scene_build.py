@@ -25,7 +25,7 @@ from graspforge.core.errors import InvalidInputError
 from graspforge.scene import FIRST_OBJECT
 from graspforge.scene.settle import REMOVAL_REASONS, Drop, SceneSimulator, Settle, Table
 from graspforge.sim.model import SimObject
-from graspforge.stages.base import FinalizeResult, Inputs, Stage
+from graspforge.stages.base import FinalizeResult, Inputs, SceneCounts, Stage, Upstream
 from graspforge.store.workspace import UnitRecord
 
 SPLITS = ("train", "test")
@@ -77,6 +77,7 @@ def scene_rng(seed: int, split: str, index: int) -> np.random.Generator:
 
 class SceneBuildStage(Stage):
     name = "scene-build"
+    work_item = "scene"
     schema_version = 1
     config_type = SceneBuildConfig
     shardable = True
@@ -112,9 +113,12 @@ class SceneBuildStage(Stage):
         """Scenes in ``units``."""
         return sum(len(self._scene_range(config, u)[1]) for u in units)
 
-    def estimate_work(self, config: SceneBuildConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int]:
+    def estimate_work(self, config: SceneBuildConfig, upstream: Upstream) -> tuple[int, int]:
         units = sum(math.ceil(n / config.block_size) for n in self._counts(config).values())
         return units, config.train_scenes + config.test_scenes
+
+    def scene_counts(self, config: SceneBuildConfig) -> SceneCounts:
+        return SceneCounts(self._counts(config), config.objects_per_scene)
 
     def run_unit(self, config: SceneBuildConfig, inputs: Inputs, unit: str, seed: np.random.SeedSequence,
                  out: Path) -> dict[str, Any]:

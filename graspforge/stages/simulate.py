@@ -28,7 +28,7 @@ from graspforge.core.errors import InvalidInputError
 from graspforge.hand import HandSpec, load_hand
 from graspforge.sim import GraspResult, GraspSimulator, Protocol, SimObject
 from graspforge.sim.summary import summarise, summary_table, unit_counts
-from graspforge.stages.base import FinalizeResult, Inputs, Stage, inherit_inputs
+from graspforge.stages.base import FinalizeResult, Inputs, Stage, Upstream, inherit_inputs
 from graspforge.store.workspace import UnitRecord, Workspace, sha256_file
 
 CANDIDATE_COLUMNS = ["object_id", "candidate", "type_index", "grasp_type", "wrist_pos", "wrist_quat", "pruned"]
@@ -62,6 +62,7 @@ class SimulateStage(Stage):
     --set protocol.phases.hold_max_s=1.0 ...)."""
 
     name = "simulate"
+    work_item = "candidate"
     schema_version = GraspsReader.schema_version
     config_type = SimulateConfig
     shardable = True
@@ -108,10 +109,10 @@ class SimulateStage(Stage):
             total += min(config.chunk_size, counts[object_id] - int(chunk) * config.chunk_size)
         return total
 
-    def estimate_work(self, config: SimulateConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int] | None:
+    def estimate_work(self, config: SimulateConfig, upstream: Upstream) -> tuple[int, int] | None:
         if "candidates" not in upstream:
             return None
-        objects, candidates = upstream["candidates"]
+        objects, candidates = upstream["candidates"].units, upstream["candidates"].items
         return objects * math.ceil(candidates / max(objects, 1) / config.chunk_size), candidates
 
     def load_object(self, inputs: Inputs, object_id: str) -> SimObject:

@@ -43,7 +43,7 @@ from graspforge.model.data import ViewDataset, split_by_scene
 from graspforge.model.losses import GraspGeometry, LossWeights
 from graspforge.model.net import HEADS, GraspNet, NetConfig
 from graspforge.model.training import LossSettings, Schedule, fit, torch_device
-from graspforge.stages.base import FinalizeResult, Inputs, Stage, inherit_inputs
+from graspforge.stages.base import FinalizeResult, Inputs, Stage, Upstream, inherit_inputs
 from graspforge.store import tracking
 from graspforge.store.workspace import UnitRecord, Workspace, canonical_json
 
@@ -122,6 +122,7 @@ class TrainConfig:
 
 class TrainStage(Stage):
     name = "train"
+    work_item = "view pass"
     schema_version = 1
     code_version = 3
     config_type = TrainConfig
@@ -162,8 +163,19 @@ class TrainStage(Stage):
             if leaked:
                 raise InvalidInputError(f"{scenes.ref}: train scene {scene_id} holds test-split object {leaked[0]}")
 
-    def estimate_work(self, config: TrainConfig, upstream: dict[str, tuple[int, int]]) -> tuple[int, int]:
-        return 1, 1  # one model
+    def work_items(self, config: TrainConfig, inputs: Inputs, units: list[str]) -> int:
+        """View passes (a training view once forward and backward through the network): epochs x training views."""
+        train, _ = split_views(LabelsReader(inputs["labels"]), ScenesReader(inputs["scenes"]), config)
+        return len(units) * config.epochs * len(train)
+
+    def estimate_work(self, config: TrainConfig, upstream: Upstream) -> tuple[int, int] | None:
+        """One model; epochs x the labels' views of the train split (all of them when the scenes are not told)
+        less the validation fraction."""
+        if "labels" not in upstream:
+            return None
+        views, scenes = upstream["labels"].items, upstream["labels"].scenes
+        share = scenes.per_split.get("train", 0) / scenes.total if scenes and scenes.total else 1.0
+        return 1, config.epochs * round(views * share * (1 - config.val_fraction))
 
     def units(self, config: TrainConfig, inputs: Inputs) -> list[str]:
         return ["model"]

@@ -378,6 +378,7 @@ def build_manifest(
     units: int,
     unit_seconds: float,
     work_items: int,
+    work_item: str,
     started: float,
 ) -> dict[str, Any]:
     """The manifest of an artifact about to be published."""
@@ -399,6 +400,7 @@ def build_manifest(
         "units": units,
         "unit_seconds": round(unit_seconds, 3),
         "work_items": work_items,
+        "work_item": work_item,
         "counts": counts,
         "summary": summary,
         "tables": tables,
