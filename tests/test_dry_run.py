@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 import subprocess
@@ -10,11 +11,15 @@ from pathlib import Path
 
 from conftest import REPO, subprocess_env
 
+from graspforge.core.config import load_yaml_as
 from graspforge.orchestration.executors import make_executor
 from graspforge.orchestration.pipeline import (
+    REFERENCE_RATES,
+    ReferenceRates,
     describe_rates,
     load_pipeline,
     plan_pipeline,
+    reference_rate,
     reference_rates,
     run_pipeline,
 )
@@ -23,9 +28,8 @@ from graspforge.store.workspace import Workspace
 
 
 def test_every_stage_has_a_shipped_reference_rate() -> None:
-    rates = reference_rates()
-    assert set(rates) == set(STAGES) - {"toy"}
-    for rate in rates.values():
+    assert set(reference_rates()) == set(STAGES) - {"toy"}
+    for rate in load_yaml_as(ReferenceRates, REFERENCE_RATES).rates:
         assert rate.seconds_per_item > 0 and rate.item == get_stage(rate.stage).work_item  # the item work_items counts
         assert rate.machine and rate.command
         assert re.fullmatch(r"\d{4}-\d\d-\d\d", rate.date) and re.fullmatch(r"[0-9a-f]{7,40}", rate.commit)
@@ -120,3 +124,13 @@ def test_train_grows_with_epochs_and_evaluate_with_methods(tmp_path: Path) -> No
     assert longer["train"] == 3 * base["train"] > 0
     assert longer["evaluate"] == base["evaluate"]
     assert fewer["evaluate"] == base["evaluate"] * 2 // 7 and fewer["train"] == base["train"]
+
+
+def test_a_step_takes_the_reference_rate_of_its_network_size() -> None:
+    paper, mini = (next(s for s in load_pipeline(REPO / "pipelines" / f"{name}.yaml").steps if s.stage == "train")
+                   for name in ("paper", "cpu-mini"))
+    assert reference_rate("train", paper.config).params["num_points"] == 40000
+    assert reference_rate("train", mini.config).params["num_points"] == 8192
+    other = dataclasses.replace(paper.config, width=0.75)  # no rate of its own: the stage's first
+    assert reference_rate("train", other) == reference_rates()["train"]
+    assert reference_rates()["train"].seconds_per_item < reference_rate("train", paper.config).seconds_per_item

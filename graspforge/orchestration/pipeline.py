@@ -195,6 +195,7 @@ class StepPlan:
     estimated: bool = False  # units/work items are estimates (the step waits for inputs)
     seconds_per_item: float | None = None  # per core: the newest measured run of the stage, else the reference
     rate_source: str | None = None  # "workspace" or "reference" (REFERENCE_RATES); None: no rate known
+    reference: ReferenceRate | None = None  # the shipped rate used, when rate_source is "reference"
 
 
 def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | None = None,
@@ -209,7 +210,7 @@ def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | 
     estimates: dict[str, WorkEstimate] = {}  # step name -> units, work items still to do, scenes behind it
     out: list[StepPlan] = []
     for step in selected:
-        rate, source = step_rate(workspace, step.stage)
+        rate, source, reference = step_rate(workspace, step)
         stage = get_stage(step.stage)
         upstream = {n: estimates[s] for n, s in step.inputs.items() if s in estimates}
         scenes = stage.scene_counts(step.config) or next((e.scenes for e in upstream.values() if e.scenes), None)
@@ -222,7 +223,8 @@ def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | 
                 continue
             estimates[step.name] = WorkEstimate(guess[0], guess[1], scenes)
             out.append(StepPlan(step, StepState.WAITS, units_todo=guess[0], units_total=guess[0],
-                                work_items=guess[1], estimated=True, seconds_per_item=rate, rate_source=source))
+                                work_items=guess[1], estimated=True, seconds_per_item=rate, rate_source=source,
+                                reference=reference))
             continue
         ids[step.name] = plan.artifact_id
         built = workspace.find(step.stage, plan.artifact_id) is not None
@@ -234,7 +236,7 @@ def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | 
         units_left, items_left = (len(plan.units), all_items) if state is StepState.TO_RUN else (0, 0)
         estimates[step.name] = WorkEstimate(units_left, items_left, scenes)
         out.append(StepPlan(step, state, plan.artifact_id, len(todo), len(plan.units), items,
-                            seconds_per_item=rate, rate_source=source))
+                            seconds_per_item=rate, rate_source=source, reference=reference))
     for line in describe_rates(out):
         log.info("%s", line)
     return out
@@ -267,6 +269,7 @@ class ReferenceRate:
     commit: str
     command: str
     measured_at: str = ""  # the configuration the rate was measured at, where the rate depends on it
+    params: dict[str, Any] = field(default_factory=dict)  # the step config values it is the rate of ({}: any)
 
 
 @dataclass
@@ -277,18 +280,28 @@ class ReferenceRates:
 
 
 def reference_rates() -> dict[str, ReferenceRate]:
-    """The shipped reference rates by stage name."""
-    return {r.stage: r for r in load_yaml_as(ReferenceRates, REFERENCE_RATES).rates}
+    """The shipped reference rates by stage name (a stage's first where it has several)."""
+    rates: dict[str, ReferenceRate] = {}
+    for r in load_yaml_as(ReferenceRates, REFERENCE_RATES).rates:
+        rates.setdefault(r.stage, r)
+    return rates
 
 
-def step_rate(workspace: Workspace, stage: str) -> tuple[float | None, str | None]:
-    """Core-seconds per work item of ``stage`` and where it comes from: the workspace's newest measured run
-    (``"workspace"``), else the shipped reference (``"reference"``); ``(None, None)`` when neither has one."""
-    measured = seconds_per_item(workspace, stage)
+def reference_rate(stage: str, config: Any) -> ReferenceRate | None:
+    """The shipped rate of ``stage`` whose ``params`` ``config`` has, else the stage's first (None: none)."""
+    rates = [r for r in load_yaml_as(ReferenceRates, REFERENCE_RATES).rates if r.stage == stage]
+    fits = [r for r in rates if r.params and all(getattr(config, k, None) == v for k, v in r.params.items())]
+    return (fits + rates)[0] if rates else None
+
+
+def step_rate(workspace: Workspace, step: Step) -> tuple[float | None, str | None, ReferenceRate | None]:
+    """Core-seconds per work item of ``step``'s stage, where it comes from (the workspace's newest measured run:
+    ``"workspace"``, else ``"reference"``) and the shipped rate used; ``(None, None, None)`` when neither has one."""
+    measured = seconds_per_item(workspace, step.stage)
     if measured is not None:
-        return measured, "workspace"
-    reference = reference_rates().get(stage)
-    return (None, None) if reference is None else (reference.seconds_per_item, "reference")
+        return measured, "workspace", None
+    reference = reference_rate(step.stage, step.config)
+    return (None, None, None) if reference is None else (reference.seconds_per_item, "reference", reference)
 
 
 def describe_rates(plans: list[StepPlan]) -> list[str]:
@@ -298,10 +311,9 @@ def describe_rates(plans: list[StepPlan]) -> list[str]:
     measured = [p.step.name for p in plans if p.rate_source == "workspace"]
     if measured:
         lines.append(f"rates measured in this workspace: {', '.join(measured)}")
-    references = reference_rates()
     for p in plans:
-        if p.rate_source == "reference":
-            r = references[p.step.stage]
+        if p.reference is not None:
+            r = p.reference
             at = f", at {r.measured_at}" if r.measured_at else ""
             items = r.item + ("es" if r.item.endswith("s") else "s")
             lines.append(f"rate of {p.step.name}: shipped reference {1 / r.seconds_per_item:,.3g} {items}/s/core "
