@@ -39,8 +39,8 @@ class SceneCounts:
 
 
 class WorkEstimate(NamedTuple):
-    """A planned run's units and work items (``Stage.work_items``' item), and the scenes its data stands on
-    (None: no scenes upstream, or not told)."""
+    """A planned run's units and work items (counted in its stage's ``work_item``), and the scenes its data
+    stands on (None: no scenes upstream, or not told)."""
 
     units: int
     items: int
