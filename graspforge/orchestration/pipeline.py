@@ -32,6 +32,7 @@ from graspforge.core.errors import GraspforgeError, InvalidInputError
 from graspforge.orchestration.executors import Executor
 from graspforge.orchestration.runner import Plan, RunResult, check_references, plan_stage, run_stage
 from graspforge.stages import STAGES, get_stage
+from graspforge.stages.base import WorkEstimate
 from graspforge.store.workspace import Workspace
 
 
@@ -194,6 +195,7 @@ class StepPlan:
     estimated: bool = False  # units/work items are estimates (the step waits for inputs)
     seconds_per_item: float | None = None  # per core: the newest measured run of the stage, else the reference
     rate_source: str | None = None  # "workspace" or "reference" (REFERENCE_RATES); None: no rate known
+    reference: ReferenceRate | None = None  # the shipped rate used, when rate_source is "reference"
 
 
 def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | None = None,
@@ -205,21 +207,24 @@ def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | 
         pipeline.step(name)
     selected = select_steps(pipeline, from_step=from_step, until=until)
     ids = upstream_ids(pipeline, selected[0], workspace)
-    estimates: dict[str, tuple[int, int]] = {}  # step name -> (units, work items) still to do
+    estimates: dict[str, WorkEstimate] = {}  # step name -> units, work items still to do, scenes behind it
     out: list[StepPlan] = []
     for step in selected:
-        rate, source = step_rate(workspace, step.stage)
+        rate, source, reference = step_rate(workspace, step)
+        stage = get_stage(step.stage)
+        upstream = {n: estimates[s] for n, s in step.inputs.items() if s in estimates}
+        scenes = stage.scene_counts(step.config) or next((e.scenes for e in upstream.values() if e.scenes), None)
         try:
             plan = plan_step(step, workspace, ids)
         except GraspforgeError:
-            upstream = {n: estimates[s] for n, s in step.inputs.items() if s in estimates}
-            guess = get_stage(step.stage).estimate_work(step.config, upstream) if upstream else None
+            guess = stage.estimate_work(step.config, upstream) if upstream else None
             if guess is None:
                 out.append(StepPlan(step, StepState.WAITS))
                 continue
-            estimates[step.name] = guess
+            estimates[step.name] = WorkEstimate(guess[0], guess[1], scenes)
             out.append(StepPlan(step, StepState.WAITS, units_todo=guess[0], units_total=guess[0],
-                                work_items=guess[1], estimated=True, seconds_per_item=rate, rate_source=source))
+                                work_items=guess[1], estimated=True, seconds_per_item=rate, rate_source=source,
+                                reference=reference))
             continue
         ids[step.name] = plan.artifact_id
         built = workspace.find(step.stage, plan.artifact_id) is not None
@@ -228,17 +233,21 @@ def plan_pipeline(pipeline: Pipeline, workspace: Workspace, *, from_step: str | 
         todo = [u for u in plan.units if u not in staged] if state is StepState.TO_RUN else []
         items = plan.stage.work_items(plan.config, plan.inputs, todo) if todo else 0
         all_items = plan.stage.work_items(plan.config, plan.inputs, plan.units)
-        estimates[step.name] = (len(plan.units), all_items) if state is StepState.TO_RUN else (0, 0)
+        units_left, items_left = (len(plan.units), all_items) if state is StepState.TO_RUN else (0, 0)
+        estimates[step.name] = WorkEstimate(units_left, items_left, scenes)
         out.append(StepPlan(step, state, plan.artifact_id, len(todo), len(plan.units), items,
-                            seconds_per_item=rate, rate_source=source))
+                            seconds_per_item=rate, rate_source=source, reference=reference))
     for line in describe_rates(out):
         log.info("%s", line)
     return out
 
 
 def seconds_per_item(workspace: Workspace, stage: str) -> float | None:
-    """Core-seconds per work item measured by the newest run of ``stage`` (None: no measured run yet)."""
-    past = [a for a in workspace.artifacts(stage) if a.manifest.get("unit_seconds") and a.manifest.get("work_items")]
+    """Core-seconds per work item measured by the newest run of ``stage`` that counted the stage's current
+    ``work_item`` (None: no such run yet)."""
+    item = get_stage(stage).work_item
+    past = [a for a in workspace.artifacts(stage) if a.manifest.get("unit_seconds") and a.manifest.get("work_items")
+            and a.manifest.get("work_item") == item]
     if not past:
         return None
     m = past[-1].manifest
@@ -259,6 +268,8 @@ class ReferenceRate:
     date: str
     commit: str
     command: str
+    measured_at: str = ""  # the configuration the rate was measured at, where the rate depends on it
+    params: dict[str, Any] = field(default_factory=dict)  # the step config values it is the rate of ({}: any)
 
 
 @dataclass
@@ -269,18 +280,28 @@ class ReferenceRates:
 
 
 def reference_rates() -> dict[str, ReferenceRate]:
-    """The shipped reference rates by stage name."""
-    return {r.stage: r for r in load_yaml_as(ReferenceRates, REFERENCE_RATES).rates}
+    """The shipped reference rates by stage name (a stage's first where it has several)."""
+    rates: dict[str, ReferenceRate] = {}
+    for r in load_yaml_as(ReferenceRates, REFERENCE_RATES).rates:
+        rates.setdefault(r.stage, r)
+    return rates
 
 
-def step_rate(workspace: Workspace, stage: str) -> tuple[float | None, str | None]:
-    """Core-seconds per work item of ``stage`` and where it comes from: the workspace's newest measured run
-    (``"workspace"``), else the shipped reference (``"reference"``); ``(None, None)`` when neither has one."""
-    measured = seconds_per_item(workspace, stage)
+def reference_rate(stage: str, config: Any) -> ReferenceRate | None:
+    """The shipped rate of ``stage`` whose ``params`` ``config`` has, else the stage's first (None: none)."""
+    rates = [r for r in load_yaml_as(ReferenceRates, REFERENCE_RATES).rates if r.stage == stage]
+    fits = [r for r in rates if r.params and all(getattr(config, k, None) == v for k, v in r.params.items())]
+    return (fits + rates)[0] if rates else None
+
+
+def step_rate(workspace: Workspace, step: Step) -> tuple[float | None, str | None, ReferenceRate | None]:
+    """Core-seconds per work item of ``step``'s stage, where it comes from (the workspace's newest measured run:
+    ``"workspace"``, else ``"reference"``) and the shipped rate used; ``(None, None, None)`` when neither has one."""
+    measured = seconds_per_item(workspace, step.stage)
     if measured is not None:
-        return measured, "workspace"
-    reference = reference_rates().get(stage)
-    return (None, None) if reference is None else (reference.seconds_per_item, "reference")
+        return measured, "workspace", None
+    reference = reference_rate(step.stage, step.config)
+    return (None, None, None) if reference is None else (reference.seconds_per_item, "reference", reference)
 
 
 def describe_rates(plans: list[StepPlan]) -> list[str]:
@@ -290,10 +311,11 @@ def describe_rates(plans: list[StepPlan]) -> list[str]:
     measured = [p.step.name for p in plans if p.rate_source == "workspace"]
     if measured:
         lines.append(f"rates measured in this workspace: {', '.join(measured)}")
-    references = reference_rates()
     for p in plans:
-        if p.rate_source == "reference":
-            r = references[p.step.stage]
-            lines.append(f"rate of {p.step.name}: shipped reference {1 / r.seconds_per_item:,.3g} {r.item}s/s/core "
-                         f"({r.machine}; {r.date}, commit {r.commit}: {r.command})")
+        if p.reference is not None:
+            r = p.reference
+            at = f", at {r.measured_at}" if r.measured_at else ""
+            items = r.item + ("es" if r.item.endswith("s") else "s")
+            lines.append(f"rate of {p.step.name}: shipped reference {1 / r.seconds_per_item:,.3g} {items}/s/core "
+                         f"({r.machine}; {r.date}, commit {r.commit}: {r.command}{at})")
     return lines
