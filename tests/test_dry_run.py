@@ -11,17 +11,15 @@ from pathlib import Path
 
 from conftest import REPO, subprocess_env
 
-from graspforge.core.config import load_yaml_as
 from graspforge.orchestration.executors import make_executor
 from graspforge.orchestration.pipeline import (
-    REFERENCE_RATES,
-    ReferenceRates,
     describe_rates,
     load_pipeline,
     plan_pipeline,
     reference_rate,
     reference_rates,
     run_pipeline,
+    shipped_rates,
 )
 from graspforge.stages import STAGES, get_stage
 from graspforge.store.workspace import Workspace
@@ -29,7 +27,7 @@ from graspforge.store.workspace import Workspace
 
 def test_every_stage_has_a_shipped_reference_rate() -> None:
     assert set(reference_rates()) == set(STAGES) - {"toy"}
-    for rate in load_yaml_as(ReferenceRates, REFERENCE_RATES).rates:
+    for rate in shipped_rates():
         assert rate.seconds_per_item > 0 and rate.item == get_stage(rate.stage).work_item  # the item work_items counts
         assert rate.machine and rate.command
         assert re.fullmatch(r"\d{4}-\d\d-\d\d", rate.date) and re.fullmatch(r"[0-9a-f]{7,40}", rate.commit)

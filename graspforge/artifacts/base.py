@@ -48,6 +48,12 @@ def registry() -> dict[str, pa.Schema]:
     return dict(_TABLES)
 
 
+def fixed_size_lists(values: Any, list_type: pa.DataType) -> pa.FixedSizeListArray:
+    """(M, n) ``values`` (an array or a list of rows) as a column of ``list_type`` (a ``pa.list_(type, n)``)."""
+    flat = np.ascontiguousarray(values, dtype=list_type.value_type.to_pandas_dtype()).reshape(-1)
+    return pa.FixedSizeListArray.from_arrays(pa.array(flat, type=list_type.value_type), list_type.list_size)
+
+
 def write_table(path: Path, columns: dict[str, Any], schema: pa.Schema) -> int:
     """Write ``columns`` as one Parquet file cast to ``schema`` (deterministic bytes); return the row count."""
     import pyarrow.parquet as pq

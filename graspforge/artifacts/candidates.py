@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from graspforge.artifacts.base import ArtifactReader, read_table, versioned
+from graspforge.artifacts.base import ArtifactReader, fixed_size_lists, read_table, versioned
 from graspforge.core.errors import ArtifactNotFoundError
 from graspforge.hand import HandSpec
 from graspforge.hand.sampling import PRUNE_OPEN_HAND, ObjectCandidates, candidate_ids
@@ -97,7 +97,7 @@ class CandidatesReader(ArtifactReader):
 
 
 def _vectors(values: np.ndarray, n: int) -> pa.FixedSizeListArray:
-    return pa.FixedSizeListArray.from_arrays(pa.array(np.ascontiguousarray(values, dtype=np.float32).reshape(-1)), n)
+    return fixed_size_lists(values, _vec(n))
 
 
 def candidate_columns(object_id: str, hand: HandSpec, c: ObjectCandidates) -> dict[str, Any]:

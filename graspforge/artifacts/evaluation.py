@@ -16,10 +16,9 @@ import json
 from functools import cached_property
 from typing import Any
 
-import numpy as np
 import pyarrow as pa
 
-from graspforge.artifacts.base import ArtifactReader, read_table, versioned
+from graspforge.artifacts.base import ArtifactReader, fixed_size_lists, read_table, versioned
 from graspforge.core.errors import InvalidInputError
 from graspforge.store.workspace import MEASUREMENTS_DIR
 
@@ -135,8 +134,5 @@ def columns(rows: list[dict[str, Any]], schema: pa.Schema) -> dict[str, Any]:
     out = {}
     for f in schema:
         values = [r[f.name] for r in rows]
-        if hasattr(f.type, "list_size"):
-            flat = np.asarray(values, dtype=np.float32).reshape(-1)
-            values = pa.FixedSizeListArray.from_arrays(pa.array(flat, type=pa.float32()), f.type.list_size)
-        out[f.name] = values
+        out[f.name] = fixed_size_lists(values, f.type) if hasattr(f.type, "list_size") else values
     return out

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
-from graspforge.artifacts.base import ArtifactReader, read_table, versioned
+from graspforge.artifacts.base import ArtifactReader, fixed_size_lists, read_table, versioned
 from graspforge.core.errors import ArtifactNotFoundError
 from graspforge.hand.grasp_filter import REMOVAL_REASONS
 
@@ -87,10 +87,7 @@ def scene_columns(parts: list[dict[str, Any]], schema: pa.Schema) -> dict[str, A
             values = np.concatenate(values)
         else:
             values = [v for part in values for v in part]
-        if hasattr(f.type, "list_size"):
-            flat = np.asarray(values, dtype=f.type.value_type.to_pandas_dtype()).reshape(-1)
-            values = pa.FixedSizeListArray.from_arrays(pa.array(flat, type=f.type.value_type), f.type.list_size)
-        out[f.name] = values
+        out[f.name] = fixed_size_lists(values, f.type) if hasattr(f.type, "list_size") else values
     return out
 
 

@@ -279,17 +279,22 @@ class ReferenceRates:
     rates: list[ReferenceRate]
 
 
+def shipped_rates() -> list[ReferenceRate]:
+    """Every shipped reference rate, in file order (``REFERENCE_RATES``)."""
+    return load_yaml_as(ReferenceRates, REFERENCE_RATES).rates
+
+
 def reference_rates() -> dict[str, ReferenceRate]:
     """The shipped reference rates by stage name (a stage's first where it has several)."""
     rates: dict[str, ReferenceRate] = {}
-    for r in load_yaml_as(ReferenceRates, REFERENCE_RATES).rates:
+    for r in shipped_rates():
         rates.setdefault(r.stage, r)
     return rates
 
 
 def reference_rate(stage: str, config: Any) -> ReferenceRate | None:
     """The shipped rate of ``stage`` whose ``params`` ``config`` has, else the stage's first (None: none)."""
-    rates = [r for r in load_yaml_as(ReferenceRates, REFERENCE_RATES).rates if r.stage == stage]
+    rates = [r for r in shipped_rates() if r.stage == stage]
     fits = [r for r in rates if r.params and all(getattr(config, k, None) == v for k, v in r.params.items())]
     return (fits + rates)[0] if rates else None
 
