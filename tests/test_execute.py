@@ -116,7 +116,8 @@ def test_the_kinematic_closing_lifts_too_and_stops_the_fingers_at_the_table() ->
 
     theta_open, theta_close = ex._types["medium_wrap"]
     low = ex.attempt(0, "medium_wrap", pos - [0.0, 0.0, 0.035], quat, until_closure=True)
-    assert low.failure_reason == "not_lifted" and into_table() < 0.006  # pressed into the soft contact only
+    # the wrist weld is as stiff as a contact: commanded 35 mm into the table, the hand presses ~13 mm in
+    assert low.failure_reason == "not_lifted" and into_table() < 0.02
     d.qpos[idx.qpos_adr] = theta_open
     mujoco.mj_kinematics(m, d)
     at_open = into_table()  # the hand as the press left it, fingers open (what already touches the table)

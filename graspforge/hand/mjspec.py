@@ -25,6 +25,13 @@ WRIST_WELD = "wrist_weld"
 HAND_RGBA = (0.75, 0.72, 0.68, 1.0)
 #: Weld data: anchor (3), relative pose (pos 3, quat wxyz 4), torque scale (1); identity relative pose.
 WELD_IDENTITY = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+#: The wrist weld's (timeconst s, dampratio) and (dmin, dmax, width m, midpoint, power): those of a hand
+#: contact (``Contact.solref``, ``solimp``), so the palm holds where the mocap puts it as firmly as a finger
+#: holds an object. Simulate's robust labels hold under it as under the rigid wrist they were labelled with
+#: (``bench/wrist.py``; docs/evaluate.md "One wrist"); a 5 ms weld at MuJoCo's default impedance let the palm
+#: yield under the load and dropped 7 % of them.
+WELD_SOLREF = (0.004, 1.0)
+WELD_SOLIMP = (0.95, 0.99, 0.001, 0.5, 2.0)
 
 
 def geom_name(link: str, k: int) -> str:
@@ -80,9 +87,10 @@ def add_hand(
             1/1: hand geoms contype 2, conaffinity 1 (no hand–hand pair matches) for False; for
             ``"thumb"`` the thumb's geoms add contype bit 4 and the other fingers' conaffinity bit 4.
         condim, friction, solref, solimp: override the spec's contact settings for hand geoms.
-        wrist: ``"weld"``, the palm is a free body held at the mocap by a soft weld (it yields to
-            contact forces, as a compliant arm would); ``"rigid"``, the palm is the mocap body's
-            child, where the mocap puts it: 6 fewer dofs and 6 fewer constraint rows a step.
+        wrist: ``"weld"``, the palm is a free body held at the mocap by a weld as stiff as a contact
+            (``WELD_SOLREF``, ``WELD_SOLIMP``; it moves with the mocap's velocity, so friction carries a held
+            object); ``"rigid"``, the palm is the mocap body's child, where the mocap puts it: 6 fewer dofs
+            and 6 fewer constraint rows a step.
     """
     if self_collision not in (True, False, "thumb"):
         raise ValueError(f"self_collision must be True, False or 'thumb', got {self_collision!r}")
@@ -106,7 +114,8 @@ def add_hand(
         _fill_link(body, hand, link, _contact_bits(hand, link, self_collision), contact, tips.get(i))
     if wrist == "weld":
         spec.add_equality(name=WRIST_WELD, type=mujoco.mjtEq.mjEQ_WELD, objtype=mujoco.mjtObj.mjOBJ_BODY,
-                          name1=MOCAP_BODY, name2=hand.links[0].name, data=WELD_IDENTITY, solref=[0.005, 1.0])
+                          name1=MOCAP_BODY, name2=hand.links[0].name, data=WELD_IDENTITY, solref=WELD_SOLREF,
+                          solimp=WELD_SOLIMP)
     _add_drive(spec, hand)
 
 

@@ -154,7 +154,7 @@ class EvaluateStage(Stage):
     config_type = EvaluateConfig
     shardable = True
     #: 13: the model's seeds scored by graspness × the chosen cell's probability (``graspforge.model.predict``).
-    code_version = 13
+    code_version = 14
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
         # a pipeline's optional inputs (views, labels, model) name the config's references too: they switch methods on
