@@ -28,10 +28,12 @@ per set re-run with every phase twice as long: success -> failure flips among su
 failure -> success flips among failures, separately; and the same re-runs with the timestep 5 %
 shorter, the protocol's numerical floor for that figure); with ``--shake-hazard N``, how many of N
 successes each extra shake pulse per axis loses (1 -> 2 .. 3 -> 4); throughput in candidates/s per core
-(process CPU time) and efficiency (share of the stage's time spent inside MuJoCo: ``mj_step``, and
-the kinematic closing's ``mj_kinematics`` and ``mj_collision``), the robustness re-test's extra cost
-(its steps over the other steps), and where the engine's time goes: steps per candidate, and per
-protocol phase its steps, share of the engine's time, time per step and solver iterations per step.
+(process CPU time), the yield in robust grasps per core-second, the process CPU per outcome (robust,
+success but not robust, each failure reason), and efficiency (share of the stage's time
+spent inside MuJoCo: ``mj_step``, and the kinematic closing's ``mj_kinematics`` and ``mj_collision``),
+the robustness re-test's extra cost (its steps over the other steps), and where the engine's time goes:
+steps per candidate, and per protocol phase its steps, share of the engine's time, time per step and
+solver iterations per step.
 ``bench/flip_motion.py`` re-runs the same draw of successes from a ``--dump``ed table, to see where
 the flips fall and whether a tighter motion bound would catch them.
 """
@@ -96,6 +98,8 @@ class EngineTimer:
         self.bookkeeping = 0.0
         #: phase -> [steps, s, solver iterations summed over steps]
         self.phases = {name: [0, 0.0, 0] for name in self.PHASES}
+        #: outcome (the failure reason, "robust" or "success, not robust") -> [candidates, s of process CPU]
+        self.outcomes: dict[str, list] = defaultdict(lambda: [0, 0.0])
         self._inner = {name: getattr(mujoco, name) for name in self.ENGINE}
         self._simulate = GraspSimulator.simulate
         self._sim: GraspSimulator | None = None  # the one simulating now
@@ -123,7 +127,12 @@ class EngineTimer:
 
         def simulate(sim, *args, **kwargs):
             self._sim = sim
-            return self._simulate(sim, *args, **kwargs)
+            t0 = time.process_time()
+            result = self._simulate(sim, *args, **kwargs)
+            outcome = result.failure_reason or ("robust" if result.robust else "success, not robust")
+            self.outcomes[outcome][0] += 1
+            self.outcomes[outcome][1] += time.process_time() - t0
+            return result
 
         for name, inner in self._inner.items():
             setattr(mujoco, name, timed(name, inner))
@@ -408,8 +417,9 @@ def main() -> None:
             num_points=args.points, depths=args.depths, depth_step_m=args.depth_step, rotations=args.rotations)),
             args.sample_overrides))
         cpu = wall = engine = 0.0
-        candidates = steps = robust_steps = 0
+        candidates = steps = robust_steps = robust = 0
         phases = {name: [0, 0.0, 0] for name in EngineTimer.PHASES}
+        outcomes: dict[str, list] = defaultdict(lambda: [0, 0.0])
         for name, ids in chosen.items():
             grid = dataclasses.replace(sample_config, objects=objects.ref, object_ids=ids)
             sample = run_stage(SampleStage(), grid, ws, executor=LocalExecutor(2)).artifact
@@ -423,9 +433,12 @@ def main() -> None:
                 args.dump.mkdir(parents=True, exist_ok=True)
                 pq.write_table(pq.read_table(tmp / name / "grasps"), args.dump / f"{name}.parquet")
             cpu, wall, engine = cpu + set_cpu, wall + set_wall, engine + set_engine.seconds
+            for outcome, counts in set_engine.outcomes.items():
+                outcomes[outcome] = [total + part for total, part in zip(outcomes[outcome], counts)]
             for phase, counts in set_engine.phases.items():
                 phases[phase] = [total + part for total, part in zip(phases[phase], counts)]
             candidates += len(table["candidate"])
+            robust += sum(r is True for r in table["robust"])
             steps += int(np.sum(table["steps"]))
             robust_steps += int(np.sum(table["robust_steps"]))
             report(name, table, categories, hand)
@@ -441,8 +454,15 @@ def main() -> None:
     print(f"\nmujoco {mujoco.__version__}; grid {args.points} points x {args.depths} depths "
           f"({args.depth_step * 1000:.0f} mm apart) x {args.rotations} rotations x {len(hand.grasp_types)} types")
     print(f"throughput: {candidates / cpu:,.1f} candidates/s/core ({candidates} candidates, {cpu:,.1f} s process CPU)")
+    print(f"robust grasps per core-second: {robust / cpu:.3f} ({robust} robust of {candidates} candidates, "
+          f"{cpu:,.1f} s process CPU)")
     print(f"efficiency: {engine / wall:.3f} (time inside MuJoCo (mj_step, mj_kinematics, mj_collision) / stage time; "
           f"stage {steps / cpu:,.0f} mj_step/s of process CPU)")
+    spent = sum(seconds for _, seconds in outcomes.values())
+    print("process CPU per outcome of the simulated candidates (share of all; ms per candidate):")
+    for outcome, (n_outcome, seconds) in sorted(outcomes.items(), key=lambda item: -item[1][1]):
+        print(f"  {outcome:22s} {n_outcome:6d} candidates  {seconds / max(spent, 1e-9):6.1%}  "
+              f"{1e3 * seconds / n_outcome:6.2f} ms")
     print(f"robust re-test extra cost: {robust_steps / max(steps - robust_steps, 1):.3f} x the other steps")
     if main_solve:
         steps_main, iterations_main = stage_main_solve

@@ -13,7 +13,8 @@ run), and for reference the rate of one long ``mj_step(nstep=...)`` call from a 
 (b) candidates/s/core and simulated grasps/s/core, (c) efficiency = stage steps/s ÷ raw rate
 (the share of the stage's time spent inside ``mj_step``), (d) mean steps per simulated
 candidate and the pruned fraction, the projected core-hours for 165M candidates, the share of
-success labels that change when every phase is twice as long, and the valid fraction.
+success labels that change when every phase is twice as long, the valid fraction, and the robust grasps
+the stage found per second of its process CPU (the yield a dataset maker pays for).
 """
 
 from __future__ import annotations
@@ -136,10 +137,10 @@ def main() -> None:
         out = tmp / "out"
         units = stage.units(config, inputs)
         with PhysicsTimer() as physics:  # ~0.3 us per call of its own: it only lowers (c)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             for unit in units:
                 stage.run_unit(config, inputs, unit, unit_seed(None, unit), out)
-            stage_seconds = time.perf_counter() - t0
+            stage_seconds, stage_cpu = time.perf_counter() - t0, time.process_time() - c0
         table = pq.read_table(out / "grasps").to_pydict()
         n = len(table["candidate"])
         pruned = np.array(table["failure_reason"]) == "pruned"
@@ -163,6 +164,7 @@ def main() -> None:
         if args.export_mjcf:
             export_held(args.export_mjcf, hand, library, config, table)
     valid = int(np.sum(table["success"]))
+    robust = int(np.sum([r is True for r in table["robust"]]))
     reasons = {r: int(np.sum(np.array(table["failure_reason"]) == r)) for r in sorted(set(table["failure_reason"]))}
     cps = n / stage_seconds
     print(f"mujoco {mujoco.__version__}; {len(library.ids)} objects ({', '.join(CATEGORIES)}), {n} candidates, 1 core")
@@ -180,6 +182,8 @@ def main() -> None:
     print(f"valid fraction                : {valid / n:.3%} (paper {PAPER_VALID / PAPER_CANDIDATES:.1%}); "
           f"of simulated {valid / max(simulated, 1):.2%}")
     print(f"failures                      : {reasons}")
+    print(f"robust grasps per core-second: {robust / stage_cpu:.3f} ({robust} robust of {n} candidates, "
+          f"{stage_cpu:,.1f} s process CPU)")
 
 
 def export_held(path: Path, hand, library: ObjectsReader, config: SimulateConfig, table: dict) -> None:

@@ -77,7 +77,7 @@ def test_medium_wrap_around_cylinder_succeeds(cylinder_sim: GraspSimulator) -> N
     p = Protocol()
     minimum = p.steps(p.phases.close_settle_min_s) + p.steps(p.phases.release_s) + p.steps(p.phases.hold_min_s)
     assert r.steps >= minimum + len(p.shake_trajectory()) + r.robust_steps
-    assert r.robust_steps >= 6 * p.steps(p.robust.hold_min_s)
+    assert r.robust_steps >= 5 * p.steps(p.robust.hold_min_s)  # -z is the hold's own run, not stepped again
 
 
 def test_phase_names_every_step_of_the_protocol_in_order(cylinder_sim: GraspSimulator, monkeypatch) -> None:
@@ -309,6 +309,23 @@ def test_key_link_gate_rejects_a_pinch_held_by_palm_and_one_finger() -> None:
     assert r.steps < without.steps  # the gate ends the candidate at closure
 
 
+def test_the_re_test_direction_of_the_hold_is_not_run_again(cylinder_sim: GraspSimulator) -> None:
+    """Gravity along -z from the settled state is the hold's own run (a prefix of it): it is recorded as
+    held without stepping, and the result is the one that stepping it gives, less its steps."""
+    assert cylinder_sim._hold_direction == list(ROBUST_DIRECTIONS).index("-z")
+    skipped = cylinder_sim.simulate("medium_wrap", *wrap_pose(0.03))
+    stepping = GraspSimulator(HAND, cylinder(), Protocol())
+    stepping._hold_direction = None
+    full = stepping.simulate("medium_wrap", *wrap_pose(0.03))
+    assert skipped.robust and skipped.held == full.held == (True,) * 6
+    assert np.array_equal(skipped.theta, full.theta) and skipped.displacement_m == full.displacement_m
+    assert 0 < skipped.robust_steps < full.robust_steps
+    assert full.steps - skipped.steps == full.robust_steps - skipped.robust_steps
+    # another hold gravity, or a re-test that holds longer than the hold, is stepped
+    assert GraspSimulator(HAND, cylinder(), Protocol(robust=Robust(hold_max_s=0.6)))._hold_direction is None
+    assert GraspSimulator(HAND, cylinder(), Protocol(gravity=(0.0, -9.81, 0.0)))._hold_direction == 3
+
+
 def test_recentring_moves_the_wrist_until_the_missing_key_link_touches() -> None:
     """A pen pinch 5 mm beside a thin rod closes with the thumb alone on it; re-centred, the wrist moves
     a few mm toward the rod and the pinch holds, labelled at the moved pose."""
@@ -473,10 +490,17 @@ def test_kinematic_recentring_refines_the_move_without_dynamics() -> None:
     sim.place(pose[0] + r.wrist_shift, pose[1], theta_open)
     touched = {HAND.links[i].name for i in np.flatnonzero(sim.closer.close_kinematic(m, d, theta_open, theta_close))}
     assert {"thumb_distal", "index_distal"} <= touched  # the kinematic closing at the labelled pose reaches both
-    unrefined = GraspSimulator(HAND, rod,
-                               dataclasses.replace(KINEMATIC, recentre=Recentre(trials=1, kinematic_trials=0)))
-    first_move = unrefined.simulate("pen_pinch", *pose).wrist_shift
-    assert np.linalg.norm(r.wrist_shift - first_move) > 0.001  # the refinement moved it on
+    ungated = Recentre(trials=1, kinematic_trials=0, kinematic_gate=False)
+    unrefined = GraspSimulator(HAND, rod, dataclasses.replace(KINEMATIC, recentre=ungated)).simulate("pen_pinch", *pose)
+    assert np.linalg.norm(r.wrist_shift - unrefined.wrist_shift) > 0.001  # the refinement moved it on
+    # unrefined, the kinematic closing at the first move still misses the index; pressed there, the pinch
+    # holds all the same (one of the rare re-runs the gate gives up: bench figures in docs/simulate.md).
+    # Gated, that re-run is not made and the candidate keeps its first run's outcome, at fewer steps.
+    assert unrefined.success and unrefined.wrist_shift.any()
+    gated = GraspSimulator(HAND, rod, dataclasses.replace(KINEMATIC, recentre=Recentre(trials=1, kinematic_trials=0)))
+    skipped = gated.simulate("pen_pinch", *pose)
+    assert skipped.failure_reason == "missing_key_links" and not skipped.wrist_shift.any()
+    assert skipped.steps < unrefined.steps
     missed = GraspSimulator(HAND, rod, dataclasses.replace(KINEMATIC, recentre=Recentre(trials=0))).simulate(
         "pen_pinch", *pose)
     assert missed.failure_reason == "missing_key_links" and not missed.wrist_shift.any()

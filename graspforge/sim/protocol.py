@@ -264,6 +264,10 @@ class Recentre:
     kinematic_trials: int = knob(2,
         "Before each re-run, up to this many kinematic closings (no dynamics, ~1 ms "
         "each) at the moved wrist, each moving it on toward the key-link groups that closing did not touch.")
+    kinematic_gate: bool = knob(True,
+        "A re-run is made only when the kinematic closing at the moved wrist touches every key-link group; "
+        "otherwise the re-runs end (a re-run whose kinematic closing misses a key link almost always ends "
+        "missing_key_links after its press).")
     margin_m: float = knob(0.002, "Each group's move goes this far (m) past the nearest object point.")
     max_shift_m: float = knob(0.03,
         "The total move of the wrist (m) a re-run may reach; a longer move ends the re-runs.")

@@ -87,6 +87,7 @@ class GraspSimulator:
         names = list(ROBUST_DIRECTIONS)
         self._robust_gravity = [(names.index(k), protocol.robust.gravity_m_s2 * np.array(ROBUST_DIRECTIONS[k]))
                                 for k in protocol.robust.order]
+        self._hold_direction = self._robust_direction_of_hold()
         ov = self.gm.object_dof_adr
         self._object_dofs = slice(ov, ov + 6)
         self._undamped = self.model.dof_damping[self._object_dofs].copy()
@@ -272,6 +273,9 @@ class GraspSimulator:
         m, d, s = self.model, self.data, self.schedule
         held: list[bool | None] = [None] * len(ROBUST_DIRECTIONS)
         for i, gravity in self._robust_gravity:
+            if i == self._hold_direction:  # the hold's own run from the same state: it held there
+                held[i] = True
+                continue
             mujoco.mj_setState(m, d, self._closure, STATE)
             d.eq_active[self.gm.fix_eq] = 0
             m.opt.gravity[:] = gravity
@@ -290,6 +294,16 @@ class GraspSimulator:
             if not held[i]:
                 break
         return tuple(held)
+
+    def _robust_direction_of_hold(self) -> int | None:
+        """The index (``ROBUST_DIRECTIONS``) of the re-test direction that the hold has already run, or None.
+        A direction whose gravity is the hold's, no longer at its least and at its most, re-runs a prefix of
+        the hold from the same settled state (bit for bit: the state is restored exactly), so a success
+        holds there: ``robust`` records it as held without stepping."""
+        s = self.schedule
+        if s.robust_hold_min_steps > s.hold_min_steps or s.robust_hold_max_steps > s.hold_max_steps:
+            return None
+        return next((i for i, gravity in self._robust_gravity if np.array_equal(gravity, self.gm.gravity)), None)
 
     # --- what the phases share -----------------------------------------------------------------
 
@@ -339,27 +353,35 @@ class GraspSimulator:
             move = self._key_link_move(t.touched, grasp.key_links, rc.margin_m)
             if move is None or np.linalg.norm(shift + move) > rc.max_shift_m:
                 break
-            shift = self._kinematic_recentre(wrist_pos, shift + move, wrist_quat, grasp)
+            moved, reaches = self._kinematic_recentre(wrist_pos, shift + move, wrist_quat, grasp)
+            if rc.kinematic_gate and not reaches:
+                break
+            shift = moved
             t = Trace(theta=grasp.theta_open.copy(), steps=t.steps)
             reason = self._run(t, wrist_pos + shift, wrist_quat, grasp)
         return t, reason, shift
 
     def _kinematic_recentre(self, wrist_pos: np.ndarray, shift: np.ndarray, wrist_quat: np.ndarray,
-                            grasp: SimulatedType) -> np.ndarray:
+                            grasp: SimulatedType) -> tuple[np.ndarray, bool]:
         """``shift`` (3,) m refined without dynamics: up to ``recentre.kinematic_trials`` kinematic closings
         at ``wrist_pos + shift``, each moving it on by ``_key_link_move`` while some key-link group does
-        not touch (and the total move stays within ``recentre.max_shift_m``)."""
+        not touch (and the total move stays within ``recentre.max_shift_m``); (the shift, whether the
+        kinematic closing at it touches every key-link group). The last closing is always at the returned
+        shift, so ``recentre.kinematic_trials`` 0 closes once to answer the second."""
         rc = self.protocol.recentre
-        for _ in range(rc.kinematic_trials):
+        for trial in range(rc.kinematic_trials + 1):
             self.place(wrist_pos + shift, wrist_quat, grasp.theta_open)
-            touched = self.closer.close_kinematic(self.model, self.data, grasp.theta_open, grasp.theta_close)
-            if not touched.any():
+            touched = set(np.flatnonzero(
+                self.closer.close_kinematic(self.model, self.data, grasp.theta_open, grasp.theta_close)).tolist())
+            if all(group & touched for group in grasp.key_links):
+                return shift, True
+            if not touched or trial == rc.kinematic_trials:
                 break
-            move = self._key_link_move(set(np.flatnonzero(touched).tolist()), grasp.key_links, rc.margin_m)
+            move = self._key_link_move(touched, grasp.key_links, rc.margin_m)
             if move is None or np.linalg.norm(shift + move) > rc.max_shift_m:
                 break
             shift = shift + move
-        return shift
+        return shift, False
 
     def _key_link_move(self, touched: set[int], key_links: list[set[int]], margin: float) -> np.ndarray | None:
         """At closure, the wrist translation (3,) m, object frame, that would bring every key-link group
