@@ -42,8 +42,9 @@ def test_a_fresh_workspace_plans_the_paper_with_the_reference_rates(tmp_path: Pa
     simulate = next(p for p in plans if p.step.stage == "simulate")
     assert simulate.seconds_per_item == reference_rates()["simulate"].seconds_per_item
     lines = describe_rates(plans)
-    assert any(line.startswith("rate of simulate: shipped reference 51.8 candidates/s/core (") and "commit 9f5b1b5"
-               in line for line in lines)
+    shipped = reference_rates()["simulate"]
+    assert any(line.startswith(f"rate of simulate: shipped reference {1 / shipped.seconds_per_item:.1f} "
+                               "candidates/s/core (") and f"commit {shipped.commit}" in line for line in lines)
     assert not any("measured in this workspace" in line for line in lines)
 
 

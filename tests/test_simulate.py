@@ -32,6 +32,7 @@ from graspforge.sim import (
     Success,
 )
 from graspforge.sim.run import perturbations
+from graspforge.sim.schedule import Schedule
 
 HAND = load_hand()
 #: Palm axes in the object frame for an approach along -x onto a z-axis cylinder: palm +x (approach)
@@ -136,6 +137,7 @@ def test_the_schedule_is_the_protocol_in_steps(protocol: Protocol) -> None:
         "max_displacement_m": ok.max_displacement_m, "max_rotation_rad": pytest.approx(np.deg2rad(ok.max_rotation_deg)),
         "settle_max_rotation_rad": pytest.approx(np.deg2rad(ok.settle_max_rotation_deg)),
         "rest_speed_m_s": ph.rest_speed, "rest_angular_speed_rad_s": ph.rest_angular_speed,
+        "hold_direction": list(ROBUST_DIRECTIONS).index("-z"),  # both re-test holds within the hold's
     }
     if protocol.duration_scale == 1.0:
         assert (s.press_min_steps, s.press_max_steps, s.release_steps, s.settle_max_steps, s.hold_min_steps,
@@ -312,18 +314,18 @@ def test_key_link_gate_rejects_a_pinch_held_by_palm_and_one_finger() -> None:
 def test_the_re_test_direction_of_the_hold_is_not_run_again(cylinder_sim: GraspSimulator) -> None:
     """Gravity along -z from the settled state is the hold's own run (a prefix of it): it is recorded as
     held without stepping, and the result is the one that stepping it gives, less its steps."""
-    assert cylinder_sim._hold_direction == list(ROBUST_DIRECTIONS).index("-z")
+    assert cylinder_sim.schedule.hold_direction == list(ROBUST_DIRECTIONS).index("-z")
     skipped = cylinder_sim.simulate("medium_wrap", *wrap_pose(0.03))
     stepping = GraspSimulator(HAND, cylinder(), Protocol())
-    stepping._hold_direction = None
+    stepping.schedule = dataclasses.replace(stepping.schedule, hold_direction=None)
     full = stepping.simulate("medium_wrap", *wrap_pose(0.03))
     assert skipped.robust and skipped.held == full.held == (True,) * 6
     assert np.array_equal(skipped.theta, full.theta) and skipped.displacement_m == full.displacement_m
     assert 0 < skipped.robust_steps < full.robust_steps
     assert full.steps - skipped.steps == full.robust_steps - skipped.robust_steps
     # another hold gravity, or a re-test that holds longer than the hold, is stepped
-    assert GraspSimulator(HAND, cylinder(), Protocol(robust=Robust(hold_max_s=0.6)))._hold_direction is None
-    assert GraspSimulator(HAND, cylinder(), Protocol(gravity=(0.0, -9.81, 0.0)))._hold_direction == 3
+    assert Schedule.of(Protocol(robust=Robust(hold_max_s=0.6))).hold_direction is None
+    assert Schedule.of(Protocol(gravity=(0.0, -9.81, 0.0))).hold_direction == list(ROBUST_DIRECTIONS).index("-y")
 
 
 def test_recentring_moves_the_wrist_until_the_missing_key_link_touches() -> None:

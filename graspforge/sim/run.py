@@ -87,7 +87,6 @@ class GraspSimulator:
         names = list(ROBUST_DIRECTIONS)
         self._robust_gravity = [(names.index(k), protocol.robust.gravity_m_s2 * np.array(ROBUST_DIRECTIONS[k]))
                                 for k in protocol.robust.order]
-        self._hold_direction = self._robust_direction_of_hold()
         ov = self.gm.object_dof_adr
         self._object_dofs = slice(ov, ov + 6)
         self._undamped = self.model.dof_damping[self._object_dofs].copy()
@@ -273,7 +272,7 @@ class GraspSimulator:
         m, d, s = self.model, self.data, self.schedule
         held: list[bool | None] = [None] * len(ROBUST_DIRECTIONS)
         for i, gravity in self._robust_gravity:
-            if i == self._hold_direction:  # the hold's own run from the same state: it held there
+            if i == s.hold_direction:  # the hold's own run from the same state: it held there
                 held[i] = True
                 continue
             mujoco.mj_setState(m, d, self._closure, STATE)
@@ -294,16 +293,6 @@ class GraspSimulator:
             if not held[i]:
                 break
         return tuple(held)
-
-    def _robust_direction_of_hold(self) -> int | None:
-        """The index (``ROBUST_DIRECTIONS``) of the re-test direction that the hold has already run, or None.
-        A direction whose gravity is the hold's, no longer at its least and at its most, re-runs a prefix of
-        the hold from the same settled state (bit for bit: the state is restored exactly), so a success
-        holds there: ``robust`` records it as held without stepping."""
-        s = self.schedule
-        if s.robust_hold_min_steps > s.hold_min_steps or s.robust_hold_max_steps > s.hold_max_steps:
-            return None
-        return next((i for i, gravity in self._robust_gravity if np.array_equal(gravity, self.gm.gravity)), None)
 
     # --- what the phases share -----------------------------------------------------------------
 
