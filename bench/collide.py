@@ -16,7 +16,7 @@ per scene where the paper's has about a million, so it also times the checks alo
 batch sizes: every sampled (non-pruned) candidate of the scene's objects, open hand and closed hand,
 in one batch per scene through the same ``SceneCollider``.
 
-Run: ``python bench/collide.py [--objects 10] [--points 16] [--scenes 16] [--criterion success]``
+Run: ``python bench/collide.py [--objects 10] [--points 16] [--scenes 48] [--criterion success]``
 """
 
 from __future__ import annotations
@@ -50,7 +50,8 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--objects", type=int, default=10)
     parser.add_argument("--points", type=int, default=16)
-    parser.add_argument("--scenes", type=int, default=16)
+    parser.add_argument("--scenes", type=int, default=48,
+                        help="settled scenes; 48 time the stage for ~3 s of CPU (16 gave 1-2 s and a 2x spread)")
     parser.add_argument("--objects-per-scene", type=int, default=10)
     parser.add_argument("--criterion", default="success", choices=["robust", "success"])
     args = parser.parse_args()
