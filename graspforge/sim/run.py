@@ -267,8 +267,9 @@ class GraspSimulator:
 
     def robust(self, t: Trace) -> tuple[bool | None, ...]:
         """The re-test of a success: from the settled state, gravity along each direction of
-        ``robust.order`` in turn for ``robust_hold_min_steps`` .. ``robust_hold_max_steps``; per direction
-        of ``ROBUST_DIRECTIONS`` whether the object held, None after the first that failed."""
+        ``robust.order`` in turn for ``robust_hold_min_steps`` .. ``robust_hold_max_steps`` (the hold's own
+        direction, ``Schedule.hold_direction``, held already); per direction of ``ROBUST_DIRECTIONS``
+        whether the object held, None after the first that failed."""
         m, d, s = self.model, self.data, self.schedule
         held: list[bool | None] = [None] * len(ROBUST_DIRECTIONS)
         for i, gravity in self._robust_gravity:

@@ -153,7 +153,7 @@ class EvaluateStage(Stage):
     schema_version = EvaluationReader.schema_version
     config_type = EvaluateConfig
     shardable = True
-    #: 13: the model's seeds scored by graspness × the chosen cell's probability (``graspforge.model.predict``).
+    #: 14: the wrist weld as stiff as a hand contact (``graspforge.hand.mjspec.WELD_SOLREF``); see CHANGELOG.md.
     code_version = 14
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
