@@ -65,11 +65,12 @@ def _scene(block_x: float) -> list[PlacedObject]:
             PlacedObject(3, "block", block, ConvexObject.from_parts([BLOCK.vertices]), None)]
 
 
-def _filter(margin_m: float = 0.002, pregrasp_m: float = 0.05) -> SceneGraspFilter:
-    """The stage's filter (its default approach step and tolerance)."""
+def _filter(margin_m: float = 0.002, pregrasp_m: float = 0.05, closing_poses: int | None = None) -> SceneGraspFilter:
+    """The stage's filter (its default approach step, tolerance and closing poses unless given)."""
     config = CollideConfig()
     return SceneGraspFilter(HAND, margin=margin_m, pregrasp=pregrasp_m, approach_step=config.approach_step_m,
-                            approach_tolerance=config.approach_tolerance_m)
+                            approach_tolerance=config.approach_tolerance_m,
+                            closing_poses=config.closing_poses if closing_poses is None else closing_poses)
 
 
 def collide_scene(objects: list[PlacedObject], margin_m: float = 0.002, pregrasp_m: float = 0.05) -> FilteredScene:
@@ -87,8 +88,8 @@ def test_neighbour_blocks_one_grasp_and_not_its_mirror_and_the_table_blocks_one_
     assert counts["pregrasp_object"] + counts["open_object"] + counts["grasp_object"] == 1
     assert counts["grasps_in"] == 3 and counts["kept"] == 1 and counts["objects_without_grasps"] == 1
     assert points["kept"].tolist() == [0, 1, 0] and points["valid"].tolist() == [1, 1, 1]
-    # each grasp checked until its first hit: the survivor at the three poses and every approach pose
-    survivor = 3 + 2 * len(_filter().sweep) - 1
+    # each grasp checked until its first hit: the survivor at the three poses, the closing and the approach
+    survivor = 3 + len(_filter().closing) + 2 * len(_filter().sweep) - 1
     assert 1 + 1 + survivor <= found.checks <= 1 + 3 + survivor
 
 
@@ -157,6 +158,19 @@ def test_a_neighbour_the_palm_sweeps_through_removes_the_grasp() -> None:
     assert found.counts["kept"] == 0 and found.counts["approach_object"] == 1
     ends_only = SceneGraspFilter(HAND, margin=0.002, pregrasp=0.05, approach_step=0.05, approach_tolerance=0.002)
     assert ends_only(scene, (0.8, 0.8)).counts["kept"] == 1  # the pre-grasp and wrist poses alone keep it
+
+
+def test_a_neighbour_the_closing_fingers_sweep_through_removes_the_grasp() -> None:
+    """A 1 cm cube in front of the open fingertips of a wrap that closes fully: the open hand and the closed hand
+    both clear it, the fingers pass through it on their way (checked at 1/5 .. 4/5 of the joint motion)."""
+    grasped = _box(1, BESIDE_THUMB, PLATE, grasped=True)
+    close = HAND.couple(HAND.grasp_type("medium_wrap").close)
+    grasped = dataclasses.replace(grasped, grasps=dataclasses.replace(grasped.grasps, theta=close[None]))
+    scene = [grasped, _box(2, (0.02, 0.0, 0.20), (0.01, 0.01, 0.01), False)]
+    found = collide_scene(scene)
+    assert found.counts["kept"] == 0 and found.counts["closing_object"] == 1
+    assert sum(found.counts[r] for r in REMOVAL_REASONS) == 1
+    assert _filter(closing_poses=0)(scene, (0.8, 0.8)).counts["kept"] == 1  # the two ends alone keep it
 
 
 def test_a_re_centred_grasp_keeps_its_point_index_and_moves_its_point_and_depth() -> None:

@@ -66,7 +66,7 @@ GRASP_POINTS_TABLE = versioned("grasp_points", 1, [
 ])
 
 #: One row per scene: grasps checked, kept and removed per reason.
-COLLIDE_SCENES_TABLE = versioned("collide_scenes", 2, [
+COLLIDE_SCENES_TABLE = versioned("collide_scenes", 3, [
     pa.field("scene_id", pa.string(), nullable=False),
     pa.field("objects", pa.int16(), nullable=False),
     pa.field("objects_without_grasps", pa.int16(), nullable=False),  # not in the simulate artifact

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import zlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -105,8 +106,16 @@ class SceneRun:
 
     # --- the protocols -------------------------------------------------------------------------
 
-    def parallel(self, variant: Variant, rng: np.random.Generator) -> None:
+    def rng(self, variant: Variant) -> np.random.Generator:
+        """The variant's own random stream, from the scene's seed and the variant's protocol and label: one
+        variant's draws never shift another's (the random baseline does not follow the oracle's pool)."""
+        key = zlib.crc32(f"{variant.protocol}:{variant.label}".encode())
+        return np.random.default_rng(np.random.SeedSequence(self.seed.entropy,
+                                                            spawn_key=(*self.seed.spawn_key, key, 0)))
+
+    def parallel(self, variant: Variant) -> None:
         """Each object's ``per_object`` best grasps, each executed from the restored whole scene."""
+        rng = self.rng(variant)
         present = tuple(range(len(self.scene.objects)))
         seen = self.observation(present)
         start = time.perf_counter()
@@ -118,14 +127,14 @@ class SceneRun:
             self.execute(variant, c, present, 0, ranks[c.object_index])
         self._timing(variant, [spent], "")
 
-    def sequential(self, variant: Variant, rng: np.random.Generator) -> None:
+    def sequential(self, variant: Variant) -> None:
         """Round by round: rank the grasps on the objects still present, execute the best; a lifted
         object leaves the scene and the next round sees the view re-rendered without it; after a
         failure the scene is restored (unchanged, so is the view and the ranking) and the next-best
         grasp goes; the scene ends when clear, after ``max_failures`` consecutive failures, or when
         the ranking has no grasp left."""
         present, times, stop, n_round = tuple(range(len(self.scene.objects))), [], "clear", 0
-        limit = self.settings.max_failures
+        limit, rng = self.settings.max_failures, self.rng(variant)
         while present and stop == "clear":
             seen = self.observation(present)
             start = time.perf_counter()

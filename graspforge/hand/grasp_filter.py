@@ -21,9 +21,10 @@ from graspforge.hand.scene_collision import FREE, OBJECT, TABLE, ConvexObject, S
 from graspforge.hand.spec import HandSpec
 
 #: The checks in the order they run: the open hand at a pre-grasp pose backed off along the approach, the
-#: open hand at the wrist pose, the hand at its final θ, the open hand on its straight approach between the
-#: pre-grasp and the wrist pose. A removed grasp counts under the first that hit.
-POSES = ("pregrasp", "open", "grasp", "approach")
+#: open hand at the wrist pose, the hand at its final θ, the hand on its way from the open pose to θ at the
+#: wrist pose, the open hand on its straight approach between the pre-grasp and the wrist pose. A removed
+#: grasp counts under the first that hit.
+POSES = ("pregrasp", "open", "grasp", "closing", "approach")
 #: Why a grasp was removed, its first hit: ``<pose>_table`` or ``<pose>_object`` (another object), or
 #: ``approach_own``: the approach sweeps the open hand through the grasp's own object.
 REMOVAL_REASONS = (*(f"{pose}_{hit}" for pose in POSES for hit in ("table", "object")), "approach_own")
@@ -122,14 +123,20 @@ class SceneGraspFilter:
         pregrasp: back-off of the pre-grasp pose along the approach axis (palm +x), m.
         approach_step: largest spacing of the open-hand poses checked on the approach, m.
         approach_tolerance: how deep the open hand may penetrate the grasped object on the approach, m.
+        closing_poses: hand configurations checked on the closing, evenly spaced between the open pose and
+            the final θ (joint angles interpolated linearly; the ends are ``open`` and ``grasp``); 0: none.
     """
 
     def __init__(self, hand: HandSpec, *, margin: float, pregrasp: float, approach_step: float,
-                 approach_tolerance: float) -> None:
+                 approach_tolerance: float, closing_poses: int = 0) -> None:
         if approach_step <= 0 or not 0 <= approach_tolerance < thinnest(hand):
             raise InvalidInputError(f"approach step must be > 0 m and tolerance in [0, {thinnest(hand)}) m (the "
                                     f"hand's thinnest primitive), got {approach_step} and {approach_tolerance}")
+        if closing_poses < 0:
+            raise InvalidInputError(f"closing poses must be >= 0, got {closing_poses}")
         self.hand, self.margin, self.pregrasp, self.tolerance = hand, margin, pregrasp, approach_tolerance
+        #: fractions of the way from the open pose to the final θ at which the closing hand is checked
+        self.closing = np.arange(1, closing_poses + 1) / (closing_poses + 1)
         self.open_theta = np.array([hand.couple(g.open) for g in hand.grasp_types])  # (T, J) rad
         n = int(np.ceil(pregrasp / approach_step - 1e-9)) if pregrasp > 0 else 0
         #: back-offs of the approach's open-hand poses, m, from the pre-grasp's to the nearest the wrist pose
@@ -171,19 +178,20 @@ class SceneGraspFilter:
                 "open_theta": self.open_theta[g.type_index]}
 
     def _check(self, collider: SceneCollider, moved: dict[str, Any], alive: np.ndarray, removed: Counter) -> int:
-        """Check the moved grasps pose by pose (``POSES``), clearing ``alive`` and counting ``removed`` per
+        """Check the moved grasps pose by pose (``POSES`` but the approach; the closing at each fraction of
+        ``closing``) against the table and the other objects, clearing ``alive`` and counting ``removed`` per
         hit; set their world ``wrist_quat``; return the configurations checked."""
         wrist_quat = matrix_to_quat(moved["wrist_rot"]).reshape(-1, 4)
-        poses = {"pregrasp": (moved["wrist_pos"] - self.pregrasp * moved["wrist_rot"][:, :, 0], moved["open_theta"]),
-                 "open": (moved["wrist_pos"], moved["open_theta"]),
-                 "grasp": (moved["wrist_pos"], moved["theta"].astype(float))}
+        open_theta, theta = moved["open_theta"], moved["theta"].astype(float)
+        poses = [("pregrasp", moved["wrist_pos"] - self.pregrasp * moved["wrist_rot"][:, :, 0], open_theta),
+                 ("open", moved["wrist_pos"], open_theta), ("grasp", moved["wrist_pos"], theta),
+                 *(("closing", moved["wrist_pos"], open_theta + s * (theta - open_theta)) for s in self.closing)]
         checks = 0
-        for pose in POSES[:3]:
+        for pose, at, joints in poses:
             idx = np.flatnonzero(alive)
             if not len(idx):
                 break
-            at, theta = poses[pose]
-            hit = collider.check(at[idx], wrist_quat[idx], theta[idx], ignore=moved["k"][idx])
+            hit = collider.check(at[idx], wrist_quat[idx], joints[idx], ignore=moved["k"][idx])
             checks += len(idx)
             removed[f"{pose}_table"] += int((hit == TABLE).sum())
             removed[f"{pose}_object"] += int(((hit != FREE) & (hit != TABLE)).sum())

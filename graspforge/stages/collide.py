@@ -5,10 +5,10 @@ object library; the simulate run's ``candidates`` (grasp points, depths) are fou
 manifest. Per scene object, its valid grasps (the simulate run's ``valid_criterion`` unless
 ``criterion`` is given) go through ``graspforge.hand.grasp_filter.SceneGraspFilter``: moved by the
 object's resting pose and checked against the other objects (grown by ``margin_m``) and the table at
-the pre-grasp, open and final hand, and along the open hand's straight approach (the grasped object
-too, within ``approach_tolerance_m``). Units are blocks of scenes; a worker reads each object once for
-all its units (``SceneLibrary``). Outputs and counts: ``graspforge.artifacts.scene_grasps`` and
-docs/collide.md.
+the pre-grasp, open and final hand, on the fingers' way from open to final (``closing_poses``), and
+along the open hand's straight approach (the grasped object too, within ``approach_tolerance_m``).
+Units are blocks of scenes; a worker reads each object once for all its units (``SceneLibrary``).
+Outputs and counts: ``graspforge.artifacts.scene_grasps`` and docs/collide.md.
 """
 
 from __future__ import annotations
@@ -68,6 +68,9 @@ class CollideConfig:
         "help": "Back-off of the pre-grasp pose along the approach axis, m."})
     approach_step_m: float = field(default=0.005, metadata={
         "help": "Largest spacing of the open-hand poses checked on the approach from the pre-grasp pose, m."})
+    closing_poses: int = field(default=4, metadata={
+        "help": "Hand configurations checked against the table and the other objects on the closing, evenly spaced "
+                "from the open pose to the final joint angles at the wrist pose (0: the two ends only)."})
     approach_tolerance_m: float = field(default=0.002, metadata={
         "help": "How deep the open hand may penetrate the grasped object on the approach, m (sample's "
                 "penetration_tolerance_m at the wrist pose)."})
@@ -75,8 +78,8 @@ class CollideConfig:
         "help": "Scenes per unit of work."})
 
     def __post_init__(self) -> None:
-        if self.margin_m < 0 or self.pregrasp_m < 0:
-            raise ValueError("margin_m and pregrasp_m must be >= 0")
+        if min(self.margin_m, self.pregrasp_m, self.closing_poses) < 0:
+            raise ValueError("margin_m, pregrasp_m and closing_poses must be >= 0")
         if self.approach_step_m <= 0 or self.approach_tolerance_m < 0:
             raise ValueError("approach_step_m must be > 0 and approach_tolerance_m >= 0")
         if self.scenes_per_unit < 1:
@@ -89,7 +92,7 @@ class CollideStage(Stage):
     name = "collide"
     work_item = "scene"
     schema_version = 1
-    code_version = 3
+    code_version = 4
     config_type = CollideConfig
     shardable = True
     _libraries: ClassVar[WorkerCache[SceneLibrary]] = WorkerCache()
@@ -125,7 +128,8 @@ class CollideStage(Stage):
     def grasp_filter(self, config: CollideConfig) -> SceneGraspFilter:
         """The filter of ``config`` (refuses an approach tolerance that shrinks a hand primitive away)."""
         return SceneGraspFilter(load_hand(config.hand), margin=config.margin_m, pregrasp=config.pregrasp_m,
-                                approach_step=config.approach_step_m, approach_tolerance=config.approach_tolerance_m)
+                                approach_step=config.approach_step_m, approach_tolerance=config.approach_tolerance_m,
+                                closing_poses=config.closing_poses)
 
     def units(self, config: CollideConfig, inputs: Inputs) -> list[str]:
         n = len(ScenesReader(inputs["scenes"]).scene_ids())
@@ -176,8 +180,7 @@ class CollideStage(Stage):
         for record in units.values():
             totals.update(record.result)
         grasps_in = totals["grasps_in"]
-        counts = {"scenes": totals["scenes"], "grasps_in": grasps_in, "kept": totals["kept"],
-                  "checks": totals["checks"]}
+        counts = {k: totals[k] for k in ("scenes", "grasps_in", "kept", "checks")}
         summary = {
             "criterion": criterion_of(config, inputs).value,
             "removed": {r: totals[r] for r in REMOVAL_REASONS},

@@ -154,7 +154,7 @@ class EvaluateStage(Stage):
     config_type = EvaluateConfig
     shardable = True
     #: 14: the wrist weld as stiff as a hand contact (``graspforge.hand.mjspec.WELD_SOLREF``); see CHANGELOG.md.
-    code_version = 14
+    code_version = 15
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
         # a pipeline's optional inputs (views, labels, model) name the config's references too: they switch methods on
@@ -203,9 +203,8 @@ class EvaluateStage(Stage):
         from graspforge.evaluation.inputs import open_scene_run
 
         run = open_scene_run(config, inputs, unit, seed, out)
-        rng = np.random.default_rng(seed)
         for variant in config.variants():
-            (run.parallel if variant.protocol == "parallel" else run.sequential)(variant, rng)
+            (run.parallel if variant.protocol == "parallel" else run.sequential)(variant)
         for folder, rows, schema in ((ATTEMPTS_DIR, run.rows, ATTEMPTS_TABLE),
                                      (SCENE_RUNS_DIR, run.scene_runs, SCENE_RUNS_TABLE),
                                      (TIMINGS_DIR, run.timings, TIMINGS_TABLE)):
