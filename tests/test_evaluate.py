@@ -107,6 +107,25 @@ def test_random_grasps_lie_on_the_observed_points_of_their_object(ws: Workspace,
         assert np.allclose(cloud.points[row], a["point"], atol=1e-6) and cloud.labels[row] == a["instance"]
 
 
+def test_a_variants_draws_do_not_depend_on_the_variants_run_before_it(ws: Workspace) -> None:
+    """Random's grasps are the same whether the oracle drew from its pool first or not: each variant has a
+    stream of its own."""
+    from graspforge.evaluation.inputs import open_scene_run
+
+    stage = EvaluateStage()
+    config = stage.bind(EvaluateConfig(views="render:latest"), ws, {})
+    inputs = {name: ws.resolve(ref) for name, ref in stage.input_refs(config).items()}
+    oracle, random = (v for v in config.variants() if v.method in ("oracle", "random"))
+    rows = []
+    for before in ([oracle], []):
+        run = open_scene_run(config, inputs, "test_00000", np.random.SeedSequence(3), ws.root)
+        for variant in (*before, random):
+            run.parallel(variant)
+        rows.append([(r["object_index"], r["grasp_type"], *r["wrist_pos"]) for r in run.rows
+                     if r["method"] == "random"])
+    assert rows[0] and rows[0] == rows[1]
+
+
 def test_the_gate_passes_on_an_equal_reference_and_fails_on_a_better_one(ws: Workspace, evaluation) -> None:
     now = evaluation.manifest["summary"]["variants"]
     assert gate(now, now, 2.0) == []
