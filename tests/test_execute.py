@@ -85,7 +85,8 @@ def test_interpenetration_of_a_box_through_the_palm_matches_its_volume() -> None
 
 def test_hold_target_keeps_the_object_where_it_settled_until_the_lift() -> None:
     """With ``welds``, ``hold_target`` holds the target through approach and closing (as simulate holds its
-    object) and releases it for the lift; a weld of an object off the origin holds it at its own pose."""
+    object) and releases it for the lift (``"release"``: as simulate does); a weld of an object off the origin
+    holds it at its own pose."""
     start = np.array([0.1, 0.05, CYL_Z])
     quat = matrix_to_quat(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))  # 90 deg about z
     ex = SceneExecutor(HAND, [PlacedObject(cylinder(), start, quat)], (0.8, 0.8, 0.04), Protocol(), Execution(),
@@ -93,6 +94,10 @@ def test_hold_target_keeps_the_object_where_it_settled_until_the_lift() -> None:
     pos, wrist_quat = wrap()
     held = ex.attempt(0, "medium_wrap", pos + start - [0.0, 0.0, CYL_Z], wrist_quat, hold_target=True)
     assert held.success and held.moved_closure_m < 0.005  # a weld is a stiff spring: millimetres, not the origin
+    # let go as simulate lets its object go (gravity off, damped, then free), then lifted: the model is left as it was
+    released = ex.attempt(0, "medium_wrap", pos + start - [0.0, 0.0, CYL_Z], wrist_quat, hold_target="release")
+    assert released.success and released.steps > held.steps
+    assert ex.model.opt.gravity.tolist() == [0.0, 0.0, -9.81] and not ex.model.dof_damping[:6].any()
     free = ex.attempt(0, "medium_wrap", pos + start - [0.0, 0.0, CYL_Z] + [0.0, 0.03, 0.0], wrist_quat)
     assert free.moved_closure_m > 0.02  # off-centre, the closing fingers push the free cylinder
 

@@ -35,9 +35,11 @@ from graspforge.sim.execute import Execution, PlacedObject, SceneExecutor
 #: Why a failed oracle grasp failed (``SceneRun.diagnose``, re-run on the object alone on the table): it
 #: succeeds alone (``neighbours``); alone with the hand placed at the wrist pose, no approach (``approach``);
 #: so and the object held where it settled while the fingers close, as simulate holds it (``closing``: the
-#: free object is pushed away); fails even so, with no contact at closure (``table``: simulate has no table)
-#: or dropped or slipped in the lift (``lift``: simulate holds and shakes, evaluate lifts), or unstable physics.
-DIAGNOSES = ("neighbours", "approach", "closing", "table", "lift", "unstable_physics")
+#: free object is pushed away); so and then let go as simulate lets it go, gravity off and damped (``release``:
+#: the label needs simulate's release); fails even so, with no contact at closure (``table``: simulate has no
+#: table) or dropped or slipped in the lift (``lift``: simulate holds and shakes, evaluate lifts), or unstable
+#: physics.
+DIAGNOSES = ("neighbours", "approach", "closing", "release", "table", "lift", "unstable_physics")
 #: Why a sequential scene ended: every object lifted, ``max_failures`` consecutive failures, no grasp left.
 STOPS = ("clear", "failures", "no_grasp")
 
@@ -315,6 +317,8 @@ class SceneRun:
         held = direct.attempt(0, grasp_type, c.wrist_pos, c.wrist_quat, hold_target=True)
         if held.success:
             return "closing"
+        if held.n_contacts and direct.attempt(0, grasp_type, c.wrist_pos, c.wrist_quat, hold_target="release").success:
+            return "release"
         return {"no_contact": "table", "dropped": "lift", "slipped": "lift"}.get(held.failure_reason,
                                                                                  held.failure_reason)
 

@@ -14,14 +14,13 @@ table then on a vertical slide joint. ``attempt`` runs one grasp from a fresh co
    ``execution.closing``): kinematic, each finger stops one step short of any object or the table,
    then presses; ramp, the targets ramp and any object's contact blocks a finger. With a predicted
    ``theta`` the fingers close toward it, then press toward the type's close pose;
-3. the hand rises ``lift_m`` along a minimum-jerk profile over ``lift_s`` and holds: the welded palm
-   follows its rising mocap target; the rigid hand's lift runs in the hand's frame, as simulate's shake
-   does: the hand stays still, the table moves down the profile (position and velocity set every
-   step) and gravity is the world's minus the hand's acceleration, exact for a translation (a mocap
-   body has no velocity, so friction would not carry an object with a hand the mocap moves). Success =
-   the target object's centre of mass at least ``success_height_m`` above its start (relative to the
-   table) within ``lift_steps`` steps of the lift; a failed lift is ``slipped`` when the hand still
-   touches the object at the window's end, else ``dropped``.
+3. the hand rises ``lift_m`` along a minimum-jerk profile over ``lift_s`` and holds: the welded palm follows its
+   rising mocap target; the rigid hand's lift runs in the hand's frame, as simulate's shake does: the hand stays
+   still, the table moves down the profile (position and velocity set every step) and gravity is the world's minus
+   the hand's acceleration, exact for a translation (a mocap body has no velocity, so friction would not carry an
+   object with a hand the mocap moves). Success = the target object's centre of mass at least ``success_height_m``
+   above its start (relative to the table) within ``lift_steps`` steps of the lift; a failed lift is ``slipped``
+   when the hand still touches the object at the window's end, else ``dropped``.
 
 At closure the hand–scene interpenetration volume (``interpenetration_cm3``) is measured on a voxel
 grid; during the approach and the lift the hand's and the object's peak accelerations are recorded.
@@ -198,6 +197,7 @@ class SceneExecutor:
             self._palm_dof = int(m.jnt_dofadr[m.body_jntadr[self.index.palm_body_id]])
         # linear velocity addresses (qvel) of every object's free joint, for the peak accelerations
         self._object_dof = {int(b): int(m.jnt_dofadr[m.body_jntadr[b]]) for b in self.object_bodies}
+        self._object_dofs = np.concatenate([np.arange(a, a + 6) for a in self._object_dof.values()])
         self._peaks = np.zeros(2)
         self.steps = 0
 
@@ -205,14 +205,14 @@ class SceneExecutor:
 
     def attempt(self, target: int, grasp_type: str, wrist_pos: np.ndarray, wrist_quat: np.ndarray, *,
                 theta: np.ndarray | None = None, until_closure: bool = False,
-                hold_target: bool = False) -> AttemptResult:
+                hold_target: bool | Literal["release"] = False) -> AttemptResult:
         """Execute one grasp on object ``target`` (index into the scene's objects); wrist pose in the
         world frame (``wrist_pos`` (3,) m, ``wrist_quat`` (4,) wxyz, palm +x = approach);
         ``theta`` (J,) rad: the fingers close toward these joint angles, then press toward the type's
         close pose (None: they close toward the close pose); ``until_closure``: stop once the fingers
         have closed (the state ``picture`` shows); ``hold_target`` (an executor with ``welds``): the
         target is welded where it settled through the approach and the closing, as simulate holds its
-        object, and released for the lift."""
+        object, and released for the lift (``"release"``: let go as simulate lets it go, ``_let_go``)."""
         m, d, ex, idx = self.model, self.data, self.execution, self.index
         theta_open, theta_close = self._types[grasp_type]
         wrist_pos = np.asarray(wrist_pos, dtype=float)
@@ -222,7 +222,7 @@ class SceneExecutor:
         m.opt.gravity[:] = self._gravity
         if len(self._welds):
             d.eq_active[self._welds] = 0
-            d.eq_active[self._welds[target]] = int(hold_target)
+            d.eq_active[self._welds[target]] = int(bool(hold_target))
         elif hold_target:
             raise ValueError("hold_target needs an executor built with welds=True")
         pregrasp = wrist_pos - ex.pregrasp_m * approach
@@ -242,7 +242,7 @@ class SceneExecutor:
             self._close(theta_open, theta_close, None if theta is None else np.asarray(theta, dtype=float))
             out.moved_closure_m = float(np.linalg.norm(d.xpos[body] - start))
             if hold_target:
-                d.eq_active[self._welds[target]] = 0
+                self._let_go(target, simulated=hold_target == "release")
             contacts = self._target_contacts(target)
             out.n_contacts = len(contacts)
             rot, pos = d.xmat[body].reshape(3, 3), d.xpos[body]
@@ -259,9 +259,22 @@ class SceneExecutor:
                 out.failure_reason = "" if out.success else "slipped" if held else "dropped"
         except _Unstable:
             out.success, out.failure_reason = False, "unstable_physics"
-        finally:
-            m.opt.gravity[:] = self._gravity
+        finally:  # the objects are undamped (``_let_go`` damps one for a while)
+            m.opt.gravity[:], m.dof_damping[self._object_dofs] = self._gravity, 0.0
         return self._finish(out)
+
+    def _let_go(self, target: int, simulated: bool) -> None:
+        """Release the held ``target``'s weld; ``simulated``: as simulate's release does, gravity off and the
+        object damped (``phases.release_damping``) for ``release_s``, then free until ``settle_max_s``."""
+        m, d, ph, steps = self.model, self.data, self.protocol.phases, self.protocol.steps
+        d.eq_active[self._welds[target]] = 0
+        if simulated:
+            adr = self._object_dof[int(self.object_bodies[target])]  # its free joint's 6 dofs
+            m.opt.gravity[:], m.dof_damping[adr:adr + 6] = 0.0, np.repeat(ph.release_damping, 3)
+            self._step(steps(ph.release_s))
+            m.dof_damping[self._object_dofs] = 0.0
+            self._step(steps(ph.settle_max_s) - steps(ph.release_s))
+            m.opt.gravity[:] = self._gravity
 
     def _finish(self, out: AttemptResult) -> AttemptResult:
         """``out`` with the attempt's step count and peak accelerations."""
