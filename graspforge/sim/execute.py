@@ -198,6 +198,7 @@ class SceneExecutor:
         # linear velocity addresses (qvel) of every object's free joint, for the peak accelerations
         self._object_dof = {int(b): int(m.jnt_dofadr[m.body_jntadr[b]]) for b in self.object_bodies}
         self._object_dofs = np.concatenate([np.arange(a, a + 6) for a in self._object_dof.values()])
+        self._object_damping = m.dof_damping[self._object_dofs].copy()  # as built: what ``_let_go`` restores
         self._peaks = np.zeros(2)
         self.steps = 0
 
@@ -259,8 +260,8 @@ class SceneExecutor:
                 out.failure_reason = "" if out.success else "slipped" if held else "dropped"
         except _Unstable:
             out.success, out.failure_reason = False, "unstable_physics"
-        finally:  # the objects are undamped (``_let_go`` damps one for a while)
-            m.opt.gravity[:], m.dof_damping[self._object_dofs] = self._gravity, 0.0
+        finally:  # the objects' damping as built (``_let_go`` damps one for a while)
+            m.opt.gravity[:], m.dof_damping[self._object_dofs] = self._gravity, self._object_damping
         return self._finish(out)
 
     def _let_go(self, target: int, simulated: bool) -> None:
@@ -272,7 +273,7 @@ class SceneExecutor:
             adr = self._object_dof[int(self.object_bodies[target])]  # its free joint's 6 dofs
             m.opt.gravity[:], m.dof_damping[adr:adr + 6] = 0.0, np.repeat(ph.release_damping, 3)
             self._step(steps(ph.release_s))
-            m.dof_damping[self._object_dofs] = 0.0
+            m.dof_damping[self._object_dofs] = self._object_damping
             self._step(steps(ph.settle_max_s) - steps(ph.release_s))
             m.opt.gravity[:] = self._gravity
 
