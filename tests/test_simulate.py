@@ -358,7 +358,10 @@ def test_palm_up_carry_is_a_success_but_not_robust() -> None:
     plate = SimObject.from_mesh("plate", trimesh.creation.box((0.08, 0.06, 0.02)), density=500.0, friction=1.0)
     rot = np.stack([[0, 0, 1], [0, -1, 0], [1, 0, 0]], axis=1).astype(float)  # palm +x (its face) = world +z
     centre = np.array([HAND.palm_face_offset + 0.01 - 0.0005, 0.0, 0.05])  # plate 0.5 mm into the palm face
-    r = GraspSimulator(hand, plate, Protocol()).simulate("carry", -rot @ centre, matrix_to_quat(rot))
+    # The plate touches the palm at one contact point (MuJoCo's convex pair): released under gravity from
+    # its 0.5 mm overlap it rocks on it and never rests, so it is let go as simulate 12 did (gravity off).
+    floating = Protocol(phases=Phases(release_gravity=False, release_damping=(20.0, 0.2)))
+    r = GraspSimulator(hand, plate, floating).simulate("carry", -rot @ centre, matrix_to_quat(rot))
     assert r.success and r.failure_reason == "" and r.touched_links == ["palm"]
     assert not r.robust
     held = dict(zip(ROBUST_DIRECTIONS, r.held))
@@ -388,25 +391,32 @@ def test_penetration_gate_is_configurable(cylinder_sim: GraspSimulator) -> None:
     assert strict.simulate("medium_wrap", *wrap_pose(0.03)).failure_reason == "penetration"
 
 
-def test_release_damping_acts_only_while_the_weld_lets_go_without_gravity(monkeypatch) -> None:
-    sim = GraspSimulator(HAND, cylinder(), Protocol())
+@pytest.mark.parametrize("gravity", [True, False])
+def test_the_release_lets_gravity_act_as_configured_and_damps_only_while_it_runs(monkeypatch, gravity) -> None:
+    """phases.release_gravity: gravity acts from the weld's release on (the default), or from the hold; the
+    object is damped (release_damping, here set) during the release only."""
+    sim = GraspSimulator(HAND, cylinder(), Protocol(phases=Phases(release_gravity=gravity,
+                                                                  release_damping=(20.0, 0.2))))
     ov = sim.gm.object_dof_adr
-    seen: list[tuple[bool, bool, bool]] = []  # (object damped, gravity on, weld on) before each batch of steps
+    seen: list[tuple[str, bool, bool, bool]] = []  # (phase, object damped, gravity on, weld on) per batch
     step = GraspSimulator._step
 
     def recording(self, t, n):
-        seen.append((bool(self.model.dof_damping[ov:ov + 6].any()), bool(self.model.opt.gravity.any()),
-                     bool(self.data.eq_active[self.gm.fix_eq])))
+        seen.append((self.phase, bool(self.model.dof_damping[ov:ov + 6].any()),
+                     bool(self.model.opt.gravity.any()), bool(self.data.eq_active[self.gm.fix_eq])))
         step(self, t, n)
 
     monkeypatch.setattr(GraspSimulator, "_step", recording)
     r = sim.simulate("medium_wrap", *wrap_pose(0.03))
     assert r.success and r.robust
-    damped = [s for s in seen if s[0]]
-    p = Protocol().phases
-    assert len(damped) == -(-sim.protocol.steps(p.release_s) // p.check_steps)  # the release, and only it
-    assert all(not gravity and not weld for _, gravity, weld in damped)
-    assert not sim.model.dof_damping[ov:ov + 6].any()  # the hold, shake and robust re-test ran undamped
+    p = sim.protocol.phases
+    released = [s for s in seen if s[0] in ("release", "settle")]
+    batches = -(-sim.protocol.steps(p.release_s) // p.check_steps)
+    assert [s[1] for s in released if s[0] == "release"] == [True] * batches
+    assert not any(s[1] for s in seen if s[0] != "release")  # the hold, shake and robust re-test ran undamped
+    assert all(s[2] is gravity and not s[3] for s in released)
+    assert all(s[2] for s in seen if s[0] == "hold") and all(not s[2] for s in seen if s[0] == "close")
+    assert not sim.model.dof_damping[ov:ov + 6].any()
 
 
 def test_the_release_bounds_the_rotation_by_its_own_threshold() -> None:

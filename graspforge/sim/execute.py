@@ -265,13 +265,14 @@ class SceneExecutor:
         return self._finish(out)
 
     def _let_go(self, target: int, simulated: bool) -> None:
-        """Release the held ``target``'s weld; ``simulated``: as simulate's release does, gravity off and the
-        object damped (``phases.release_damping``) for ``release_s``, then free until ``settle_max_s``."""
+        """Release the held ``target``'s weld; ``simulated``: as simulate releases (``phases.release_gravity``,
+        ``release_damping``) for ``release_s``, then free until ``settle_max_s``."""
         m, d, ph, steps = self.model, self.data, self.protocol.phases, self.protocol.steps
         d.eq_active[self._welds[target]] = 0
         if simulated:
             adr = self._object_dof[int(self.object_bodies[target])]  # its free joint's 6 dofs
-            m.opt.gravity[:], m.dof_damping[adr:adr + 6] = 0.0, np.repeat(ph.release_damping, 3)
+            m.opt.gravity[:] = self._gravity * ph.release_gravity
+            m.dof_damping[adr:adr + 6] = np.repeat(ph.release_damping, 3)
             self._step(steps(ph.release_s))
             m.dof_damping[self._object_dofs] = self._object_damping
             self._step(steps(ph.settle_max_s) - steps(ph.release_s))
@@ -329,10 +330,9 @@ class SceneExecutor:
     def _approach(self, start: np.ndarray, end: np.ndarray) -> float:
         """The approach from ``start`` to ``end`` (world, m) over ``approach_s``; its error (m): the welded
         palm's distance from ``end`` when it ended, or the rigid hand's deepest penetration (``_approach_rigid``)."""
-        n = self.protocol.steps(self.execution.approach_s)
         if self._rigid:
-            return self._approach_rigid(start, end, n)
-        self._move(start, end, n, body=None)
+            return self._approach_rigid(start, end, self.protocol.steps(self.execution.approach_s))
+        self._move(start, end, self.protocol.steps(self.execution.approach_s), body=None)
         return float(np.linalg.norm(self.data.xpos[self.index.palm_body_id] - end))
 
     def _approach_rigid(self, start: np.ndarray, end: np.ndarray, n: int) -> float:

@@ -99,15 +99,19 @@ class Phases:
     close_settle_min_s: float = knob(0.05, "After the kinematic closing, the fingers press at least this long.")
     settle_joint_speed: float = knob(0.1, "Fingers are at rest when every joint speed is below this (rad/s).")
     release_s: float = knob(0.15,
-        "Weld released, gravity still off, the object damped (release_damping): an object squeezed out of the "
-        "fingers here slipped.")
-    release_damping: tuple[float, float] = knob((20.0, 0.2),
-        "Linear (N·s/m) and angular (N·m·s/rad) damping on the object during release_s only: it slides into "
-        "the fingers' equilibrium instead of being thrown by the closing's unbalanced forces.")
+        "Weld released, the object damped by release_damping (gravity as release_gravity says): an object "
+        "squeezed out of the fingers here slipped.")
+    release_gravity: bool = knob(True,
+        "Gravity (protocol.gravity) acts from the weld's release on: the object settles into the fingers under "
+        "its own weight, as it does when evaluate lets go of it in a scene. false: off until the hold "
+        "(simulate code_version <= 12).")
+    release_damping: tuple[float, float] = knob((0.0, 0.0),
+        "Linear (N·s/m) and angular (N·m·s/rad) damping on the object during release_s only (code_version <= 12: "
+        "20, 0.2 without gravity, so the object slid into the fingers' equilibrium); 0, 0: it is free.")
     settle_max_s: float = knob(0.3,
-        "After the release, undamped and gravity still off, the object must come to rest in the hand within "
-        "this long of the weld's release (else slipped_while_closing); the hold, shake and robust re-test "
-        "measure motion from that settled pose.")
+        "After the release, undamped, the object must come to rest in the hand within this long of the weld's "
+        "release (else slipped_while_closing); the hold, shake and robust re-test measure motion from that "
+        "settled pose.")
     hold_min_s: float = knob(0.1, "Gravity on: hold at least this long before checking for rest ...")
     hold_max_s: float = knob(0.5, "... and at most this long.")
     rest_speed: float = knob(0.01, "The object is at rest when its speed is below this (m/s) ...")
@@ -158,7 +162,7 @@ class Success:
         "while the release and settle run since closure, in the shake per pulse set.")
     max_rotation_deg: float = knob(15.0, "Rotation of the object relative to the palm (degrees), measured alike.")
     settle_max_rotation_deg: float = knob(30.0,
-        "While the object is released and settles (gravity off), its rotation since closure is bounded by this "
+        "While the object is released and settles, its rotation since closure is bounded by this "
         "(degrees) instead of max_rotation_deg: an object turning into the fingers' equilibrium, as a rim pinch "
         "pivots 15-20 deg on a thin wall, has not slipped.")
 
@@ -201,8 +205,8 @@ ROBUST_DIRECTIONS: dict[str, tuple[float, float, float]] = {
 class Robust:
     """Robustness re-test of every success: hold under gravity along each of +-x, +-y, +-z (Dexonomy).
 
-    Each direction starts from the settled state (the object at rest in the hand after the release,
-    gravity off): gravity of ``gravity_m_s2``
+    Each direction starts from the settled state (the object at rest in the hand after the release, under
+    ``protocol.gravity`` when ``phases.release_gravity``): gravity of ``gravity_m_s2``
     is set along the direction (weld off), and the object must stay
     within the ``success`` thresholds of the settled pose for the hold. Directions run
     in ``order`` and stop at the first one that fails.

@@ -57,8 +57,9 @@ class GraspSimulator:
     """Runs the protocol for any number of candidates of one object (one MjData, reset per candidate)."""
 
     #: The protocol's phases in order, each a method of this name: the kinematic closing (no steps), the
-    #: press and the gates (the object welded), the release and the settle (gravity off), the hold, the
-    #: shake (a candidate's run), then the robust re-test of a success. ``phase`` names the one running.
+    #: press and the gates (the object welded), the release and the settle (gravity per
+    #: ``phases.release_gravity``), the hold, the shake (a candidate's run), then the robust re-test of a
+    #: success. ``phase`` names the one running.
     PHASES = ("kinematic", "close", "release", "settle", "hold", "shake", "robust")
 
     def __init__(self, hand: HandSpec, obj: SimObject, protocol: Protocol, *,
@@ -192,12 +193,15 @@ class GraspSimulator:
         return ""
 
     def release(self, t: Trace, grasp: SimulatedType) -> str:
-        """The weld let go, gravity still off, the object damped (``phases.release_damping``) for
-        ``release_steps``, the no-slip solver and ``contact.condim`` on: an object squeezed out slipped."""
+        """The weld let go, gravity on (``phases.release_gravity``, else still off), the object damped
+        (``phases.release_damping``) for ``release_steps``, the no-slip solver and ``contact.condim`` on: an
+        object squeezed out slipped."""
         m, d, s = self.model, self.data, self.schedule
         m.opt.noslip_iterations = self.protocol.noslip_iterations
         m.geom_condim[:] = self._condim
         d.eq_active[self.gm.fix_eq] = 0
+        if self.protocol.phases.release_gravity:
+            m.opt.gravity[:] = self.gm.gravity
         t.released = t.steps
         m.dof_damping[self._object_dofs] = self._release_damping
         try:
@@ -211,7 +215,7 @@ class GraspSimulator:
         return ""
 
     def settle(self, t: Trace, grasp: SimulatedType) -> str:
-        """Undamped, gravity still off, the object must come to rest within ``settle_max_steps`` of the
+        """Undamped (gravity as the release left it), the object must come to rest within ``settle_max_steps`` of the
         release; its pose then (the settled pose) is the reference of the hold, the shake and the robust
         re-test, whose start state it is (saved)."""
         s = self.schedule
