@@ -84,7 +84,7 @@ def test_the_artifact_holds_every_attempt_a_summary_and_a_report(evaluation) -> 
     per_object = parallel.group_by(["variant", "object_index"]).aggregate([("rank", "count")])
     assert max(per_object.column("rank_count").to_pylist()) <= 2  # two grasps per object at most (one ranking)
     assert set(attempts.column("failure_reason").to_pylist()) <= {"", "no_contact", "dropped", "slipped",
-                                                                  "unstable_physics"}
+                                                                  "approach", "unstable_physics"}
     report = (evaluation.path / "report.md").read_text()
     assert "Table II layout" in report and "published" in report and "Against the random baseline" in report
     for png in ("sr_per_type.png", "score_vs_success.png"):
@@ -270,7 +270,7 @@ def test_the_labels_method_decodes_the_label_targets_and_executes_them(ws: Works
         wrist = geometry.wrist_pos(torch.tensor(cloud.points[row][None]), torch.tensor(labels.depth_m[k:k + 1]),
                                    torch.tensor(labels.quat[k:k + 1]), torch.tensor([a["type_index"]]))[0]
         assert np.allclose(wrist.numpy(), a["wrist_pos"], atol=1e-5)
-        assert a["failure_reason"] in ("", "no_contact", "dropped", "slipped", "unstable_physics")
+        assert a["failure_reason"] in ("", "no_contact", "dropped", "slipped", "approach", "unstable_physics")
     assert evaluation.manifest["summary"]["variants"]["labels"]["attempts"] == len(rows)
 
 

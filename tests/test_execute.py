@@ -38,7 +38,7 @@ def executor() -> SceneExecutor:
     box = SimObject.from_mesh("box", trimesh.creation.box(extents=(0.05, 0.05, 0.05)), density=500.0, friction=0.8)
     objects = [PlacedObject(cylinder(), np.array([0.0, 0.0, CYL_Z]), IDENTITY),
                PlacedObject(box, np.array([0.25, 0.25, 0.025]), IDENTITY)]
-    return SceneExecutor(HAND, objects, (0.8, 0.8, 0.04), Protocol(), Execution())
+    return SceneExecutor(HAND, objects, (0.8, 0.8, 0.04), Protocol(), Execution(wrist="weld"))
 
 
 def test_a_wrap_lifts_the_cylinder_and_the_scene_is_restored_for_the_next_attempt(executor: SceneExecutor) -> None:
@@ -69,7 +69,8 @@ def test_interpenetration_of_a_box_through_the_palm_matches_its_volume() -> None
     21.2 x 42.6 x 52.1 mm = 47.05 cm^3 (clear of the thumb base and the fingers)."""
     lo, hi = np.array([-0.05, -0.0413, 0.0191]), np.array([0.0012, 0.0013, 0.0712])
     box = SimObject.from_mesh("box", trimesh.creation.box(extents=hi - lo), density=500.0, friction=0.8)
-    ex = SceneExecutor(HAND, [PlacedObject(box, (lo + hi) / 2, IDENTITY)], (0.8, 0.8, 0.04), Protocol(), Execution())
+    ex = SceneExecutor(HAND, [PlacedObject(box, (lo + hi) / 2, IDENTITY)], (0.8, 0.8, 0.04), Protocol(),
+                       Execution(wrist="weld"))
     far = np.array([0.0, 0.0, 0.3])
     ex.index.set_hand(ex.model, ex.data, far, IDENTITY, HAND.couple(HAND.grasp_type("medium_wrap").open))
     ex.data.qpos[:3] = (lo + hi) / 2 + far  # the box (first free joint) moved with the hand, above the table
@@ -89,8 +90,8 @@ def test_hold_target_keeps_the_object_where_it_settled_until_the_lift() -> None:
     holds it at its own pose."""
     start = np.array([0.1, 0.05, CYL_Z])
     quat = matrix_to_quat(np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]))  # 90 deg about z
-    ex = SceneExecutor(HAND, [PlacedObject(cylinder(), start, quat)], (0.8, 0.8, 0.04), Protocol(), Execution(),
-                       welds=True)
+    ex = SceneExecutor(HAND, [PlacedObject(cylinder(), start, quat)], (0.8, 0.8, 0.04), Protocol(),
+                       Execution(wrist="weld"), welds=True)
     pos, wrist_quat = wrap()
     held = ex.attempt(0, "medium_wrap", pos + start - [0.0, 0.0, CYL_Z], wrist_quat, hold_target=True)
     assert held.success and held.moved_closure_m < 0.005  # a weld is a stiff spring: millimetres, not the origin
@@ -106,7 +107,7 @@ def test_the_kinematic_closing_lifts_too_and_stops_the_fingers_at_the_table() ->
     """execution.closing kinematic: the wrap lifts the cylinder; with the fingers' span 5 mm above the table
     they stop short of the table top, which a closing blind to the table would sweep them through."""
     objects = [PlacedObject(cylinder(), np.array([0.0, 0.0, CYL_Z]), IDENTITY)]
-    ex = SceneExecutor(HAND, objects, (0.8, 0.8, 0.04), Protocol(), Execution(closing="kinematic"))
+    ex = SceneExecutor(HAND, objects, (0.8, 0.8, 0.04), Protocol(), Execution(closing="kinematic", wrist="weld"))
     pos, quat = wrap()
     r = ex.attempt(0, "medium_wrap", pos, quat)
     assert r.success and r.lifted_m >= 0.20

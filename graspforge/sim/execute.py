@@ -1,10 +1,10 @@
 """Grasp execution in a whole scene (the evaluation protocol, paper §VI-B; docs/evaluate.md).
 
 ``SceneExecutor`` holds one MuJoCo model of a settled scene: the table as a body of its own, every
-object free, and the hand attached as ``execution.wrist`` says: ``weld``, the palm on a free joint
-welded to a mocap target, so the table and the objects stop it; ``rigid``, as simulate attaches it
-(``graspforge.sim.model.WRIST``: the palm is the mocap body's child, where the mocap puts it), the
-table then on a vertical slide joint. ``attempt`` runs one grasp from a fresh copy of the scene:
+object free, and the hand attached as ``execution.wrist`` says: ``rigid`` (default), as simulate attaches
+it (``graspforge.sim.model.WRIST``: the palm is the mocap body's child, where the mocap puts it), the
+table then on a vertical slide joint; ``weld``, the palm on a free joint welded to a mocap target, so the
+table and the objects stop it. ``attempt`` runs one grasp from a fresh copy of the scene:
 
 1. the open hand (its type's open pose) at a pre-grasp pose backed off ``pregrasp_m`` along the
    approach (palm +x); the mocap target then moves to the wrist pose along a minimum-jerk profile,
@@ -81,10 +81,10 @@ class Execution:
     max_acceleration_m_s2: float = knob(2.0,
         "Bound on the hand target's acceleration: approach and lift must be slow enough for it "
         "(a minimum-jerk move of L m over T s peaks at 5.77 L / T^2 m/s^2).")
-    wrist: Literal["weld", "rigid"] = knob("weld",
-        "How the palm follows the hand's mocap target: weld, a free palm welded to it (5 ms), which the table "
-        "and the objects stop and push; rigid, simulate's attachment (graspforge.sim.model.WRIST), the palm "
-        "where the target puts it: a penetrating approach fails the attempt, the lift runs in the hand's frame.")
+    wrist: Literal["weld", "rigid"] = knob("rigid",
+        "How the palm follows the hand's mocap target: rigid, simulate's attachment (graspforge.sim.model.WRIST), "
+        "the palm where the target puts it: a penetrating approach fails the attempt, the lift runs in the hand's "
+        "frame; weld, a free palm welded to it (4 ms), which the table and the objects stop and push.")
     max_approach_penetration_m: float = knob(0.002,
         "The rigid hand may penetrate the table or an object this deep during the approach (m), as simulate's "
         "penetration gate allows; deeper fails the attempt (approach).")
