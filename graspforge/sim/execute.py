@@ -330,9 +330,10 @@ class SceneExecutor:
     def _approach(self, start: np.ndarray, end: np.ndarray) -> float:
         """The approach from ``start`` to ``end`` (world, m) over ``approach_s``; its error (m): the welded
         palm's distance from ``end`` when it ended, or the rigid hand's deepest penetration (``_approach_rigid``)."""
+        n = self.protocol.steps(self.execution.approach_s)
         if self._rigid:
-            return self._approach_rigid(start, end, self.protocol.steps(self.execution.approach_s))
-        self._move(start, end, self.protocol.steps(self.execution.approach_s), body=None)
+            return self._approach_rigid(start, end, n)
+        self._move(start, end, n, body=None)
         return float(np.linalg.norm(self.data.xpos[self.index.palm_body_id] - end))
 
     def _approach_rigid(self, start: np.ndarray, end: np.ndarray, n: int) -> float:
@@ -426,8 +427,7 @@ class SceneExecutor:
         return best
 
     def _lift(self, body: int, z0: float) -> float:
-        """Raise the mocap target ``lift_m``; the largest rise (m) of ``body`` above ``z0`` until success or
-        ``lift_steps``."""
+        """Raise the mocap target ``lift_m``; ``body``'s largest rise (m) above ``z0`` until success or lift_steps."""
         ex = self.execution
         start = self.data.mocap_pos[self.index.mocap_id].copy()
         return self._move(start, start + np.array([0.0, 0.0, ex.lift_m]), self.protocol.steps(ex.lift_s),
