@@ -196,3 +196,23 @@ def test_id_depends_on_which_input_file_holds_which_content(tmp_path: Path) -> N
     for f in (a, b):
         (moved / f.name).write_text(f.read_text())
     assert hash_input_files([moved / "a.obj", moved / "b.obj"]) == hash_input_files([a, b])
+
+
+def test_a_unit_dir_survives_another_attempt_removing_the_shared_parent(tmp_path: Path, monkeypatch) -> None:
+    """Two workers: one attempt's end removes the emptied ``.tmp/<stage>-<id>`` parent just as another
+    attempt creates its directory in it; the second attempt still gets its directory."""
+    from graspforge.store.workspace import Staging
+
+    staging = Staging(tmp_path / ".staging" / "toy" / "abc")
+    mkdir, raced = Path.mkdir, []
+
+    def racing(self: Path, *args, **kwargs) -> None:
+        if self.parent == staging.tmp_root and staging.tmp_root.exists() and not raced:
+            raced.append(self)
+            staging.tmp_root.rmdir()  # the other attempt's cleanup, between the parent's mkdir and ours
+        mkdir(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "mkdir", racing)
+    with staging.unit_dir("unit-0") as tmp:
+        assert tmp.is_dir() and tmp.parent == staging.tmp_root
+    assert raced and not staging.tmp_root.exists()

@@ -225,7 +225,13 @@ class Staging:
         touches an attempt in progress; the shared parent goes once its last attempt ends.
         """
         tmp = self.tmp_root / f"{key}.{uuid.uuid4().hex[:8]}"
-        tmp.mkdir(parents=True)
+        while True:  # another attempt's end may remove the emptied parent between its mkdir and ours
+            self.tmp_root.mkdir(parents=True, exist_ok=True)
+            try:
+                tmp.mkdir()
+                break
+            except FileNotFoundError:
+                continue
         try:
             yield tmp
         finally:
