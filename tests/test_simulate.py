@@ -142,7 +142,7 @@ def test_the_schedule_is_the_protocol_in_steps(protocol: Protocol) -> None:
     if protocol.duration_scale == 1.0:
         assert (s.press_min_steps, s.press_max_steps, s.release_steps, s.settle_max_steps, s.hold_min_steps,
                 s.hold_max_steps, s.shake_pulses, s.robust_hold_min_steps, s.robust_hold_max_steps) == (
-                    25, 75, 75, 150, 50, 250, 1, 10, 250)
+                    25, 75, 75, 150, 10, 250, 1, 10, 250)
     with pytest.raises(dataclasses.FrozenInstanceError):
         s.release_steps = 1
 
@@ -253,16 +253,23 @@ def assert_same_result(a: GraspResult, b: GraspResult) -> None:
         assert np.array_equal(x, y) if isinstance(x, np.ndarray) else x == y, f.name
 
 
-def test_shake_profile_is_smooth_and_bounded() -> None:
-    p = Protocol()
+@pytest.mark.parametrize("axes", ["together", "sequential"])
+def test_shake_profile_is_smooth_and_bounded(axes: str) -> None:
+    """Each palm axis gets one pulse of peak A: all at once (together, the default) or one after another."""
+    p = Protocol(shake=Shake(axes=axes))
     path = p.shake_trajectory()
     dt = p.physics.timestep
-    assert path.shape == (3 * round(1 / p.shake.frequency_hz / dt), 3)
-    assert np.abs(path).max() == pytest.approx(p.shake.amplitude_m, rel=1e-3)
+    n_axis = round(1 / p.shake.frequency_hz / dt)
+    assert path.shape == ((1 if axes == "together" else 3) * n_axis, 3)
+    assert np.abs(path).max(axis=0) == pytest.approx([p.shake.amplitude_m] * 3, rel=1e-3)
     assert np.allclose(path[-1], 0.0, atol=1e-9)
+    if axes == "together":
+        assert np.array_equal(path[:, 0], path[:, 1]) and np.array_equal(path[:, 0], path[:, 2])
+    else:
+        assert np.count_nonzero(path, axis=1).max() == 1  # one axis at a time
     accel = np.diff(np.vstack([np.zeros(3), path]), n=2, axis=0) / dt**2
     assert np.abs(accel).max() < 83.2 * p.shake.amplitude_m * p.shake.frequency_hz**2 * 1.01
-    assert len(Protocol(duration_scale=2.0).shake_trajectory()) == 2 * len(path)
+    assert len(Protocol(shake=Shake(axes=axes), duration_scale=2.0).shake_trajectory()) == 2 * len(path)
 
 
 def test_shake_bounds_the_motion_per_pulse_set() -> None:

@@ -112,7 +112,9 @@ class Phases:
         "After the release, undamped, the object must come to rest in the hand within this long of the weld's "
         "release (else slipped_while_closing); the hold, shake and robust re-test measure motion from that "
         "settled pose.")
-    hold_min_s: float = knob(0.1, "Gravity on: hold at least this long before checking for rest ...")
+    hold_min_s: float = knob(0.02,
+        "Gravity on: hold at least this long before checking for rest (0.02 s: the first check; the settle already "
+        "ran under gravity; code_version <= 13: 0.1) ...")
     hold_max_s: float = knob(0.5, "... and at most this long.")
     rest_speed: float = knob(0.01, "The object is at rest when its speed is below this (m/s) ...")
     rest_angular_speed: float = knob(0.1, "... and its angular speed below this (rad/s).")
@@ -145,10 +147,15 @@ class Shake:
     frequency_hz: float = knob(4.0,
         "Pulse frequency f (Hz): peak acceleration ≈ 83 A f² (6.7 m/s² ≈ 0.68 g at the defaults).")
     cycles: int = knob(1, "Pulses per axis (multiplied by ``duration_scale``).")
+    axes: Literal["together", "sequential"] = knob("together",
+        "together: each palm axis gets its pulses at the same time, a pulse along the palm's diagonal (peak A per "
+        "axis, sqrt(3) A along it) in a third of the steps; sequential: x, then y, then z (code_version <= 13).")
 
     def __post_init__(self) -> None:
         if self.amplitude_m < 0 or self.frequency_hz <= 0 or self.cycles < 0:
             raise ValueError("shake: amplitude_m >= 0, frequency_hz > 0, cycles >= 0 required")
+        if self.axes not in ("sequential", "together"):
+            raise ValueError(f"shake.axes must be sequential or together, got {self.axes!r}")
 
 
 @dataclass
@@ -300,7 +307,7 @@ class Protocol:
         "Gravity during hold and shake (m/s^2, object frame = world: procedural objects stand on z = 0).")
     object_friction: float | None = knob(None,
         "Sliding friction of the object surface; null = the object library's value.")
-    noslip_iterations: int = knob(10,
+    noslip_iterations: int = knob(3,
         "Iterations of MuJoCo's no-slip post-solver (0 = off) in the grasp models, from the weld's release on "
         "(simulate) and throughout (evaluate): removes the slow slip that soft contacts allow inside the friction "
         "cone, which lets held objects creep under the shake.")
@@ -343,6 +350,8 @@ class Protocol:
             return np.zeros((0, 3))
         u = 2 * np.pi * s.frequency_hz * self.physics.timestep * np.arange(1, n_axis + 1)
         d = s.amplitude_m / 1.299038 * (np.sin(u) - 0.5 * np.sin(2 * u))
+        if s.axes == "together":
+            return np.repeat(d[:, None], 3, axis=1)
         out = np.zeros((3 * n_axis, 3))
         for axis in range(3):
             out[axis * n_axis:(axis + 1) * n_axis, axis] = d

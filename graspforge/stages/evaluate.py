@@ -154,7 +154,7 @@ class EvaluateStage(Stage):
     config_type = EvaluateConfig
     shardable = True
     #: 14: the wrist weld as stiff as a hand contact (``graspforge.hand.mjspec.WELD_SOLREF``); see CHANGELOG.md.
-    code_version = 18
+    code_version = 19
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
         # a pipeline's optional inputs (views, labels, model) name the config's references too: they switch methods on

@@ -67,7 +67,7 @@ class SimulateStage(Stage):
     config_type = SimulateConfig
     shardable = True
     #: Bumped whenever a label can change; CHANGELOG.md says what each version changed.
-    code_version = 13
+    code_version = 14
 
     def bind(self, config: SimulateConfig, workspace: Workspace, input_ids: dict[str, str]) -> SimulateConfig:
         return inherit_inputs(config, workspace, input_ids, (("objects", "candidates", "objects"),))
