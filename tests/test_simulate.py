@@ -550,3 +550,28 @@ def test_the_palm_is_rigid_on_the_mocap_body() -> None:
     assert np.allclose(sim.data.xpos[palm], pos) and np.allclose(sim.data.xquat[palm], quat)
     assert sim.model.nv == len(HAND.joints) + 6  # the hand's joints and the object's free joint
     assert mujoco.mj_name2id(sim.model, mujoco.mjtObj.mjOBJ_EQUALITY, "wrist_weld") == -1
+
+
+def test_a_key_link_group_on_fingers_that_touched_nothing_is_not_pressed() -> None:
+    """``gates.kinematic_key_links`` (off by default): a finger that touched nothing in the kinematic closing
+    rests at the close pose, so its key links rarely touch in the press; the candidate ends
+    ``missing_key_links`` at 0 steps, as the pressed run ends after its press."""
+    closer = GraspSimulator(HAND, cylinder(), Protocol()).closer
+    link = {lk.name: i for i, lk in enumerate(HAND.links)}
+    touched = np.zeros(len(HAND.links), dtype=bool)
+    touched[link["thumb_distal"]] = True
+    assert not closer.can_touch(touched, [{link["thumb_distal"]}, {link["index_distal"]}])
+    touched[link["index_proximal"]] = True  # the index touched: its distal link may reach in the press
+    assert closer.can_touch(touched, [{link["thumb_distal"]}, {link["index_distal"]}])
+    rod = SimObject.from_mesh("rod", trimesh.creation.cylinder(radius=0.008, height=0.12, sections=24),
+                              density=500.0, friction=1.0)
+    rot = approach_frames(np.array([[1.0, 0.0, 0.0]]), np.deg2rad([90.0]))
+    wrist = wrist_positions(np.array([[0.008, 0.005, 0.0]]), rot, np.zeros(1), HAND.grasp_centre_of("pen_pinch"))
+    pose = (wrist[0, 0, 0], matrix_to_quat(rot[0, 0]))
+    no_rerun = dataclasses.replace(Protocol(), recentre=Recentre(trials=0))
+    gated = GraspSimulator(HAND, rod, dataclasses.replace(
+        no_rerun, gates=Gates(kinematic_key_links=True))).simulate("pen_pinch", *pose)
+    pressed = GraspSimulator(HAND, rod, no_rerun).simulate("pen_pinch", *pose)
+    assert gated.failure_reason == pressed.failure_reason == "missing_key_links"
+    assert gated.steps == 0 < pressed.steps
+    assert "index_distal" not in gated.touched_links + pressed.touched_links

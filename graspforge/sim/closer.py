@@ -44,6 +44,9 @@ class FingerCloser:
         self._coupled_ratio = np.array([c.ratio for c in hand.couplings], dtype=float)
         self._closing_qpos = np.concatenate([self._act_qpos, index.qpos_adr[[c.joint for c in hand.couplings]]])
         self._closing_actuator = np.concatenate([np.arange(len(self._act_qpos)), self._coupled_master])
+        fingers = sorted({link.finger for link in hand.links if link.finger})
+        #: (F, L) bool: the links of each finger (the palm is on none).
+        self._finger_links = np.array([[link.finger == f for link in hand.links] for f in fingers], dtype=bool)
 
     def close(self, data: mujoco.MjData, theta_open: np.ndarray, theta_close: np.ndarray, ramp_steps: int,
               settle_steps: int, step: Callable[[int], None]) -> None:
@@ -110,6 +113,14 @@ class FingerCloser:
 
     #: Steps the kinematic closing advances at once until a joint's finger touches.
     COARSE = 4
+
+    def can_touch(self, touched: np.ndarray, key_links: list[set[int]]) -> bool:
+        """Whether the press after a kinematic closing that touched ``touched`` ((L,) bool) may bring a link of
+        every key-link group to the object: a group needs a link that touched or a link on a finger that
+        touched. A finger that touched nothing ended at the close pose, the press's target; only the weld's
+        give (the object pushed a few mm by the other fingers) lets it touch in the press, rarely."""
+        reach = touched | self._finger_links[(self._finger_links & touched).any(axis=1)].any(axis=0)
+        return all(reach[list(group)].any() for group in key_links)
 
     def press(self, data: mujoco.MjData, theta_close: np.ndarray, min_steps: int, max_steps: int,
               step: Callable[[int], None]) -> None:

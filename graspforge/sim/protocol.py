@@ -193,6 +193,11 @@ class Gates:
     max_self_penetration_m: float | None = knob(0.001,
         "Deepest penetration allowed between two non-adjacent hand links at closure (m); null turns the gate off.")
     key_links: bool = knob(True, "Every key link of the grasp type (hand spec ``key_links``) must touch the object.")
+    kinematic_key_links: bool = knob(False,
+        "true: missing_key_links right after the kinematic closing, without the press, when a key-link group has "
+        "no link on a finger that touched the object on the way (``FingerCloser.can_touch``: such a finger rests "
+        "at the close pose, the press's target); the re-centring then moves from that closing's contacts. On five "
+        "tuning objects: 0.76 x the steps, 6 % more robust labels, but 8 % of the default's lost (docs/simulate.md).")
 
     def __post_init__(self) -> None:
         for name in ("max_penetration_m", "max_self_penetration_m"):

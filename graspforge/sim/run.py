@@ -1,7 +1,6 @@
 """The grasp protocol on one hand + object model, one method per phase (paper §IV-A): the kinematic
-closing, the press and the gates, the release (damped), the settle, the hold, the shake; then two
-re-tests of a success: the whole protocol from a slightly perturbed wrist pose (reproducibility), and
-the hold under gravity along +-x, +-y, +-z (robustness).
+closing, the press and the gates, the release, the settle, the hold, the shake; then two re-tests of a
+success: the protocol from a perturbed wrist pose (reproducibility), gravity along +-x, +-y, +-z (robustness).
 
 ``GraspSimulator.simulate`` runs one candidate. The hot loop is MuJoCo's: ``mj_step`` runs
 ``phases.check_steps`` steps in C between cheap numpy checks (early exits, NaN and MuJoCo
@@ -48,8 +47,7 @@ mujoco.set_mju_user_warning(_log_mujoco_warning)
 
 #: A phase method: it runs its phase on the candidate traced in ``Trace``; returns the failure reason ("" to go on).
 Phase = Callable[[Trace, SimulatedType], str]
-#: ``GraspSimulator.motion_hook(phase, displacement_m, rotation_rad, scale)``: called at every success check with
-#: the object's motion the check compares against the thresholds times ``scale`` (the shake's pulses per axis).
+#: ``GraspSimulator.motion_hook(phase, displacement_m, rotation_rad, scale)``: the object's motion at every check.
 MotionHook = Callable[[str, float, float, float], None]
 
 
@@ -74,8 +72,7 @@ class GraspSimulator:
         self.grasp_types = {g.name: SimulatedType.of(hand, g, protocol.gates.key_links) for g in hand.grasp_types}
         self.closer = FingerCloser(hand, self.model, self.gm.index, protocol.phases, self.gm.object_geoms)
         self.motion = ObjectMotion(self.gm, self.data, s.rest_speed_m_s, s.rest_angular_speed_rad_s)
-        #: The protocol phase running now (or run last), one of ``PHASES``: for diagnostics and
-        #: benchmarks, nothing branches on it.
+        #: The protocol phase running now (or run last), one of ``PHASES``: nothing branches on it.
         self.phase = ""
         #: Called at every success check when set (``MotionHook``): what benchmarks record motion with.
         self.motion_hook: MotionHook | None = None
@@ -164,11 +161,14 @@ class GraspSimulator:
 
     def kinematic(self, t: Trace, grasp: SimulatedType) -> str:
         """The joints close without dynamics to one step short of the object (``FingerCloser.close_kinematic``,
-        no steps); ``no_contact`` when no link touched it on the way."""
-        if self.closer.close_kinematic(self.model, self.data, grasp.theta_open, grasp.theta_close).any():
+        no steps); ``no_contact`` when no link touched it on the way, ``missing_key_links`` (the links touched on
+        the way in ``t.touched``) when ``gates.kinematic_key_links`` finds a key-link group the press cannot reach."""
+        touched = self.closer.close_kinematic(self.model, self.data, grasp.theta_open, grasp.theta_close)
+        if touched.any() and not (self.protocol.gates.kinematic_key_links
+                                  and not self.closer.can_touch(touched, grasp.key_links)):
             return ""
-        t.theta = self.gm.index.theta(self.data)
-        return "no_contact"
+        t.theta, t.touched = self.gm.index.theta(self.data), set(np.flatnonzero(touched).tolist())
+        return "missing_key_links" if touched.any() else "no_contact"
 
     def close(self, t: Trace, grasp: SimulatedType) -> str:
         """The fingers press toward the close pose, the object welded; their angles are the label. Then
