@@ -13,7 +13,7 @@ steps:
       object_ids: [ball_000, ball_001, ball_002, can_000, can_001, can_002, cup_000, cup_001, cup_002,
                    toy_000, toy_001, toy_002, box_000, box_001, mug_001, mug_002, bottle_000, jar_000,  # 18 train
                    ball_005, can_007, cup_004, cup_007, toy_005, box_003, mug_000, bottle_005]          # 8 test
-      num_points: 48
+      num_points: 96         # 48 before 2026-12-24: label coverage of the object points (#30)
       depths: 3
       depth_step_m: 0.03     # -35, -5, +25 mm
       rotations: 4
