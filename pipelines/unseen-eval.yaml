@@ -14,7 +14,7 @@ steps:
     params:
       object_ids: [ball_005, bottle_005, bowl_000, box_003, can_007, clamp_001, cup_004, cup_007, drill_003,
                    hammer_011, jar_001, knife_003, mug_000, pan_004, pen_001, screwdriver_007, spatula_001, toy_005]
-      num_points: 48
+      num_points: 96         # cpu-mini's (48 before 2026-12-24)
       depths: 3
       depth_step_m: 0.03     # -35, -5, +25 mm
       rotations: 4
