@@ -134,8 +134,8 @@ class Phases:
 
 @dataclass
 class Shake:
-    """The shake along the hand's own x, y, z axes in turn: the hand stays fixed and the object's frame
-    accelerates, gravity minus the hand's acceleration.
+    """The shake along the hand's own x, y, z axes, at once (``axes: together``) or in turn: the hand stays
+    fixed and the object's frame accelerates, gravity minus the hand's acceleration.
 
     Each axis gets ``cycles`` smooth bipolar pulses
     ``d(t) = A/1.299 (sin 2πft − ½ sin 4πft)``: peak ±A, zero velocity at both ends. The shake's motion is

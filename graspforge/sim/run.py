@@ -164,8 +164,8 @@ class GraspSimulator:
         no steps); ``no_contact`` when no link touched it on the way, ``missing_key_links`` (the links touched on
         the way in ``t.touched``) when ``gates.kinematic_key_links`` finds a key-link group the press cannot reach."""
         touched = self.closer.close_kinematic(self.model, self.data, grasp.theta_open, grasp.theta_close)
-        if touched.any() and not (self.protocol.gates.kinematic_key_links
-                                  and not self.closer.can_touch(touched, grasp.key_links)):
+        reachable = not self.protocol.gates.kinematic_key_links or self.closer.can_touch(touched, grasp.key_links)
+        if touched.any() and reachable:
             return ""
         t.theta, t.touched = self.gm.index.theta(self.data), set(np.flatnonzero(touched).tolist())
         return "missing_key_links" if touched.any() else "no_contact"
