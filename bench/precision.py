@@ -113,9 +113,7 @@ def main() -> None:
     start = time.process_time()
     for key in keys:
         scene = scenes.scene(key[0])
-        cloud = views.cloud(*key)
-        instances = np.array([p.instance for p in scene.objects], dtype=int)
-        seen = Observation(cloud.points, cloud.normals, cloud.labels.astype(int), views.cam_to_world(*key), instances)
+        seen = Observation.of_view(views, *key, np.array([p.instance for p in scene.objects], dtype=int))
         for m in methods:
             rng = np.random.default_rng((args.seed, int(key[0].split("_")[-1]), key[1], methods.index(m)))
             for k, t, pos, quat in proposals(m, predictor, seen, labels, key, args.top_k, args.mu, rng, hand):

@@ -55,6 +55,12 @@ class Observation:
     cam_to_world: np.ndarray | None
     instances: np.ndarray
 
+    @classmethod
+    def of_view(cls, views, scene_id: str, view: int, instances: np.ndarray) -> Observation:
+        """A rendered view as the methods see it (``views``: a ``ViewsReader``)."""
+        cloud = views.cloud(scene_id, view)
+        return cls(cloud.points, cloud.normals, cloud.labels.astype(int), views.cam_to_world(scene_id, view), instances)
+
     def object_of(self, rows: np.ndarray) -> np.ndarray:
         """(n,) int: the object index of each point row, -1 for table and background."""
         lookup = {int(i): k for k, i in enumerate(self.instances)}

@@ -206,10 +206,8 @@ class SceneRun:
             if views is None:
                 self._seen[present] = self._samples(present)
             elif len(present) == len(self.scene.objects):
-                cloud = views.cloud(self.scene.scene_id, self.settings.view)
-                self._seen[present] = Observation(cloud.points, cloud.normals, cloud.labels.astype(int),
-                                                  views.cam_to_world(self.scene.scene_id, self.settings.view),
-                                                  self.instances)
+                self._seen[present] = Observation.of_view(views, self.scene.scene_id, self.settings.view,
+                                                          self.instances)
             else:
                 self._seen[present] = self._recapture(present)
         return self._seen[present]
