@@ -26,6 +26,11 @@ class FingerCloser:
         # per actuator, the links whose contact blocks its joint (its own link and every link after it)
         self.object_mask = np.zeros(model.ngeom, dtype=bool)  # (ngeom,) bool: the contact geoms
         self.object_mask[contact_geoms] = True
+        # for a contact between geoms g1 and g2, _pair_link[g1][g2] is the hand link touching a contact geom (-1:
+        # none); Python lists, as the kinematic closing's few contacts per step are cheaper looked up one by one
+        mask, geom_link = self.object_mask, index.geom_link
+        self._pair_link = np.where(mask[:, None] & ~mask[None, :], geom_link[None, :],
+                                   np.where(mask[None, :] & ~mask[:, None], geom_link[:, None], -1)).tolist()
         joint_link = {j: li for li, link in enumerate(hand.links) for j in link.joints}
         blocks = np.zeros((len(index.actuator_joint), len(hand.links)), dtype=bool)
         for a, j in enumerate(index.actuator_joint):
@@ -35,7 +40,7 @@ class FingerCloser:
                 while k > 0 and k != li:
                     k = hand.links[k].parent
                 blocks[a, lj] = k == li
-        self._blocks = blocks
+        self._blocked_by = [np.flatnonzero(blocks[:, li]).tolist() for li in range(len(hand.links))]
         self._act_qpos = index.qpos_adr[index.actuator_joint]
         # the kinematic closing's joints: the actuated ones, then the coupled ones (each the ratio times its
         # master, an actuated joint: the index of its actuator)
@@ -78,37 +83,39 @@ class FingerCloser:
         idx, qpos = self.index, data.qpos
         ctrl_open, span = theta_open[idx.actuator_joint], (theta_close - theta_open)[idx.actuator_joint]
         n = max(1, math.ceil(np.abs(span).max() / self.phases.kinematic_step_rad))
-        at = np.zeros(len(span), dtype=int)  # steps done, per actuator (of n)
-        trial = np.empty_like(at)
-        stride = np.full(len(span), min(self.COARSE, n))  # 0 once an actuator has stopped
+        # per actuator, as Python lists (a few dozen steps of 15 values: cheaper than numpy calls): the steps
+        # done (of n) and the stride (0 once it has stopped)
+        at, stride = [0] * len(span), [min(self.COARSE, n)] * len(span)
         touched = np.zeros(len(self.hand.links), dtype=bool)
-        blocks, object_mask = self._blocks, self.object_mask
-        contacts_with, kinematics, collision = self.index.contacts_with, mujoco.mj_kinematics, mujoco.mj_collision
+        pair_link, blocked_by = self._pair_link, self._blocked_by
+        kinematics, collision = mujoco.mj_kinematics, mujoco.mj_collision
         # every joint's angle at each of the n + 1 steps, the coupled ones following their masters: (n + 1, A + C)
         actuated = np.arange(n + 1)[:, None] * (span / n) + ctrl_open
         table = np.hstack([actuated, self._coupled_ratio * actuated[:, self._coupled_master]])
         adr, columns, source = self._closing_qpos, np.arange(table.shape[1]), self._closing_actuator
 
-        def pose(steps: np.ndarray) -> None:  # the actuated joints ``steps`` of n along, the coupled ones following
-            qpos[adr] = table[steps[source], columns]
+        while True:
+            trial = [a + s if a + s < n else n for a, s in zip(at, stride)]
+            qpos[adr] = table[np.array(trial)[source], columns]
             kinematics(model, data)
-
-        while np.count_nonzero(stride):
-            np.add(at, stride, out=trial)
-            np.minimum(trial, n, out=trial)
-            pose(trial)
             collision(model, data)
-            if data.ncon:  # most steps touch nothing: no numpy work there
-                links = contacts_with(data, object_mask)[0]
-                if len(links):
-                    touched[links] = True
-                    blocked = blocks[:, links].any(axis=1) & (stride > 0)
-                    if blocked.any():
-                        trial[blocked] = at[blocked]  # back to the last pose before the touch
-                        stride[blocked] = np.where(stride[blocked] == 1, 0, 1)  # 0: stopped one step short
-            at, trial = trial, at
-            stride[at >= n] = 0
-        pose(at)
+            if data.ncon:  # most steps touch nothing
+                contact, blocked = data.contact, set()
+                for (g1, g2), dist in zip(contact.geom.tolist(), contact.dist.tolist()):
+                    link = pair_link[g1][g2]
+                    if dist < 0 and link >= 0:
+                        touched[link] = True
+                        blocked.update(blocked_by[link])
+                for a in blocked:
+                    if stride[a]:
+                        trial[a] = at[a]  # back to the last pose before the touch
+                        stride[a] = 0 if stride[a] == 1 else 1  # 0: stopped one step short
+            at = trial
+            stride = [0 if a >= n else s for a, s in zip(at, stride)]
+            if not any(stride):
+                break
+        qpos[adr] = table[np.array(at)[source], columns]
+        kinematics(model, data)
         return touched
 
     #: Steps the kinematic closing advances at once until a joint's finger touches.
