@@ -53,9 +53,10 @@ def view_keys(labels: LabelsReader, scenes: ScenesReader, split: str, train_para
 
 
 def proposals(method: str, predictor, seen: Observation, labels: LabelsReader, key: tuple[str, int], top_k: int,
-              mu: float, rng: np.random.Generator, hand) -> list[tuple[int, int, np.ndarray, np.ndarray]]:
+              mu: float, rng: np.random.Generator, hand, clear_approach: bool = False
+              ) -> list[tuple[int, int, np.ndarray, np.ndarray]]:
     """``method``'s top ``top_k`` grasps in the view: (object index or -1, type index, wrist_pos, wrist_quat),
-    world frame."""
+    world frame; ``clear_approach``: the model's and the labels' (``Predictor.predict``)."""
     points = seen.points.astype(np.float32)
     if method == "random":
         rows = np.flatnonzero(seen.object_of(np.arange(len(points))) >= 0)
@@ -64,10 +65,11 @@ def proposals(method: str, predictor, seen: Observation, labels: LabelsReader, k
         picks = random_at(hand, seen, rng.choice(rows, size=top_k, replace=len(rows) < top_k), rng)
         return [(c.object_index, c.type_index, c.wrist_pos, c.wrist_quat) for c in picks]
     if method == "model":
-        grasps = predictor.predict(points, seen.cam_to_world, mu=mu, top_k=top_k, optimise=False)
+        grasps = predictor.predict(points, seen.cam_to_world, mu=mu, top_k=top_k, optimise=False,
+                                   clear_approach=clear_approach)
     else:
         grasps = predictor.decode(points, GraspField.from_labels(labels.view(*key), rng), seen.cam_to_world,
-                                  mu=mu, top_k=top_k)
+                                  mu=mu, top_k=top_k, clear_approach=clear_approach)
     grasps = grasps[:top_k]
     owner = seen.object_of(np.array([g.point_row for g in grasps], dtype=int))
     return [(int(k), g.type_index, g.wrist_pos, g.wrist_quat) for g, k in zip(grasps, owner)]
@@ -85,6 +87,8 @@ def main() -> None:
     ap.add_argument("--mu", type=float, default=0.0)
     ap.add_argument("--criterion", choices=("robust", "success"), default="robust")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--clear-approach", action="store_true",
+                    help="drop the model's and the labels' grasps whose approach runs into the observed points")
     ap.add_argument("--recentre", action="store_true",
                     help="let simulate re-centre the wrist as it does for labels (default: the grasp as proposed)")
     args = ap.parse_args()
@@ -116,7 +120,8 @@ def main() -> None:
         seen = Observation.of_view(views, *key, np.array([p.instance for p in scene.objects], dtype=int))
         for m in methods:
             rng = np.random.default_rng((args.seed, int(key[0].split("_")[-1]), key[1], methods.index(m)))
-            for k, t, pos, quat in proposals(m, predictor, seen, labels, key, args.top_k, args.mu, rng, hand):
+            for k, t, pos, quat in proposals(m, predictor, seen, labels, key, args.top_k, args.mu, rng, hand,
+                                             args.clear_approach):
                 proposed[m] += 1
                 if k < 0:
                     on_table[m] += 1

@@ -43,7 +43,7 @@ def test_a_fresh_workspace_plans_the_paper_with_the_reference_rates(tmp_path: Pa
     assert simulate.seconds_per_item == reference_rates()["simulate"].seconds_per_item
     lines = describe_rates(plans)
     shipped = reference_rates()["simulate"]
-    assert any(line.startswith(f"rate of simulate: shipped reference {1 / shipped.seconds_per_item:.1f} "
+    assert any(line.startswith(f"rate of simulate: shipped reference {1 / shipped.seconds_per_item:,.3g} "
                                "candidates/s/core (") and f"commit {shipped.commit}" in line for line in lines)
     assert not any("measured in this workspace" in line for line in lines)
 

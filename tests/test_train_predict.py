@@ -137,6 +137,20 @@ def test_nms_takes_more_candidates_until_k_are_kept():
     assert set(p.timing) == {"network", "nms", "optimise"}
 
 
+def test_clear_approach_keeps_the_clear_grasps_in_their_order():
+    """With ``clear_approach`` the grasps are the clear ones among NMS's best 4 × K, in their order, cut at K.
+    (Which grasps hit is ``CloudCollider``'s, tested in test_cloud_collision; here every odd type hits.)"""
+    view = tiny_view()
+    p = _predictor()
+    pool = p.predict(view.points, np.eye(4), top_k=4 * 20)
+    p.approach_hits = lambda points, types, wrist, quat: types.cpu().numpy() % 2 == 1
+    clear = p.predict(view.points, np.eye(4), top_k=20, clear_approach=True)
+    assert "approach" in p.timing
+    expected = [(g.point_row, g.type_index) for g in pool if g.type_index % 2 == 0][:20]
+    assert len(expected) > 5 and len(expected) < len(pool)
+    assert [(g.point_row, g.type_index) for g in clear] == expected
+
+
 def test_contact_term_over_touching_vertices_equals_the_whole_part():
     view = tiny_view(n_table=0, n_object=1000)
     p = _predictor()

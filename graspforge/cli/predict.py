@@ -54,6 +54,9 @@ def predict_cmd(
     mu: Annotated[float, typer.Option("--mu", help="Score weight of affordance: s = μ·s_f + (1 − μ)·s_g.")] = 0.1,
     top_k: Annotated[int, typer.Option("--top-k", "-k", min=1, help="Grasps returned after pose-NMS.")] = 50,
     optimise: Annotated[bool, typer.Option("--optimise", help="Test-time contact + collision optimisation.")] = False,
+    clear_approach: Annotated[bool, typer.Option(
+        "--clear-approach/--no-clear-approach",
+        help="Drop grasps whose open hand's straight 5 cm approach runs into the cloud or the table.")] = True,
     device: Annotated[str, typer.Option("--device", help="cpu | cuda.")] = "cpu",
     out: Annotated[Path | None, typer.Option("--out", "-o", help="Write the grasps as JSON here.")] = None,
 ) -> None:
@@ -85,7 +88,7 @@ def predict_cmd(
         if frame == "camera":
             points = (points @ c2w[:3, :3].T + c2w[:3, 3]).astype(np.float32)
     grasps = ModelReader(ws.resolve(model)).predictor(device=device).predict(
-        points, c2w, mu=mu, top_k=top_k, optimise=optimise)
+        points, c2w, mu=mu, top_k=top_k, optimise=optimise, clear_approach=clear_approach)
     if out is not None:
         rows = [{"point_row": g.point_row, "type_index": g.type_index, "score": g.score,
                  **{k: getattr(g, k).tolist() for k in ("point", "wrist_pos", "wrist_quat", "theta")}}

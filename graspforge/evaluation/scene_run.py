@@ -64,6 +64,7 @@ class RunSettings:
     device: str
     per_object: int
     top_k: int
+    clear_approach: bool
     max_failures: int
     pictures: int
     execute_theta: bool
@@ -181,12 +182,12 @@ class SceneRun:
         s, predictor = self.settings, self.source.predictor
         if variant.method != "labels":
             return predictor.predict(seen.points.astype(np.float32), seen.cam_to_world, mu=variant.mu,
-                                     top_k=s.top_k, optimise=variant.go)
+                                     top_k=s.top_k, optimise=variant.go, clear_approach=s.clear_approach)
         from graspforge.model.predict import GraspField
 
         field = GraspField.from_labels(self.source.labels.view(self.scene.scene_id, s.view), rng)
         return predictor.decode(seen.points.astype(np.float32), field, seen.cam_to_world, mu=variant.mu,
-                                top_k=s.top_k)
+                                top_k=s.top_k, clear_approach=s.clear_approach)
 
     # --- the scene -----------------------------------------------------------------------------
 

@@ -28,6 +28,7 @@ from scipy.spatial import cKDTree
 
 from graspforge.core.errors import IntegrityError, InvalidInputError
 from graspforge.hand import load_hand
+from graspforge.hand.cloud_collision import CloudCollider
 from graspforge.model.cells import decode_cells
 from graspforge.model.losses import GraspGeometry, LossWeights, NearestSearch
 from graspforge.model.net import GraspNet, NetConfig, centre_points
@@ -40,6 +41,15 @@ NMS_DISTANCE_M = 0.03
 NMS_ANGLE_RAD = np.deg2rad(30.0)
 #: Test-time optimisation: hand vertices farther than this from every observed point count as collision-free.
 COLLISION_BAND_M = 0.01
+#: The approach check (``clear_approach``): the open hand on its straight approach, from this far back along the
+#: approach axis (evaluate's ``execution.pregrasp_m``) to the wrist pose, ...
+APPROACH_M = 0.05
+#: ... at this many evenly spaced poses, holds no observed point deeper than this inside it (evaluate's
+#: ``max_approach_penetration_m``, the depth at which an approach fails) ...
+APPROACH_POSES = 6
+APPROACH_DEPTH_M = 0.002
+#: ... and NMS keeps this many times ``top_k`` grasps for the check to choose from.
+APPROACH_POOL = 4
 #: Seeded decoder: seeds are drawn from the object points whose best type's graspness is in this top fraction,
 SEED_FRACTION = 0.25
 #: ... this many of them, by farthest-point sampling.
@@ -133,12 +143,14 @@ class Predictor:
 
     def predict(self, points_world: np.ndarray, cam_to_world: np.ndarray, *, mu: float = 0.1, top_k: int = 50,
                 optimise: bool = False, candidates: int = 1024, steps: int = 10,
-                local_points: int = 512) -> list[PredictedGrasp]:
+                local_points: int = 512, clear_approach: bool = False) -> list[PredictedGrasp]:
         """Grasps for one view: ``points_world`` (N, 3) float32 m world frame, ``cam_to_world`` (4, 4) (its
         translation is the viewpoint for normals). ``candidates``: the best (point, type) pairs that go into
         NMS; when they leave fewer than ``top_k``, NMS runs again on 4× as many (the same grasps first, more
         after them), until ``top_k`` are kept or every pair was considered; ``steps``: optimisation steps;
-        ``local_points``: observed points per grasp in its optimisation.
+        ``local_points``: observed points per grasp in its optimisation; ``clear_approach``: drop the grasps
+        whose open hand's straight approach runs into the observed points or the table (``APPROACH_M``,
+        ``graspforge.hand.cloud_collision``), choosing from ``APPROACH_POOL`` × ``top_k`` after NMS.
         Returns at most ``top_k`` grasps, best score first. ``self.timing`` then holds the wall and process
         CPU seconds (all threads) of its stages: ``network`` (with scoring and the candidates' poses),
         ``nms`` and ``optimise`` (0 when off)."""
@@ -150,7 +162,8 @@ class Predictor:
             x = torch.from_numpy(points).to(self.device)
             field = self.field(x, np.asarray(cam_to_world, dtype=float)[:3, 3])
         return self.decode(points, field, cam_to_world, mu=mu, top_k=top_k, optimise=optimise,
-                           candidates=candidates, steps=steps, local_points=local_points)
+                           candidates=candidates, steps=steps, local_points=local_points,
+                           clear_approach=clear_approach)
 
     def field(self, x: torch.Tensor, viewpoint: np.ndarray) -> GraspField:
         """The network's per-point predictions on ``x`` (N, 3) m world (softmax scores, depth in metres) seen
@@ -206,7 +219,7 @@ class Predictor:
 
     def decode(self, points: np.ndarray, field: GraspField, cam_to_world: np.ndarray, *, mu: float = 0.1,
                top_k: int = 50, optimise: bool = False, candidates: int = 1024, steps: int = 10,
-               local_points: int = 512) -> list[PredictedGrasp]:
+               local_points: int = 512, clear_approach: bool = False) -> list[PredictedGrasp]:
         """Grasps from per-point predictions ``field`` on ``points`` (N, 3) float32 m world (see ``predict``):
         scores s = μ·s_f + (1 − μ)·s_g, the best ``candidates`` eligible pairs' wrist poses, pose-NMS to
         ``top_k``, then the optional optimisation. A label artifact's targets go through here unchanged,
@@ -222,15 +235,21 @@ class Predictor:
                 order = torch.where(eligible, order, order - 2.0)
             count = min(candidates, limit)
             rows, types, quat, wrist, theta = self._candidates(x, field, order, count)
+        pool = top_k * (APPROACH_POOL if clear_approach else 1)
         with self._timed("nms"):
             while count:
-                keep = pose_nms(wrist.cpu().numpy(), quat.cpu().numpy(), types.cpu().numpy(), top_k)
-                if len(keep) >= top_k or count == limit:
+                keep = pose_nms(wrist.cpu().numpy(), quat.cpu().numpy(), types.cpu().numpy(), pool)
+                if len(keep) >= pool or count == limit:
                     break
                 count = min(4 * count, limit)
                 rows, types, quat, wrist, theta = self._candidates(x, field, order, count)
             else:
                 keep = np.zeros(0, dtype=np.int64)
+        if clear_approach and len(keep):
+            with self._timed("approach"):
+                keep = keep[~self.approach_hits(points, types[keep], wrist[keep], quat[keep])]
+        keep = keep[:top_k]
+        with self._timed("nms"):
             rows, types, quat, wrist, theta = rows[keep], types[keep], quat[keep], wrist[keep], theta[keep]
             chosen_score = score[rows, types]
         with self._timed("optimise"), torch_threads(self.optimise_threads):
@@ -258,6 +277,17 @@ class Predictor:
             theta = self.geometry.theta_rad(field.theta[rows, types], types)
             theta = torch.minimum(torch.maximum(theta, self.geometry.lower), self.geometry.upper)
         return tuple(t.clone() for t in (rows, types, quat, wrist, theta))
+
+    def approach_hits(self, points: np.ndarray, types: torch.Tensor, wrist: torch.Tensor, quat: torch.Tensor
+                      ) -> np.ndarray:
+        """(M,) bool: which grasps' open hand runs into the observed ``points`` (N, 3) m or the table on its
+        approach (``CloudCollider.approach_hits`` with ``APPROACH_M``, ``APPROACH_POSES``, ``APPROACH_DEPTH_M``).
+        The table top is the 1st percentile of the points' heights: the table is most of a cropped view."""
+        table_z = float(np.percentile(points[:, 2], 1.0))
+        collider = CloudCollider(self.geometry.hand, points, table_z)
+        theta = self.geometry.theta_open[types].cpu().numpy().astype(np.float64)
+        return collider.approach_hits(wrist.cpu().numpy().astype(np.float64), quat.cpu().numpy().astype(np.float64),
+                                      theta, APPROACH_M, APPROACH_POSES, APPROACH_DEPTH_M)
 
     @contextmanager
     def _timed(self, stage: str) -> Iterator[None]:

@@ -19,11 +19,11 @@ rates:
     commit: "4242828"
     command: python bench/sample.py
   - stage: simulate
-    seconds_per_item: 0.014535      # 68.8 candidates/s/core on the paper's grid beside d202056 (simulate code_version 12)
+    seconds_per_item: 0.006527      # 153.2 candidates/s/core on the paper's grid beside d202056 (simulate code_version 14)
     item: candidate
     machine: 2 cores, 24 GiB, no GPU
-    date: "2026-12-23"
-    commit: "26fe786"
+    date: "2026-12-24"
+    commit: "e3a431e"
     command: python bench/against_reference.py --reference d202056 --bench simulate
   - stage: scene-build
     seconds_per_item: 0.155         # a scene of 10 objects: draw, drop, settle, write

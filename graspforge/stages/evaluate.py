@@ -96,6 +96,8 @@ class EvaluateConfig:
         "help": "Sequential protocol: a scene ends after this many consecutive failed attempts (paper: 3)."})
     per_object: int = field(default=2, metadata={"help": "Grasps executed per object (its highest-scored)."})
     top_k: int = field(default=50, metadata={"help": "Grasps the model proposes per scene."})
+    clear_approach: bool = field(default=True, metadata={"help": "Model, labels: drop proposed grasps whose open "
+                                 "hand's approach runs into the observed points or the table (docs/train.md)."})
     device: str = field(default="cpu", metadata={"identity": False, "help": "Torch device of the model."})
     seed: int = field(default=0, metadata={"help": "Seed of the random baseline, the oracle's draw, the bootstrap."})
     n_boot: int = field(default=1000, metadata={"help": "Bootstrap resamples of the scenes (95 % intervals)."})
@@ -104,9 +106,8 @@ class EvaluateConfig:
         "identity": False, "help": "Nightly gate: a reference evaluate artifact; exit 7 when SR or CR regressed."})
     max_drop: float = field(default=2.0, metadata={
         "identity": False, "help": "Gate: SR or CR more than this many points below the reference fails."})
-    mlflow: str = field(default="", metadata={
-        "identity": False, "help": "MLflow tracking URI (e.g. http://host:5000): log every summary metric and the git "
-                                   "commit (needs the mlflow extra)."})
+    mlflow: str = field(default="", metadata={"identity": False, "help": "MLflow tracking URI (e.g. "
+                        "http://host:5000): log every summary metric and the git commit (needs the mlflow extra)."})
     protocol: Protocol = field(default_factory=Protocol, metadata={
         "help": "Physics and closing-control constants (--set protocol.phases.close_settle_s=0.15 ...)."})
     execution: Execution = field(default_factory=Execution, metadata={
@@ -141,8 +142,8 @@ class EvaluateConfig:
 
     def run_settings(self) -> RunSettings:
         return RunSettings(view=self.view, device=self.device, per_object=self.per_object, top_k=self.top_k,
-                           max_failures=self.max_failures, pictures=self.pictures, execute_theta=self.execute_theta,
-                           execution=self.execution, protocol=self.protocol)
+                           clear_approach=self.clear_approach, max_failures=self.max_failures, pictures=self.pictures,
+                           execute_theta=self.execute_theta, execution=self.execution, protocol=self.protocol)
 
 
 class EvaluateStage(Stage):
@@ -154,7 +155,7 @@ class EvaluateStage(Stage):
     config_type = EvaluateConfig
     shardable = True
     #: 14: the wrist weld as stiff as a hand contact (``graspforge.hand.mjspec.WELD_SOLREF``); see CHANGELOG.md.
-    code_version = 19
+    code_version = 20
 
     def bind(self, config: EvaluateConfig, workspace: Workspace, input_ids: dict[str, str]) -> EvaluateConfig:
         # a pipeline's optional inputs (views, labels, model) name the config's references too: they switch methods on
