@@ -153,7 +153,7 @@ class Predictor:
         ``graspforge.hand.cloud_collision``), choosing from ``APPROACH_POOL`` × ``top_k`` after NMS.
         Returns at most ``top_k`` grasps, best score first. ``self.timing`` then holds the wall and process
         CPU seconds (all threads) of its stages: ``network`` (with scoring and the candidates' poses),
-        ``nms`` and ``optimise`` (0 when off)."""
+        ``nms``, ``approach`` (with ``clear_approach`` only) and ``optimise`` (0 when off)."""
         points = np.asarray(points_world, dtype=np.float32)
         if points.ndim != 2 or points.shape[1] != 3 or len(points) < 16 or not np.isfinite(points).all():
             raise InvalidInputError(f"point cloud: expected (N >= 16, 3) finite points, got shape {points.shape}")
