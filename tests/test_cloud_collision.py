@@ -40,13 +40,21 @@ def test_a_dense_surface_sample_agrees_with_the_mesh_collider() -> None:
 
 
 def test_the_table_counts_without_points() -> None:
-    pos, quat, theta = _poses(200, seed=2)
-    far = np.array([[10.0, 10.0, 10.0]])
-    cloud = CloudCollider(HAND, far, table_top_z=0.0)
-    table = SceneCollider(HAND, [], table_top_z=-DEPTH)
-    t = cloud.primitive_transforms(pos, quat, theta)
-    assert np.array_equal(cloud.hits(t, DEPTH), table.check(pos, quat, theta) != FREE)
-    assert not CloudCollider(HAND, far, table_top_z=None).hits(t, DEPTH).any()
+    """A hand counts as hitting the table when its lowest point is more than ``DEPTH`` below the top: each
+    random pose is moved so its lowest point sits 3 or 1 mm below the top, or 1 mm above it."""
+    pos, quat, theta = _poses(40, seed=2)
+    table = SceneCollider(HAND, [], table_top_z=0.0)
+    lo, hi = np.full(len(pos), -0.5), np.full(len(pos), 0.5)  # z shifts: lowest point above / below the top
+    for _ in range(40):  # bisect the shift at which the hand just touches the top
+        mid = (lo + hi) / 2
+        touching = table.check(pos + np.c_[0 * mid, 0 * mid, mid], quat, theta) != FREE
+        lo, hi = np.where(touching, mid, lo), np.where(touching, hi, mid)
+    cloud = CloudCollider(HAND, np.array([[10.0, 10.0, 10.0]]), table_top_z=0.0)
+    for below, expected in ((0.003, True), (0.001, False), (-0.001, False)):
+        shifted = pos + np.c_[0 * hi, 0 * hi, hi - below]
+        assert (cloud.hits(cloud.primitive_transforms(shifted, quat, theta), DEPTH) == expected).all(), below
+    untabled = CloudCollider(HAND, np.array([[10.0, 10.0, 10.0]]), table_top_z=None)
+    assert not untabled.hits(untabled.primitive_transforms(pos - [0, 0, 0.2], quat, theta), DEPTH).any()
 
 
 def test_the_approach_is_checked_back_to_the_pregrasp() -> None:

@@ -38,7 +38,7 @@ class CloudCollider(SceneCollider):
         m, p = t.shape[:2]
         hit = np.zeros(m, dtype=bool)
         if self.table_top_z is not None:
-            hit |= self._below_table(t - _lift(depth_m)).any(axis=1)
+            hit |= self._below_table(t + _lift(depth_m)).any(axis=1)  # raised by depth_m: still below the top
         flat = t.reshape(m * p, 4, 4)
         near = self.tree.query_ball_point(flat[:, :3, 3], r=np.tile(self._reach, m))
         counts = np.fromiter((len(n) for n in near), dtype=np.int64, count=len(near))
