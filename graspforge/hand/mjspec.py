@@ -230,6 +230,14 @@ class HandIndex:
         out[self.contacts_with(data, targets)[0]] = True
         return out
 
+    def contact_links(self, targets: np.ndarray) -> list[list[int]]:
+        """``contacts_with``'s rule as a table: entry [g1][g2] is the hand link of a contact between geoms g1 and
+        g2 where exactly one is set in ``targets`` ((model.ngeom,) bool) and the other is a hand geom, else -1.
+        Python lists: a loop over a few contacts looks them up faster than numpy calls on small arrays."""
+        t1, t2 = targets[:, None], targets[None, :]
+        link = np.where(t1 & ~t2, self.geom_link[None, :], np.where(t2 & ~t1, self.geom_link[:, None], -1))
+        return link.tolist()
+
     def contacts_with(self, data: mujoco.MjData, targets: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The penetrating contacts (dist < 0) between a hand link and a geom where ``targets``
         ((model.ngeom,) bool) is set: (n,) int hand link index and (n,) float dist (m, < 0) of each."""

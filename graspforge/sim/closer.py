@@ -26,11 +26,7 @@ class FingerCloser:
         # per actuator, the links whose contact blocks its joint (its own link and every link after it)
         self.object_mask = np.zeros(model.ngeom, dtype=bool)  # (ngeom,) bool: the contact geoms
         self.object_mask[contact_geoms] = True
-        # for a contact between geoms g1 and g2, _pair_link[g1][g2] is the hand link touching a contact geom (-1:
-        # none); Python lists, as the kinematic closing's few contacts per step are cheaper looked up one by one
-        mask, geom_link = self.object_mask, index.geom_link
-        self._pair_link = np.where(mask[:, None] & ~mask[None, :], geom_link[None, :],
-                                   np.where(mask[None, :] & ~mask[:, None], geom_link[:, None], -1)).tolist()
+        self._pair_link = index.contact_links(self.object_mask)  # [g1][g2]: the hand link touching, or -1
         joint_link = {j: li for li, link in enumerate(hand.links) for j in link.joints}
         blocks = np.zeros((len(index.actuator_joint), len(hand.links)), dtype=bool)
         for a, j in enumerate(index.actuator_joint):
@@ -94,10 +90,13 @@ class FingerCloser:
         table = np.hstack([actuated, self._coupled_ratio * actuated[:, self._coupled_master]])
         adr, columns, source = self._closing_qpos, np.arange(table.shape[1]), self._closing_actuator
 
+        def pose(steps: list[int]) -> None:  # the actuated joints ``steps`` of n along, the coupled ones following
+            qpos[adr] = table[np.array(steps)[source], columns]
+            kinematics(model, data)
+
         while True:
             trial = [a + s if a + s < n else n for a, s in zip(at, stride)]
-            qpos[adr] = table[np.array(trial)[source], columns]
-            kinematics(model, data)
+            pose(trial)
             collision(model, data)
             if data.ncon:  # most steps touch nothing
                 contact, blocked = data.contact, set()
@@ -114,8 +113,7 @@ class FingerCloser:
             stride = [0 if a >= n else s for a, s in zip(at, stride)]
             if not any(stride):
                 break
-        qpos[adr] = table[np.array(at)[source], columns]
-        kinematics(model, data)
+        pose(at)
         return touched
 
     #: Steps the kinematic closing advances at once until a joint's finger touches.
