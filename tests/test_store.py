@@ -216,3 +216,26 @@ def test_a_unit_dir_survives_another_attempt_removing_the_shared_parent(tmp_path
     with staging.unit_dir("unit-0") as tmp:
         assert tmp.is_dir() and tmp.parent == staging.tmp_root
     assert raced and not staging.tmp_root.exists()
+
+
+def test_a_unit_dir_survives_the_parent_vanishing_inside_mkdir(tmp_path: Path, monkeypatch) -> None:
+    """``mkdir(exist_ok=True)`` raises FileExistsError when the folder it found existing is removed by
+    another attempt's cleanup before its own is_dir() check (the CI flake of 2026-12-24); the attempt
+    retries instead of failing the unit."""
+    from graspforge.store.workspace import Staging
+
+    staging = Staging(tmp_path / ".staging" / "toy" / "abc")
+    staging.tmp_root.mkdir(parents=True)
+    mkdir, raced = Path.mkdir, []
+
+    def racing(self: Path, *args, **kwargs) -> None:
+        if self == staging.tmp_root and not raced:
+            raced.append(self)
+            staging.tmp_root.rmdir()  # the other attempt's cleanup, after os.mkdir saw the folder
+            raise FileExistsError(17, "File exists", str(self))
+        mkdir(self, *args, **kwargs)
+
+    monkeypatch.setattr(Path, "mkdir", racing)
+    with staging.unit_dir("unit-0") as tmp:
+        assert tmp.is_dir() and tmp.parent == staging.tmp_root
+    assert raced

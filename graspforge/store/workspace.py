@@ -224,13 +224,16 @@ class Staging:
         It lives outside the staging folder, so publishing (by this or another run) never
         touches an attempt in progress; the shared parent goes once its last attempt ends.
         """
-        tmp = self.tmp_root / f"{key}.{uuid.uuid4().hex[:8]}"
-        while True:  # another attempt's end may remove the emptied parent between its mkdir and ours
-            self.tmp_root.mkdir(parents=True, exist_ok=True)
+        while True:
+            # Another attempt's end may remove the emptied parent at any moment: between our mkdir
+            # and tmp's (FileNotFoundError), or inside mkdir(exist_ok=True) itself, which raises
+            # FileExistsError when the folder it found existing is gone by its is_dir() check.
+            tmp = self.tmp_root / f"{key}.{uuid.uuid4().hex[:8]}"
             try:
+                self.tmp_root.mkdir(parents=True, exist_ok=True)
                 tmp.mkdir()
                 break
-            except FileNotFoundError:
+            except (FileNotFoundError, FileExistsError):
                 continue
         try:
             yield tmp
