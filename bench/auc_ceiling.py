@@ -1,9 +1,16 @@
 """The graspness AUC the labels allow a smooth predictor (not a test; docs/train.md "Validation").
 
-Each object point of a view is scored by the positive share of its k nearest object points, itself left
-out: a predictor as smooth as the labels' own patches that knows every other point's label. Its ROC AUC
-per grasp type, with unlabelled object points as negatives (the training's validation AUC), is a ceiling
-for a network that sees no labels::
+Two predictors score each object point of a view, itself left out, and are judged as training's validation
+AUC judges the network (ROC AUC per grasp type, unlabelled object points as negatives):
+
+- ``smooth``: the positive share of its k nearest object points. It knows every other point's label,
+  unlabelled ones included, so it knows where the sampled grasp points lie;
+- ``graspable``: the positive share of its k nearest *labelled* points of the same object. It knows how
+  graspable the surface around a point is, but not where the sampler put its grasp points: what a network
+  can learn from the shape alone. Below 1 only through the unlabelled object points, which the sampler's
+  density sets.
+
+::
 
     python bench/auc_ceiling.py --workspace /tmp/e2 --render render:110c80db --labels label:f8497261 \\
         [--views 40] [--k 4,8,16]
@@ -23,6 +30,19 @@ from graspforge.store.workspace import Workspace
 
 #: Segmentation labels from this value up are objects (1 is the table, 0 the background).
 FIRST_OBJECT = 2
+#: Metres between two objects in the fourth coordinate, so a neighbour is always of the point's own object.
+INSTANCE_SCALE = 1.0e3
+
+
+def neighbour_share(points: np.ndarray, source: np.ndarray, positive: np.ndarray, k: int) -> np.ndarray:
+    """(N,) the positive share of each of ``points`` (N, 4)'s k nearest ``source`` (M, 4) rows other than
+    itself (a source row at distance 0 is the point itself); ``positive`` (M,) bool."""
+    if len(source) <= k:
+        return np.zeros(len(points))
+    dist, nn = cKDTree(source).query(points, k=k + 1)
+    self_hit = dist[:, 0] == 0.0
+    keep = np.where(self_hit[:, None], nn[:, 1:], nn[:, :k])
+    return positive[keep].mean(axis=1)
 
 
 def main() -> None:
@@ -35,26 +55,29 @@ def main() -> None:
     args = ap.parse_args()
     ws = Workspace(args.workspace)
     views, labels = ViewsReader(ws.resolve(args.render)), LabelsReader(ws.resolve(args.labels))
-    clouds = []
+    clouds, labelled = [], []
     for i in range(args.views):
         scene_id = f"train_{i:05d}"
         cloud = views.cloud(scene_id, 0)
         on_object = cloud.labels >= FIRST_OBJECT
-        clouds.append((cloud.points[on_object], labels.view(scene_id, 0).graspness[on_object] == 1))
+        lifted = np.c_[cloud.points[on_object], INSTANCE_SCALE * cloud.labels[on_object]]
+        graspness = labels.view(scene_id, 0).graspness[on_object]
+        clouds.append((lifted, graspness))
+        labelled.append(float((graspness >= 0).any(axis=1).mean()) if len(graspness) else 0.0)
     n_types = clouds[0][1].shape[1]
+    print(f"object points labelled for some type: {100 * np.mean(labelled):.1f} % ({args.views} views)")
     for k in (int(v) for v in args.k.split(",")):
-        scores, truth = [[] for _ in range(n_types)], [[] for _ in range(n_types)]
-        for points, positive in clouds:
-            if len(points) <= k:
-                continue
-            _, nn = cKDTree(points).query(points, k=k + 1)  # the first neighbour is the point itself
-            for t in range(n_types):
-                scores[t].append(positive[nn[:, 1:], t].mean(axis=1))
-                truth[t].append(positive[:, t])
-        aucs = [roc_auc(np.concatenate(s), np.concatenate(y)) for s, y in zip(scores, truth)]
-        shares = [float(np.concatenate(y).mean()) for y in truth]
-        print(f"k = {k:2d}: AUC per type {' '.join(f'{a:.3f}' for a in aucs)}; "
-              f"positive share {' '.join(f'{100 * s:.1f} %' for s in shares)}")
+        for name in ("smooth", "graspable"):
+            scores, truth = [[] for _ in range(n_types)], [[] for _ in range(n_types)]
+            for points, graspness in clouds:
+                for t in range(n_types):
+                    source = np.ones(len(points), bool) if name == "smooth" else graspness[:, t] >= 0
+                    scores[t].append(neighbour_share(points, points[source], graspness[source, t] == 1, k))
+                    truth[t].append(graspness[:, t] == 1)
+            aucs = [roc_auc(np.concatenate(s), np.concatenate(y)) for s, y in zip(scores, truth)]
+            shares = [float(np.concatenate(y).mean()) for y in truth]
+            print(f"k = {k:2d} {name:9s}: AUC per type {' '.join(f'{a:.3f}' for a in aucs)}; "
+                  f"positive share {' '.join(f'{100 * s:.1f} %' for s in shares)}")
 
 
 if __name__ == "__main__":
