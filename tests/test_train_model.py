@@ -169,15 +169,3 @@ def test_tangents_follow_an_elongated_patch_and_turn_with_the_scene():
     turn = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
     turned = estimate_tangents(patch @ turn.T, up, camera @ turn.T, np.arange(800))
     np.testing.assert_allclose(turned, tangents @ turn.T, atol=1e-6)
-
-
-def test_backbone_norm_and_networks_saved_without_it():
-    """Train 4's backbone has a LayerNorm after every hidden Linear; a config saved before it (no ``norm``
-    key) rebuilds the network it described, so its weights load strictly."""
-    with_norm = GraspNet(TINY)
-    assert any(isinstance(m, torch.nn.LayerNorm) for m in with_norm.backbone.modules())
-    old = GraspNet(dataclasses.replace(TINY, norm=False))
-    assert not any(isinstance(m, torch.nn.LayerNorm) for m in old.modules())
-    saved = {k: v for k, v in dataclasses.replace(TINY, norm=False).to_json().items() if k != "norm"}
-    GraspNet(NetConfig.from_json(saved)).load_state_dict(old.state_dict(), strict=True)
-    assert NetConfig.from_json(TINY.to_json()).norm

@@ -28,8 +28,7 @@ HEADS = ("regression", "cells")
 
 @dataclass
 class NetConfig:
-    """Width and sampling of the network; ``width`` scales every MLP (1.0: the sizes below); ``norm``: a
-    LayerNorm after every hidden Linear of the backbone (PointNet++'s BatchNorm, per point)."""
+    """Width and sampling of the network; ``width`` scales every MLP (1.0: the sizes below)."""
 
     width: float = 1.0
     centres: tuple[int, ...] = (1024, 256, 64, 16)
@@ -46,7 +45,6 @@ class NetConfig:
     depth_bins_m: tuple[float, ...] = ()
     rotation_bins: int = 12
     normals_input: bool = False
-    norm: bool = True
 
     def __post_init__(self) -> None:
         if self.head not in HEADS:
@@ -66,7 +64,6 @@ class NetConfig:
     def from_json(cls, data: dict) -> NetConfig:
         def tuples(v):
             return tuple(tuples(x) for x in v) if isinstance(v, list) else v
-        data = {"norm": False, **data}  # networks saved before train code_version 4 had no LayerNorm
         return cls(**{k: tuples(v) for k, v in data.items()})
 
 
@@ -92,8 +89,7 @@ class GraspNet(nn.Module):
         levels = [{"centres": n, "radii": r, "neighbours": k,
                    "mlps": [_scaled(c.sa_channels[i], c.width * (1 + j) / 2) for j in range(len(r))]}
                   for i, (n, r, k) in enumerate(zip(c.centres, c.radii, c.neighbours))]
-        self.backbone = PointNet2MSG(levels, [_scaled(fp, c.width) for fp in c.fp_channels], 3 * c.normals_input,
-                                     norm=c.norm)
+        self.backbone = PointNet2MSG(levels, [_scaled(fp, c.width) for fp in c.fp_channels], 3 * c.normals_input)
         f, h, t, j = self.backbone.out_channels, max(4, round(c.head_channels * c.width)), c.n_types, c.n_joints
         cells = c.head == "cells"
         self.segment = mlp([f, h, 2 + 2 * t + 2 * cells], last_plain=True, norm=False)

@@ -124,7 +124,7 @@ class TrainStage(Stage):
     name = "train"
     work_item = "view pass"
     schema_version = 1
-    code_version = 4
+    code_version = 3
     config_type = TrainConfig
 
     def bind(self, config: TrainConfig, workspace: Workspace, input_ids: dict[str, str]) -> TrainConfig:
