@@ -35,14 +35,23 @@ INSTANCE_SCALE = 1.0e3
 
 
 def neighbour_share(points: np.ndarray, source: np.ndarray, positive: np.ndarray, k: int) -> np.ndarray:
-    """(N,) the positive share of each of ``points`` (N, 4)'s k nearest ``source`` (M, 4) rows other than
-    itself (a source row at distance 0 is the point itself); ``positive`` (M,) bool."""
+    """(N, ...) the positive share of each of ``points`` (N, 4)'s k nearest ``source`` (M, 4) rows other than
+    itself (a source row at distance 0 is the point itself); ``positive`` (M, ...) bool."""
     if len(source) <= k:
-        return np.zeros(len(points))
+        return np.zeros((len(points), *positive.shape[1:]))
     dist, nn = cKDTree(source).query(points, k=k + 1)
     self_hit = dist[:, 0] == 0.0
     keep = np.where(self_hit[:, None], nn[:, 1:], nn[:, :k])
     return positive[keep].mean(axis=1)
+
+
+def scores(name: str, points: np.ndarray, graspness: np.ndarray, k: int) -> np.ndarray:
+    """(N, T) predictor ``name``'s score of each object point (``points`` (N, 4), ``graspness`` (N, T))."""
+    positive = graspness == 1
+    if name == "smooth":  # one search serves every type
+        return neighbour_share(points, points, positive, k)
+    return np.stack([neighbour_share(points, points[graspness[:, t] >= 0], positive[graspness[:, t] >= 0, t], k)
+                     for t in range(graspness.shape[1])], axis=1)
 
 
 def main() -> None:
@@ -64,21 +73,15 @@ def main() -> None:
         graspness = labels.view(scene_id, 0).graspness[on_object]
         clouds.append((lifted, graspness))
         labelled.append(float((graspness >= 0).any(axis=1).mean()) if len(graspness) else 0.0)
-    n_types = clouds[0][1].shape[1]
-    print(f"object points labelled for some type: {100 * np.mean(labelled):.1f} % ({args.views} views)")
+    truth = np.concatenate([graspness for _, graspness in clouds]) == 1
+    shares = " ".join(f"{100 * s:.1f} %" for s in truth.mean(axis=0))
+    print(f"object points labelled for some type: {100 * np.mean(labelled):.1f} % ({args.views} views); "
+          f"positive share per type {shares}")
     for k in (int(v) for v in args.k.split(",")):
         for name in ("smooth", "graspable"):
-            scores, truth = [[] for _ in range(n_types)], [[] for _ in range(n_types)]
-            for points, graspness in clouds:
-                for t in range(n_types):
-                    source = np.ones(len(points), bool) if name == "smooth" else graspness[:, t] >= 0
-                    scores[t].append(neighbour_share(points, points[source], graspness[source, t] == 1, k))
-                    truth[t].append(graspness[:, t] == 1)
-            aucs = [roc_auc(np.concatenate(s), np.concatenate(y)) for s, y in zip(scores, truth)]
-            shares = [float(np.concatenate(y).mean()) for y in truth]
-            print(f"k = {k:2d} {name:9s}: AUC per type {' '.join(f'{a:.3f}' for a in aucs)}; "
-                  f"positive share {' '.join(f'{100 * s:.1f} %' for s in shares)}")
-
+            score = np.concatenate([scores(name, points, graspness, k) for points, graspness in clouds])
+            aucs = [roc_auc(score[:, t], truth[:, t]) for t in range(truth.shape[1])]
+            print(f"k = {k:2d} {name:9s}: AUC per type {' '.join(f'{a:.3f}' for a in aucs)}")
 
 if __name__ == "__main__":
     main()
