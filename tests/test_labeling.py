@@ -79,3 +79,23 @@ def test_affordance_rules() -> None:
     assert labels.affordance.tolist() == [POSITIVE, NEGATIVE, UNKNOWN, NEGATIVE, UNKNOWN]
     assert not ((labels.affordance == POSITIVE) & ~inside).any()  # positives only inside boxes
     assert not ((labels.affordance == NEGATIVE) & (instance == 3)).any()  # unknown objects: no negatives
+
+
+def test_a_target_radius_keeps_graspness_and_drops_the_far_points_targets() -> None:
+    gp, grasps = _scene()
+    x = np.array([0.0, 0.004, 0.008])
+    points = np.column_stack([x, np.zeros((len(x), 2))])
+    wide = label_points(points, np.full(len(x), 2), gp, grasps, HAND, radius=0.0115)
+    split = label_points(points, np.full(len(x), 2), gp, grasps, HAND, radius=0.0115, target_radius=0.005)
+    assert wide.graspness[:, 0].tolist() == split.graspness[:, 0].tolist() == [POSITIVE] * 3
+    assert wide.target_point.tolist() == [0, 1, 2]
+    assert split.target_point.tolist() == [0, 1]  # 8 mm from its grasp point: graspness only
+    np.testing.assert_array_equal(split.grasp_row, wide.grasp_row[:2])
+
+
+def test_a_target_radius_beyond_the_radius_is_refused() -> None:
+    from graspforge.stages.label import LabelConfig
+
+    with pytest.raises(ValueError, match="target_radius_m"):
+        LabelConfig(radius_m=0.005, target_radius_m=0.01)
+    assert LabelConfig(radius_m=0.0115, target_radius_m=0.005).target_radius_m == 0.005

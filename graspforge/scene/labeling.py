@@ -12,7 +12,8 @@ and returns, per point:
   precedence over negative. No random extra negatives are added.
 - **affordance**: positive inside its object's affordance box, negative elsewhere on an object with
   a box and on the table, unknown on objects whose affordance is unknown (and the background).
-- **targets** per positive point and type: the winning scene grasp's depth, wrist quaternion and θ
+- **targets** per positive point and type whose winning grasp point lies within ``target_radius``
+  (default: ``radius``): the winning scene grasp's depth, wrist quaternion and θ
   normalised between the type's open and close poses (``normalise_theta``), and its row in the
   scene's grasps table. Winner: a robust grasp point before a non-robust one, then the nearest grasp
   point; among a grasp point's grasps of one type, a robust grasp before a non-robust one, then the
@@ -137,11 +138,15 @@ class SceneLabeler:
     """Labels the views of one scene: the grasp points' winners, classes and KD-tree are built once.
 
     ``radius``: the paper's r = 5 mm; a pair counts when its distance is at most ``radius``.
+    ``target_radius``: a positive (point, type) carries a regression target only when its winning grasp
+    point is at most this far (None: ``radius``), so a wide graspness radius on a sparse grid does not make
+    the pose targets of far points; a positive without one is graspness only.
     """
 
     def __init__(self, grasp_points: SceneGraspPoints, grasps: SceneGrasps, hand: HandSpec, *,
-                 radius: float = 0.005) -> None:
+                 radius: float = 0.005, target_radius: float | None = None) -> None:
         self.hand, self.grasps, self.radius = hand, grasps, radius
+        self.target_radius = radius if target_radius is None else min(target_radius, radius)
         self.n_types = len(hand.grasp_types)
         self.winner = _winners(grasp_points, grasps)
         # class of each grasp point: 0 robust winner, 1 non-robust winner, 2 all failed, 3 no candidates
@@ -179,8 +184,9 @@ class SceneLabeler:
             best = order[first]
             rows, types, positive = on_object[i[best]], t[best], cls[best] <= 1
             graspness[rows, types] = np.where(positive, POSITIVE, NEGATIVE)
-            target_point, target_type = rows[positive].astype(np.int32), types[positive].astype(np.int8)
-            grasp_row = self._winner[j[best[positive]]]
+            targeted = positive & (pairs["v"][best] <= self.target_radius)
+            target_point, target_type = rows[targeted].astype(np.int32), types[targeted].astype(np.int8)
+            grasp_row = self._winner[j[best[targeted]]]
         g = self.grasps
         theta = (normalise_theta(self.hand, g.theta[grasp_row], target_type) if len(grasp_row)
                  else np.zeros((0, self.hand.n_joints)))
@@ -191,10 +197,11 @@ class SceneLabeler:
 
 
 def label_points(points: np.ndarray, instance: np.ndarray, grasp_points: SceneGraspPoints, grasps: SceneGrasps,
-                 hand: HandSpec, *, radius: float = 0.005,
+                 hand: HandSpec, *, radius: float = 0.005, target_radius: float | None = None,
                  affordance: dict[int, np.ndarray | None] | None = None) -> PointLabels:
-    """``SceneLabeler(grasp_points, grasps, hand, radius=radius).label(points, instance, affordance)``."""
-    return SceneLabeler(grasp_points, grasps, hand, radius=radius).label(points, instance, affordance)
+    """``SceneLabeler(grasp_points, grasps, hand, radius=…, target_radius=…).label(points, instance, affordance)``."""
+    return SceneLabeler(grasp_points, grasps, hand, radius=radius, target_radius=target_radius).label(
+        points, instance, affordance)
 
 
 def affordance_masks(boxes: Sequence[tuple[int, np.ndarray, AffordanceBox | None]], points: np.ndarray,

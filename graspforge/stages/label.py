@@ -58,11 +58,15 @@ class LabelConfig:
     hand: str = field(default="hit_dlr2", metadata={"help": "The hand (spec name or YAML path)."})
     radius_m: float = field(default=0.005, metadata={
         "help": "KD-tree query radius r: a point takes the labels of grasp points within r, m (paper 5 mm)."})
+    target_radius_m: float = field(default=0.0, metadata={
+        "help": "A positive point carries a pose target only from a grasp point within this, m (0: radius_m)."})
     scenes_per_unit: int = field(default=16, metadata={"help": "Scenes per unit of work."})
 
     def __post_init__(self) -> None:
         if self.radius_m <= 0:
             raise ValueError(f"radius_m must be > 0, got {self.radius_m}")
+        if not 0 <= self.target_radius_m <= self.radius_m:
+            raise ValueError(f"target_radius_m must be in [0, radius_m = {self.radius_m}], got {self.target_radius_m}")
         if self.scenes_per_unit < 1:
             raise ValueError(f"scenes_per_unit must be >= 1, got {self.scenes_per_unit}")
 
@@ -124,7 +128,7 @@ class LabelStage(Stage):
         scene_ids = opened.unit_scenes(unit, config.scenes_per_unit)
         for scene_id in scene_ids:
             labeler = SceneLabeler(scene_grasp_points(opened.collide, scene_id), scene_grasps(opened.collide, scene_id),
-                                   hand, radius=config.radius_m)
+                                   hand, radius=config.radius_m, target_radius=config.target_radius_m or None)
             boxes = opened.affordance_boxes(opened.scenes.scene(scene_id))
             for view in sorted(opened.scene_views[scene_id]):
                 cloud = opened.views.cloud_arrays(scene_id, view, ("points", "labels"))
@@ -161,6 +165,7 @@ class LabelStage(Stage):
                                  "unknown": int(per_type[2, t])} for t, name in enumerate(names)},
             "positive_affordance_share": totals["affordance_positive"] / points if points else 0.0,
             "radius_m": config.radius_m,
+            "target_radius_m": config.target_radius_m or config.radius_m,
         }
         counts = {k: int(totals[k]) for k in ("scenes", "views", "points", "targets")}
         return FinalizeResult(counts=counts, summary=summary,
