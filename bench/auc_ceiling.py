@@ -26,12 +26,8 @@ from scipy.spatial import cKDTree
 from graspforge.artifacts.labels import LabelsReader
 from graspforge.artifacts.views import ViewsReader
 from graspforge.model.validation import roc_auc
+from graspforge.scene.labeling import TABLE, lift_by_instance
 from graspforge.store.workspace import Workspace
-
-#: Segmentation labels from this value up are objects (1 is the table, 0 the background).
-FIRST_OBJECT = 2
-#: Metres between two objects in the fourth coordinate, so a neighbour is always of the point's own object.
-INSTANCE_SCALE = 1.0e3
 
 
 def neighbour_share(points: np.ndarray, source: np.ndarray, positive: np.ndarray, k: int) -> np.ndarray:
@@ -68,8 +64,8 @@ def main() -> None:
     for i in range(args.views):
         scene_id = f"train_{i:05d}"
         cloud = views.cloud(scene_id, 0)
-        on_object = cloud.labels >= FIRST_OBJECT
-        lifted = np.c_[cloud.points[on_object], INSTANCE_SCALE * cloud.labels[on_object]]
+        on_object = cloud.labels > TABLE
+        lifted = lift_by_instance(cloud.points[on_object], cloud.labels[on_object])
         graspness = labels.view(scene_id, 0).graspness[on_object]
         clouds.append((lifted, graspness))
         labelled.append(float((graspness >= 0).any(axis=1).mean()) if len(graspness) else 0.0)
@@ -82,6 +78,7 @@ def main() -> None:
             score = np.concatenate([scores(name, points, graspness, k) for points, graspness in clouds])
             aucs = [roc_auc(score[:, t], truth[:, t]) for t in range(truth.shape[1])]
             print(f"k = {k:2d} {name:9s}: AUC per type {' '.join(f'{a:.3f}' for a in aucs)}")
+
 
 if __name__ == "__main__":
     main()

@@ -111,7 +111,9 @@ def denormalise_theta(hand: HandSpec, value: np.ndarray, type_index: np.ndarray)
     return open_[type_index] + value * span[type_index]
 
 
-def _lift(points: np.ndarray, instance: np.ndarray) -> np.ndarray:
+def lift_by_instance(points: np.ndarray, instance: np.ndarray) -> np.ndarray:
+    """(N, 4): ``points`` (N, 3) m with their object label ``instance`` (N,) as a fourth coordinate, 1 km a
+    label apart, so a KD-tree search within any scene's size only meets points of the same object."""
     return np.column_stack([points, instance.astype(float) * _INSTANCE_SCALE])
 
 
@@ -146,7 +148,7 @@ class SceneLabeler:
     def __init__(self, grasp_points: SceneGraspPoints, grasps: SceneGrasps, hand: HandSpec, *,
                  radius: float = 0.005, target_radius: float | None = None) -> None:
         self.hand, self.grasps, self.radius = hand, grasps, radius
-        self.target_radius = radius if target_radius is None else min(target_radius, radius)
+        self.target_radius = radius if target_radius is None else target_radius
         self.n_types = len(hand.grasp_types)
         self.winner = _winners(grasp_points, grasps)
         # class of each grasp point: 0 robust winner, 1 non-robust winner, 2 all failed, 3 no candidates
@@ -157,7 +159,7 @@ class SceneLabeler:
         usable = np.flatnonzero(cls < 3)
         self._cls, self._winner = cls[usable], self.winner[usable]
         self._type = grasp_points.type_index[usable].astype(np.int64)
-        self._tree = (cKDTree(_lift(grasp_points.point[usable], grasp_points.instance[usable]), **_TREE)
+        self._tree = (cKDTree(lift_by_instance(grasp_points.point[usable], grasp_points.instance[usable]), **_TREE)
                       if len(usable) else None)
 
     def label(self, points: np.ndarray, instance: np.ndarray,
@@ -175,7 +177,7 @@ class SceneLabeler:
         grasp_row = np.zeros(0, dtype=np.int64)
         on_object = np.flatnonzero(instance >= 2)
         if len(on_object) and self._tree is not None:
-            pairs = cKDTree(_lift(points[on_object], instance[on_object]), **_TREE).sparse_distance_matrix(
+            pairs = cKDTree(lift_by_instance(points[on_object], instance[on_object]), **_TREE).sparse_distance_matrix(
                 self._tree, self.radius, output_type="ndarray")
             i, j = pairs["i"], pairs["j"]
             t, cls = self._type[j], self._cls[j]

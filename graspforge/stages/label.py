@@ -70,6 +70,11 @@ class LabelConfig:
         if self.scenes_per_unit < 1:
             raise ValueError(f"scenes_per_unit must be >= 1, got {self.scenes_per_unit}")
 
+    @property
+    def target_radius(self) -> float:
+        """The target radius in effect, m: ``target_radius_m``, or ``radius_m`` where it is 0."""
+        return self.target_radius_m or self.radius_m
+
 
 class LabelStage(Stage):
     name = "label"
@@ -128,7 +133,7 @@ class LabelStage(Stage):
         scene_ids = opened.unit_scenes(unit, config.scenes_per_unit)
         for scene_id in scene_ids:
             labeler = SceneLabeler(scene_grasp_points(opened.collide, scene_id), scene_grasps(opened.collide, scene_id),
-                                   hand, radius=config.radius_m, target_radius=config.target_radius_m or None)
+                                   hand, radius=config.radius_m, target_radius=config.target_radius)
             boxes = opened.affordance_boxes(opened.scenes.scene(scene_id))
             for view in sorted(opened.scene_views[scene_id]):
                 cloud = opened.views.cloud_arrays(scene_id, view, ("points", "labels"))
@@ -165,7 +170,7 @@ class LabelStage(Stage):
                                  "unknown": int(per_type[2, t])} for t, name in enumerate(names)},
             "positive_affordance_share": totals["affordance_positive"] / points if points else 0.0,
             "radius_m": config.radius_m,
-            "target_radius_m": config.target_radius_m or config.radius_m,
+            "target_radius_m": config.target_radius,
         }
         counts = {k: int(totals[k]) for k in ("scenes", "views", "points", "targets")}
         return FinalizeResult(counts=counts, summary=summary,
