@@ -1,6 +1,6 @@
 """The hand against an observed point cloud: which predicted grasps' approach drives the open hand into it.
 
-A model sees the scene only as points, so it cannot ask ``SceneCollider`` (meshes) whether a grasp is
+A model sees the scene only as points, so it cannot ask ``SceneCollider`` (meshes, FCL) whether a grasp is
 reachable. ``CloudCollider`` asks the points instead: at poses along the straight approach from the
 pre-grasp to the wrist pose, the open hand's primitives (the hand spec's capsules, boxes and spheres, as
 MuJoCo's model has them) must hold no observed point deeper than ``depth_m`` inside them, and must not reach
@@ -15,16 +15,16 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from graspforge.core.transforms import quat_to_matrix
-from graspforge.hand.scene_collision import SceneCollider
+from graspforge.hand.scene_collision import HandPrimitives
 from graspforge.hand.spec import HandSpec
 
 
-class CloudCollider(SceneCollider):
+class CloudCollider(HandPrimitives):
     """The hand's primitives against the observed ``points`` (N, 3) m world and the table top at
     ``table_top_z`` (None: no table; the points still count)."""
 
     def __init__(self, hand: HandSpec, points: np.ndarray, table_top_z: float | None) -> None:
-        super().__init__(hand, [], table_top_z=table_top_z)
+        super().__init__(hand, table_top_z=table_top_z)
         self.points = np.asarray(points, dtype=np.float64)
         self.tree = cKDTree(self.points)
         # each primitive's bounding radius about its centre

@@ -16,7 +16,9 @@ three steps, each cheaper than the next:
 
 Primitives are the hand spec's capsules, boxes and spheres: the same geometry as MuJoCo's model
 and ``HandCollision`` (docs/hand.md). ``graspforge.hand.grasp_filter`` keeps the collision-free scene
-grasps with it. Units: metres, world frame, quaternions (w, x, y, z).
+grasps with it. ``HandPrimitives``, its base, holds the primitives without FCL (steps 1 and 2), for
+colliders that need no meshes (``graspforge.hand.cloud_collision``). Units: metres, world frame,
+quaternions (w, x, y, z).
 """
 
 from __future__ import annotations
@@ -89,7 +91,54 @@ class ConvexObject:
         return cls(tuple(h[0] for h in hulls), np.vstack([h[1] for h in hulls]))
 
 
-class SceneCollider:
+class HandPrimitives:
+    """The hand's primitives as arrays, placed by forward kinematics, and their reach below a table top.
+
+    Args:
+        hand: the hand spec.
+        table_top_z: height of the table's top surface (m, world); None: no table.
+        table_size_xy: full x, y extents of the table (centred on the z axis), m.
+    """
+
+    def __init__(self, hand: HandSpec, *, table_top_z: float | None = 0.0,
+                 table_size_xy: tuple[float, float] = (np.inf, np.inf)) -> None:
+        self.hand = hand
+        self._geoms = [g for link in hand.links for g in link.geoms]
+        self._link_of = np.array([li for li, link in enumerate(hand.links) for _ in link.geoms])
+        self._palm = np.flatnonzero(self._link_of == 0)  # the primitives placed by the wrist pose alone
+        local = np.tile(np.eye(4), (len(self._geoms), 1, 1))
+        for k, g in enumerate(self._geoms):
+            local[k, :3, :3] = g.rotation
+            local[k, :3, 3] = g.centre
+        self._local = local
+        self._half = np.stack([_half_extents(g) for g in self._geoms])  # (P, 3)
+        self._kind = np.array([g.type for g in self._geoms])
+        self._radius = np.array([g.radius for g in self._geoms])
+        self._seg_half = np.array([g.length / 2 if g.type == "capsule" else 0.0 for g in self._geoms])
+        self.table_top_z = table_top_z
+        self.table_half_xy = np.asarray(table_size_xy, dtype=float) / 2
+
+    def primitive_transforms(self, wrist_pos: np.ndarray, wrist_quat: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        """(N, P, 4, 4) world transforms of every hand primitive for N configurations
+        (wrist_pos (N, 3) m, wrist_quat (N, 4) wxyz, theta (N, J) or (J,) rad; couplings applied)."""
+        frames = forward_kinematics(self.hand, wrist_pos, wrist_quat, self.hand.couple(np.asarray(theta, float)))
+        return frames[:, self._link_of] @ self._local
+
+    def _below_table(self, t: np.ndarray, prims: np.ndarray | slice = slice(None)) -> np.ndarray:
+        """(N, P) bool: primitives ``prims`` (world transforms ``t`` (N, P, 4, 4)) reaching below the table top
+        (within the table's x, y extent)."""
+        rot, centre = t[..., :3, :3], t[..., :3, 3]
+        z = centre[..., 2]
+        kind, radius, half = self._kind[prims], self._radius[prims], self._half[prims]
+        low_capsule = z - np.abs(rot[..., 2, 2]) * self._seg_half[prims] - radius
+        low_box = z - np.einsum("npj,pj->np", np.abs(rot[..., 2, :]), half)
+        low_sphere = z - radius
+        low = np.where(kind == "capsule", low_capsule, np.where(kind == "box", low_box, low_sphere))
+        over = (np.abs(centre[..., :2]) <= self.table_half_xy).all(axis=-1)
+        return (low < self.table_top_z) & over
+
+
+class SceneCollider(HandPrimitives):
     """Collision of hand configurations with a static scene.
 
     Args:
@@ -107,23 +156,9 @@ class SceneCollider:
         if margin <= -thinnest(hand):
             raise InvalidInputError(f"collision margin {margin} m shrinks the hand's thinnest primitive "
                                     f"({thinnest(hand)} m) away")
-        self.hand = hand
-        geoms = [(li, g) for li, link in enumerate(hand.links) for g in link.geoms]
-        self._link_of = np.array([li for li, _ in geoms])
-        self._palm = np.flatnonzero(self._link_of == 0)  # the primitives placed by the wrist pose alone
-        local = np.tile(np.eye(4), (len(geoms), 1, 1))
-        for k, (_, g) in enumerate(geoms):
-            local[k, :3, :3] = g.rotation
-            local[k, :3, 3] = g.centre
-        self._local = local
-        self._half = np.stack([_half_extents(g) for _, g in geoms])  # (P, 3)
-        self._kind = np.array([g.type for _, g in geoms])
-        self._radius = np.array([g.radius for _, g in geoms])
-        self._seg_half = np.array([g.length / 2 if g.type == "capsule" else 0.0 for _, g in geoms])
-        self._prims = [fcl.CollisionObject(_grown_geometry(g, margin), fcl.Transform()) for _, g in geoms]
+        super().__init__(hand, table_top_z=table_top_z, table_size_xy=table_size_xy)
+        self._prims = [fcl.CollisionObject(_grown_geometry(g, margin), fcl.Transform()) for g in self._geoms]
         self.margin = margin
-        self.table_top_z = table_top_z
-        self.table_half_xy = np.asarray(table_size_xy, dtype=float) / 2
         self._managers: list[fcl.DynamicAABBTreeCollisionManager] = []
         boxes = []
         for shapes, pose in objects:
@@ -143,12 +178,6 @@ class SceneCollider:
     @property
     def n_objects(self) -> int:
         return len(self._managers)
-
-    def primitive_transforms(self, wrist_pos: np.ndarray, wrist_quat: np.ndarray, theta: np.ndarray) -> np.ndarray:
-        """(N, P, 4, 4) world transforms of every hand primitive for N configurations
-        (wrist_pos (N, 3) m, wrist_quat (N, 4) wxyz, theta (N, J) or (J,) rad; couplings applied)."""
-        frames = forward_kinematics(self.hand, wrist_pos, wrist_quat, self.hand.couple(np.asarray(theta, float)))
-        return frames[:, self._link_of] @ self._local
 
     def check(self, wrist_pos: np.ndarray, wrist_quat: np.ndarray, theta: np.ndarray,
               ignore: np.ndarray | None = None, only: np.ndarray | None = None) -> np.ndarray:
@@ -214,16 +243,3 @@ class SceneCollider:
                     out[i] = OBJECT
                     break
         return out
-
-    def _below_table(self, t: np.ndarray, prims: np.ndarray | slice = slice(None)) -> np.ndarray:
-        """(N, P) bool: primitives ``prims`` (world transforms ``t`` (N, P, 4, 4)) reaching below the table top
-        (within the table's x, y extent)."""
-        rot, centre = t[..., :3, :3], t[..., :3, 3]
-        z = centre[..., 2]
-        kind, radius, half = self._kind[prims], self._radius[prims], self._half[prims]
-        low_capsule = z - np.abs(rot[..., 2, 2]) * self._seg_half[prims] - radius
-        low_box = z - np.einsum("npj,pj->np", np.abs(rot[..., 2, :]), half)
-        low_sphere = z - radius
-        low = np.where(kind == "capsule", low_capsule, np.where(kind == "box", low_box, low_sphere))
-        over = (np.abs(centre[..., :2]) <= self.table_half_xy).all(axis=-1)
-        return (low < self.table_top_z) & over
