@@ -99,27 +99,3 @@ def test_a_target_radius_beyond_the_radius_is_refused() -> None:
     with pytest.raises(ValueError, match="target_radius_m"):
         LabelConfig(radius_m=0.005, target_radius_m=0.01)
     assert LabelConfig(radius_m=0.0115, target_radius_m=0.005).target_radius_m == 0.005
-
-
-def _turned(angle: float) -> list[float]:
-    """A palm frame (wxyz) turned by ``angle`` about its approach, palm +x (= world +x here)."""
-    return [np.cos(angle / 2), np.sin(angle / 2), 0.0, 0.0]
-
-
-def test_alternatives_are_the_winning_points_other_grasps_as_robust_as_it() -> None:
-    """A grasp point with four surviving grasps: the winner (lowest candidate id of the robust ones), two more
-    robust ones (turned 90° at another depth, and −90°) and a non-robust one, which is no alternative."""
-    gp, _ = _scene()
-    theta = np.tile(HAND.couple(HAND.grasp_types[0].close), (4, 1))
-    grasps = SceneGrasps(instance=np.full(4, 2), point_index=np.zeros(4, dtype=int), type_index=np.zeros(4, dtype=int),
-                         candidate=np.array([9, 3, 30, 1]), robust=np.array([True, True, True, False]),
-                         depth_m=np.array([0.02, 0.01, 0.04, 0.01]),
-                         wrist_quat=np.array([_turned(a) for a in (np.pi / 2, 0.3, 0.3 - np.pi / 2, 0.3)]),
-                         theta=theta)
-    labels = label_points(np.zeros((2, 3)), np.array([2, 2]), gp, grasps, HAND)
-    assert labels.grasp_row.tolist() == [1, 1]  # candidate 3: robust, lowest id
-    assert labels.alt_count.tolist() == [2, 2]
-    np.testing.assert_allclose(labels.alt_depth_m, [0.02, 0.04] * 2)
-    np.testing.assert_allclose(labels.alt_turn_rad, [np.pi / 2 - 0.3, -np.pi / 2] * 2, atol=1e-6)
-    lone = label_points(np.zeros((1, 3)), np.array([2]), *_scene(kept=(1, 0)), HAND)
-    assert lone.alt_count.tolist() == [0] and len(lone.alt_depth_m) == 0

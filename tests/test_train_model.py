@@ -5,15 +5,14 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import pytest
 import torch
 from train_scene import tiny_view
 
 from graspforge.hand import load_hand
 from graspforge.hand.layer import quat_to_matrix_torch
 from graspforge.model.cells import cell_to_pose, pose_to_cell, rotation_angle
-from graspforge.model.data import ViewDataset, ViewSample, collate, keep_targets
-from graspforge.model.losses import GraspGeometry, LossWeights, cell_loss, valid_cells
+from graspforge.model.data import ViewDataset, ViewSample, collate
+from graspforge.model.losses import GraspGeometry
 from graspforge.model.net import GraspNet, NetConfig
 from graspforge.model.normals import estimate_tangents
 from graspforge.model.pointnet2 import ball_query, farthest_point_sample
@@ -134,7 +133,9 @@ def _top_grasps_only(k: int) -> ViewSample:
     top = view.points[view.target_point, 2] > view.points[:, 2].max() - 1e-6
     graspness = view.graspness.copy()
     graspness[view.target_point[~top], view.target_type[~top]] = 0
-    return dataclasses.replace(keep_targets(view, top), graspness=graspness)
+    return dataclasses.replace(view, graspness=graspness, target_point=view.target_point[top],
+                               target_type=view.target_type[top], depth_m=view.depth_m[top], quat=view.quat[top],
+                               theta=view.theta[top])
 
 
 def test_cells_head_learns_the_tiny_scene_pose():
@@ -168,23 +169,3 @@ def test_tangents_follow_an_elongated_patch_and_turn_with_the_scene():
     turn = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
     turned = estimate_tangents(patch @ turn.T, up, camera @ turn.T, np.arange(800))
     np.testing.assert_allclose(turned, tangents @ turn.T, atol=1e-6)
-
-
-def test_valid_cells_place_alternatives_by_their_turn_and_the_loss_counts_any() -> None:
-    """12 rotation bins of 30°: a target in bin 2 (residual 0.4, angle 87°) with an alternative turned 90°
-    at the second depth lands in bin 5 of that depth; the loss is −log of the valid cells' summed
-    probability, the plain cross-entropy when only the target's cell is valid."""
-    bins = torch.tensor([0.0, 0.03])
-    cell, residual = torch.tensor([2, 13]), torch.tensor([0.4, 0.0])
-    valid = valid_cells(cell, residual, torch.tensor([1, 0]), torch.tensor([0.031]), torch.tensor([np.pi / 2]),
-                        bins, 12)
-    assert torch.nonzero(valid).tolist() == [[0, 2], [0, 17], [1, 13]]
-    logits = torch.randn(2, 24)
-    any_cell, _ = cell_loss(logits, torch.zeros(2, 12), cell, residual, 12, LossWeights(), valid)
-    prob = logits.softmax(-1)
-    expected = -(torch.log(prob[0, 2] + prob[0, 17]) + torch.log(prob[1, 13])) / 2
-    assert float(any_cell) == pytest.approx(float(expected), rel=1e-5)
-    winner, _ = cell_loss(logits, torch.zeros(2, 12), cell, residual, 12, LossWeights())
-    one, _ = cell_loss(logits, torch.zeros(2, 12), cell, residual, 12, LossWeights(),
-                       valid_cells(cell, residual, torch.tensor([0, 0]), torch.zeros(0), torch.zeros(0), bins, 12))
-    assert float(one) == pytest.approx(float(winner), rel=1e-6) and float(any_cell) < float(winner)

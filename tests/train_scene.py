@@ -49,8 +49,6 @@ def tiny_view(n_table: int = 256, n_object: int = 256, seed: int = 0, n_types: i
                       target_point=rows.astype(np.int32), target_type=types.astype(np.int8),
                       depth_m=np.full(k, 0.01, dtype=np.float32), quat=quat,
                       theta=np.full((k, n_joints), 0.5, dtype=np.float32),
-                      alt_count=np.ones(k, dtype=np.int16), alt_depth_m=np.full(k, 0.01, dtype=np.float32),
-                      alt_turn_rad=np.full(k, np.pi, dtype=np.float32),  # the hand turned half round also holds
                       scene_points=box.astype(np.float32), scene_normals=normals.astype(np.float32),
                       viewpoint=viewpoint,
                       normals=observed.astype(np.float32),

@@ -7,8 +7,6 @@ Per view ``k`` of scene ``S``, aligned row for row with the render artifact's cl
   pairs: ``target_point`` (K,) int32, ``target_type`` (K,) int8, ``grasp_row`` (K,) int64 (row in the
   collide artifact's ``SceneGraspsReader.grasps(S)``), ``depth_m`` (K,) float32, ``quat`` (K, 4)
   float32 (wxyz, world frame), ``theta`` (K, J) float32 (``graspforge.scene.labeling.normalise_theta``);
-  and each target's alternatives (label 2 on): ``alt_count`` (K,) int16, ``alt_depth_m`` (A,) float32,
-  ``alt_turn_rad`` (A,) float32 (``graspforge.scene.labeling.PointLabels``);
 - a row of ``LABEL_VIEWS_TABLE`` in ``label_views/<block>.parquet`` with the view's counts.
 """
 
@@ -16,7 +14,6 @@ from __future__ import annotations
 
 from functools import cached_property
 
-import numpy as np
 import pyarrow as pa
 
 from graspforge.artifacts.base import ArtifactReader, read_table, versioned
@@ -29,10 +26,7 @@ LABELS_ZARR = "labels.zarr"
 LABEL_ARRAYS: dict[str, str] = {
     "graspness": "int8", "affordance": "int8", "target_point": "int32", "target_type": "int8",
     "grasp_row": "int64", "depth_m": "float32", "quat": "float32", "theta": "float32",
-    "alt_count": "int16", "alt_depth_m": "float32", "alt_turn_rad": "float32",
 }
-#: Arrays that labels written before label 2 lack; read as no alternatives.
-_ALTERNATIVES = ("alt_count", "alt_depth_m", "alt_turn_rad")
 
 
 def _counts(n: int) -> pa.DataType:
@@ -101,8 +95,4 @@ class LabelsReader(ArtifactReader):
         if not (path / "zarr.json").is_file():
             raise ArtifactNotFoundError(f"{self.ref}: no labels of view {view} of scene {scene_id!r}")
         group = zarr.open_group(store=zarr.storage.LocalStore(path, read_only=True), mode="r")
-        arrays = {name: group[name][...] for name in LABEL_ARRAYS if name not in _ALTERNATIVES or name in group}
-        if "alt_count" not in arrays:
-            arrays.update(alt_count=np.zeros(len(arrays["target_point"]), dtype=np.int16),
-                          alt_depth_m=np.zeros(0, dtype=np.float32), alt_turn_rad=np.zeros(0, dtype=np.float32))
-        return PointLabels(**arrays)
+        return PointLabels(**{name: group[name][...] for name in LABEL_ARRAYS})

@@ -59,7 +59,6 @@ class LabelledViews:
                           tangents=tangents,
                           affordance=lab.affordance, graspness=lab.graspness, target_point=lab.target_point,
                           target_type=lab.target_type, depth_m=lab.depth_m, quat=lab.quat, theta=lab.theta,
-                          alt_count=lab.alt_count, alt_depth_m=lab.alt_depth_m, alt_turn_rad=lab.alt_turn_rad,
                           scene_points=points, scene_normals=normals,
                           viewpoint=viewpoint.astype(np.float32))
 

@@ -25,9 +25,7 @@ class ViewSample:
     """One view. ``points`` (N, 3) float32 m world; ``segmentation`` (N,) uint8 (0 background, 1 table,
     2.. objects); ``affordance`` (N,) int8 and ``graspness`` (N, T) int8 (1 / 0 / -1); K positive (point,
     type) targets: ``target_point`` (K,) int32 rows, ``target_type`` (K,) int8, ``depth_m`` (K,) float32,
-    ``quat`` (K, 4) float32 wxyz world, ``theta`` (K, J) float32 normalised, and their A alternatives
-    (``alt_count`` (K,) int16, ``alt_depth_m`` / ``alt_turn_rad`` (A,) float32, labeling's ``PointLabels``,
-    unchanged by a rotation of the view); ``scene_points`` /
+    ``quat`` (K, 4) float32 wxyz world, ``theta`` (K, J) float32 normalised; ``scene_points`` /
     ``scene_normals`` (P, 3) float32: N_o object surface points then N_f affordance points, world frame;
     ``viewpoint`` (3,) float32 the camera's position (world); ``normals`` (N, 3) float32 the points' outward
     normals estimated from the cloud (``graspforge.model.normals.estimate_normals``, toward the viewpoint) and
@@ -42,23 +40,11 @@ class ViewSample:
     depth_m: np.ndarray
     quat: np.ndarray
     theta: np.ndarray
-    alt_count: np.ndarray
-    alt_depth_m: np.ndarray
-    alt_turn_rad: np.ndarray
     scene_points: np.ndarray
     scene_normals: np.ndarray
     viewpoint: np.ndarray
     normals: np.ndarray
     tangents: np.ndarray
-
-
-def keep_targets(view: ViewSample, keep: np.ndarray) -> ViewSample:
-    """The view with only its targets where ``keep`` (K,) bool, their alternatives with them."""
-    alt_keep = np.repeat(keep, view.alt_count.astype(np.int64))
-    return replace(view, target_point=view.target_point[keep], target_type=view.target_type[keep],
-                   depth_m=view.depth_m[keep], quat=view.quat[keep], theta=view.theta[keep],
-                   alt_count=view.alt_count[keep], alt_depth_m=view.alt_depth_m[alt_keep],
-                   alt_turn_rad=view.alt_turn_rad[alt_keep])
 
 
 def subsample(view: ViewSample, num_points: int, rng: np.random.Generator) -> ViewSample:
@@ -70,9 +56,11 @@ def subsample(view: ViewSample, num_points: int, rng: np.random.Generator) -> Vi
     first[rows[::-1]] = np.arange(num_points)[::-1]
     new_row = first[view.target_point]
     keep = new_row >= 0
-    view = replace(keep_targets(view, keep), target_point=new_row[keep].astype(np.int32))
     return replace(view, points=view.points[rows], segmentation=view.segmentation[rows], normals=view.normals[rows],
-                   tangents=view.tangents[rows], affordance=view.affordance[rows], graspness=view.graspness[rows])
+                   tangents=view.tangents[rows],
+                   affordance=view.affordance[rows], graspness=view.graspness[rows],
+                   target_point=new_row[keep].astype(np.int32), target_type=view.target_type[keep],
+                   depth_m=view.depth_m[keep], quat=view.quat[keep], theta=view.theta[keep])
 
 
 def augment(view: ViewSample, rng: np.random.Generator, jitter_m: float) -> ViewSample:
@@ -127,13 +115,13 @@ def collate(views: list[ViewSample]) -> dict[str, torch.Tensor]:
     out: dict[str, torch.Tensor] = {}
     for f in fields(ViewSample):
         values = [getattr(v, f.name) for v in views]
-        if f.name.startswith(("target", "alt_")) or f.name in ("depth_m", "quat", "theta"):
+        if f.name.startswith("target") or f.name in ("depth_m", "quat", "theta"):
             out[f.name] = torch.from_numpy(np.concatenate(values))
         else:
             out[f.name] = torch.from_numpy(np.stack(values))
     out["target_batch"] = torch.cat([torch.full((len(v.target_point),), b, dtype=torch.long)
                                      for b, v in enumerate(views)])
-    for name in ("target_point", "target_type", "segmentation", "affordance", "graspness", "alt_count"):
+    for name in ("target_point", "target_type", "segmentation", "affordance", "graspness"):
         out[name] = out[name].long()
     return out
 

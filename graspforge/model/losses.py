@@ -3,7 +3,6 @@ formula is read. Units: metres, radians; quaternions (w, x, y, z), palm → worl
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -99,42 +98,18 @@ def objectness_loss(logits: torch.Tensor, segmentation: torch.Tensor) -> torch.T
 
 
 def cell_loss(cell_logits: torch.Tensor, residual: torch.Tensor, cell_target: torch.Tensor,
-              residual_target: torch.Tensor, n_rotations: int, weights: LossWeights,
-              valid: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+              residual_target: torch.Tensor, n_rotations: int, weights: LossWeights
+              ) -> tuple[torch.Tensor, torch.Tensor]:
     """The cells head's pose terms over K positive (point, type) pairs: λ·cross-entropy of the cell logits
     (K, C) against the target cells (K,), and λ·smooth-L1 (β = 0.1) of the residual (K, R) of the target's
-    rotation bin against ``residual_target`` (K,) (both in bin widths). ``valid`` (K, C) bool, the target's
-    cell among them: every cell that is right, the cross-entropy then of their summed probability,
-    −log Σ_valid p. Zero when K = 0."""
+    rotation bin against ``residual_target`` (K,) (both in bin widths). Zero when K = 0."""
     if not len(cell_target):
         zero = cell_logits.sum() * 0.0
         return zero, zero
     rot_bin = cell_target % n_rotations
     picked = residual.gather(1, rot_bin[:, None])[:, 0]
-    logits = cell_logits.float()
-    if valid is None:
-        ce = F.cross_entropy(logits, cell_target)
-    else:
-        ce = (logits.logsumexp(-1) - logits.masked_fill(~valid, float("-inf")).logsumexp(-1)).mean()
-    return weights.cell * ce, weights.residual * F.smooth_l1_loss(picked.float(), residual_target.float(), beta=0.1)
-
-
-def valid_cells(cell: torch.Tensor, residual: torch.Tensor, alt_count: torch.Tensor, alt_depth_m: torch.Tensor,
-                alt_turn_rad: torch.Tensor, depth_bins: torch.Tensor, n_rotations: int) -> torch.Tensor:
-    """(K, C) bool: each target's cell (``cell``, ``residual`` (K,), ``pose_to_cell``) and those of its
-    alternatives (``alt_count`` (K,), depths and turns about the approach (A,), labeling's ``PointLabels``):
-    an alternative's angle is the target's plus its turn, so it shares the target's reference axis."""
-    n_cells = len(depth_bins) * n_rotations
-    valid = F.one_hot(cell, n_cells).bool()
-    if not len(alt_depth_m):
-        return valid
-    owner = torch.repeat_interleave(torch.arange(len(cell), device=cell.device), alt_count.long())
-    bin_width = 2 * math.pi / n_rotations
-    phi = ((cell % n_rotations).float() + 0.5 + residual.float()) * bin_width
-    rot = torch.floor((phi[owner] + alt_turn_rad.float()) % (2 * math.pi) / bin_width).long().clamp(0, n_rotations - 1)
-    depth = (alt_depth_m[:, None].float() - depth_bins[None].float()).abs().argmin(-1)
-    valid[owner, depth * n_rotations + rot] = True
-    return valid
+    return (weights.cell * F.cross_entropy(cell_logits.float(), cell_target),
+            weights.residual * F.smooth_l1_loss(picked.float(), residual_target.float(), beta=0.1))
 
 
 def contact_normaliser(distance_m: torch.Tensor) -> torch.Tensor:

@@ -29,26 +29,20 @@ from graspforge.model.losses import (
     reconstruction_loss,
     segmentation_loss,
     table_negatives,
-    valid_cells,
 )
 from graspforge.model.net import GraspNet, centre_points
 from graspforge.model.terms import TERMS, VALIDATION_METRICS
 from graspforge.model.validation import validate
 
 log = logging.getLogger(__name__)
-#: The cells head's targets (``LossSettings.cell_target``).
-CELL_TARGETS = ("any", "winner")
 
 @dataclass(frozen=True)
 class LossSettings:
     """How the grasp (contact, collision) terms are sampled: ``grasps_per_view`` positive (point, type) pairs
-    per view go through the hand layer (0: those terms are off; the cells head has none); ``cell_target``
-    (``CELL_TARGETS``): the cells head learns any cell that held at the winning grasp point (``valid_cells``),
-    or the label's one cell ("winner")."""
+    per view go through the hand layer (0: those terms are off; the cells head has none)."""
 
     weights: LossWeights = LossWeights()
     grasps_per_view: int = 16
-    cell_target: str = "any"
 
 
 def compute_losses(net: GraspNet, geometry: GraspGeometry, batch: dict[str, torch.Tensor], settings: LossSettings,
@@ -73,10 +67,8 @@ def compute_losses(net: GraspNet, geometry: GraspGeometry, batch: dict[str, torc
         bins = torch.tensor(config.depth_bins_m, dtype=torch.float32, device=device)
         cell, residual = pose_to_cell(batch["depth_m"], batch["quat"], bins, config.rotation_bins,
                                       batch["tangents"][b, p])
-        valid = (valid_cells(cell, residual, batch["alt_count"], batch["alt_depth_m"], batch["alt_turn_rad"], bins,
-                             config.rotation_bins) if settings.cell_target == "any" else None)
         losses["rec_cell"], losses["rec_residual"] = cell_loss(out["cells"][b, p, t], out["residual"][b, p, t], cell,
-                                                               residual, config.rotation_bins, w, valid)
+                                                               residual, config.rotation_bins, w)
         if len(theta):
             losses["rec_theta"] = w.cell_theta * ((theta - batch["theta"]) ** 2).mean()
         return losses

@@ -18,9 +18,6 @@ and returns, per point:
   scene's grasps table. Winner: a robust grasp point before a non-robust one, then the nearest grasp
   point; among a grasp point's grasps of one type, a robust grasp before a non-robust one, then the
   lowest candidate id.
-- **alternatives** per target: the other surviving grasps of its winning grasp point and type that are as
-  robust as the winner, each as its depth and its turn about the shared approach from the winner's pose
-  (the sample grid's other cells that hold at that point), so a learner can count any of them as right.
 
 One scipy ``cKDTree`` pair search (``sparse_distance_matrix``, distance ≤ ``radius``) between the
 view's object points and the scene's grasp points finds every (point, grasp point) pair; coordinates
@@ -35,7 +32,6 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import cKDTree
 
-from graspforge.core.transforms import quat_to_matrix
 from graspforge.hand.spec import HandSpec
 from graspforge.objectlib.types import AffordanceBox
 
@@ -81,9 +77,7 @@ class PointLabels:
     regression targets of the K positive (point, type) pairs, in (point, type) order: ``target_point`` (K,)
     int32 (row among the N points), ``target_type`` (K,) int8, ``grasp_row`` (K,) int64 (the winning grasp's
     row in the scene's grasps table), ``depth_m`` (K,) float32, ``quat`` (K, 4) float32 (wxyz, world) and
-    ``theta`` (K, J) float32 (normalised, ``normalise_theta``); the A alternatives, target by target:
-    ``alt_count`` (K,) int16 per target, ``alt_depth_m`` (A,) float32 and ``alt_turn_rad`` (A,) float32 (the
-    alternative's in-plane angle about the approach minus the winner's, in (−π, π])."""
+    ``theta`` (K, J) float32 (normalised, ``normalise_theta``)."""
 
     graspness: np.ndarray
     affordance: np.ndarray
@@ -93,9 +87,6 @@ class PointLabels:
     depth_m: np.ndarray
     quat: np.ndarray
     theta: np.ndarray
-    alt_count: np.ndarray
-    alt_depth_m: np.ndarray
-    alt_turn_rad: np.ndarray
 
 
 def theta_span(hand: HandSpec) -> tuple[np.ndarray, np.ndarray]:
@@ -145,26 +136,6 @@ def _winners(grasp_points: SceneGraspPoints, grasps: SceneGrasps) -> np.ndarray:
     return out
 
 
-def _alternatives(grasps: SceneGrasps) -> tuple[np.ndarray, np.ndarray]:
-    """The grasps grouped by equals (same object, grasp point and type, same robustness): ``order`` (S,) the
-    rows sorted by group, and per row (S, 2) where its group starts in ``order`` and its size."""
-    key = ((grasps.instance.astype(np.int64) << 41) | (grasps.point_index.astype(np.int64) << 9)
-           | (grasps.type_index.astype(np.int64) << 1) | grasps.robust.astype(np.int64))
-    order = np.argsort(key, kind="stable")
-    _, start, inverse, size = np.unique(key[order], return_index=True, return_inverse=True, return_counts=True)
-    span = np.empty((len(key), 2), dtype=np.int64)
-    span[order] = np.column_stack([start[inverse], size[inverse]])
-    return order, span
-
-
-def turn_about_approach(winner_quat: np.ndarray, other_quat: np.ndarray) -> np.ndarray:
-    """(A,) rad in (−π, π]: the in-plane angle of palm frames ``other_quat`` (A, 4) about the approach (palm +x)
-    they share with ``winner_quat`` (A, 4), minus the winner's (the palm +y axes' signed angle about it)."""
-    w, o = quat_to_matrix(winner_quat.astype(float)), quat_to_matrix(other_quat.astype(float))
-    a, yw, yo = w[..., 0], w[..., 1], o[..., 1]
-    return np.arctan2((yo * np.cross(a, yw)).sum(-1), (yo * yw).sum(-1))
-
-
 class SceneLabeler:
     """Labels the views of one scene: the grasp points' winners, classes and KD-tree are built once.
 
@@ -180,7 +151,6 @@ class SceneLabeler:
         self.target_radius = radius if target_radius is None else target_radius
         self.n_types = len(hand.grasp_types)
         self.winner = _winners(grasp_points, grasps)
-        self._order, self._span = _alternatives(grasps)
         # class of each grasp point: 0 robust winner, 1 non-robust winner, 2 all failed, 3 no candidates
         cls = np.full(len(self.winner), 3, dtype=np.int64)
         cls[grasp_points.candidates > 0] = 2
@@ -222,25 +192,10 @@ class SceneLabeler:
         g = self.grasps
         theta = (normalise_theta(self.hand, g.theta[grasp_row], target_type) if len(grasp_row)
                  else np.zeros((0, self.hand.n_joints)))
-        count, alt_depth, alt_turn = self._alternatives_of(grasp_row)
         return PointLabels(
             graspness=graspness, affordance=_affordance(instance, affordance or {}), target_point=target_point,
             target_type=target_type, grasp_row=grasp_row, depth_m=g.depth_m[grasp_row].astype(np.float32),
-            quat=g.wrist_quat[grasp_row].reshape(-1, 4).astype(np.float32), theta=theta.astype(np.float32),
-            alt_count=count, alt_depth_m=alt_depth, alt_turn_rad=alt_turn)
-
-    def _alternatives_of(self, grasp_row: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The alternatives of winners ``grasp_row`` (K,): counts (K,) int16, depths and turns (A,) float32."""
-        start, size = self._span[grasp_row, 0], self._span[grasp_row, 1]
-        within = np.arange(int(size.sum())) - np.repeat(np.cumsum(size) - size, size)  # 0.. size-1 per target
-        rows = self._order[np.repeat(start, size) + within]
-        winner = np.repeat(grasp_row, size)
-        other = rows != winner
-        rows, winner = rows[other], winner[other]
-        g = self.grasps
-        quat = g.wrist_quat.reshape(-1, 4)
-        turn = turn_about_approach(quat[winner], quat[rows]) if len(rows) else np.zeros(0)
-        return ((size - 1).astype(np.int16), g.depth_m[rows].astype(np.float32), turn.astype(np.float32))
+            quat=g.wrist_quat[grasp_row].reshape(-1, 4).astype(np.float32), theta=theta.astype(np.float32))
 
 
 def label_points(points: np.ndarray, instance: np.ndarray, grasp_points: SceneGraspPoints, grasps: SceneGrasps,

@@ -79,7 +79,6 @@ class LabelConfig:
 class LabelStage(Stage):
     name = "label"
     work_item = "view"
-    code_version = 2  # 2: each target's alternatives
     schema_version = 1
     config_type = LabelConfig
     shardable = True

@@ -42,7 +42,7 @@ from graspforge.model.curves import loss_curve_png
 from graspforge.model.data import ViewDataset, split_by_scene
 from graspforge.model.losses import GraspGeometry, LossWeights
 from graspforge.model.net import HEADS, GraspNet, NetConfig
-from graspforge.model.training import CELL_TARGETS, LossSettings, Schedule, fit, torch_device
+from graspforge.model.training import LossSettings, Schedule, fit, torch_device
 from graspforge.stages.base import FinalizeResult, Inputs, Stage, Upstream, inherit_inputs
 from graspforge.store import tracking
 from graspforge.store.workspace import UnitRecord, Workspace, canonical_json
@@ -78,8 +78,6 @@ class TrainConfig:
     depth_bins_m: list[float] = field(default_factory=list, metadata={
         "help": "The cells head's depths, m; empty: the sample grid of the labels' grasps."})
     rotation_bins: int = field(default=12, metadata={"help": "The cells head's in-plane rotation bins."})
-    cell_target: str = field(default="any", metadata={"help": "The cells head's target: any (every cell of the "
-                             "winning grasp point that held, docs/train.md) or winner (the label's one cell)."})
     normals_input: bool = field(default=True, metadata={
         "help": "Give the network each point's normal estimated from the cloud besides its xyz."})
     width: float = field(default=1.0, metadata={"help": "Width multiplier of every MLP of the network."})
@@ -109,8 +107,8 @@ class TrainConfig:
             raise ValueError(f"device must be auto, cpu or cuda, got {self.device!r}")
         if not 0.0 <= self.val_fraction < 1.0 or self.width <= 0 or self.object_points < 1:
             raise ValueError("val_fraction must be in [0, 1), width > 0 and object_points >= 1")
-        if self.head not in HEADS or self.rotation_bins < 1 or self.cell_target not in CELL_TARGETS:
-            raise ValueError(f"head must be in {HEADS}, cell_target in {CELL_TARGETS} and rotation_bins >= 1")
+        if self.head not in HEADS or self.rotation_bins < 1:
+            raise ValueError(f"head must be one of {', '.join(HEADS)} and rotation_bins >= 1")
 
     def net_config(self, n_types: int, n_joints: int) -> NetConfig:
         d = NetConfig()
@@ -126,7 +124,7 @@ class TrainStage(Stage):
     name = "train"
     work_item = "view pass"
     schema_version = 1
-    code_version = 4  # 4: cell_target any
+    code_version = 3
     config_type = TrainConfig
 
     def bind(self, config: TrainConfig, workspace: Workspace, input_ids: dict[str, str]) -> TrainConfig:
@@ -171,7 +169,8 @@ class TrainStage(Stage):
         return len(units) * config.epochs * len(train)
 
     def estimate_work(self, config: TrainConfig, upstream: Upstream) -> tuple[int, int] | None:
-        """One model; epochs x the labels' train-split views (all when the scenes are untold) less validation."""
+        """One model; epochs x the labels' views of the train split (all of them when the scenes are not told)
+        less the validation fraction."""
         if "labels" not in upstream:
             return None
         views, scenes = upstream["labels"].items, upstream["labels"].scenes
@@ -198,7 +197,8 @@ class TrainStage(Stage):
                             batch_size=config.batch_size, seed=config.seed, loader_workers=config.loader_workers)
         ckpt = checkpoint_folder(config, inputs)
         history = fit(net, GraspGeometry(hand).to(device), train_data, val_data,
-                      LossSettings(LossWeights(), config.grasps_per_view, config.cell_target), schedule, ckpt, device)
+                      LossSettings(weights=LossWeights(), grasps_per_view=config.grasps_per_view), schedule, ckpt,
+                      device)
         meta = {"net": net_config.to_json(), "hand": config.hand,
                 "normalisation": {"points": "minus the cloud's mean", "depth_scale_m": net_config.depth_scale_m,
                                   "theta": "graspforge.scene.labeling.normalise_theta"},
