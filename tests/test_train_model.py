@@ -11,6 +11,7 @@ from train_scene import tiny_view
 from graspforge.hand import load_hand
 from graspforge.hand.layer import quat_to_matrix_torch
 from graspforge.model.cells import cell_to_pose, pose_to_cell, rotation_angle
+from graspforge.model.context import object_pieces, piece_context
 from graspforge.model.data import ViewDataset, ViewSample, collate
 from graspforge.model.losses import GraspGeometry
 from graspforge.model.net import GraspNet, NetConfig
@@ -35,6 +36,29 @@ def test_fps_and_ball_query_on_known_points():
     idx, wide = ball_query(xyz, xyz[:, :1], radii=(0.07, 0.5), ks=(3, 4))
     assert idx.tolist() == [[[0, 4, 0]]]  # the centre, its one neighbour within 7 cm, padding with the nearest
     assert wide.tolist() == [[[0, 4, 2, 0]]]  # the same search's first four: three within 50 cm, then padding
+
+
+def test_object_pieces_split_the_cloud_into_table_and_objects_and_pool_over_each():
+    rng = np.random.default_rng(2)  # a table, two cubes 10 cm apart, and a third cube touching the second
+    table = np.c_[rng.uniform(-0.2, 0.2, (4000, 2)), np.zeros(4000)]
+    cubes = [np.mgrid[0:0.04:0.004, 0:0.04:0.004, 0.01:0.05:0.004].reshape(3, -1).T + [x, 0, 0]
+             for x in (-0.1, 0.0, 0.044)]
+    xyz = torch.from_numpy(np.concatenate([table, *cubes])[None].astype(np.float32))
+    pieces = object_pieces(xyz - xyz.mean(1, keepdim=True))[0].numpy()  # centring moves nothing
+    n = len(cubes[0])
+    assert (pieces[:4000] == 0).all() and len(set(pieces[4000:4000 + n])) == 1
+    assert pieces[4000] != pieces[4000 + n] and set(pieces[4000 + n:]) == {pieces[4000 + n]}  # touching: one
+    features = torch.from_numpy(rng.normal(size=(1, len(pieces), 3)).astype(np.float32))
+    context = piece_context(features, torch.from_numpy(pieces)[None])
+    first = slice(4000, 4000 + n)
+    np.testing.assert_allclose(context[0, 4000, :3], features[0, first].mean(0), rtol=1e-5)
+    np.testing.assert_allclose(context[0, 4000, 3:], features[0, first].amax(0))
+    np.testing.assert_allclose(context[0, 0, 3:], features[0, :4000].amax(0))
+    net = GraspNet(dataclasses.replace(TINY, norm=True, object_context=True))  # a network with both runs
+    assert NetConfig.from_json(net.config.to_json()) == net.config
+    assert not NetConfig.from_json({k: v for k, v in TINY.to_json().items() if k != "norm"}).norm
+    assert any(isinstance(m, torch.nn.LayerNorm) for m in net.backbone.modules())
+    assert net(xyz - xyz.mean(1, keepdim=True))["graspness"].shape == (1, len(pieces), 5, 2)
 
 
 def test_fps_and_shared_ball_query_equal_their_plain_forms():

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
+from graspforge.model.context import object_pieces, piece_context
 from graspforge.model.pointnet2 import PointNet2MSG, mlp
 
 #: The pose heads (module docstring).
@@ -28,7 +29,10 @@ HEADS = ("regression", "cells")
 
 @dataclass
 class NetConfig:
-    """Width and sampling of the network; ``width`` scales every MLP (1.0: the sizes below)."""
+    """Width and sampling of the network; ``width`` scales every MLP (1.0: the sizes below); ``norm``: a
+    LayerNorm after every hidden Linear of the backbone (PointNet++'s BatchNorm, per point);
+    ``object_context``: the heads also read the mean and max feature of the point's object piece
+    (``graspforge.model.context``)."""
 
     width: float = 1.0
     centres: tuple[int, ...] = (1024, 256, 64, 16)
@@ -45,6 +49,8 @@ class NetConfig:
     depth_bins_m: tuple[float, ...] = ()
     rotation_bins: int = 12
     normals_input: bool = False
+    norm: bool = False
+    object_context: bool = False
 
     def __post_init__(self) -> None:
         if self.head not in HEADS:
@@ -89,8 +95,10 @@ class GraspNet(nn.Module):
         levels = [{"centres": n, "radii": r, "neighbours": k,
                    "mlps": [_scaled(c.sa_channels[i], c.width * (1 + j) / 2) for j in range(len(r))]}
                   for i, (n, r, k) in enumerate(zip(c.centres, c.radii, c.neighbours))]
-        self.backbone = PointNet2MSG(levels, [_scaled(fp, c.width) for fp in c.fp_channels], 3 * c.normals_input)
+        self.backbone = PointNet2MSG(levels, [_scaled(fp, c.width) for fp in c.fp_channels], 3 * c.normals_input,
+                                     norm=c.norm)
         f, h, t, j = self.backbone.out_channels, max(4, round(c.head_channels * c.width)), c.n_types, c.n_joints
+        f *= 3 if c.object_context else 1
         cells = c.head == "cells"
         self.segment = mlp([f, h, 2 + 2 * t + 2 * cells], last_plain=True, norm=False)
         self.regress = mlp([f, h, h, t * self._pose_channels()], last_plain=True, norm=False)
@@ -108,6 +116,8 @@ class GraspNet(nn.Module):
         if c.normals_input and normals is None:
             raise ValueError("this network reads the points' normals: pass normals (B, N, 3)")
         feats = self.backbone(points, normals if c.normals_input else None)
+        if c.object_context:
+            feats = torch.cat([feats, piece_context(feats, object_pieces(points))], -1)
         seg = self.segment(feats)
         reg = self.regress(feats).view(b, n, t, self._pose_channels())
         out = {"affordance": seg[..., :2], "graspness": seg[..., 2:2 + 2 * t].reshape(b, n, t, 2),

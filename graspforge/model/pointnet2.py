@@ -118,10 +118,10 @@ class SetAbstractionMSG(nn.Module):
     """FPS to ``n_centres``, then per radius: ball query, group (relative xyz ++ features), MLP, max-pool."""
 
     def __init__(self, n_centres: int, radii: Sequence[float], n_neighbours: Sequence[int], in_channels: int,
-                 mlps: Sequence[Sequence[int]]) -> None:
+                 mlps: Sequence[Sequence[int]], norm: bool = False) -> None:
         super().__init__()
         self.n_centres, self.radii, self.n_neighbours = n_centres, list(radii), list(n_neighbours)
-        self.mlps = nn.ModuleList(mlp([in_channels + 3, *m]) for m in mlps)
+        self.mlps = nn.ModuleList(mlp([in_channels + 3, *m], norm=norm) for m in mlps)
         self.out_channels = sum(m[-1] for m in mlps)
 
     def forward(self, xyz: torch.Tensor, features: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
@@ -140,9 +140,9 @@ class SetAbstractionMSG(nn.Module):
 class FeaturePropagation(nn.Module):
     """Inverse-distance interpolation of coarse features onto finer points (3 nearest), skip concat, MLP."""
 
-    def __init__(self, in_channels: int, channels: Sequence[int]) -> None:
+    def __init__(self, in_channels: int, channels: Sequence[int], norm: bool = False) -> None:
         super().__init__()
-        self.mlp = mlp([in_channels, *channels])
+        self.mlp = mlp([in_channels, *channels], norm=norm)
 
     def forward(self, fine_xyz: torch.Tensor, coarse_xyz: torch.Tensor, fine_features: torch.Tensor | None,
                 coarse_features: torch.Tensor) -> torch.Tensor:
@@ -159,13 +159,15 @@ class PointNet2MSG(nn.Module):
     """Set-abstraction levels (MSG) then feature propagation back to every input point: (B, N, 3) and
     optional per-point input features (B, N, ``in_features``) → (B, N, C)."""
 
-    def __init__(self, levels: Sequence[dict], fp_channels: Sequence[Sequence[int]], in_features: int = 0) -> None:
+    def __init__(self, levels: Sequence[dict], fp_channels: Sequence[Sequence[int]], in_features: int = 0,
+                 norm: bool = False) -> None:
         super().__init__()
         self.sa = nn.ModuleList()
         self.in_features = in_features
         channels = [in_features]
         for level in levels:
-            sa = SetAbstractionMSG(level["centres"], level["radii"], level["neighbours"], channels[-1], level["mlps"])
+            sa = SetAbstractionMSG(level["centres"], level["radii"], level["neighbours"], channels[-1], level["mlps"],
+                                   norm)
             self.sa.append(sa)
             channels.append(sa.out_channels)
         self.fp = nn.ModuleList()
@@ -173,7 +175,7 @@ class PointNet2MSG(nn.Module):
         for i, fp in enumerate(fp_channels):
             fine = len(levels) - 1 - i
             skip = 3 + in_features if fine == 0 else channels[fine]  # the finest: the points' own xyz (+ features)
-            self.fp.append(FeaturePropagation(coarse + skip, fp))
+            self.fp.append(FeaturePropagation(coarse + skip, fp, norm))
             coarse = fp[-1]
         if len(fp_channels) != len(levels):
             raise ValueError("one feature-propagation level per set-abstraction level")

@@ -1,10 +1,10 @@
 """Stage ``train``: the grasp network trained on labelled views (paper §V, §VI-A; docs/train.md).
 
-Input: a ``label`` artifact; its ``render`` (point clouds), ``scene-build`` (objects, splits) and
-``objects`` artifacts (surfaces and affordance boxes for the contact and collision losses) through the
-manifests. Only train-split scenes' views are read, split by scene into training and validation; a
-train scene holding a test-split object is refused. One unit (``model``) trains, checkpointing every
-epoch under the workspace cache, so a killed run resumes to the same weights (``model.training.fit``)."""
+Input: a ``label`` artifact; its ``render`` (point clouds), ``scene-build`` (objects, splits) and ``objects``
+artifacts (surfaces and affordance boxes for the contact and collision losses) through the manifests. Only
+train-split scenes' views are read, split by scene into training and validation; a train scene holding a
+test-split object is refused. One unit (``model``) trains, checkpointing every epoch under the workspace
+cache, so a killed run resumes to the same weights (``model.training.fit``)."""
 
 from __future__ import annotations
 
@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pyarrow.parquet as pq
 import torch
 
 from graspforge.artifacts.base import table_version
@@ -64,8 +65,7 @@ class TrainConfig:
     batch_size: int = field(default=8, metadata={"help": "Views per batch."})
     lr: float = field(default=0.01, metadata={"help": "Adam's initial learning rate."})
     lr_halve_every: int = field(default=10, metadata={"help": "Halve the learning rate every this many epochs."})
-    num_points: int = field(default=40000, metadata={"help": "Points drawn from each view per sample.",
-                                                     "short": "-n"})
+    num_points: int = field(default=40000, metadata={"help": "Points drawn from each view per sample.", "short": "-n"})
     object_points: int = field(default=8096, metadata={
         "help": "N_o: object surface points per scene for the contact and collision losses."})
     affordance_points: int = field(default=2048, metadata={
@@ -81,6 +81,8 @@ class TrainConfig:
     normals_input: bool = field(default=True, metadata={
         "help": "Give the network each point's normal estimated from the cloud besides its xyz."})
     width: float = field(default=1.0, metadata={"help": "Width multiplier of every MLP of the network."})
+    norm: bool = field(default=False, metadata={"help": "A LayerNorm after every hidden Linear of the backbone."})
+    object_context: bool = field(default=False, metadata={"help": "The heads also read each object piece's features."})
     centres: list[int] = field(default_factory=lambda: [1024, 256, 64, 16], metadata={
         "help": "Centres of each set-abstraction level (1 to 4 levels)."})
     val_fraction: float = field(default=0.1, metadata={
@@ -111,13 +113,13 @@ class TrainConfig:
             raise ValueError(f"head must be one of {', '.join(HEADS)} and rotation_bins >= 1")
 
     def net_config(self, n_types: int, n_joints: int) -> NetConfig:
-        d = NetConfig()
-        n = len(self.centres)
+        d, n = NetConfig(), len(self.centres)
         return NetConfig(width=self.width, centres=tuple(self.centres), radii=d.radii[:n],
                          neighbours=d.neighbours[:n], sa_channels=d.sa_channels[:n], fp_channels=d.fp_channels[-n:],
                          n_types=n_types, n_joints=n_joints, head=self.head,
                          depth_bins_m=tuple(self.depth_bins_m) if self.head == "cells" else (),
-                         rotation_bins=self.rotation_bins, normals_input=self.normals_input)
+                         rotation_bins=self.rotation_bins, normals_input=self.normals_input,
+                         norm=self.norm, object_context=self.object_context)
 
 
 class TrainStage(Stage):
@@ -222,8 +224,6 @@ class TrainStage(Stage):
     def finalize(self, config: TrainConfig, inputs: Inputs, units: dict[str, UnitRecord], out: Path) -> FinalizeResult:
         result = units["model"].result
         if config.mlflow:
-            import pyarrow.parquet as pq
-
             epochs = pq.read_table(out / EPOCHS_FILE).join(pq.read_table(out / EPOCH_SECONDS_FILE), "epoch")
             tracking.log_run(config.mlflow, self.name, out.name, identity_dict(config),
                              {f"timing.{k}": v for k, v in result["timing"].items()},
