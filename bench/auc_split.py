@@ -30,6 +30,7 @@ from graspforge.artifacts.model import ModelReader
 from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.training_views import LabelledViews
 from graspforge.model.data import split_by_scene
+from graspforge.model.losses import dense_graspness
 from graspforge.model.net import centre_points
 from graspforge.model.validation import roc_auc
 from graspforge.scene.labeling import TABLE
@@ -42,9 +43,9 @@ def view_scores(net: torch.nn.Module, source: LabelledViews, key: tuple[str, int
     view = source.load(key)
     with torch.no_grad():
         out = net(centre_points(torch.from_numpy(view.points[None]))[0], torch.from_numpy(view.normals[None]))
+    segmentation = torch.from_numpy(view.segmentation.astype(np.int64))
     on_object = view.segmentation > TABLE
-    labels = view.graspness[on_object].astype(float)
-    labels[labels < 0] = 0
+    labels = dense_graspness(torch.from_numpy(view.graspness), segmentation).numpy()[on_object].astype(float)
     return (out["graspness"].softmax(-1)[0, ..., 1].numpy()[on_object], labels,
             view.segmentation[on_object].astype(np.int64))
 

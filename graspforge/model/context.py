@@ -5,8 +5,8 @@ stands), which a point's own feature carries only through the backbone's coarse 
 splits a view into the table (points within ``TABLE_BAND_M`` of its 1st-percentile height, the table height
 ``Predictor`` reads too) and the connected pieces of the rest (points linked when closer than ``LINK_M``: an
 object, or objects that touch); ``piece_context`` gives every point the mean and the max of the features
-over its piece. Both are read from the points alone, so training and
-prediction see the same pieces; no segmentation label is used.
+over its piece. Both are read from the points alone, so training and prediction see the same pieces; no
+segmentation label is used.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ def object_pieces(points: torch.Tensor, link_m: float = LINK_M) -> torch.Tensor:
     the points above it (numbered within each view)."""
     table_z = torch.quantile(points[..., 2], 0.01, dim=1)
     out = torch.zeros(points.shape[:2], dtype=torch.long)
-    for b, xyz in enumerate(points.detach().cpu().double().numpy()):
+    for b, xyz in enumerate(points.cpu().double().numpy()):
         above = np.flatnonzero(xyz[:, 2] > float(table_z[b]) + TABLE_BAND_M)
         if not len(above):
             continue
