@@ -1,7 +1,7 @@
 """A model's graspness AUC split into its across-object and within-object parts (not a test; docs/train.md
 "Validation").
 
-On the model's own validation views (``split_by_scene`` as training draws them), every object point scored
+On the model's own validation views (``train_validation_views`` as training draws them), every object point scored
 as training's validation scores it (ROC AUC per grasp type, unlabelled object points as negatives), then:
 
 - ``all``: that AUC (the validation metric);
@@ -28,8 +28,7 @@ import torch
 from graspforge.artifacts.labels import LabelsReader
 from graspforge.artifacts.model import ModelReader
 from graspforge.artifacts.scenes import ScenesReader
-from graspforge.artifacts.training_views import LabelledViews
-from graspforge.model.data import split_by_scene
+from graspforge.artifacts.training_views import LabelledViews, train_validation_views
 from graspforge.model.losses import dense_graspness
 from graspforge.model.net import centre_points
 from graspforge.model.validation import roc_auc
@@ -77,9 +76,7 @@ def main() -> None:
     inputs = {"labels": labels.artifact, "render": ws.resolve(f"render:{labels.render_id}")}
     inputs["scenes"] = ws.resolve(f"scene-build:{labels.artifact.inputs['scenes']}")
     inputs["objects"] = ws.resolve(f"objects:{labels.artifact.inputs['objects']}")
-    train_scenes = set(ScenesReader(inputs["scenes"]).scene_ids("train"))
-    _, val = split_by_scene([v for v in labels.views() if v[0] in train_scenes], training["val_fraction"],
-                            training["seed"])
+    _, val = train_validation_views(labels, ScenesReader(inputs["scenes"]), training["val_fraction"], training["seed"])
     source = LabelledViews(inputs, seed=training["seed"], object_points=1, affordance_points=1)
     net = model.predictor().net
     per_view = [view_scores(net, source, key) for key in val]

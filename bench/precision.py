@@ -30,12 +30,12 @@ from graspforge.artifacts.labels import LabelsReader
 from graspforge.artifacts.model import ModelReader
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scenes import ScenesReader
+from graspforge.artifacts.training_views import train_validation_views
 from graspforge.artifacts.views import ViewsReader
 from graspforge.core.config import config_from_dict
 from graspforge.core.transforms import matrix_to_quat, quat_to_matrix
 from graspforge.evaluation.methods import Observation, random_at
 from graspforge.hand import load_hand
-from graspforge.model.data import split_by_scene
 from graspforge.model.predict import GraspField
 from graspforge.sim import GraspSimulator, SimObject
 from graspforge.stages.simulate import SimulateConfig
@@ -47,9 +47,7 @@ def view_keys(labels: LabelsReader, scenes: ScenesReader, split: str, train_para
     if split == "test":
         test = set(scenes.scene_ids("test"))
         return [v for v in labels.views() if v[0] in test]
-    train = set(scenes.scene_ids("train"))
-    return split_by_scene([v for v in labels.views() if v[0] in train], float(train_params["val_fraction"]),
-                          int(train_params["seed"]))[1]
+    return train_validation_views(labels, scenes, float(train_params["val_fraction"]), int(train_params["seed"]))[1]
 
 
 def proposals(method: str, predictor, seen: Observation, labels: LabelsReader, key: tuple[str, int], top_k: int,

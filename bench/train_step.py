@@ -31,13 +31,13 @@ import torch
 
 from graspforge.artifacts.labels import LabelsReader
 from graspforge.artifacts.scenes import ScenesReader
-from graspforge.artifacts.training_views import LabelledViews
+from graspforge.artifacts.training_views import LabelledViews, train_validation_views
 from graspforge.hand import load_hand
 from graspforge.model.data import ViewDataset, collate
 from graspforge.model.losses import GraspGeometry, LossWeights
 from graspforge.model.net import GraspNet
 from graspforge.model.training import LossSettings, train_epoch
-from graspforge.stages.train import TrainConfig, TrainStage, split_views
+from graspforge.stages.train import TrainConfig, TrainStage
 from graspforge.store.workspace import Workspace
 
 MINI: dict[str, Any] = {"num_points": 8192, "width": 0.5, "centres": [512, 128, 32, 8], "object_points": 1024,
@@ -59,7 +59,8 @@ class Setup:
         stage = TrainStage()
         self.config = stage.bind(TrainConfig(labels=labels, batch_size=BATCH, device="cpu", **params), ws, {})
         inputs = {k: ws.resolve(v) for k, v in stage.input_refs(self.config).items()}
-        train, _ = split_views(LabelsReader(inputs["labels"]), ScenesReader(inputs["scenes"]), self.config)
+        train, _ = train_validation_views(LabelsReader(inputs["labels"]), ScenesReader(inputs["scenes"]),
+                                          self.config.val_fraction, self.config.seed)
         source = LabelledViews(inputs, seed=0, object_points=self.config.object_points,
                                affordance_points=self.config.affordance_points)
         data = ViewDataset(train[:BATCH * (batches + 1)], source.load, self.config.num_points, seed=0, augment=True,

@@ -15,9 +15,17 @@ from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scenes import ScenesReader
 from graspforge.artifacts.views import ViewsReader
 from graspforge.core.errors import InvalidInputError
-from graspforge.model.data import ViewSample, scene_surface
+from graspforge.model.data import ViewSample, scene_surface, split_by_scene
 from graspforge.model.normals import estimate_normals, estimate_tangents
 from graspforge.store.workspace import Artifact, Workspace
+
+
+def train_validation_views(labels: LabelsReader, scenes: ScenesReader, val_fraction: float, seed: int
+                           ) -> tuple[list[tuple[str, int]], list[tuple[str, int]]]:
+    """(training views, validation views) of the labelled views of train-split scenes, as a training run with
+    ``val_fraction`` and ``seed`` splits them (``split_by_scene``)."""
+    train_scenes = set(scenes.scene_ids("train"))
+    return split_by_scene([v for v in labels.views() if v[0] in train_scenes], val_fraction, seed)
 
 
 class LabelledViews:

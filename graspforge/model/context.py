@@ -7,6 +7,11 @@ splits a view into the table (points within ``TABLE_BAND_M`` of its 1st-percenti
 object, or objects that touch); ``piece_context`` gives every point the mean and the max of the features
 over its piece. Both are read from the points alone, so training and prediction see the same pieces; no
 segmentation label is used.
+
+``approach_clearance`` tells the heads what a hand coming along the point's outward normal would meet (what
+``collide`` removes grasps for): at probes ``PROBES_M`` out along the normal, the distance to the nearest cloud
+point (at most the probe's own distance, which the point itself sets) and the probe's height above the table,
+both over the probe distance.
 """
 
 from __future__ import annotations
@@ -22,6 +27,12 @@ TABLE_BAND_M = 0.005
 #: Points closer than this are one piece: 1 cm leaves 8 % of the object points of cpu-mini views in pieces of
 #: under 20 points, 1.5 cm 1 % (and 95 % of them in the piece of their own object), 3 cm merges neighbours.
 LINK_M = 0.015
+#: Probe distances along the outward normal: the fingertips' to the palm's reach of the HIT-DLR II (a flat
+#: hand is about 20 cm across).
+PROBES_M = (0.02, 0.05, 0.10, 0.15)
+#: Each probe searches every k-th point only: the far probes need no fine spacing (on cpu-mini views the
+#: distances move by under 2 % of the probe's, and the four searches take 33 ms, not 150 ms, per 8,192 points).
+PROBE_STRIDES = (1, 4, 12, 24)
 
 
 @torch.no_grad()
@@ -51,3 +62,19 @@ def piece_context(features: torch.Tensor, pieces: torch.Tensor) -> torch.Tensor:
     count = torch.bincount(ids, minlength=k).clamp_min(1).to(flat.dtype)[:, None]
     peak = flat.new_zeros(k, c).scatter_reduce(0, index, flat, reduce="amax", include_self=False)
     return torch.cat([(total / count)[ids], peak[ids]], -1).reshape(b, n, 2 * c)
+
+
+@torch.no_grad()
+def approach_clearance(points: torch.Tensor, normals: torch.Tensor) -> torch.Tensor:
+    """(B, N, 3) points (z up) and their outward unit normals → (B, N, 2P) features, P = len(PROBES_M): per probe
+    q = p + d·n, min(distance from q to the nearest point (of every ``PROBE_STRIDES``-th), d) / d (1: nothing
+    nearer than p itself), then per probe q's height above the table (the 1st-percentile height) / d in [-1, 1]."""
+    out = np.empty((*points.shape[:2], 2 * len(PROBES_M)), dtype=np.float32)
+    table_z = torch.quantile(points[..., 2], 0.01, dim=1).cpu().numpy()
+    for b, (xyz, normal) in enumerate(zip(points.cpu().double().numpy(), normals.cpu().double().numpy())):
+        for i, (d, stride) in enumerate(zip(PROBES_M, PROBE_STRIDES)):
+            probe = xyz + d * normal
+            near, _ = cKDTree(xyz[::stride]).query(probe, k=1, distance_upper_bound=d)  # inf: none nearer
+            out[b, :, i] = np.minimum(near, d) / d
+            out[b, :, len(PROBES_M) + i] = np.clip((probe[:, 2] - table_z[b]) / d, -1.0, 1.0)
+    return torch.from_numpy(out).to(points)

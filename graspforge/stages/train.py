@@ -34,13 +34,13 @@ from graspforge.artifacts.model import (
 )
 from graspforge.artifacts.objects import ObjectsReader
 from graspforge.artifacts.scenes import ScenesReader
-from graspforge.artifacts.training_views import LabelledViews, sample_depths
+from graspforge.artifacts.training_views import LabelledViews, sample_depths, train_validation_views
 from graspforge.artifacts.views import ViewsReader
 from graspforge.core.config import identity_dict
 from graspforge.core.errors import InvalidInputError
 from graspforge.hand import load_hand
 from graspforge.model.curves import loss_curve_png
-from graspforge.model.data import ViewDataset, split_by_scene
+from graspforge.model.data import ViewDataset
 from graspforge.model.losses import GraspGeometry, LossWeights
 from graspforge.model.net import HEADS, GraspNet, NetConfig
 from graspforge.model.training import LossSettings, Schedule, fit, torch_device
@@ -83,6 +83,7 @@ class TrainConfig:
     width: float = field(default=1.0, metadata={"help": "Width multiplier of every MLP of the network."})
     norm: bool = field(default=False, metadata={"help": "A LayerNorm after every hidden Linear of the backbone."})
     object_context: bool = field(default=False, metadata={"help": "The heads also read each object piece's features."})
+    clearance: bool = field(default=False, metadata={"help": "The heads also read the free space along each normal."})
     centres: list[int] = field(default_factory=lambda: [1024, 256, 64, 16], metadata={
         "help": "Centres of each set-abstraction level (1 to 4 levels)."})
     val_fraction: float = field(default=0.1, metadata={
@@ -111,6 +112,8 @@ class TrainConfig:
             raise ValueError("val_fraction must be in [0, 1), width > 0 and object_points >= 1")
         if self.head not in HEADS or self.rotation_bins < 1:
             raise ValueError(f"head must be one of {', '.join(HEADS)} and rotation_bins >= 1")
+        if self.clearance and not self.normals_input:
+            raise ValueError("clearance reads the points' normals: it needs normals_input")
 
     def net_config(self, n_types: int, n_joints: int) -> NetConfig:
         d, n = NetConfig(), len(self.centres)
@@ -119,7 +122,7 @@ class TrainConfig:
                          n_types=n_types, n_joints=n_joints, head=self.head,
                          depth_bins_m=tuple(self.depth_bins_m) if self.head == "cells" else (),
                          rotation_bins=self.rotation_bins, normals_input=self.normals_input,
-                         norm=self.norm, object_context=self.object_context)
+                         norm=self.norm, object_context=self.object_context, clearance=self.clearance)
 
 
 class TrainStage(Stage):
@@ -156,7 +159,7 @@ class TrainStage(Stage):
             raise InvalidInputError(f"{views.ref}: rendered scene-build:{views.scenes_id[:12]}, not {scenes.ref}")
         if scenes.objects_id != objects.artifact.id:
             raise InvalidInputError(f"{scenes.ref}: built from objects:{scenes.objects_id[:12]}, not {objects.ref}")
-        train, val = split_views(labels, scenes, config)
+        train, val = train_validation_views(labels, scenes, config.val_fraction, config.seed)
         if not train:
             raise InvalidInputError(f"{labels.ref}: no labelled views of train-split scenes to train on")
         test_objects = {p.object_id for s in scenes.scene_ids("test") for p in scenes.scene(s).objects}
@@ -167,7 +170,8 @@ class TrainStage(Stage):
 
     def work_items(self, config: TrainConfig, inputs: Inputs, units: list[str]) -> int:
         """View passes (a training view once forward and backward through the network): epochs x training views."""
-        train, _ = split_views(LabelsReader(inputs["labels"]), ScenesReader(inputs["scenes"]), config)
+        train, _ = train_validation_views(LabelsReader(inputs["labels"]), ScenesReader(inputs["scenes"]),
+                                          config.val_fraction, config.seed)
         return len(units) * config.epochs * len(train)
 
     def estimate_work(self, config: TrainConfig, upstream: Upstream) -> tuple[int, int] | None:
@@ -186,7 +190,8 @@ class TrainStage(Stage):
                  out: Path) -> dict[str, Any]:
         hand = load_hand(config.hand)
         device = torch_device(config.device)
-        train_keys, val_keys = split_views(LabelsReader(inputs["labels"]), ScenesReader(inputs["scenes"]), config)
+        train_keys, val_keys = train_validation_views(LabelsReader(inputs["labels"]), ScenesReader(inputs["scenes"]),
+                                                      config.val_fraction, config.seed)
         source = LabelledViews(inputs, seed=config.seed, object_points=config.object_points,
                                affordance_points=config.affordance_points)
         train_data = ViewDataset(train_keys, source.load, config.num_points, seed=config.seed, augment=config.augment,
@@ -234,13 +239,6 @@ class TrainStage(Stage):
                               tables={"train_steps": table_version(STEPS_TABLE),
                                       "train_epochs": table_version(EPOCHS_TABLE),
                                       "train_epoch_seconds": table_version(EPOCH_SECONDS_TABLE)})
-
-
-def split_views(labels: LabelsReader, scenes: ScenesReader, config: TrainConfig
-                ) -> tuple[list[tuple[str, int]], list[tuple[str, int]]]:
-    """(train views, validation views) of the labelled views of train-split scenes (``split_by_scene``)."""
-    train_scenes = set(scenes.scene_ids("train"))
-    return split_by_scene([v for v in labels.views() if v[0] in train_scenes], config.val_fraction, config.seed)
 
 
 def checkpoint_folder(config: TrainConfig, inputs: Inputs) -> Path:
