@@ -2,7 +2,7 @@
 
 A grasp type's graspness is partly a property of the whole object (its size, how it lies, how crowded it
 stands), which a point's own feature carries only through the backbone's coarse levels. ``object_pieces``
-splits a view into the table (points within ``TABLE_BAND_M`` of its 1st-percentile height, the table height
+splits a view into the table (points within ``TABLE_BAND_M`` of ``table_height``, the table height
 ``Predictor`` reads too) and the connected pieces of the rest (points linked when closer than ``LINK_M``: an
 object, or objects that touch); ``piece_context`` gives every point the mean and the max of the features
 over its piece. Both are read from the points alone, so training and prediction see the same pieces; no
@@ -22,7 +22,9 @@ from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
-#: Points at most this high above the cloud's 1st-percentile height are the table.
+#: The table top is this quantile of a view's point heights: the table is most of a cropped view.
+TABLE_QUANTILE = 0.01
+#: Points at most this high above the table top are the table.
 TABLE_BAND_M = 0.005
 #: Points closer than this are one piece: 1 cm leaves 8 % of the object points of cpu-mini views in pieces of
 #: under 20 points, 1.5 cm 1 % (and 95 % of them in the piece of their own object), 3 cm merges neighbours.
@@ -35,14 +37,18 @@ PROBES_M = (0.02, 0.05, 0.10, 0.15)
 PROBE_STRIDES = (1, 4, 12, 24)
 
 
+def table_height(z: np.ndarray) -> float:
+    """The table top's height of one view from its points' heights ``z`` (N,) (``TABLE_QUANTILE``)."""
+    return float(np.quantile(z, TABLE_QUANTILE))
+
+
 @torch.no_grad()
 def object_pieces(points: torch.Tensor, link_m: float = LINK_M) -> torch.Tensor:
     """(B, N, 3) points (z up) → (B, N) int64 piece per point: 0 for the table, 1… for the connected pieces of
     the points above it (numbered within each view)."""
-    table_z = torch.quantile(points[..., 2], 0.01, dim=1)
     out = torch.zeros(points.shape[:2], dtype=torch.long)
     for b, xyz in enumerate(points.cpu().double().numpy()):
-        above = np.flatnonzero(xyz[:, 2] > float(table_z[b]) + TABLE_BAND_M)
+        above = np.flatnonzero(xyz[:, 2] > table_height(xyz[:, 2]) + TABLE_BAND_M)
         if not len(above):
             continue
         pairs = cKDTree(xyz[above]).query_pairs(link_m, output_type="ndarray")
@@ -68,13 +74,13 @@ def piece_context(features: torch.Tensor, pieces: torch.Tensor) -> torch.Tensor:
 def approach_clearance(points: torch.Tensor, normals: torch.Tensor) -> torch.Tensor:
     """(B, N, 3) points (z up) and their outward unit normals → (B, N, 2P) features, P = len(PROBES_M): per probe
     q = p + d·n, min(distance from q to the nearest point (of every ``PROBE_STRIDES``-th), d) / d (1: nothing
-    nearer than p itself), then per probe q's height above the table (the 1st-percentile height) / d in [-1, 1]."""
+    nearer than p itself), then per probe q's height above the table (``table_height``) / d in [-1, 1]."""
     out = np.empty((*points.shape[:2], 2 * len(PROBES_M)), dtype=np.float32)
-    table_z = torch.quantile(points[..., 2], 0.01, dim=1).cpu().numpy()
     for b, (xyz, normal) in enumerate(zip(points.cpu().double().numpy(), normals.cpu().double().numpy())):
+        table_z = table_height(xyz[:, 2])
         for i, (d, stride) in enumerate(zip(PROBES_M, PROBE_STRIDES)):
             probe = xyz + d * normal
             near, _ = cKDTree(xyz[::stride]).query(probe, k=1, distance_upper_bound=d)  # inf: none nearer
             out[b, :, i] = np.minimum(near, d) / d
-            out[b, :, len(PROBES_M) + i] = np.clip((probe[:, 2] - table_z[b]) / d, -1.0, 1.0)
+            out[b, :, len(PROBES_M) + i] = np.clip((probe[:, 2] - table_z) / d, -1.0, 1.0)
     return torch.from_numpy(out).to(points)

@@ -30,6 +30,7 @@ from graspforge.core.errors import IntegrityError, InvalidInputError
 from graspforge.hand import load_hand
 from graspforge.hand.cloud_collision import CloudCollider
 from graspforge.model.cells import decode_cells
+from graspforge.model.context import table_height
 from graspforge.model.losses import GraspGeometry, LossWeights, NearestSearch
 from graspforge.model.net import GraspNet, NetConfig, centre_points
 from graspforge.model.normals import estimate_normals, estimate_tangents
@@ -282,8 +283,8 @@ class Predictor:
                       ) -> np.ndarray:
         """(M,) bool: which grasps' open hand runs into the observed ``points`` (N, 3) m or the table on its
         approach (``CloudCollider.approach_hits`` with ``APPROACH_M``, ``APPROACH_POSES``, ``APPROACH_DEPTH_M``).
-        The table top is the 1st percentile of the points' heights: the table is most of a cropped view."""
-        table_z = float(np.percentile(points[:, 2], 1.0))
+        The table top is ``table_height``'s."""
+        table_z = table_height(points[:, 2])
         collider = CloudCollider(self.geometry.hand, points, table_z)
         theta = self.geometry.theta_open[types].cpu().numpy().astype(np.float64)
         return collider.approach_hits(wrist.cpu().numpy().astype(np.float64), quat.cpu().numpy().astype(np.float64),
