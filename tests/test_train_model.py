@@ -5,14 +5,13 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
-import pytest
 import torch
 from train_scene import tiny_view
 
 from graspforge.hand import load_hand
 from graspforge.hand.layer import quat_to_matrix_torch
 from graspforge.model.cells import cell_to_pose, pose_to_cell, rotation_angle
-from graspforge.model.context import approach_clearance, object_pieces, piece_context
+from graspforge.model.context import object_pieces, piece_context
 from graspforge.model.data import ViewDataset, ViewSample, collate
 from graspforge.model.losses import GraspGeometry
 from graspforge.model.net import GraspNet, NetConfig
@@ -60,29 +59,6 @@ def test_object_pieces_split_the_cloud_into_table_and_objects_and_pool_over_each
     assert not NetConfig.from_json({k: v for k, v in TINY.to_json().items() if k != "norm"}).norm
     assert any(isinstance(m, torch.nn.LayerNorm) for m in net.backbone.modules())
     assert net(xyz - xyz.mean(1, keepdim=True))["graspness"].shape == (1, len(pieces), 5, 2)
-
-
-def test_approach_clearance_sees_the_neighbour_and_the_table_a_hand_would_meet():
-    table = np.c_[np.mgrid[-0.25:0.25:0.005, -0.25:0.25:0.005].reshape(2, -1).T, np.zeros(10000)]
-    cube, wall = (np.mgrid[0:0.041:0.004, 0:0.041:0.004, 0.01:0.051:0.004].reshape(3, -1).T + [x, 0, 0]
-                  for x in (0.0, 0.07))  # a cube, and a second one 3 cm from its +x face
-    probes = np.array([[0.02, 0.02, 0.05], [0.04, 0.02, 0.03], [0.0, 0.02, 0.01]])  # top, facing the wall, low
-    normals = np.array([[0.0, 0, 1], [1, 0, 0], [-1, 0, 0]])
-    xyz = np.concatenate([probes, table, cube, wall])
-    nrm = np.concatenate([normals, np.tile([0.0, 0, 1], (len(xyz) - 3, 1))])
-    features = approach_clearance(*(torch.from_numpy(a[None].astype(np.float32)) for a in (xyz, nrm)))[0, :3]
-    free, height = features[:, :4].numpy(), features[:, 4:].numpy()
-    np.testing.assert_allclose(free[0], 1.0)  # nothing above the top: the point itself is nearest every probe
-    np.testing.assert_allclose(height[0], 1.0)
-    assert abs(free[1, 0] - 0.5) < 0.02 and free[1, 1] < 0.3  # the wall: 1 cm from the first probe, around the next
-    np.testing.assert_allclose(height[1], [1.0, 0.6, 0.3, 0.2], atol=1e-5)  # 3 cm up, over each probe distance
-    assert abs(free[2, 0] - 0.5) < 0.02 and free[2, 3] < 0.2  # 1 cm above the table: it bounds every probe
-    with pytest.raises(ValueError, match="normals_input"):
-        dataclasses.replace(TINY, clearance=True)
-    net = GraspNet(dataclasses.replace(TINY, normals_input=True, clearance=True, object_context=True))
-    x = torch.from_numpy(xyz[None].astype(np.float32))
-    assert net(x - x.mean(1, keepdim=True), torch.from_numpy(nrm[None].astype(np.float32)))["graspness"].shape == (
-        1, len(xyz), 5, 2)
 
 
 def test_fps_and_shared_ball_query_equal_their_plain_forms():

@@ -7,11 +7,6 @@ splits a view into the table (points within ``TABLE_BAND_M`` of ``table_height``
 object, or objects that touch); ``piece_context`` gives every point the mean and the max of the features
 over its piece. Both are read from the points alone, so training and prediction see the same pieces; no
 segmentation label is used.
-
-``approach_clearance`` tells the heads what a hand coming along the point's outward normal would meet (what
-``collide`` removes grasps for): at probes ``PROBES_M`` out along the normal, the distance to the nearest cloud
-point (at most the probe's own distance, which the point itself sets) and the probe's height above the table,
-both over the probe distance.
 """
 
 from __future__ import annotations
@@ -29,12 +24,6 @@ TABLE_BAND_M = 0.005
 #: Points closer than this are one piece: 1 cm leaves 8 % of the object points of cpu-mini views in pieces of
 #: under 20 points, 1.5 cm 1 % (and 95 % of them in the piece of their own object), 3 cm merges neighbours.
 LINK_M = 0.015
-#: Probe distances along the outward normal: the fingertips' to the palm's reach of the HIT-DLR II (a flat
-#: hand is about 20 cm across).
-PROBES_M = (0.02, 0.05, 0.10, 0.15)
-#: Each probe searches every k-th point only: the far probes need no fine spacing (on cpu-mini views the
-#: distances move by under 2 % of the probe's, and the four searches take 33 ms, not 150 ms, per 8,192 points).
-PROBE_STRIDES = (1, 4, 12, 24)
 
 
 def table_height(z: np.ndarray) -> float:
@@ -69,18 +58,3 @@ def piece_context(features: torch.Tensor, pieces: torch.Tensor) -> torch.Tensor:
     peak = flat.new_zeros(k, c).scatter_reduce(0, index, flat, reduce="amax", include_self=False)
     return torch.cat([(total / count)[ids], peak[ids]], -1).reshape(b, n, 2 * c)
 
-
-@torch.no_grad()
-def approach_clearance(points: torch.Tensor, normals: torch.Tensor) -> torch.Tensor:
-    """(B, N, 3) points (z up) and their outward unit normals → (B, N, 2P) features, P = len(PROBES_M): per probe
-    q = p + d·n, min(distance from q to the nearest point (of every ``PROBE_STRIDES``-th), d) / d (1: nothing
-    nearer than p itself), then per probe q's height above the table (``table_height``) / d in [-1, 1]."""
-    out = np.empty((*points.shape[:2], 2 * len(PROBES_M)), dtype=np.float32)
-    for b, (xyz, normal) in enumerate(zip(points.cpu().double().numpy(), normals.cpu().double().numpy())):
-        table_z = table_height(xyz[:, 2])
-        for i, (d, stride) in enumerate(zip(PROBES_M, PROBE_STRIDES)):
-            probe = xyz + d * normal
-            near, _ = cKDTree(xyz[::stride]).query(probe, k=1, distance_upper_bound=d)  # inf: none nearer
-            out[b, :, i] = np.minimum(near, d) / d
-            out[b, :, len(PROBES_M) + i] = np.clip((probe[:, 2] - table_z) / d, -1.0, 1.0)
-    return torch.from_numpy(out).to(points)

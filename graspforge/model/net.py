@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from graspforge.model.context import PROBES_M, approach_clearance, object_pieces, piece_context
+from graspforge.model.context import object_pieces, piece_context
 from graspforge.model.pointnet2 import PointNet2MSG, mlp
 
 #: The pose heads (module docstring).
@@ -32,8 +32,7 @@ class NetConfig:
     """Width and sampling of the network; ``width`` scales every MLP (1.0: the sizes below); ``norm``: a
     LayerNorm after every hidden Linear of the backbone (PointNet++'s BatchNorm, per point);
     ``object_context``: the heads also read the mean and max feature of the point's object piece
-    (``graspforge.model.context``); ``clearance``: the heads also read what a hand approaching along the point's
-    normal would meet (``approach_clearance``; needs ``normals_input``)."""
+    (``graspforge.model.context``)."""
 
     width: float = 1.0
     centres: tuple[int, ...] = (1024, 256, 64, 16)
@@ -52,15 +51,12 @@ class NetConfig:
     normals_input: bool = False
     norm: bool = False
     object_context: bool = False
-    clearance: bool = False
 
     def __post_init__(self) -> None:
         if self.head not in HEADS:
             raise ValueError(f"head must be one of {', '.join(HEADS)}, got {self.head!r}")
         if self.head == "cells" and (not self.depth_bins_m or self.rotation_bins < 1):
             raise ValueError("the cells head needs depth_bins_m and rotation_bins >= 1")
-        if self.clearance and not self.normals_input:
-            raise ValueError("clearance reads the points' normals: it needs normals_input")
 
     @property
     def n_cells(self) -> int:
@@ -102,7 +98,7 @@ class GraspNet(nn.Module):
         self.backbone = PointNet2MSG(levels, [_scaled(fp, c.width) for fp in c.fp_channels], 3 * c.normals_input,
                                      norm=c.norm)
         f, h, t, j = self.backbone.out_channels, max(4, round(c.head_channels * c.width)), c.n_types, c.n_joints
-        f = (f + 2 * len(PROBES_M) * c.clearance) * (3 if c.object_context else 1)
+        f *= 3 if c.object_context else 1
         cells = c.head == "cells"
         self.segment = mlp([f, h, 2 + 2 * t + 2 * cells], last_plain=True, norm=False)
         self.regress = mlp([f, h, h, t * self._pose_channels()], last_plain=True, norm=False)
@@ -120,8 +116,6 @@ class GraspNet(nn.Module):
         if c.normals_input and normals is None:
             raise ValueError("this network reads the points' normals: pass normals (B, N, 3)")
         feats = self.backbone(points, normals if c.normals_input else None)
-        if c.clearance:
-            feats = torch.cat([feats, approach_clearance(points, normals)], -1)
         if c.object_context:
             feats = torch.cat([feats, piece_context(feats, object_pieces(points))], -1)
         seg = self.segment(feats)

@@ -83,7 +83,6 @@ class TrainConfig:
     width: float = field(default=1.0, metadata={"help": "Width multiplier of every MLP of the network."})
     norm: bool = field(default=False, metadata={"help": "A LayerNorm after every hidden Linear of the backbone."})
     object_context: bool = field(default=False, metadata={"help": "The heads also read each object piece's features."})
-    clearance: bool = field(default=False, metadata={"help": "The heads also read the free space along each normal."})
     centres: list[int] = field(default_factory=lambda: [1024, 256, 64, 16], metadata={
         "help": "Centres of each set-abstraction level (1 to 4 levels)."})
     val_fraction: float = field(default=0.1, metadata={
@@ -112,8 +111,6 @@ class TrainConfig:
             raise ValueError("val_fraction must be in [0, 1), width > 0 and object_points >= 1")
         if self.head not in HEADS or self.rotation_bins < 1:
             raise ValueError(f"head must be one of {', '.join(HEADS)} and rotation_bins >= 1")
-        if self.clearance and not self.normals_input:
-            raise ValueError("clearance reads the points' normals: it needs normals_input")
 
     def net_config(self, n_types: int, n_joints: int) -> NetConfig:
         d, n = NetConfig(), len(self.centres)
@@ -122,7 +119,7 @@ class TrainConfig:
                          n_types=n_types, n_joints=n_joints, head=self.head,
                          depth_bins_m=tuple(self.depth_bins_m) if self.head == "cells" else (),
                          rotation_bins=self.rotation_bins, normals_input=self.normals_input,
-                         norm=self.norm, object_context=self.object_context, clearance=self.clearance)
+                         norm=self.norm, object_context=self.object_context)
 
 
 class TrainStage(Stage):
