@@ -33,6 +33,7 @@ from graspforge.model.losses import dense_graspness
 from graspforge.model.net import centre_points
 from graspforge.model.validation import roc_auc
 from graspforge.scene.labeling import TABLE
+from graspforge.stages.train import TrainConfig, TrainStage
 from graspforge.store.workspace import Workspace
 
 
@@ -72,10 +73,10 @@ def main() -> None:
     ws = Workspace(args.workspace)
     model = ModelReader(ws.resolve(args.model))
     training = model.config["training"]
-    labels = LabelsReader(ws.resolve(args.labels))
-    inputs = {"labels": labels.artifact, "render": ws.resolve(f"render:{labels.render_id}")}
-    inputs["scenes"] = ws.resolve(f"scene-build:{labels.artifact.inputs['scenes']}")
-    inputs["objects"] = ws.resolve(f"objects:{labels.artifact.inputs['objects']}")
+    stage = TrainStage()  # the labels' render, scene-build and objects, found as the train stage finds them
+    config = stage.bind(TrainConfig(labels=args.labels), ws, {})
+    inputs = {k: ws.resolve(v) for k, v in stage.input_refs(config).items()}
+    labels = LabelsReader(inputs["labels"])
     _, val = train_validation_views(labels, ScenesReader(inputs["scenes"]), training["val_fraction"], training["seed"])
     source = LabelledViews(inputs, seed=training["seed"], object_points=1, affordance_points=1)
     net = model.predictor().net
